@@ -1,0 +1,121 @@
+"""The ``fightdemo`` command line: data import/build/stats, training, evaluation, export, benchmarks."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from fightdemo import __version__
+
+EPILOG = """\
+typical workflow:
+  fightdemo data import ../shared/data --out data/clips     # BVH -> canonical skeleton, 30 Hz
+  fightdemo data build --clips data/clips --out data/dataset  # features for the generator (+ mirrored)
+  fightdemo data stats data/dataset
+  fightdemo train generator --data data/dataset --out runs/moe
+  fightdemo export --checkpoint runs/moe/best.pt --out models/generator.onnx
+  fightdemo bench
+"""
+
+
+def _cmd_import(args: argparse.Namespace) -> int:
+    from fightdemo.mocap.library import import_library
+
+    entries, errors = import_library(args.paths, args.out, map_path=args.map, jobs=args.jobs, progress=not args.quiet)
+    frames = sum(e["frames"] for e in entries)
+    print(f"imported {len(entries)} clips, {frames:,} frames ({frames / 30 / 3600:.2f} h at 30 Hz) into {args.out}")
+    if errors:
+        print(f"skipped {len(errors)} file(s):", file=sys.stderr)
+        for e in errors:
+            print(f"  {e.reason}", file=sys.stderr)
+    return 0 if entries else 1
+
+
+def _cmd_build(args: argparse.Namespace) -> int:
+    from fightdemo.dataset import build_dataset, dataset_stats
+
+    build_dataset(args.clips, args.out, mirrored=not args.no_mirror, sources=args.source, progress=not args.quiet)
+    print(dataset_stats(args.out))
+    return 0
+
+
+def _cmd_stats(args: argparse.Namespace) -> int:
+    from fightdemo.dataset import dataset_stats
+
+    print(dataset_stats(args.dataset))
+    return 0
+
+
+def _cmd_layout(args: argparse.Namespace) -> int:
+    from fightdemo.layout import LAYOUTS
+
+    for lay in LAYOUTS.values():
+        print(lay.describe(), f"\n{lay.name}: {lay.size} values\n")
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="fightdemo", description=__doc__, epilog=EPILOG,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--version", action="version", version=f"fightdemo {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+
+    data = sub.add_parser("data", help="import mocap, build and inspect the training dataset",
+                          description="Mocap import and the generator's training dataset.")
+    dsub = data.add_subparsers(dest="data_command", metavar="STEP", required=True)
+    imp = dsub.add_parser("import", help="read BVH files/folders onto the canonical skeleton at 30 Hz",
+                          description="Read BVH files and folders (any channel/rotation order, 30/60/120 fps), retarget "
+                                      "them onto the canonical 21-joint skeleton at 30 Hz and write a clip library. "
+                                      "Bandai Namco, AMP humanoid (Reallusion), DeepMimic and CMU layouts are detected "
+                                      "by their joint names; give --map for any other skeleton. A file that cannot be "
+                                      "read is reported and skipped.")
+    imp.add_argument("paths", nargs="+", help="BVH files or folders (searched recursively)")
+    imp.add_argument("--out", required=True, help="clip library folder to write (index.json + one .npz per clip)")
+    imp.add_argument("--map", help="TOML skeleton map for your own skeleton: a [joints] table of canonical = \"yours\" "
+                                   "(see fightdemo/mocap/skeletons/*.toml)")
+    imp.add_argument("--jobs", type=int, default=None, help="worker processes (default: one per CPU core)")
+    imp.add_argument("--quiet", action="store_true", help="no progress bar")
+    imp.set_defaults(func=_cmd_import)
+
+    build = dsub.add_parser("build", help="write the generator's training dataset from a clip library",
+                            description="Compute the generator's inputs (control series, pose, gating) and targets "
+                                        "(next pose, contacts, root update) for every frame, with mirrored copies, "
+                                        "into memory-mappable .npy files and meta.json.")
+    build.add_argument("--clips", required=True, help="clip library made by 'fightdemo data import'")
+    build.add_argument("--out", required=True, help="dataset folder to write")
+    build.add_argument("--no-mirror", action="store_true", help="skip the mirrored (left/right swapped) copies")
+    build.add_argument("--source", nargs="*", help="only clips of these sources (bandai, reallusion, deepmimic, ...)")
+    build.add_argument("--quiet", action="store_true", help="no progress bar")
+    build.set_defaults(func=_cmd_build)
+
+    stats = dsub.add_parser("stats", help="frames, hours, per-label counts and mean/std of a dataset")
+    stats.add_argument("dataset", help="dataset folder made by 'fightdemo data build'")
+    stats.set_defaults(func=_cmd_stats)
+
+    lay = dsub.add_parser("layout", help="print every named slice of the network input and output vectors")
+    lay.set_defaults(func=_cmd_layout)
+
+    try:
+        from fightdemo.nets.cli import register
+    except ImportError:
+        register = None
+    if register is not None:
+        register(sub)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if not getattr(args, "func", None):
+        parser.print_help()
+        return 0
+    try:
+        return int(args.func(args) or 0)
+    except (FileNotFoundError, ValueError) as e:
+        print(f"fightdemo: error: {e}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

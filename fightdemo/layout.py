@@ -1,0 +1,136 @@
+"""Named layouts of every network input and output vector.
+
+A :class:`Layout` is an ordered list of named slices, each with a shape and field
+names for its last axis. Training writes it into the model's sidecar, export copies it,
+the runtime checks it against the code's own layout: nothing else indexes vectors.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from fightdemo.skeleton import CANONICAL, CONTACT_JOINTS, KEY_JOINTS
+
+FPS = 30
+WINDOW_STEP = 5  # frames between control-series samples
+WINDOW_SAMPLES = 13  # -30 .. +30 frames, every 5
+FUTURE_SAMPLES = 7  # 0 .. +30 frames
+PRESENT = 6  # index of the present sample inside the 13
+
+ROOT_FIELDS = ("px", "pz", "dx", "dz", "vx", "vz", "length", "angle")
+JOINT_FIELDS = ("px", "py", "pz", "fx", "fy", "fz", "ux", "uy", "uz", "vx", "vy", "vz")
+POS, FWD, UP, VEL = slice(0, 3), slice(3, 6), slice(6, 9), slice(9, 12)
+
+
+@dataclass(frozen=True)
+class Part:
+    name: str
+    shape: tuple[int, ...]
+    fields: tuple[str, ...]
+    start: int = 0
+
+    @property
+    def size(self) -> int:
+        return math.prod(self.shape)
+
+    @property
+    def stop(self) -> int:
+        return self.start + self.size
+
+    @property
+    def slice(self) -> slice:
+        return slice(self.start, self.stop)
+
+
+@dataclass(frozen=True)
+class Layout:
+    name: str
+    parts: tuple[Part, ...] = field(default_factory=tuple)
+
+    @staticmethod
+    def of(name: str, *parts: tuple[str, tuple[int, ...], tuple[str, ...]]) -> Layout:
+        placed, start = [], 0
+        for pname, shape, fields in parts:
+            if shape[-1] != len(fields):
+                raise ValueError(f"{name}.{pname}: last axis {shape[-1]} != {len(fields)} field names")
+            p = Part(pname, tuple(shape), tuple(fields), start)
+            placed.append(p)
+            start = p.stop
+        return Layout(name, tuple(placed))
+
+    @property
+    def size(self) -> int:
+        return self.parts[-1].stop if self.parts else 0
+
+    def part(self, name: str) -> Part:
+        for p in self.parts:
+            if p.name == name:
+                return p
+        raise KeyError(f"layout {self.name!r} has no part {name!r} (has {[p.name for p in self.parts]})")
+
+    def get(self, vec: np.ndarray, name: str) -> np.ndarray:
+        """View of part ``name`` in ``vec`` (..., size), reshaped to (..., *shape)."""
+        p = self.part(name)
+        return vec[..., p.slice].reshape(vec.shape[:-1] + p.shape)
+
+    def set(self, vec: np.ndarray, name: str, value: np.ndarray) -> None:
+        p = self.part(name)
+        vec[..., p.slice] = np.reshape(value, vec.shape[:-1] + (p.size,))
+
+    def empty(self, batch: tuple[int, ...] = (), dtype=np.float32) -> np.ndarray:
+        return np.zeros(batch + (self.size,), dtype=dtype)
+
+    def to_json(self) -> dict:
+        return {
+            "name": self.name,
+            "size": self.size,
+            "parts": [{"name": p.name, "start": p.start, "shape": list(p.shape), "fields": list(p.fields)} for p in self.parts],
+        }
+
+    @staticmethod
+    def from_json(d: dict) -> Layout:
+        return Layout.of(d["name"], *[(p["name"], tuple(p["shape"]), tuple(p["fields"])) for p in d["parts"]])
+
+    def describe(self) -> str:
+        return "\n".join(f"{self.name}.{p.name:<14} [{p.start:>5}:{p.stop:<5}] shape={p.shape} fields={','.join(p.fields)}" for p in self.parts)
+
+
+N_KEYS = len(KEY_JOINTS)
+N_JOINTS = len(CANONICAL.names)
+
+GENERATOR_INPUT = Layout.of(
+    "generator_input",
+    ("control_root", (WINDOW_SAMPLES, len(ROOT_FIELDS)), ROOT_FIELDS),
+    ("control_keys", (WINDOW_SAMPLES, N_KEYS, len(JOINT_FIELDS)), JOINT_FIELDS),
+    ("pose", (N_JOINTS, len(JOINT_FIELDS)), JOINT_FIELDS),
+    ("gating", (FUTURE_SAMPLES, N_KEYS), KEY_JOINTS),
+)
+
+GENERATOR_OUTPUT = Layout.of(
+    "generator_output",
+    ("pose", (N_JOINTS, len(JOINT_FIELDS)), JOINT_FIELDS),
+    ("contacts", (len(CONTACT_JOINTS),), CONTACT_JOINTS),
+    ("root_update", (3,), ("dx", "dz", "dyaw")),
+)
+
+LAYOUTS = {lay.name: lay for lay in (GENERATOR_INPUT, GENERATOR_OUTPUT)}
+
+
+def layout_mismatch(expected: Layout, found: dict) -> str | None:
+    """Human-readable difference between the code's layout and one read from a sidecar, or None."""
+    mine = expected.to_json()
+    if mine == found:
+        return None
+    if found.get("size") != mine["size"]:
+        return f"{expected.name}: size {found.get('size')} in file, {mine['size']} in code"
+    theirs = {p["name"]: p for p in found.get("parts", [])}
+    for p in mine["parts"]:
+        q = theirs.get(p["name"])
+        if q is None:
+            return f"{expected.name}: part {p['name']!r} missing from file"
+        if q != p:
+            return f"{expected.name}.{p['name']}: file has start={q.get('start')} shape={q.get('shape')}, code has start={p['start']} shape={p['shape']}"
+    return f"{expected.name}: parts differ ({[p['name'] for p in found.get('parts', [])]})"

@@ -1,0 +1,292 @@
+"""Autoregressive evaluation of generators (the paper's Tables 1 and 2, Figs. 12 and 17).
+
+Each model follows a reference clip on its own output: the control series of every frame comes
+from the dataset, the pose part of the input is the model's previous prediction. Deviation per
+frame: mean joint position error (cm, root space) and mean joint rotation error (degrees, the
+angle between rotation matrices built from each joint's forward and up axes).
+"""
+
+from __future__ import annotations
+
+import fnmatch
+import json
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from fightdemo.layout import GENERATOR_INPUT, GENERATOR_OUTPUT
+from fightdemo.nets import data as D
+from fightdemo.nets.generator import Generator, generator_from_state, load_checkpoint
+from fightdemo.skeleton import CANONICAL
+
+CATEGORIES = ("locomotion", "punch", "kick", "other")
+_LOCOMOTION = ("walk", "run", "jog", "dash", "sprint", "strafe", "locomotion", "turn", "circl", "step", "move")
+EFFECTORS = ("Hand_L", "Hand_R", "Foot_L", "Foot_R")
+
+
+def category(label: str | None) -> str:
+    """Table category of a clip label: punch, kick, locomotion (walk/run-like) or other."""
+    s = (label or "").lower()
+    if "punch" in s or "jab" in s:
+        return "punch"
+    if "kick" in s:
+        return "kick"
+    if any(w in s for w in _LOCOMOTION):
+        return "locomotion"
+    return "other"
+
+
+def axes_to_matrix(fwd: np.ndarray, up: np.ndarray) -> np.ndarray:
+    """Rotation matrices (..., 3, 3), columns (x, y=up, z=forward), Gram-Schmidt from the forward axis."""
+    z = fwd / np.maximum(np.linalg.norm(fwd, axis=-1, keepdims=True), 1e-9)
+    y = up - np.sum(up * z, axis=-1, keepdims=True) * z
+    y = y / np.maximum(np.linalg.norm(y, axis=-1, keepdims=True), 1e-9)
+    x = np.cross(y, z)
+    return np.stack([x, y, z], axis=-1)
+
+
+def pose_deviation(pred: np.ndarray, ref: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Per-frame (cm, degrees) deviation of generator outputs ``pred`` from ``ref`` (..., output size)."""
+    P, R = GENERATOR_OUTPUT.get(pred, "pose").astype(np.float64), GENERATOR_OUTPUT.get(ref, "pose").astype(np.float64)
+    f = GENERATOR_OUTPUT.part("pose").fields
+    pos = [f.index(c) for c in ("px", "py", "pz")]
+    fwd = [f.index(c) for c in ("fx", "fy", "fz")]
+    up = [f.index(c) for c in ("ux", "uy", "uz")]
+    cm = 100.0 * np.linalg.norm(P[..., pos] - R[..., pos], axis=-1).mean(-1)
+    Ma, Mb = axes_to_matrix(P[..., fwd], P[..., up]), axes_to_matrix(R[..., fwd], R[..., up])
+    tr = np.einsum("...ij,...ij->...", Ma, Mb)
+    deg = np.degrees(np.arccos(np.clip((tr - 1.0) / 2.0, -1.0, 1.0))).mean(-1)
+    return cm, deg
+
+
+@dataclass
+class Rollout:
+    clip: int
+    pred: np.ndarray  # (T, output size) raw outputs
+    ref: np.ndarray  # (T, output size) dataset targets
+    gating: np.ndarray | None = None  # (T, K) for the MoE
+
+
+@torch.no_grad()
+def rollout(gen: Generator, data: D.GeneratorData, clip_ids: list[int], max_frames: int = 0) -> list[Rollout]:
+    """Run ``gen`` autoregressively over each clip (all clips batched, one frame per step)."""
+    gen.eval()
+    pin, pout = GENERATOR_INPUT.part("pose"), GENERATOR_OUTPUT.part("pose")
+    if pin.shape != pout.shape or pin.fields != pout.fields:
+        raise ValueError("generator input and output pose parts differ; cannot feed predictions back")
+    clips = data.clips
+    lengths = {c: clips[c]["rows"] if max_frames <= 0 else min(max_frames, clips[c]["rows"]) for c in clip_ids}
+    order = sorted(clip_ids, key=lambda c: -lengths[c])  # active clips are always a prefix
+    starts = np.array([clips[c]["start"] for c in order], np.int64)
+    lens = np.array([lengths[c] for c in order])
+    T = int(lens.max()) if len(lens) else 0
+    preds = np.zeros((len(order), T, GENERATOR_OUTPUT.size), np.float32)
+    gates = None
+    prev, state = None, None
+    for k in range(T):
+        m = int((lens > k).sum())
+        x = np.array(data.X[starts[:m] + k], dtype=np.float32)
+        if prev is not None:
+            x[:, pin.slice] = prev[:m, pout.slice]
+        xt = torch.from_numpy(x)
+        if gen.stateful:
+            if state is not None:
+                state = tuple(s[:, :m].contiguous() for s in state)
+            y, g, state = gen(xt.unsqueeze(1), state)
+            y = y[:, 0]
+        else:
+            y, g, _ = gen(xt)
+        prev = y.numpy()
+        preds[:m, k] = prev
+        if g is not None:
+            if gates is None:
+                gates = np.zeros((len(order), T, g.shape[-1]), np.float32)
+            gates[:m, k] = g.numpy()
+    out = []
+    for i, c in enumerate(order):
+        n = lens[i]
+        ref = np.asarray(data.Y[starts[i]:starts[i] + n])
+        out.append(Rollout(c, preds[i, :n], ref, None if gates is None else gates[i, :n]))
+    return sorted(out, key=lambda r: r.clip)
+
+
+@dataclass
+class EvalConfig:
+    data: str
+    models: list[str]
+    out: str = "docs/generator_eval"
+    clips: list[str] = field(default_factory=list)  # name patterns (fnmatch); empty: the split
+    heldout: bool = False
+    mirrored: bool = False
+    max_frames: int = 600
+    threads: int | None = 2
+    plot_clip: str | None = None
+    walk_clip: str | None = None
+    punch_clip: str | None = None
+    combo_clip: str | None = None
+
+
+def select_clips(data: D.GeneratorData, cfg: EvalConfig, val_fraction: float) -> list[int]:
+    clips = data.clips
+    if cfg.clips:
+        ids = [i for i, c in enumerate(clips) if any(fnmatch.fnmatch(c["name"], p) for p in cfg.clips)]
+    else:
+        train, val = D.split_clips(clips, val_fraction)
+        ids = val if cfg.heldout else train
+    if not cfg.mirrored:
+        ids = [i for i in ids if not clips[i].get("mirrored")]
+    if not ids:
+        raise ValueError("no clips to evaluate (check --clips / --heldout)")
+    return ids
+
+
+def summarise(data: D.GeneratorData, rolls: list[Rollout]) -> dict:
+    """Frame-weighted mean deviation per category and in total."""
+    acc = {c: [0.0, 0.0, 0, 0] for c in (*CATEGORIES, "total")}
+    for r in rolls:
+        cm, deg = pose_deviation(r.pred, r.ref)
+        for c in (category(data.clips[r.clip].get("label")), "total"):
+            a = acc[c]
+            a[0] += float(cm.sum())
+            a[1] += float(deg.sum())
+            a[2] += len(cm)
+            a[3] += 1
+    return {c: {"cm": a[0] / a[2], "deg": a[1] / a[2], "frames": a[2], "clips": a[3]} if a[2] else None for c, a in acc.items()}
+
+
+def markdown_table(results: dict[str, dict]) -> str:
+    names = list(results)
+    head = "| category | clips | frames | " + " | ".join(f"{n} cm | {n} deg" for n in names) + " |"
+    sep = "| --- | ---: | ---: | " + " | ".join("---: | ---:" for _ in names) + " |"
+    rows = [head, sep]
+    first = results[names[0]]
+    for c in ("total", *CATEGORIES):
+        if first.get(c) is None:
+            continue
+        cells = []
+        for n in names:
+            s = results[n].get(c)
+            cells.append(f"{s['cm']:.2f} | {s['deg']:.2f}" if s else "- | -")
+        rows.append(f"| {c} | {first[c]['clips']} | {first[c]['frames']} | " + " | ".join(cells) + " |")
+    return "\n".join(rows)
+
+
+def _pick(data: D.GeneratorData, ids: list[int], name: str | None, cat: str | None) -> int | None:
+    if name:
+        return data.clip_index(name)
+    for i in ids:
+        if cat is None or category(data.clips[i].get("label")) == cat:
+            return i
+    return None
+
+
+def plot_trajectories(path: Path, data: D.GeneratorData, clip: int, rolls: dict[str, Rollout]) -> None:
+    """Reference vs generated hand/foot positions (root space) over one clip (cf. the paper's Fig. 12)."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(len(EFFECTORS), 3, figsize=(13, 2.3 * len(EFFECTORS)), sharex=True, squeeze=False)
+    fields = GENERATOR_OUTPUT.part("pose").fields
+    any_roll = next(iter(rolls.values()))
+    t = np.arange(len(any_roll.ref)) / data.fps
+    for r, joint in enumerate(EFFECTORS):
+        j = CANONICAL.index(joint)
+        for c, comp in enumerate(("px", "py", "pz")):
+            ax = axes[r, c]
+            f = fields.index(comp)
+            ax.plot(t, GENERATOR_OUTPUT.get(any_roll.ref, "pose")[:, j, f], color="k", lw=2, label="reference")
+            for name, roll in rolls.items():
+                ax.plot(t, GENERATOR_OUTPUT.get(roll.pred, "pose")[:, j, f], lw=1.2, label=name)
+            ax.set_title(f"{joint} {comp} (m)", fontsize=9)
+    axes[0, 0].legend(fontsize=8)
+    for ax in axes[-1]:
+        ax.set_xlabel("s")
+    fig.suptitle(f"autoregressive tracking: {data.clips[clip]['name']}")
+    fig.tight_layout()
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+
+
+def plot_gating(path: Path, data: D.GeneratorData, named: dict[str, Rollout]) -> None:
+    """Gating weights over time for a few clips (cf. the paper's Fig. 17)."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(len(named), 1, figsize=(10, 2.4 * len(named)), squeeze=False)
+    for ax, (title, roll) in zip(axes[:, 0], named.items(), strict=True):
+        t = np.arange(len(roll.gating)) / data.fps
+        ax.stackplot(t, roll.gating.T, labels=[f"expert {k}" for k in range(roll.gating.shape[1])])
+        ax.set_ylim(0, 1)
+        ax.set_title(f"{title}: {data.clips[roll.clip]['name']}", fontsize=9)
+        ax.set_xlabel("s")
+    axes[0, 0].legend(fontsize=7, ncol=min(8, named[next(iter(named))].gating.shape[1]), loc="upper right")
+    fig.tight_layout()
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+
+
+def evaluate_generators(cfg: EvalConfig) -> dict:
+    """Roll out every model over the selected clips; write README.md (table), results.json and plots to ``cfg.out``."""
+    if cfg.threads:
+        torch.set_num_threads(cfg.threads)
+    data = D.open_dataset(cfg.data)
+    cks = [load_checkpoint(m) for m in cfg.models]
+    val_fraction = float((cks[0].get("dataset") or {}).get("val_fraction", 0.08))
+    ids = select_clips(data, cfg, val_fraction)
+    out = Path(cfg.out)
+    out.mkdir(parents=True, exist_ok=True)
+    results, rolls_by_model, timing = {}, {}, {}
+    for ck in cks:
+        gen = generator_from_state(ck)
+        name = gen.kind.upper() if sum(c["kind"] == ck["kind"] for c in cks) == 1 else Path(ck["path"]).parent.name
+        t0 = time.perf_counter()
+        rolls = rollout(gen, data, ids, cfg.max_frames)
+        timing[name] = time.perf_counter() - t0
+        rolls_by_model[name] = {r.clip: r for r in rolls}
+        results[name] = summarise(data, rolls)
+        results[name]["_model"] = {"checkpoint": ck["path"], **gen.sizes(), "epoch": ck.get("epoch"), "val_loss": ck.get("val_loss")}
+        print(f"{name}: total {results[name]['total']['cm']:.2f} cm {results[name]['total']['deg']:.2f} deg "
+              f"over {results[name]['total']['frames']} frames ({timing[name]:.1f} s)")
+    table = markdown_table({n: {k: v for k, v in r.items() if not k.startswith("_")} for n, r in results.items()})
+    plots = []
+    pc = _pick(data, ids, cfg.plot_clip, "punch")
+    pc = ids[0] if pc is None else pc
+    by_name = dict(zip(results, cks, strict=True))
+
+    def roll_of(n: str, c: int) -> Rollout:
+        return rolls_by_model[n][c] if c in rolls_by_model[n] else rollout(generator_from_state(by_name[n]), data, [c], cfg.max_frames)[0]
+
+    plot_trajectories(out / "trajectories.png", data, pc, {n: roll_of(n, pc) for n in results})
+    plots.append("trajectories.png")
+    moe = [(n, ck) for n, ck in zip(results, cks, strict=True) if ck["kind"] == "moe"]
+    if moe:
+        n = moe[0][0]
+        named = {}
+        wanted = (("walk", cfg.walk_clip, "locomotion"), ("punch", cfg.punch_clip, "punch"), ("combination", cfg.combo_clip, None))
+        for title, nm, cat in wanted:
+            c = None if title == "combination" and not nm else _pick(data, ids, nm, cat)
+            if c is not None:
+                named[title] = roll_of(n, c)
+        if named:
+            plot_gating(out / "gating.png", data, named)
+            plots.append("gating.png")
+    split = "clips matching " + ", ".join(cfg.clips) if cfg.clips else ("held-out (validation) clips" if cfg.heldout else "training clips")
+    text = [f"# Generator evaluation ({'Table 2 style, unseen motion' if cfg.heldout else 'Table 1 style'})", "",
+            f"Autoregressive tracking of {split} of `{cfg.data}` ({len(ids)} clips, {'with' if cfg.mirrored else 'without'} "
+            f"mirrored copies, at most {cfg.max_frames or 'all'} frames each): each model's pose input is its own previous "
+            "prediction, the control series is the reference's. Mean per frame over joints: position deviation in cm "
+            "(root space), rotation deviation in degrees (angle between the joint frames built from the forward and up axes).", "",
+            table, "", "Models:", ""]
+    for n, r in results.items():
+        mi = r["_model"]
+        text.append(f"- {n}: `{mi['checkpoint']}`, {mi['parameters']:,} parameters, epoch {mi['epoch']}, val loss {mi['val_loss']}")
+    text += [""] + [f"![{p}]({p})" for p in plots] + [""]
+    (out / "README.md").write_text("\n".join(text))
+    (out / "results.json").write_text(json.dumps({"config": cfg.__dict__, "clips": [data.clips[i]["name"] for i in ids], "results": results,
+                                                  "seconds": timing}, indent=1, default=str))
+    return results

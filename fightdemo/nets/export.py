@@ -1,0 +1,154 @@
+"""Export a trained generator to ONNX (normalisation inside the graph) plus its JSON sidecar.
+
+The ONNX takes raw inputs ``x`` (batch, input size) and returns raw outputs ``y`` (and ``gating``
+(batch, K) for the MoE; ``h``/``c`` state in and out for the LSTM). The sidecar (same name,
+``.json``) carries what the runtime checks before it runs anything: layouts, sha256, sizes.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import tempfile
+import warnings
+from pathlib import Path
+
+import numpy as np
+import torch
+from torch import nn
+
+import fightdemo
+from fightdemo.layout import FPS, FUTURE_SAMPLES, GENERATOR_INPUT, GENERATOR_OUTPUT, PRESENT, WINDOW_SAMPLES, WINDOW_STEP
+from fightdemo.nets.generator import Generator, generator_from_state, load_checkpoint
+from fightdemo.skeleton import CANONICAL
+
+OPSET = 17
+SIDECAR_FORMAT = "fightdemo.generator.onnx/1"
+DATA_LICENCE = (
+    "Trained on motion data under non-commercial licences; the model inherits them and is for non-commercial use only. "
+    "Bandai Namco Research Motion Dataset: CC BY-NC 4.0 (Bandai Namco Research Inc.). "
+    "Reallusion motion clips: Reallusion non-commercial licence. "
+    "DeepMimic reference motions: MIT repository, motion derived from the CMU Graphics Lab Motion Capture Database "
+    "(mocap.cs.cmu.edu, NSF EIA-0196217) and the SFU Motion Capture Database (mocap.cs.sfu.ca); "
+    "SIE clips (sie_*): CC BY-NC 4.0 (Sony Interactive Entertainment)."
+)
+
+
+def sidecar_path(onnx_path: str | os.PathLike) -> Path:
+    return Path(onnx_path).with_suffix(".json")
+
+
+def sha256_file(path: str | os.PathLike) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
+class _Frame(nn.Module):
+    def __init__(self, gen: Generator):
+        super().__init__()
+        self.gen = gen
+
+    def forward(self, x):
+        y, g, _ = self.gen(x)
+        return (y, g) if g is not None else y
+
+
+class _Step(nn.Module):
+    def __init__(self, gen: Generator):
+        super().__init__()
+        self.gen = gen
+
+    def forward(self, x, h, c):
+        y, _, (h, c) = self.gen(x.unsqueeze(1), (h, c))
+        return y[:, 0], h, c
+
+
+def io_names(gen: Generator) -> tuple[list[str], list[str]]:
+    if gen.kind == "lstm":
+        return ["x", "h", "c"], ["y", "h_out", "c_out"]
+    return ["x"], (["y", "gating"] if gen.kind == "moe" else ["y"])
+
+
+def export_onnx(gen: Generator, path: str | os.PathLike, opset: int = OPSET) -> Path:
+    """Write ``gen`` (CPU, eval) as ONNX with a dynamic batch axis, atomically."""
+    gen = gen.cpu().eval()
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    ins, outs = io_names(gen)
+    x = torch.zeros(2, GENERATOR_INPUT.size)
+    if gen.kind == "lstm":
+        hs = gen.config["hidden"]
+        module, args = _Step(gen), (x, torch.zeros(1, 2, hs), torch.zeros(1, 2, hs))
+        axes = {"x": {0: "batch"}, "h": {1: "batch"}, "c": {1: "batch"}, "y": {0: "batch"}, "h_out": {1: "batch"}, "c_out": {1: "batch"}}
+    else:
+        module, args = _Frame(gen), (x,)
+        axes = {n: {0: "batch"} for n in ins + outs}
+    fd, tmp = tempfile.mkstemp(prefix=path.name + ".", suffix=".tmp", dir=path.parent)
+    os.close(fd)
+    try:
+        with warnings.catch_warnings(), torch.no_grad():
+            warnings.simplefilter("ignore")
+            torch.onnx.export(module, args, tmp, input_names=ins, output_names=outs, dynamic_axes=axes, opset_version=opset, dynamo=False)
+        os.replace(tmp, path)
+    finally:
+        Path(tmp).unlink(missing_ok=True)
+    return path
+
+
+def sidecar(gen: Generator, onnx_path: Path, ck: dict | None = None) -> dict:
+    ck = ck or {}
+    ds = ck.get("dataset") or {}
+    ins, outs = io_names(gen)
+    return {
+        "format": SIDECAR_FORMAT,
+        "onnx": onnx_path.name,
+        "sha256": sha256_file(onnx_path),
+        "opset": OPSET,
+        "inputs": ins,
+        "outputs": outs,
+        "model": gen.sizes(),
+        "layouts": {"input": GENERATOR_INPUT.to_json(), "output": GENERATOR_OUTPUT.to_json()},
+        "skeleton": list(CANONICAL.names),
+        "fps": int(ds.get("fps", FPS)),
+        "window": {"step": WINDOW_STEP, "samples": WINDOW_SAMPLES, "future": FUTURE_SAMPLES, "present": PRESENT},
+        "training": {"checkpoint": ck.get("path"), "epoch": ck.get("epoch"), "val_loss": ck.get("val_loss"),
+                     "config": ck.get("train"), "data_summary": ds.get("summary")},
+        "licence": DATA_LICENCE,
+        "fightdemo_version": fightdemo.__version__,
+    }
+
+
+def parity(gen: Generator, onnx_path: Path, batch: int = 3, seed: int = 0) -> float:
+    """Max |onnxruntime - torch| over random raw inputs near the training distribution."""
+    import onnxruntime as ort
+
+    rng = np.random.default_rng(seed)
+    x = (gen.x_mean.numpy() + gen.x_std.numpy() * rng.standard_normal((batch, GENERATOR_INPUT.size))).astype(np.float32)
+    sess = ort.InferenceSession(str(onnx_path), providers=["CPUExecutionProvider"])
+    feeds = {"x": x}
+    with torch.no_grad():
+        if gen.kind == "lstm":
+            hs = gen.config["hidden"]
+            feeds |= {"h": np.zeros((1, batch, hs), np.float32), "c": np.zeros((1, batch, hs), np.float32)}
+            ref = gen(torch.from_numpy(x).unsqueeze(1))[0][:, 0].numpy()
+        else:
+            ref = gen(torch.from_numpy(x))[0].numpy()
+    return float(np.abs(sess.run(["y"], feeds)[0] - ref).max())
+
+
+def export_generator(checkpoint: str | os.PathLike, out: str | os.PathLike, check: bool = True) -> dict:
+    """Checkpoint (or run folder) -> ``out`` ONNX + ``out`` with .json sidecar; returns the sidecar."""
+    ck = load_checkpoint(checkpoint)
+    gen = generator_from_state(ck)
+    out = export_onnx(gen, out)
+    meta = sidecar(gen, out, ck)
+    if check:
+        meta["export_parity_max_abs"] = parity(gen, out)
+    tmp = sidecar_path(out).with_suffix(".json.tmp")
+    tmp.write_text(json.dumps(meta, indent=1))
+    os.replace(tmp, sidecar_path(out))
+    return meta

@@ -1,0 +1,261 @@
+"""Training the motion generator (or a baseline): AdamW + cosine warm restarts, checkpoints, resume, DDP.
+
+Runs as one process, or under ``torchrun --nproc_per_node N`` (DistributedDataParallel; gloo on
+CPU, nccl on CUDA). Every epoch writes ``last.pt`` (everything needed to resume bit-for-bit) and,
+when the validation loss improves, ``best.pt``; only rank 0 writes.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import time
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import numpy as np
+import torch
+import torch.distributed as dist
+from torch.utils.data import DistributedSampler
+
+import fightdemo
+from fightdemo.layout import GENERATOR_INPUT, GENERATOR_OUTPUT
+from fightdemo.nets import data as D
+from fightdemo.nets.generator import KINDS, Generator, atomic_save, generator_state
+
+
+@dataclass
+class TrainConfig:
+    data: str
+    out: str
+    model: str = "moe"
+    experts: int = 8
+    hidden: int = 512
+    gating_hidden: int = 128
+    dropout: float = 0.3
+    window: int = 16  # LSTM sequence length
+    epochs: int = 30
+    batch: int = 256  # rows per optimiser step, over all processes
+    lr: float = 1e-4
+    weight_decay: float = 2.5e-3
+    restart_period: int = 10  # epochs of the first cosine cycle
+    restart_mult: int = 2  # each cycle this many times longer
+    seed: int = 0
+    val_fraction: float = 0.08
+    max_samples: int | None = None
+    subset: float | None = None
+    threads: int | None = None
+    resume: bool = False
+    progress: bool = True
+
+
+def net_config(cfg: TrainConfig) -> dict:
+    n_in, n_out = GENERATOR_INPUT.size, GENERATOR_OUTPUT.size
+    if cfg.model == "moe":
+        g = GENERATOR_INPUT.part("gating")
+        return {"n_in": n_in, "n_out": n_out, "gating_slice": [g.start, g.stop], "experts": cfg.experts, "hidden": cfg.hidden,
+                "gating_hidden": cfg.gating_hidden, "dropout": cfg.dropout}
+    if cfg.model == "mlp":
+        return {"n_in": n_in, "n_out": n_out, "hidden": cfg.hidden, "dropout": cfg.dropout}
+    if cfg.model == "lstm":
+        return {"n_in": n_in, "n_out": n_out, "hidden": cfg.hidden, "dropout": cfg.dropout, "window": cfg.window}
+    raise ValueError(f"unknown model {cfg.model!r} (expected one of {KINDS})")
+
+
+@dataclass
+class Dist:
+    rank: int = 0
+    world: int = 1
+    local_rank: int = 0
+    device: torch.device = torch.device("cpu")
+
+    @property
+    def main(self) -> bool:
+        return self.rank == 0
+
+
+def setup_distributed() -> Dist:
+    """Join the process group when launched by torchrun (WORLD_SIZE > 1); pick CUDA when available."""
+    world = int(os.environ.get("WORLD_SIZE", "1"))
+    rank, local = int(os.environ.get("RANK", "0")), int(os.environ.get("LOCAL_RANK", "0"))
+    cuda = torch.cuda.is_available()
+    device = torch.device(f"cuda:{local}" if cuda else "cpu")
+    if cuda:
+        torch.cuda.set_device(device)
+    if world > 1 and not dist.is_initialized():
+        dist.init_process_group("nccl" if cuda else "gloo")
+    return Dist(rank, world, local, device)
+
+
+def make_optimizer(params, lr: float, weight_decay: float) -> torch.optim.Optimizer:
+    """AdamW, the fused kernel when this torch build has it for the device."""
+    params = list(params)
+    try:
+        return torch.optim.AdamW(params, lr=lr, weight_decay=weight_decay, fused=True)
+    except (RuntimeError, TypeError, ValueError):
+        return torch.optim.AdamW(params, lr=lr, weight_decay=weight_decay)
+
+
+def _reduce(values: list[float], d: Dist) -> list[float]:
+    if d.world == 1:
+        return values
+    t = torch.tensor(values, dtype=torch.float64, device=d.device)
+    dist.all_reduce(t)
+    return t.tolist()
+
+
+class _Normalised(torch.nn.Module):
+    """What DDP wraps: normalised input -> normalised output (tuple kept for the net's extras)."""
+
+    def __init__(self, gen: Generator):
+        super().__init__()
+        self.gen = gen
+
+    def forward(self, xn):
+        return self.gen.forward_normalised(xn)
+
+
+@torch.no_grad()
+def validate(gen: Generator, data: D.GeneratorData, samples: np.ndarray, window: int, d: Dist, batch: int = 2048) -> float:
+    """Mean squared normalised error over ``samples`` (sharded over ranks)."""
+    gen.eval()
+    mine = samples[d.rank::d.world]
+    per = max(1, batch // max(1, window))
+    total, count = 0.0, 0.0
+    for xb, yb in D.batches(data, mine, range(len(mine)), per, window):
+        xb, yb = torch.from_numpy(xb).to(d.device), torch.from_numpy(yb).to(d.device)
+        err = (gen.forward_normalised(gen.normalise(xb))[0] - gen.normalise_y(yb)) ** 2
+        total += float(err.sum(dtype=torch.float64))
+        count += err.numel()
+    total, count = _reduce([total, count], d)
+    gen.train()
+    return total / count if count else float("nan")
+
+
+def _rng_states(d: Dist) -> list:
+    state = torch.get_rng_state()
+    if d.world == 1:
+        return [state]
+    out = [None] * d.world
+    dist.all_gather_object(out, state)
+    return out
+
+
+def train_generator(cfg: TrainConfig) -> dict:
+    """Train one generator on the dataset ``cfg.data`` into the run folder ``cfg.out``; returns a summary."""
+    d = setup_distributed()
+    if cfg.threads:
+        torch.set_num_threads(cfg.threads)
+    elif d.world > 1 and d.device.type == "cpu":
+        torch.set_num_threads(max(1, (os.cpu_count() or 1) // int(os.environ.get("LOCAL_WORLD_SIZE", d.world))))
+    out = Path(cfg.out)
+    data = D.open_dataset(cfg.data)
+    clips = data.clips
+    train_ids, val_ids = D.split_clips(clips, cfg.val_fraction)
+    window = cfg.window if cfg.model == "lstm" else 0
+
+    def samples_for(ids, epoch=0):
+        return D.window_starts(clips, ids, window, epoch) if window else D.clip_rows(clips, ids)
+
+    train_rows = D.clip_rows(clips, train_ids)
+    val_samples = samples_for(val_ids)
+    n_train = len(D.subset(samples_for(train_ids), cfg.seed, cfg.max_samples, cfg.subset))
+    if n_train == 0:
+        raise D.DataError(f"{cfg.data}: no training samples")
+
+    # Normalisation from the training clips (rank 0 computes, the others receive it).
+    stats = None
+    if d.main:
+        stats = (*D.moments(data.X, train_rows), *D.moments(data.Y, train_rows))
+    if d.world > 1:
+        box = [stats]
+        dist.broadcast_object_list(box, src=0)
+        stats = box[0]
+
+    torch.manual_seed(cfg.seed)
+    gen = Generator(cfg.model, net_config(cfg), *stats).to(d.device)
+    gen.train()
+    model = _Normalised(gen)
+    if d.world > 1:
+        model = torch.nn.parallel.DistributedDataParallel(model, device_ids=[d.local_rank] if d.device.type == "cuda" else None)
+    opt = make_optimizer(gen.net.parameters(), cfg.lr, cfg.weight_decay)
+    sched = torch.optim.lr_scheduler.CosineAnnealingWarmRestarts(opt, T_0=cfg.restart_period, T_mult=cfg.restart_mult)
+    torch.manual_seed(cfg.seed * 1000 + d.rank + 1)  # dropout stream, one per rank
+
+    start, best, history = 0, math.inf, []
+    if cfg.resume and (out / "last.pt").exists():
+        ck = torch.load(out / "last.pt", map_location="cpu", weights_only=False)
+        gen.load_state_dict(ck["model"])
+        opt.load_state_dict(ck["optimizer"])
+        sched.load_state_dict(ck["scheduler"])
+        start, best, history = ck["epoch"], ck["best_val"], ck["history"]
+        states = ck["rng"]
+        if len(states) == d.world:
+            torch.set_rng_state(states[d.rank])
+        if d.main:
+            print(f"resuming {out} at epoch {start}/{cfg.epochs} (best val {best:.5f})")
+    elif d.main:
+        out.mkdir(parents=True, exist_ok=True)
+        (out / "config.json").write_text(json.dumps(asdict(cfg), indent=1))
+
+    per_rank = max(1, cfg.batch // d.world // max(1, window))
+    dataset_info = {"path": str(Path(cfg.data).resolve()), "fps": data.fps, "summary": data.meta.get("summary"),
+                    "train_clips": len(train_ids), "val_clips": [clips[i]["name"] for i in val_ids],
+                    "train_rows": int(len(train_rows)), "val_fraction": cfg.val_fraction}
+    if d.main:
+        print(f"{cfg.model}: {gen.sizes()['parameters']:,} parameters, {n_train:,} training {'windows' if window else 'rows'} "
+              f"from {len(train_ids)} clips, {len(val_samples):,} validation from {len(val_ids)} clips, "
+              f"{d.world} process(es) on {d.device}, {torch.get_num_threads()} threads each")
+    t_run = time.perf_counter()
+    for epoch in range(start, cfg.epochs):
+        t0 = time.perf_counter()
+        samples = D.subset(samples_for(train_ids, epoch), cfg.seed, cfg.max_samples, cfg.subset)
+        sampler = DistributedSampler(range(len(samples)), num_replicas=d.world, rank=d.rank, shuffle=True, seed=cfg.seed)
+        sampler.set_epoch(epoch)
+        order = list(sampler)
+        steps = math.ceil(len(order) / per_rank)
+        bar = None
+        if d.main and cfg.progress:
+            from tqdm import tqdm
+            bar = tqdm(total=steps, desc=f"epoch {epoch + 1}/{cfg.epochs}", unit="step", dynamic_ncols=True, leave=True)
+        run_loss, sum_loss = None, 0.0
+        for i, (xb, yb) in enumerate(D.batches(data, samples, order, per_rank, window)):
+            xb, yb = torch.from_numpy(xb).to(d.device), torch.from_numpy(yb).to(d.device)
+            yn = model(gen.normalise(xb))[0]
+            loss = torch.mean((yn - gen.normalise_y(yb)) ** 2)
+            opt.zero_grad(set_to_none=True)
+            loss.backward()
+            opt.step()
+            sched.step(epoch + (i + 1) / steps)
+            li = float(loss.detach())
+            sum_loss += li
+            run_loss = li if run_loss is None else 0.98 * run_loss + 0.02 * li
+            if bar is not None:
+                bar.update(1)
+                done = (epoch - start) + (i + 1) / steps
+                eta = (time.perf_counter() - t_run) / done * (cfg.epochs - start - done)
+                bar.set_postfix_str(f"loss {run_loss:.4f} lr {sched.get_last_lr()[0]:.2e} total ETA {eta / 60:.1f} min", refresh=False)
+        if bar is not None:
+            bar.close()
+        train_loss = _reduce([sum_loss, float(steps)], d)
+        train_loss = train_loss[0] / max(1.0, train_loss[1])
+        val = validate(gen, data, val_samples, window, d) if len(val_samples) else train_loss
+        rng = _rng_states(d)
+        improved = val < best
+        best = min(best, val)
+        rec = {"epoch": epoch + 1, "train_loss": train_loss, "val_loss": val, "lr": sched.get_last_lr()[0],
+               "seconds": time.perf_counter() - t0}
+        history.append(rec)
+        if d.main:
+            extra = {"epoch": epoch + 1, "val_loss": val, "train": asdict(cfg), "dataset": dataset_info, "version": fightdemo.__version__}
+            if improved:
+                atomic_save(generator_state(gen, **extra), out / "best.pt")
+            atomic_save({**generator_state(gen, **extra), "optimizer": opt.state_dict(), "scheduler": sched.state_dict(),
+                         "rng": rng, "best_val": best, "history": history}, out / "last.pt")
+            with open(out / "log.jsonl", "a") as f:
+                f.write(json.dumps(rec) + "\n")
+            print(f"epoch {epoch + 1}: train {train_loss:.5f} val {val:.5f}{' (best)' if improved else ''}", flush=True)
+    if d.world > 1:
+        dist.barrier()
+    return {"out": str(out), "best_val": best, "epochs": cfg.epochs, "history": history, "rank": d.rank}

@@ -1,0 +1,171 @@
+"""Vectorised quaternion math on numpy arrays, (..., 4) in (w, x, y, z) order.
+
+Rotations act on column vectors: ``rotate(q, v)`` is ``R(q) @ v``; ``mul(a, b)``
+applies ``b`` first, then ``a``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+_AXES = {"X": 0, "Y": 1, "Z": 2}
+
+
+def identity(shape: tuple[int, ...] = ()) -> np.ndarray:
+    q = np.zeros(shape + (4,))
+    q[..., 0] = 1.0
+    return q
+
+
+def normalize(q: np.ndarray, eps: float = 1e-12) -> np.ndarray:
+    return q / np.maximum(np.linalg.norm(q, axis=-1, keepdims=True), eps)
+
+
+def mul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    aw, ax, ay, az = np.moveaxis(a, -1, 0)
+    bw, bx, by, bz = np.moveaxis(b, -1, 0)
+    return np.stack(
+        [
+            aw * bw - ax * bx - ay * by - az * bz,
+            aw * bx + ax * bw + ay * bz - az * by,
+            aw * by - ax * bz + ay * bw + az * bx,
+            aw * bz + ax * by - ay * bx + az * bw,
+        ],
+        axis=-1,
+    )
+
+
+def inv(q: np.ndarray) -> np.ndarray:
+    """Inverse of a unit quaternion (its conjugate)."""
+    return q * np.array([1.0, -1.0, -1.0, -1.0])
+
+
+def rotate(q: np.ndarray, v: np.ndarray) -> np.ndarray:
+    w = q[..., :1]
+    u = q[..., 1:]
+    t = 2.0 * np.cross(u, v)
+    return v + w * t + np.cross(u, t)
+
+
+def from_axis_angle(axis: np.ndarray, angle: np.ndarray) -> np.ndarray:
+    axis = np.asarray(axis, dtype=float)
+    angle = np.asarray(angle, dtype=float)[..., None]
+    axis = axis / np.maximum(np.linalg.norm(axis, axis=-1, keepdims=True), 1e-12)
+    return np.concatenate([np.cos(angle / 2), axis * np.sin(angle / 2)], axis=-1)
+
+
+def from_euler(angles_deg: np.ndarray, order: str) -> np.ndarray:
+    """Intrinsic Euler angles as BVH writes them: channel order ``order`` (e.g. "ZXY").
+
+    The rotation is R = R_order[0] @ R_order[1] @ R_order[2], angles in degrees.
+    """
+    angles = np.radians(np.asarray(angles_deg, dtype=float))
+    q = identity(angles.shape[:-1])
+    for k, axis_name in enumerate(order):
+        axis = np.zeros(3)
+        axis[_AXES[axis_name]] = 1.0
+        q = mul(q, from_axis_angle(axis, angles[..., k]))
+    return q
+
+
+def to_euler(q: np.ndarray, order: str) -> np.ndarray:
+    """Inverse of :func:`from_euler` (degrees), for any of the six Tait-Bryan orders."""
+    m = to_matrix(q)
+    i, j, k = (_AXES[c] for c in order)
+    sign = 1.0 if (j - i) % 3 == 1 else -1.0
+    # R = Ri(a) Rj(b) Rk(c): m[i,k] = sign*sin(b)
+    b = np.arcsin(np.clip(sign * m[..., i, k], -1.0, 1.0))
+    a = np.arctan2(-sign * m[..., j, k], m[..., k, k])
+    c = np.arctan2(-sign * m[..., i, j], m[..., i, i])
+    return np.degrees(np.stack([a, b, c], axis=-1))
+
+
+def to_matrix(q: np.ndarray) -> np.ndarray:
+    w, x, y, z = np.moveaxis(q, -1, 0)
+    return np.stack(
+        [
+            np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)], -1),
+            np.stack([2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)], -1),
+            np.stack([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)], -1),
+        ],
+        axis=-2,
+    )
+
+
+def from_matrix(m: np.ndarray) -> np.ndarray:
+    """Rotation matrix to unit quaternion (Shepperd's method, vectorised)."""
+    m = np.asarray(m, dtype=float)
+    tr = m[..., 0, 0] + m[..., 1, 1] + m[..., 2, 2]
+    cands = np.stack(
+        [
+            np.stack([1 + tr, m[..., 2, 1] - m[..., 1, 2], m[..., 0, 2] - m[..., 2, 0], m[..., 1, 0] - m[..., 0, 1]], -1),
+            np.stack([m[..., 2, 1] - m[..., 1, 2], 1 + 2 * m[..., 0, 0] - tr, m[..., 0, 1] + m[..., 1, 0], m[..., 0, 2] + m[..., 2, 0]], -1),
+            np.stack([m[..., 0, 2] - m[..., 2, 0], m[..., 0, 1] + m[..., 1, 0], 1 + 2 * m[..., 1, 1] - tr, m[..., 1, 2] + m[..., 2, 1]], -1),
+            np.stack([m[..., 1, 0] - m[..., 0, 1], m[..., 0, 2] + m[..., 2, 0], m[..., 1, 2] + m[..., 2, 1], 1 + 2 * m[..., 2, 2] - tr], -1),
+        ],
+        axis=-2,
+    )
+    diag = np.stack([tr, m[..., 0, 0], m[..., 1, 1], m[..., 2, 2]], -1)
+    best = np.argmax(diag, axis=-1)
+    q = np.take_along_axis(cands, best[..., None, None], axis=-2)[..., 0, :]
+    q = normalize(q)
+    return q * np.where(q[..., :1] < 0, -1.0, 1.0)
+
+
+def from_frame(primary: np.ndarray, secondary: np.ndarray, rest_primary: np.ndarray, rest_secondary: np.ndarray) -> np.ndarray:
+    """Rotation taking the rest frame (rest_primary, rest_secondary) onto (primary, secondary).
+
+    The primary axis is matched exactly; the secondary is made orthogonal to it first.
+    """
+
+    def basis(p, s):
+        p = p / np.maximum(np.linalg.norm(p, axis=-1, keepdims=True), 1e-12)
+        s = s - p * np.sum(s * p, axis=-1, keepdims=True)
+        s = s / np.maximum(np.linalg.norm(s, axis=-1, keepdims=True), 1e-12)
+        return np.stack([p, s, np.cross(p, s)], axis=-1)
+
+    posed = basis(primary, secondary)
+    rest = basis(np.broadcast_to(rest_primary, np.shape(primary)), np.broadcast_to(rest_secondary, np.shape(primary)))
+    return from_matrix(posed @ np.swapaxes(rest, -1, -2))
+
+
+def slerp(a: np.ndarray, b: np.ndarray, t: np.ndarray | float) -> np.ndarray:
+    """Shortest-path spherical interpolation, t broadcast against a[..., 0]."""
+    t = np.asarray(t, dtype=float)[..., None] if np.ndim(t) else np.asarray(t, dtype=float)
+    d = np.sum(a * b, axis=-1, keepdims=True)
+    b = np.where(d < 0, -b, b)
+    d = np.abs(d)
+    theta = np.arccos(np.clip(d, -1.0, 1.0))
+    sin = np.sin(theta)
+    small = sin < 1e-6
+    safe = np.where(small, 1.0, sin)
+    wa = np.where(small, 1.0 - t, np.sin((1.0 - t) * theta) / safe)
+    wb = np.where(small, t, np.sin(t * theta) / safe)
+    return normalize(wa * a + wb * b)
+
+
+def average(q: np.ndarray, weights: np.ndarray | None = None) -> np.ndarray:
+    """Weighted mean rotation of q (N, 4): sign-aligned sum, renormalised (rotations close together)."""
+    ref = q[np.argmax(weights)] if weights is not None else q[0]
+    aligned = np.where((q @ ref)[:, None] < 0, -q, q)
+    w = np.ones(len(q)) if weights is None else weights
+    return normalize(np.sum(aligned * w[:, None], axis=0))
+
+
+def unroll(q: np.ndarray, axis: int = 0) -> np.ndarray:
+    """Flip signs along a time axis so consecutive quaternions lie in the same hemisphere."""
+    q = np.moveaxis(q.copy(), axis, 0)
+    dots = np.sum(q[1:] * q[:-1], axis=-1)
+    flips = np.cumprod(np.where(dots < 0, -1.0, 1.0), axis=0)
+    q[1:] *= flips[..., None]
+    return np.moveaxis(q, 0, axis)
+
+
+def yaw(q: np.ndarray) -> np.ndarray:
+    """Heading angle (radians) of the rotated +Z axis in the XZ plane, 0 along +Z, positive towards +X."""
+    f = rotate(q, np.array([0.0, 0.0, 1.0]))
+    return np.arctan2(f[..., 0], f[..., 2])
+
+
+def from_yaw(angle: np.ndarray) -> np.ndarray:
+    return from_axis_angle(np.array([0.0, 1.0, 0.0]), angle)
