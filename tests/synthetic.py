@@ -96,6 +96,8 @@ def layout_bvh(m: Motion, joints: list[tuple[str, str | None, str | None]], bone
         if c:
             return rest_can[J[c]]
         k = names.index(n)
+        if parents[k] < 0:  # an unmapped root (Bandai's joint_Root) sits where its child starts
+            return canon_point(names[next(i for i, p in enumerate(parents) if p == k)])
         parent = canon_point(names[parents[k]])
         kids = [i for i, p in enumerate(parents) if p == k and (canon_of.get(names[i]) or has_mapped_below(i))]
         if kids:  # an intermediate joint: a tenth of the way to its mapped child
@@ -110,7 +112,9 @@ def layout_bvh(m: Motion, joints: list[tuple[str, str | None, str | None]], bone
         kids = [i for i, p in enumerate(parents) if p == k]
         owner = canon_of.get(n) or next(
             (canon_of[names[q]] for q in [parents[k]] if q >= 0 and canon_of.get(names[q])), None) or "Hips"
-        d_can = canon_point(names[kids[0]]) - canon_point(n) if kids else np.array([0.0, 1.0, 0.0])
+        d_can = canon_point(names[kids[0]]) - canon_point(n) if kids else np.zeros(3)
+        if np.linalg.norm(d_can) < 1e-9:
+            d_can = np.array([0.0, 1.0, 0.0])
         if bone_axis is None:
             frames[n] = quat.from_axis_angle(d_can, twist)
         else:

@@ -203,7 +203,8 @@ def _parse_motion(path: Path, bvh: Bvh, body: str, first_line: int) -> None:
         except ValueError as e:
             if isinstance(e, BvhError):
                 raise
-            raise BvhError(path, f"bad header value {s[:40]!r}", line=first_line + k - 1) from None
+            what = "truncated: no value in" if not value.strip() else "bad header value"
+            raise BvhError(path, f"{what} {s[:40]!r}", line=first_line + k - 1) from None
     if n_frames is None or frame_time is None:
         raise BvhError(path, "truncated: missing Frames or Frame Time", line=first_line + k)
     if not (frame_time > 0 and math.isfinite(frame_time)):
