@@ -34,7 +34,8 @@ def _cmd_import(args: argparse.Namespace) -> int:
 def _cmd_build(args: argparse.Namespace) -> int:
     from fightdemo.dataset import build_dataset, dataset_stats
 
-    build_dataset(args.clips, args.out, mirrored=not args.no_mirror, sources=args.source, progress=not args.quiet)
+    build_dataset(args.clips, args.out, mirrored=not args.no_mirror, sources=args.source, progress=not args.quiet,
+                  network=args.network, labels=args.labels)
     print(dataset_stats(args.out))
     return 0
 
@@ -77,14 +78,21 @@ def build_parser() -> argparse.ArgumentParser:
     imp.add_argument("--quiet", action="store_true", help="no progress bar")
     imp.set_defaults(func=_cmd_import)
 
-    build = dsub.add_parser("build", help="write the generator's training dataset from a clip library",
+    build = dsub.add_parser("build", help="write a network's training dataset from a clip library",
                             description="Compute the generator's inputs (control series, pose, gating) and targets "
                                         "(next pose, contacts, root update) for every frame, with mirrored copies, "
-                                        "into memory-mappable .npy files and meta.json.")
+                                        "into memory-mappable .npy files and meta.json; or, with --network locomotion, "
+                                        "the locomotion module's (root trajectory, key-joint state, foot phases -> "
+                                        "future control series and phase update).")
     build.add_argument("--clips", required=True, help="clip library made by 'fightdemo data import'")
     build.add_argument("--out", required=True, help="dataset folder to write")
     build.add_argument("--no-mirror", action="store_true", help="skip the mirrored (left/right swapped) copies")
     build.add_argument("--source", nargs="*", help="only clips of these sources (bandai, reallusion, deepmimic, ...)")
+    build.add_argument("--network", default="generator", choices=["generator", "locomotion"],
+                       help="whose training pairs: the motion generator's (all clips) or the locomotion module's "
+                            "(walk, run, turn and idle clips, with the feet's local motion phases) (default: generator)")
+    build.add_argument("--labels", nargs="*", help="only clips with these labels (default: all for the generator, "
+                                                   "walk run turn idle for locomotion)")
     build.add_argument("--quiet", action="store_true", help="no progress bar")
     build.set_defaults(func=_cmd_build)
 

@@ -9,12 +9,16 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
+from fightdemo.control.locomotion_data import LABELS as LOCOMOTION_LABELS
+from fightdemo.control.locomotion_data import locomotion_pairs
 from fightdemo.features import generator_pairs, mirror
-from fightdemo.layout import FPS, GENERATOR_INPUT, GENERATOR_OUTPUT, Layout
+from fightdemo.layout import FPS, NETWORKS, Layout
 from fightdemo.mocap.library import load_motion, read_index
 from fightdemo.mocap.motion import Motion
 
 META = "meta.json"
+PAIRS = {"generator": generator_pairs, "locomotion": locomotion_pairs}
+DEFAULT_LABELS = {"generator": None, "locomotion": LOCOMOTION_LABELS}
 
 
 def _summary(clips: list[dict], labels: list[str], seconds: float) -> dict:
@@ -37,25 +41,34 @@ def _summary(clips: list[dict], labels: list[str], seconds: float) -> dict:
 
 
 def build_dataset(library: str | Path, out: str | Path, mirrored: bool = True, sources: list[str] | None = None,
-                  progress: bool = True) -> dict:
-    """Write X.npy, Y.npy, clip/frame/label/mirrored.npy, norm.npz and meta.json to ``out``; returns meta."""
+                  progress: bool = True, network: str = "generator", labels: list[str] | None = None) -> dict:
+    """Write X.npy, Y.npy, clip/frame/label/mirrored.npy, norm.npz and meta.json to ``out``; returns meta.
+
+    ``network`` picks the training pairs (the generator's, or the locomotion module's); ``labels``
+    keeps only clips with these labels (default: all for the generator, locomotion labels otherwise).
+    """
     t0 = time.time()
-    entries = [e for e in read_index(library) if not sources or e["source"] in sources]
+    if network not in PAIRS:
+        raise ValueError(f"unknown network {network!r} (known: {', '.join(PAIRS)})")
+    net, pairs = NETWORKS[network], PAIRS[network]
+    keep = labels or DEFAULT_LABELS[network]
+    entries = [e for e in read_index(library) if (not sources or e["source"] in sources) and (not keep or e.get("label") in keep)]
     entries = [e for e in entries if e["frames"] >= 2]
     if not entries:
-        raise ValueError(f"{library}: no clips to build from" + (f" for sources {sources}" if sources else ""))
+        raise ValueError(f"{library}: no clips to build from" + (f" for sources {sources}" if sources else "")
+                         + (f" with labels {list(keep)}" if keep else ""))
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     copies = 2 if mirrored else 1
     n = sum(e["frames"] - 1 for e in entries) * copies
-    x = np.lib.format.open_memmap(out / "X.npy", mode="w+", dtype=np.float32, shape=(n, GENERATOR_INPUT.size))
-    y = np.lib.format.open_memmap(out / "Y.npy", mode="w+", dtype=np.float32, shape=(n, GENERATOR_OUTPUT.size))
+    x = np.lib.format.open_memmap(out / "X.npy", mode="w+", dtype=np.float32, shape=(n, net.input.size))
+    y = np.lib.format.open_memmap(out / "Y.npy", mode="w+", dtype=np.float32, shape=(n, net.output.size))
     clip_ids = np.zeros(n, np.int32)
     frame_ids = np.zeros(n, np.int32)
     label_ids = np.zeros(n, np.int16)
     mirror_flags = np.zeros(n, np.uint8)
     labels = sorted({e.get("label", "other") for e in entries})
-    sums = {k: np.zeros(s) for k, s in (("x", GENERATOR_INPUT.size), ("y", GENERATOR_OUTPUT.size))}
+    sums = {k: np.zeros(s) for k, s in (("x", net.input.size), ("y", net.output.size))}
     sq = {k: np.zeros_like(v) for k, v in sums.items()}
     clips: list[dict] = []
     row = 0
@@ -63,7 +76,7 @@ def build_dataset(library: str | Path, out: str | Path, mirrored: bool = True, s
         base = load_motion(library, e)
         variants: list[tuple[Motion, bool]] = [(base, False)] + ([(mirror(base), True)] if mirrored else [])
         for motion, is_mirror in variants:
-            xi, yi = generator_pairs(motion)
+            xi, yi = pairs(motion)
             k = len(xi)
             sl = slice(row, row + k)
             x[sl], y[sl] = xi, yi
@@ -84,7 +97,7 @@ def build_dataset(library: str | Path, out: str | Path, mirrored: bool = True, s
     mean = {k: sums[k] / n for k in sums}
     std = {k: np.sqrt(np.maximum(sq[k] / n - mean[k] ** 2, 0.0)) for k in sums}
     np.savez(out / "norm.npz", x_mean=mean["x"], x_std=std["x"], y_mean=mean["y"], y_std=std["y"])
-    meta = {"version": 1, "fps": FPS, "layouts": {"input": GENERATOR_INPUT.to_json(), "output": GENERATOR_OUTPUT.to_json()},
+    meta = {"version": 1, "network": network, "fps": FPS, "layouts": {"input": net.input.to_json(), "output": net.output.to_json()},
             "labels": labels, "clips": clips, "library": str(library), "summary": _summary(clips, labels, time.time() - t0)}
     (out / META).write_text(json.dumps(meta, indent=1))
     return meta

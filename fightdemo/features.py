@@ -144,11 +144,12 @@ def _to_root(rot_inv: np.ndarray, origin: np.ndarray, p: np.ndarray | None = Non
     return quat.rotate(rot_inv, d)
 
 
-def control_series(f: Frames, at: np.ndarray, space: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def control_series(f: Frames, at: np.ndarray, space: np.ndarray, key_index: np.ndarray = KEY_INDEX) -> tuple[np.ndarray, np.ndarray]:
     """Control series sampled around frames ``at`` (N,) in the root spaces of frames ``space`` (N,).
 
     Returns the root channel (N, 13, 8) and key-joint channels (N, 13, 11, 12); samples past the
-    clip's ends hold the first/last frame.
+    clip's ends hold the first/last frame. ``key_index`` picks the key joints out of ``f``'s joints
+    (all 21 by default; pass ``arange(11)`` for frames that hold only the key joints).
     """
     s = np.clip(at[:, None] + OFFSETS[None], 0, f.frames - 1)  # (N, 13)
     inv = quat.inv(f.root.rot[space])[:, None]  # (N, 1, 4)
@@ -160,7 +161,7 @@ def control_series(f: Frames, at: np.ndarray, space: np.ndarray) -> tuple[np.nda
     root[..., 6] = f.length[s] - f.length[space][:, None]
     yaw = f.root.yaw
     root[..., 7] = yaw[s] - yaw[space][:, None]
-    k = KEY_INDEX
+    k = key_index
     inv4 = inv[:, :, None]
     keys = np.zeros(s.shape + (len(k), 12))
     keys[..., POS] = _to_root(inv4, origin[:, :, None], p=f.pos[s][:, :, k])

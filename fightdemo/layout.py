@@ -116,7 +116,43 @@ GENERATOR_OUTPUT = Layout.of(
     ("root_update", (3,), ("dx", "dz", "dyaw")),
 )
 
-LAYOUTS = {lay.name: lay for lay in (GENERATOR_INPUT, GENERATOR_OUTPUT)}
+PHASE_FEET = ("Foot_L", "Foot_R")
+PHASE_FIELDS = ("sin", "cos")
+
+# Locomotion module (paper appendix A.1): root trajectory control, key-joint motion state and the
+# feet's local motion phases (gating input) -> future control series of the next frame + phase update.
+LOCOMOTION_INPUT = Layout.of(
+    "locomotion_input",
+    ("trajectory", (WINDOW_SAMPLES, len(ROOT_FIELDS)), ROOT_FIELDS),
+    ("state", (N_KEYS, len(JOINT_FIELDS)), JOINT_FIELDS),
+    ("phases", (WINDOW_SAMPLES, len(PHASE_FEET), 2), PHASE_FIELDS),
+)
+
+LOCOMOTION_OUTPUT = Layout.of(
+    "locomotion_output",
+    ("control_root", (FUTURE_SAMPLES, len(ROOT_FIELDS)), ROOT_FIELDS),
+    ("control_keys", (FUTURE_SAMPLES, N_KEYS, len(JOINT_FIELDS)), JOINT_FIELDS),
+    ("phases", (FUTURE_SAMPLES, len(PHASE_FEET), 2), PHASE_FIELDS),
+    ("phase_delta", (FUTURE_SAMPLES, len(PHASE_FEET)), PHASE_FEET),
+)
+
+LAYOUTS = {lay.name: lay for lay in (GENERATOR_INPUT, GENERATOR_OUTPUT, LOCOMOTION_INPUT, LOCOMOTION_OUTPUT)}
+
+
+@dataclass(frozen=True)
+class Network:
+    """A trainable network: its input and output layouts and the input part that feeds the gating network."""
+
+    name: str
+    input: Layout
+    output: Layout
+    gating: str
+
+
+NETWORKS = {
+    "generator": Network("generator", GENERATOR_INPUT, GENERATOR_OUTPUT, "gating"),
+    "locomotion": Network("locomotion", LOCOMOTION_INPUT, LOCOMOTION_OUTPUT, "phases"),
+}
 
 
 def layout_mismatch(expected: Layout, found: dict) -> str | None:

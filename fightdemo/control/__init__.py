@@ -1,0 +1,1 @@
+"""Control modules: each produces a future control series for the control interface to layer."""

@@ -1,0 +1,90 @@
+"""Reference clip database: key-joint trajectories of attack, idle, avoidance and reaction clips.
+
+Stored compactly (world-space root and the 11 key joints per frame, float32) in one .npz with a JSON
+index; the future control series of any clip frame is computed on demand in that frame's root space,
+which is the fighter's own root space when the clip drives the fighter.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from fightdemo.features import FUTURE_SAMPLES, PRESENT, Frames, Root, control_series, world_frames
+from fightdemo.mocap.library import load_motion, read_index
+from fightdemo.skeleton import KEY_JOINTS
+
+DEFAULT_LABELS = ("punch", "kick", "slash", "combo", "idle", "dodge", "block", "fall", "getup", "taunt")
+_ARRAYS = ("root_pos", "root_rot", "root_vel", "length", "key_pos", "key_fwd", "key_up", "key_vel", "contacts")
+_KEYS = np.arange(len(KEY_JOINTS))
+
+
+@dataclass
+class ClipDB:
+    clips: list[dict]  # name, label, source, start, frames
+    arrays: dict[str, np.ndarray]
+
+    def find(self, label: str | None = None, name: str | None = None) -> list[int]:
+        """Indices of clips with this label and/or whose name contains ``name`` (case-insensitive)."""
+        return [k for k, c in enumerate(self.clips)
+                if (label is None or c["label"] == label) and (name is None or name.lower() in c["name"].lower())]
+
+    def frames_of(self, k: int) -> Frames:
+        c = self.clips[k]
+        sl = slice(c["start"], c["start"] + c["frames"])
+        a = {n: self.arrays[n][sl].astype(np.float64) for n in _ARRAYS}
+        return Frames(Root(a["root_pos"], a["root_rot"]), a["key_pos"], a["key_fwd"], a["key_up"], a["key_vel"],
+                      a["root_vel"], a["length"], a["contacts"].astype(bool))
+
+    def future(self, k: int, frame: int, frames: Frames | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """Future control series of clip ``k`` at ``frame``: root (7, 8) and keys (7, 11, 12), in that frame's root space."""
+        f = frames or self.frames_of(k)
+        at = np.array([min(max(frame, 0), f.frames - 1)])
+        root, keys = control_series(f, at, at, key_index=_KEYS)
+        return root[0, PRESENT:PRESENT + FUTURE_SAMPLES], keys[0, PRESENT:PRESENT + FUTURE_SAMPLES]
+
+
+def build_clipdb(library: str | Path, labels: tuple[str, ...] = DEFAULT_LABELS) -> ClipDB:
+    from fightdemo.features import KEY_INDEX
+
+    entries = [e for e in read_index(library) if e.get("label") in labels]
+    if not entries:
+        raise ValueError(f"{library}: no clips labelled {', '.join(labels)}")
+    parts: dict[str, list[np.ndarray]] = {n: [] for n in _ARRAYS}
+    clips, start = [], 0
+    for e in entries:
+        f = world_frames(load_motion(library, e))
+        for n, v in (("root_pos", f.root.pos), ("root_rot", f.root.rot), ("root_vel", f.root_vel), ("length", f.length),
+                     ("key_pos", f.pos[:, KEY_INDEX]), ("key_fwd", f.fwd[:, KEY_INDEX]), ("key_up", f.up[:, KEY_INDEX]),
+                     ("key_vel", f.vel[:, KEY_INDEX]), ("contacts", f.contacts)):
+            parts[n].append(np.asarray(v, np.float32))
+        clips.append({"name": e["name"], "label": e["label"], "source": e["source"], "start": start, "frames": f.frames})
+        start += f.frames
+    return ClipDB(clips, {n: np.concatenate(v) for n, v in parts.items()})
+
+
+def save_clipdb(db: ClipDB, path: str | Path) -> None:
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    np.savez_compressed(path, **db.arrays)
+    path.with_suffix(".json").write_text(json.dumps({"version": 1, "key_joints": list(KEY_JOINTS), "clips": db.clips}, indent=1))
+
+
+def load_clipdb(path: str | Path) -> ClipDB:
+    path = Path(path)
+    index = path.with_suffix(".json")
+    try:
+        meta = json.loads(index.read_text())
+        data = np.load(path)
+        arrays = {n: data[n] for n in _ARRAYS}
+    except (OSError, KeyError, ValueError) as e:
+        raise ValueError(f"{path}: not a readable clip database ({e})") from e
+    if tuple(meta.get("key_joints", ())) != KEY_JOINTS:
+        raise ValueError(f"{index}: key joints {meta.get('key_joints')} differ from the code's {list(KEY_JOINTS)}")
+    n = sum(c["frames"] for c in meta["clips"])
+    if any(len(a) != n for a in arrays.values()):
+        raise ValueError(f"{path}: arrays do not hold the {n} frames its index lists")
+    return ClipDB(meta["clips"], arrays)

@@ -1,0 +1,61 @@
+"""Critically damped springs (D. Holden, "Spring-It-On") predicting the future root trajectory from the stick."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+LN2 = 0.69314718056
+
+
+def halflife_to_damping(halflife: float) -> float:
+    return (4.0 * LN2) / (halflife + 1e-5)
+
+
+def velocity_spring(x: np.ndarray, v: np.ndarray, a: np.ndarray, v_goal: np.ndarray, halflife: float, t: np.ndarray
+                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Position, velocity, acceleration at times ``t`` (N,) of a point whose velocity springs towards ``v_goal``.
+
+    x, v, a, v_goal: (3,); returns arrays (N, 3). Exact solution, so any time step is stable.
+    """
+    y = halflife_to_damping(halflife) / 2.0
+    j0 = v - v_goal
+    j1 = a + j0 * y
+    t = np.asarray(t, float)[:, None]
+    e = np.exp(-y * t)
+    pos = e * ((-j1) / (y * y) + (-j0 - j1 * t) / y) + j1 / (y * y) + j0 / y + v_goal * t + x
+    vel = e * (j0 + j1 * t) + v_goal
+    acc = e * (a - j1 * y * t)
+    return pos, vel, acc
+
+
+def angle_spring(angle: float, rate: float, goal: float, halflife: float, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Angle and angular rate at times ``t`` of an angle springing towards ``goal`` (the shortest way round)."""
+    goal = angle + float(np.angle(np.exp(1j * (goal - angle))))
+    y = halflife_to_damping(halflife) / 2.0
+    j0 = angle - goal
+    j1 = rate + j0 * y
+    t = np.asarray(t, float)
+    e = np.exp(-y * t)
+    return e * (j0 + j1 * t) + goal, e * (rate - j1 * y * t)
+
+
+@dataclass(frozen=True)
+class Speeds:
+    """Root speeds (m/s) measured on the data: median walk and run of the Bandai clips, and their 90th percentile run."""
+
+    walk: float = 1.1
+    run: float = 2.0
+    sprint: float = 3.0
+    turn_zone: float = 0.35  # stick tilt below this turns the character without moving it
+    run_zone: float = 0.75
+
+
+def stick_speed(magnitude: float, sprint: bool, speeds: Speeds = Speeds()) -> float:
+    """Commanded speed: none inside the turn zone, walk, run at full tilt, sprint when the stick is pressed."""
+    if magnitude < speeds.turn_zone:
+        return 0.0
+    if sprint:
+        return speeds.sprint
+    return speeds.walk if magnitude < speeds.run_zone else speeds.run
