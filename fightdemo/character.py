@@ -1,0 +1,250 @@
+"""From the generator's output to a clean character pose (DESIGN.md, runtime loop step 7).
+
+:func:`update` applies the root update, rebuilds the pose by FK from the predicted rotations (bone
+lengths exact) swung towards the predicted positions, locks feet in contact with two-bone IK, and
+clamps feet above the floor. The state is explicit: a :class:`CharacterState` in, a new one out.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from fightdemo import ik, quat
+from fightdemo.features import KEY_INDEX, gating
+from fightdemo.layering import Series, assemble_series, history_in_root_space
+from fightdemo.layout import FPS, FWD, GENERATOR_INPUT, GENERATOR_OUTPUT, POS, PRESENT, UP, VEL, WINDOW_STEP
+from fightdemo.mocap.bvh import Bvh, from_transforms
+from fightdemo.skeleton import CANONICAL, END_OFFSETS, TOE_HEIGHT, hip_height, local_from_global
+
+PARENTS = CANONICAL.parents
+OFFSETS = CANONICAL.offsets
+Z, Y = np.array([0.0, 0.0, 1.0]), np.array([0.0, 1.0, 0.0])
+SIDES = ("L", "R")
+UPPER = np.array([CANONICAL.index(f"UpperLeg_{s}") for s in SIDES])
+LOWER = np.array([CANONICAL.index(f"LowerLeg_{s}") for s in SIDES])
+FOOT = np.array([CANONICAL.index(f"Foot_{s}") for s in SIDES])
+TOES = np.array([CANONICAL.index(f"Toes_{s}") for s in SIDES])
+ANKLE_HEIGHT = TOE_HEIGHT - float(OFFSETS[TOES[0], 1])  # 8 cm: ankle above the floor when the foot is flat
+_CONTACT_FIELDS = GENERATOR_OUTPUT.part("contacts").fields
+FOOT_CONTACTS = np.array([_CONTACT_FIELDS.index(f"Foot_{s}") for s in SIDES])
+_RU = GENERATOR_OUTPUT.part("root_update").fields
+DX, DZ, DYAW = _RU.index("dx"), _RU.index("dz"), _RU.index("dyaw")
+HISTORY_FRAMES = PRESENT * WINDOW_STEP  # frames i-29 .. i: the past samples of C_{i+1} are i-29, i-24, .., i-4
+PAST_SAMPLES = np.arange(PRESENT) * WINDOW_STEP
+
+
+@dataclass
+class FootLock:
+    """Per foot (L, R): world position it is held at, hold weight (1 held .. 0 free), held now, last predicted contact."""
+
+    target: np.ndarray  # (2, 3)
+    weight: np.ndarray  # (2,)
+    locked: np.ndarray  # (2,) bool
+    contact: np.ndarray  # (2,) bool
+
+
+@dataclass
+class History:
+    """World-space samples of the last :data:`HISTORY_FRAMES` frames, oldest first, newest (the current frame) last."""
+
+    root_pos: np.ndarray  # (H, 3)
+    root_yaw: np.ndarray  # (H,) unwrapped radians
+    root_vel: np.ndarray  # (H, 3)
+    length: np.ndarray  # (H,) path length travelled
+    keys: np.ndarray  # (H, 11, 12) world POS / FWD / UP / VEL of the key joints
+
+    def push(self, root_pos: np.ndarray, root_yaw: float, root_vel: np.ndarray, length: float, keys: np.ndarray) -> History:
+        return History(np.concatenate([self.root_pos[1:], root_pos[None]]), np.append(self.root_yaw[1:], root_yaw),
+                       np.concatenate([self.root_vel[1:], root_vel[None]]), np.append(self.length[1:], length),
+                       np.concatenate([self.keys[1:], keys[None]]))
+
+
+@dataclass
+class CharacterState:
+    root_pos: np.ndarray  # (3,) y = 0
+    root_yaw: float  # unwrapped radians, 0 facing +Z
+    rotations: np.ndarray  # (21, 4) global, world space
+    positions: np.ndarray  # (21, 3) world space
+    pose: np.ndarray  # (21, 12) generator-space pose vector fed back as P_i
+    feet: FootLock
+    history: History
+    frame: int = 0
+
+
+# ---------------------------------------------------------------------------------------------- helpers
+
+
+def _heading(yaw: float) -> np.ndarray:
+    return quat.from_yaw(np.asarray(yaw, dtype=float))
+
+
+def world_keys(rotations: np.ndarray, positions: np.ndarray, velocities: np.ndarray) -> np.ndarray:
+    """Key-joint samples (11, 12) in world space: position, forward (+Z) and up (+Y) axes, velocity."""
+    q = rotations[KEY_INDEX]
+    k = np.empty((len(KEY_INDEX), 12))
+    k[:, POS], k[:, FWD], k[:, UP], k[:, VEL] = positions[KEY_INDEX], ik.rotate(q, Z), ik.rotate(q, Y), velocities[KEY_INDEX]
+    return k
+
+
+def pose_vector(rotations: np.ndarray, positions: np.ndarray, velocities: np.ndarray, root_pos: np.ndarray, root_yaw: float) -> np.ndarray:
+    """The generator's pose vector (21, 12) of a world-space pose, in the root space (root_pos, root_yaw)."""
+    inv = quat.inv(_heading(root_yaw))
+    out = np.empty((len(rotations), 12))
+    out[:, POS] = ik.rotate(inv, positions - root_pos)
+    out[:, FWD] = ik.rotate(inv, ik.rotate(rotations, Z))
+    out[:, UP] = ik.rotate(inv, ik.rotate(rotations, Y))
+    out[:, VEL] = ik.rotate(inv, velocities)
+    return out
+
+
+def pose_from_vector(pose: np.ndarray, root_pos: np.ndarray, root_yaw: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """World-space global rotations (Gram-Schmidt of the forward/up axes), positions and velocities, plus the heading."""
+    heading = _heading(root_yaw)
+    pos = ik.rotate(heading, pose[:, POS]) + root_pos
+    rot = quat.from_frame(ik.rotate(heading, pose[:, FWD]), ik.rotate(heading, pose[:, UP]), Z, Y)
+    return rot, pos, ik.rotate(heading, pose[:, VEL]), heading
+
+
+def solve_legs(rotations: np.ndarray, positions: np.ndarray, targets: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Two-bone IK of both legs to foot targets (2, 3), each raised first so the ankle and toe stay above the floor.
+
+    Returns the new global rotations and FK positions; feet keep their global rotations.
+    """
+    rot = rotations.copy()
+    toe_rel = ik.rotate(rot[FOOT], OFFSETS[TOES])
+    t = np.array(targets, dtype=float)
+    t[:, 1] = np.maximum(t[:, 1], np.maximum(ANKLE_HEIGHT, TOE_HEIGHT - toe_rel[:, 1]))
+    qa, qb, _, _ = ik.two_bone_rotations(rot[UPPER], rot[LOWER], positions[UPPER], positions[LOWER], positions[FOOT], t,
+                                         hint=ik.rotate(rot[LOWER], Z))
+    rot[UPPER], rot[LOWER] = qa, qb
+    return rot, ik.fk_global(PARENTS, OFFSETS, rot, positions[0])
+
+
+def foot_targets(lock: FootLock, free: np.ndarray, contact: np.ndarray, *, enabled: bool = True, drift: float = 0.15,
+                 release_step: float = 0.25) -> tuple[FootLock, np.ndarray]:
+    """Advance the foot locks; returns the new locks and the IK targets (2, 3) for the free foot positions ``free``.
+
+    A contact onset holds the foot where it is shown now; the hold ends when the contact ends or the free
+    foot drifts more than ``drift`` from it, then fades by ``release_step`` per frame.
+    """
+    contact = np.asarray(contact, dtype=bool)
+    shown = free + lock.weight[:, None] * (lock.target - free)
+    target, weight, locked = lock.target.copy(), lock.weight.copy(), lock.locked.copy()
+    if enabled:
+        onset = contact & ~lock.contact
+        target[onset] = shown[onset]
+        locked |= onset
+        drifted = np.linalg.norm(free - target, axis=-1) > drift
+        locked &= contact & ~drifted
+        weight = np.where(locked, 1.0, np.maximum(0.0, weight - release_step))
+    else:
+        locked[:] = False
+        weight[:] = 0.0
+    new = FootLock(target, weight, locked, contact)
+    return new, free + weight[:, None] * (target - free)
+
+
+# ---------------------------------------------------------------------------------------------- state
+
+
+def _state(rotations: np.ndarray, positions: np.ndarray, velocities: np.ndarray, root_pos: np.ndarray, root_yaw: float,
+           pose: np.ndarray | None) -> CharacterState:
+    keys = world_keys(rotations, positions, velocities)
+    h = HISTORY_FRAMES
+    history = History(np.tile(root_pos, (h, 1)), np.full(h, float(root_yaw)), np.zeros((h, 3)), np.zeros(h), np.tile(keys, (h, 1, 1)))
+    feet = FootLock(positions[FOOT].copy(), np.zeros(2), np.zeros(2, bool), np.zeros(2, bool))
+    if pose is None:
+        pose = pose_vector(rotations, positions, velocities, root_pos, root_yaw)
+    return CharacterState(np.array(root_pos, dtype=float), float(root_yaw), rotations, positions, np.array(pose, dtype=float), feet, history)
+
+
+def initial_state(pose: np.ndarray | None = None, root_pos: np.ndarray | None = None, root_yaw: float = 0.0) -> CharacterState:
+    """A standing character: the rest pose with the toes on the floor, or a dataset pose vector (21, 12) in root space.
+
+    A pose vector is rebuilt by FK from its rotations (exact bone lengths) and fed back as given.
+    """
+    root_pos = np.zeros(3) if root_pos is None else np.array(root_pos, dtype=float)
+    root_pos[1] = 0.0
+    n = len(PARENTS)
+    if pose is None:
+        rot = np.broadcast_to(_heading(root_yaw), (n, 4)).copy()
+        pos = ik.fk_global(PARENTS, OFFSETS, rot, root_pos + np.array([0.0, hip_height(), 0.0]))
+        return _state(rot, pos, np.zeros((n, 3)), root_pos, root_yaw, None)
+    pose = np.asarray(pose, dtype=float).reshape(n, 12)
+    rot, pred, vel, _ = pose_from_vector(pose, root_pos, root_yaw)
+    return _state(rot, ik.fk_global(PARENTS, OFFSETS, rot, pred[0]), vel, root_pos, root_yaw, pose)
+
+
+def update(state: CharacterState, y: np.ndarray, dt: float = 1.0 / FPS, *, swing: float = 0.5, feedback: str = "predicted",
+           foot_lock: bool = True, drift: float = 0.15, release_frames: float = 4.0, contact_threshold: float = 0.5) -> CharacterState:
+    """One step from the generator's output ``y`` (GENERATOR_OUTPUT vector); returns the new state.
+
+    ``swing``: how far (0..1, by angle) each bone turns from the predicted rotations towards the predicted
+    positions. ``feedback``: "predicted" feeds the network's own pose vector back (what it was trained on),
+    "corrected" the cleaned pose (finite-difference velocities). Foot locks hold while the predicted foot
+    contact exceeds ``contact_threshold``, up to ``drift`` metres, and release over ``release_frames``.
+    """
+    if feedback not in ("predicted", "corrected"):
+        raise ValueError(f"feedback must be 'predicted' or 'corrected', got {feedback!r}")
+    y = np.asarray(y, dtype=float)
+    pred = np.array(GENERATOR_OUTPUT.get(y, "pose"))
+    contact = GENERATOR_OUTPUT.get(y, "contacts")[FOOT_CONTACTS] > contact_threshold
+    ru = GENERATOR_OUTPUT.get(y, "root_update")
+    root_pos = state.root_pos + ik.rotate(_heading(state.root_yaw), np.array([ru[DX], 0.0, ru[DZ]]))
+    root_pos[1] = 0.0
+    root_yaw = state.root_yaw + float(ru[DYAW])
+
+    rot, wpos, _, _ = pose_from_vector(pred, root_pos, root_yaw)
+    rot, pos = ik.swing_towards(PARENTS, OFFSETS, rot, wpos[0], wpos, swing)
+    feet, targets = foot_targets(state.feet, pos[FOOT], contact, enabled=foot_lock, drift=drift,
+                                 release_step=dt * FPS / max(release_frames, 1e-9))
+    rot, pos = solve_legs(rot, pos, targets)
+
+    vel = (pos - state.positions) / dt
+    step = root_pos - state.root_pos
+    history = state.history.push(root_pos, root_yaw, step / dt, state.history.length[-1] + float(np.linalg.norm(step)),
+                                 world_keys(rot, pos, vel))
+    pose = pred if feedback == "predicted" else pose_vector(rot, pos, vel, root_pos, root_yaw)
+    return CharacterState(root_pos, root_yaw, rot, pos, pose, feet, history, state.frame + 1)
+
+
+# ---------------------------------------------------------------------------------------------- generator input
+
+
+def past_control(state: CharacterState) -> tuple[np.ndarray, np.ndarray]:
+    """The 6 past samples of the control series from the history, in the current root space: root (6, 8), keys (6, 11, 12)."""
+    h, s = state.history, PAST_SAMPLES
+    return history_in_root_space(h.root_pos[s], h.root_yaw[s], h.root_vel[s], h.length[s], h.keys[s],
+                                 state.root_pos, state.root_yaw, float(h.length[-1]))
+
+
+def generator_input(state: CharacterState, future: Series) -> np.ndarray:
+    """The generator's input vector (float32): past from the history, present + future from the mixed series, pose, gating."""
+    root, keys = assemble_series(*past_control(state), future)
+    x = GENERATOR_INPUT.empty()
+    GENERATOR_INPUT.set(x, "control_root", root)
+    GENERATOR_INPUT.set(x, "control_keys", keys)
+    GENERATOR_INPUT.set(x, "pose", state.pose)
+    GENERATOR_INPUT.set(x, "gating", gating(keys))
+    return x
+
+
+# ---------------------------------------------------------------------------------------------- export
+
+
+def to_bvh(motion: Sequence[CharacterState] | tuple[np.ndarray, np.ndarray], fps: float = FPS, scale: float = 1.0) -> Bvh:
+    """The motion as a BVH on the canonical skeleton: states, or (global rotations (T, 21, 4), positions (T, 21, 3)).
+
+    ``scale`` multiplies lengths (1: metres, 100: centimetres).
+    """
+    if isinstance(motion, tuple):
+        rot, pos = (np.asarray(a, dtype=float) for a in motion)
+    else:
+        rot = np.stack([s.rotations for s in motion])
+        pos = np.stack([s.positions for s in motion])
+    local = local_from_global(PARENTS, rot)
+    ends = {CANONICAL.index(n): o * scale for n, o in END_OFFSETS.items()}
+    return from_transforms(list(CANONICAL.names), list(PARENTS), OFFSETS * scale, local, pos[:, 0] * scale, fps, end_sites=ends)

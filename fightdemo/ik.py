@@ -1,0 +1,174 @@
+"""Vectorised kinematics helpers on global rotations: FK, swing corrections towards target positions, two-bone IK.
+
+Every function keeps the bone lengths of ``offsets`` exact: positions are always rebuilt from rotations.
+Arrays carry any leading batch shape (..., J, 4|3).
+"""
+
+from __future__ import annotations
+
+from functools import lru_cache
+
+import numpy as np
+
+from fightdemo import quat
+
+
+def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """np.cross for (..., 3), without its per-call overhead (this runs every frame on tiny arrays)."""
+    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
+    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
+    return np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], axis=-1)
+
+
+def rotate(q: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """quat.rotate with the fast :func:`cross`."""
+    w, u = q[..., :1], q[..., 1:]
+    t = 2.0 * cross(u, v)
+    return v + w * t + cross(u, t)
+
+
+def _unit(v: np.ndarray, eps: float = 1e-12) -> tuple[np.ndarray, np.ndarray]:
+    n = np.linalg.norm(v, axis=-1, keepdims=True)
+    return v / np.maximum(n, eps), n[..., 0]
+
+
+def swing_between(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Shortest rotation (..., 4) taking direction a onto direction b; identity where either is zero-length."""
+    a, na = _unit(a)
+    b, nb = _unit(b)
+    d = np.sum(a * b, axis=-1)
+    q = np.concatenate([(1.0 + d)[..., None], cross(a, b)], axis=-1)
+    # opposite directions: half turn about any axis orthogonal to a
+    other = np.where(np.abs(a[..., :1]) < 0.9, np.array([1.0, 0.0, 0.0]), np.array([0.0, 1.0, 0.0]))
+    axis, _ = _unit(cross(a, other))
+    half = np.concatenate([np.zeros(d.shape + (1,)), axis], axis=-1)
+    q = np.where((d < -1.0 + 1e-10)[..., None], half, q)
+    q = np.where(((na < 1e-12) | (nb < 1e-12))[..., None], quat.identity(d.shape), q)
+    return quat.normalize(q)
+
+
+@lru_cache(maxsize=8)
+def _structure(parents: tuple[int, ...]) -> tuple[list[np.ndarray], np.ndarray]:
+    """Joints grouped by depth, and each joint's only child (-1 when it has none or several)."""
+    depth = np.zeros(len(parents), int)
+    for j, p in enumerate(parents):
+        depth[j] = 0 if p < 0 else depth[p] + 1
+    levels = [np.flatnonzero(depth == d) for d in range(depth.max() + 1)]
+    only = np.full(len(parents), -1)
+    for j in range(len(parents)):
+        kids = [c for c, p in enumerate(parents) if p == j]
+        if len(kids) == 1:
+            only[j] = kids[0]
+    return levels, only
+
+
+def _apply(m: np.ndarray, v: np.ndarray) -> np.ndarray:
+    return np.einsum("...ij,...j->...i", m, v)
+
+
+def swing_matrix(a: np.ndarray, b: np.ndarray, weight: float | np.ndarray = 1.0) -> np.ndarray:
+    """Rotation matrices (..., 3, 3) turning direction a ``weight`` of the way (by angle) onto direction b.
+
+    Identity where either is zero-length; a half turn (scaled by weight) about an axis orthogonal to a where they are opposite.
+    """
+    a, _ = _unit(a)
+    b, _ = _unit(b)
+    axis = cross(a, b)
+    k, s = _unit(axis)
+    c = np.sum(a * b, axis=-1)
+    opposite = (s < 1e-9) & (c < 0)
+    if np.any(opposite):
+        other = np.where(np.abs(a[..., :1]) < 0.9, np.array([1.0, 0.0, 0.0]), np.array([0.0, 1.0, 0.0]))
+        k = np.where(opposite[..., None], _unit(cross(a, other))[0], k)
+    theta = np.arctan2(s, c) * weight
+    cos, sin = np.cos(theta)[..., None, None], np.sin(theta)[..., None, None]
+    kx, ky, kz = k[..., 0], k[..., 1], k[..., 2]
+    zero = np.zeros_like(kx)
+    skew = np.stack([np.stack([zero, -kz, ky], -1), np.stack([kz, zero, -kx], -1), np.stack([-ky, kx, zero], -1)], -2)
+    return cos * np.eye(3) + sin * skew + (1.0 - cos) * (k[..., :, None] * k[..., None, :])
+
+
+def fk_global(parents: tuple[int, ...], offsets: np.ndarray, grot: np.ndarray, root_pos: np.ndarray) -> np.ndarray:
+    """Positions (..., J, 3) of joints with global rotations ``grot`` (..., J, 4), joint 0 at ``root_pos``."""
+    levels, _ = _structure(tuple(parents))
+    par = np.asarray(parents)
+    m = quat.to_matrix(grot)
+    pos = np.empty(grot.shape[:-1] + (3,))
+    pos[..., 0, :] = root_pos
+    for lev in levels[1:]:
+        p = par[lev]
+        pos[..., lev, :] = pos[..., p, :] + _apply(m[..., p, :, :], offsets[lev])
+    return pos
+
+
+def swing_towards(parents: tuple[int, ...], offsets: np.ndarray, grot: np.ndarray, root_pos: np.ndarray,
+                  targets: np.ndarray, weight: float = 0.5) -> tuple[np.ndarray, np.ndarray]:
+    """Swing each single-child joint's global rotation so its bone points ``weight`` of the way (by angle) to the child's target.
+
+    Goes root to leaves, each bone from its parent's corrected position: returns the new global rotations
+    and the FK positions (exact bone lengths). Joints with several children (Hips, Chest) and leaves keep
+    their rotations. ``weight`` 0 is plain FK, 1 points every single-child bone exactly at its target.
+    """
+    levels, only = _structure(tuple(parents))
+    par = np.asarray(parents)
+    m = quat.to_matrix(grot)
+    pos = np.empty(grot.shape[:-1] + (3,))
+    pos[..., 0, :] = root_pos
+    swung = []
+    for d, lev in enumerate(levels):
+        js = lev[only[lev] >= 0]
+        if weight != 0.0 and len(js):
+            kids = only[js]
+            cur = _apply(m[..., js, :, :], offsets[kids])
+            m[..., js, :, :] = swing_matrix(cur, targets[..., kids, :] - pos[..., js, :], weight) @ m[..., js, :, :]
+            swung.append(js)
+        if d + 1 < len(levels):
+            nxt = levels[d + 1]
+            p = par[nxt]
+            pos[..., nxt, :] = pos[..., p, :] + _apply(m[..., p, :, :], offsets[nxt])
+    out = np.array(grot, dtype=float)
+    if swung:
+        js = np.concatenate(swung)
+        out[..., js, :] = quat.from_matrix(m[..., js, :, :])
+    return out, pos
+
+
+def two_bone(a: np.ndarray, b: np.ndarray, c: np.ndarray, target: np.ndarray, pole: np.ndarray | None = None,
+             hint: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Analytic two-bone IK: new middle and end positions (b', c') of the chain a-b-c reaching for ``target``.
+
+    Law of cosines; |b'-a| = |b-a| and |c'-b'| = |c-b| exactly. Unreachable targets straighten the chain
+    towards them (or fold it when too close). The bend plane contains the pole direction (default: the
+    middle joint's current offset b - a); where that is parallel to the target line, ``hint`` is used.
+    """
+    l1 = np.linalg.norm(b - a, axis=-1)
+    l2 = np.linalg.norm(c - b, axis=-1)
+    u, d0 = _unit(target - a)
+    u = np.where((d0 < 1e-9)[..., None], _unit(c - a)[0], u)
+    d = np.clip(d0, np.abs(l1 - l2), l1 + l2)
+    pole = b - a if pole is None else pole
+
+    def perp(v):
+        return _unit(v - u * np.sum(v * u, axis=-1, keepdims=True))
+
+    v, nv = perp(pole)
+    if hint is not None:
+        vh, _ = perp(hint)
+        v = np.where((nv < 1e-6)[..., None], vh, v)
+        nv = np.where(nv < 1e-6, np.linalg.norm(vh, axis=-1), nv)
+    any_perp, _ = perp(np.where(np.abs(u[..., :1]) < 0.9, np.array([1.0, 0.0, 0.0]), np.array([0.0, 1.0, 0.0])))
+    v = np.where((nv < 1e-6)[..., None], any_perp, v)
+    cos_a = np.clip((l1**2 + d**2 - l2**2) / np.maximum(2 * l1 * d, 1e-12), -1.0, 1.0)
+    sin_a = np.sqrt(1.0 - cos_a**2)
+    b_new = a + l1[..., None] * (cos_a[..., None] * u + sin_a[..., None] * v)
+    c_new = a + d[..., None] * u
+    return b_new, c_new
+
+
+def two_bone_rotations(qa: np.ndarray, qb: np.ndarray, a: np.ndarray, b: np.ndarray, c: np.ndarray, target: np.ndarray,
+                       pole: np.ndarray | None = None, hint: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`two_bone`, also swinging the global rotations of a and b onto the new bones: (qa', qb', b', c')."""
+    b_new, c_new = two_bone(a, b, c, target, pole, hint)
+    qa_new = quat.normalize(quat.mul(swing_between(b - a, b_new - a), qa))
+    qb_new = quat.normalize(quat.mul(swing_between(c - b, c_new - b_new), qb))
+    return qa_new, qb_new, b_new, c_new

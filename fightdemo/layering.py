@@ -1,0 +1,406 @@
+"""The control interface (paper section 6): override, additive and blend layering of control series.
+
+Every control module outputs a future :class:`Series` (7 samples, 0 .. +1 s) in the fighter's root
+space. :func:`mix` combines them per channel (the root and the 11 key joints): the highest-priority
+owner of a channel wins, composited over the lower owners by its blend weight; additive offsets and
+additive series are added last. :class:`BlendState` and :func:`step_blend` keep the blend ramps
+explicitly; :class:`LayerConfig` holds the animator's layer masks from ``assets/layers.toml``.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import tomllib
+from collections.abc import Iterable, Mapping
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+
+import numpy as np
+
+from fightdemo import quat
+from fightdemo.layout import FPS, FUTURE_SAMPLES, FWD, GENERATOR_INPUT, POS, PRESENT, UP, VEL, WINDOW_SAMPLES
+from fightdemo.skeleton import KEY_JOINTS
+
+DEFAULT_PATH = Path(__file__).resolve().parents[1] / "assets" / "layers.toml"
+
+CHANNELS: tuple[str, ...] = ("root",) + KEY_JOINTS  # channel 0 is the root, channel 1 + k is key joint k
+GROUPS: dict[str, tuple[str, ...]] = {
+    "all": CHANNELS,
+    "root": ("root",),
+    "spine": ("Hips", "Chest", "Head"),
+    "arm_l": ("LowerArm_L", "Hand_L"),
+    "arm_r": ("LowerArm_R", "Hand_R"),
+    "leg_l": ("LowerLeg_L", "Foot_L"),
+    "leg_r": ("LowerLeg_R", "Foot_R"),
+}
+N_CHANNELS = len(CHANNELS)
+MODES = ("override", "additive")
+
+_ROOT_FIELDS = GENERATOR_INPUT.part("control_root").fields
+_RF = {f: i for i, f in enumerate(_ROOT_FIELDS)}
+R_POS = np.array([_RF["px"], _RF["pz"]])
+R_DIR = np.array([_RF["dx"], _RF["dz"]])
+R_VEL = np.array([_RF["vx"], _RF["vz"]])
+R_LEN, R_ANG = _RF["length"], _RF["angle"]
+_Z, _Y = np.array([0.0, 0.0, 1.0]), np.array([0.0, 1.0, 0.0])
+
+
+# ---------------------------------------------------------------------------------------------- series
+
+
+@dataclass
+class Series:
+    """Future control series of one fighter in its current root space: root (7, 8), keys (7, 11, 12)."""
+
+    root: np.ndarray
+    keys: np.ndarray
+
+    def __post_init__(self):
+        self.root = np.asarray(self.root, dtype=float)
+        self.keys = np.asarray(self.keys, dtype=float)
+        if self.root.shape != (FUTURE_SAMPLES, len(_ROOT_FIELDS)) or self.keys.shape != (FUTURE_SAMPLES, len(KEY_JOINTS), 12):
+            raise ValueError(f"Series needs root {(FUTURE_SAMPLES, len(_ROOT_FIELDS))} and keys {(FUTURE_SAMPLES, len(KEY_JOINTS), 12)}, "
+                             f"got {self.root.shape} and {self.keys.shape}")
+
+    @staticmethod
+    def from_control(control_root: np.ndarray, control_keys: np.ndarray) -> Series:
+        """The future part (PRESENT .. PRESENT+7) of a full 13-sample series."""
+        fut = slice(PRESENT, PRESENT + FUTURE_SAMPLES)
+        return Series(np.array(control_root[fut]), np.array(control_keys[fut]))
+
+    def copy(self) -> Series:
+        return Series(self.root.copy(), self.keys.copy())
+
+
+def orthonormalize(fwd: np.ndarray, up: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Gram-Schmidt: unit forward, and up made orthogonal to it and unit."""
+    f = fwd / np.maximum(np.linalg.norm(fwd, axis=-1, keepdims=True), 1e-12)
+    u = up - f * np.sum(up * f, axis=-1, keepdims=True)
+    return f, u / np.maximum(np.linalg.norm(u, axis=-1, keepdims=True), 1e-12)
+
+
+def _axes_quat(fwd: np.ndarray, up: np.ndarray) -> np.ndarray:
+    """Rotation taking +Z onto fwd and +Y onto up (Gram-Schmidt first): quat.from_frame(fwd, up, Z, Y), cheaper."""
+    f, u = orthonormalize(fwd, up)
+    fx, fy, fz, ux, uy, uz = f[..., 0], f[..., 1], f[..., 2], u[..., 0], u[..., 1], u[..., 2]
+    x = np.stack([uy * fz - uz * fy, uz * fx - ux * fz, ux * fy - uy * fx], axis=-1)  # up x fwd = the rotated +X
+    return quat.from_matrix(np.stack([x, u, f], axis=-1))
+
+
+def _lerp(a: np.ndarray, b: np.ndarray, t: np.ndarray) -> np.ndarray:
+    return a + t * (b - a)
+
+
+def blend_keys(a: np.ndarray, b: np.ndarray, t: np.ndarray | float) -> np.ndarray:
+    """Key-joint samples (..., 12) from a to b by t (broadcast to a[..., 0]): positions and velocities lerp, axes slerp."""
+    t = np.broadcast_to(np.asarray(t, dtype=float), a.shape[:-1])
+    out = np.empty(np.broadcast_shapes(a.shape, b.shape))
+    tt = t[..., None]
+    out[..., POS] = _lerp(a[..., POS], b[..., POS], tt)
+    out[..., VEL] = _lerp(a[..., VEL], b[..., VEL], tt)
+    q = quat.slerp(_axes_quat(a[..., FWD], a[..., UP]), _axes_quat(b[..., FWD], b[..., UP]), t)
+    m = quat.to_matrix(q)
+    out[..., FWD], out[..., UP] = m[..., :, 2], m[..., :, 1]
+    return np.where(tt >= 1.0, b, np.where(tt <= 0.0, a, out))
+
+
+def blend_root(a: np.ndarray, b: np.ndarray, t: np.ndarray | float) -> np.ndarray:
+    """Root samples (..., 8) from a to b by t: positions, velocities, length and angle lerp; the direction by its angle."""
+    t = np.broadcast_to(np.asarray(t, dtype=float), a.shape[:-1])[..., None]
+    out = _lerp(a, b, t)
+    ang_a = np.arctan2(a[..., R_DIR[0]], a[..., R_DIR[1]])
+    ang_b = np.arctan2(b[..., R_DIR[0]], b[..., R_DIR[1]])
+    ang = ang_a + t[..., 0] * (np.mod(ang_b - ang_a + np.pi, 2 * np.pi) - np.pi)
+    out[..., R_DIR[0]], out[..., R_DIR[1]] = np.sin(ang), np.cos(ang)
+    return np.where(t >= 1.0, b, np.where(t <= 0.0, a, out))
+
+
+def deviation(s: Series) -> Series:
+    """A series minus its own mean over the samples: what an additive series layer adds."""
+    return Series(s.root - s.root.mean(axis=0), s.keys - s.keys.mean(axis=0))
+
+
+# ---------------------------------------------------------------------------------------------- mixing
+
+
+@dataclass
+class Layer:
+    """One behaviour's contribution to :func:`mix`.
+
+    ``priorities`` (12,) per channel in :data:`CHANNELS` order, ``-inf`` where the layer does not own it;
+    ``gains`` (12,) scale the additive ``offset`` (3, root space: x, y, z; the root channel takes x, z) and
+    the additive ``delta`` series. ``series`` None makes a purely additive layer.
+    """
+
+    name: str
+    series: Series | None
+    weight: float = 1.0
+    priorities: np.ndarray = field(default_factory=lambda: np.full(N_CHANNELS, -np.inf))
+    offset: np.ndarray | None = None
+    gains: np.ndarray = field(default_factory=lambda: np.zeros(N_CHANNELS))
+    delta: Series | None = None
+
+
+def mix(layers: list[Layer], base: Series | None = None) -> Series:
+    """Combine layers into one series (pure).
+
+    Override + blend: per channel, owners are stacked by ascending priority (ties: list order, later on
+    top); the lowest owner is taken whole, every higher one is blended over the stack by its weight, so a
+    weight-1 owner overrides and a ramping one transitions. Channels nobody owns come from ``base``
+    (an error if it is None). Additive: each layer's ``weight * gains[c] * offset`` is added to the
+    positions of channel c, and ``weight * gains[c] * delta`` to its values (axes re-orthonormalised).
+    """
+    owners = [ly for ly in layers if ly.series is not None]
+    pri = np.array([np.asarray(ly.priorities, dtype=float) for ly in owners]).reshape(len(owners), N_CHANNELS)
+    owned_any = np.any(np.isfinite(pri), axis=0) if owners else np.zeros(N_CHANNELS, bool)
+    if base is None and not owned_any.all():
+        raise ValueError(f"channels {[c for c, o in zip(CHANNELS, owned_any, strict=True) if not o]} are owned by no layer and no base series is given")
+    if owners:
+        roots = np.stack([ly.series.root for ly in owners])  # (L, 7, 8)
+        keys = np.stack([ly.series.keys for ly in owners])  # (L, 7, 11, 12)
+        weights = np.clip(np.array([ly.weight for ly in owners], dtype=float), 0.0, 1.0)
+        order = np.argsort(np.where(np.isfinite(pri), pri, -np.inf), axis=0, kind="stable")  # (L, 12)
+        ch = np.arange(len(KEY_JOINTS))
+        if base is None:  # channel-first keys (11, 7, 12) while mixing
+            acc_root, acc_keys, have = roots[order[0, 0]].copy(), keys[order[0, 1:], :, ch].copy(), np.zeros(N_CHANNELS, bool)
+        else:
+            acc_root, acc_keys, have = base.root.copy(), np.swapaxes(base.keys, 0, 1).copy(), np.ones(N_CHANNELS, bool)
+        for r in range(len(owners)):
+            idx = order[r]
+            owned = np.isfinite(pri[idx, np.arange(N_CHANNELS)])
+            w = np.where(owned, np.where(have, weights[idx], 1.0), 0.0)
+            have |= owned
+            if w[0] >= 1.0:
+                acc_root = roots[idx[0]].copy()
+            elif w[0] > 0.0:
+                acc_root = blend_root(acc_root, roots[idx[0]], w[0])
+            wk = w[1:]
+            full, part = wk >= 1.0, (wk > 0.0) & (wk < 1.0)
+            if full.any():
+                acc_keys[full] = keys[idx[1:][full], :, ch[full]]
+            if part.any():
+                acc_keys[part] = blend_keys(acc_keys[part], keys[idx[1:][part], :, ch[part]], wk[part][:, None])
+        acc_keys = np.swapaxes(acc_keys, 0, 1).copy()
+        out = Series(acc_root, acc_keys)
+    else:
+        out = base.copy()
+    for ly in layers:
+        g = ly.weight * np.asarray(ly.gains, dtype=float)
+        if ly.offset is not None and np.any(g):
+            off = np.asarray(ly.offset, dtype=float)
+            out.root[:, R_POS] += g[0] * off[[0, 2]]
+            out.keys[..., POS] += g[None, 1:, None] * off
+        if ly.delta is not None and np.any(g):
+            if g[0]:
+                out.root += g[0] * ly.delta.root
+                d = np.hypot(out.root[:, R_DIR[0]], out.root[:, R_DIR[1]])[:, None]
+                out.root[:, R_DIR] /= np.maximum(d, 1e-12)
+            sel = np.flatnonzero(g[1:])
+            k = out.keys[:, sel] + g[1:][sel, None] * ly.delta.keys[:, sel]
+            k[..., FWD], k[..., UP] = orthonormalize(k[..., FWD], k[..., UP])
+            out.keys[:, sel] = k
+    return out
+
+
+# ---------------------------------------------------------------------------------------------- config
+
+
+class LayerConfigError(ValueError):
+    """A bad layer config; the message names the file and the key."""
+
+    def __init__(self, path: str | Path, key: str, reason: str):
+        self.path, self.key, self.reason = str(path), key, reason
+        super().__init__(f"{path}: {key}: {reason}" if key else f"{path}: {reason}")
+
+
+@dataclass(frozen=True)
+class BehaviourConfig:
+    """Layer mask of one behaviour: priorities (12,) with -inf where not owned, additive gains (12,), ramps in frames."""
+
+    name: str
+    priorities: np.ndarray
+    gains: np.ndarray
+    blend_in: float
+    blend_out: float
+    mode: str = "override"
+
+
+@dataclass(frozen=True)
+class LayerConfig:
+    behaviours: dict[str, BehaviourConfig]
+    path: str = ""
+    mtime_ns: int = 0
+
+    def behaviour(self, name: str) -> BehaviourConfig:
+        try:
+            return self.behaviours[name]
+        except KeyError:
+            raise LayerConfigError(self.path, name, f"unknown behaviour (the config has {sorted(self.behaviours)})") from None
+
+
+_BEHAVIOUR_KEYS = ("priority", "gains", "blend_in", "blend_out", "mode")
+
+
+def _number(path: Path, key: str, v, minimum: float | None = None) -> float:
+    if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
+        raise LayerConfigError(path, key, f"expected a finite number, got {v!r}")
+    if minimum is not None and v < minimum:
+        raise LayerConfigError(path, key, f"must be >= {minimum}, got {v!r}")
+    return float(v)
+
+
+def _channel_table(path: Path, key: str, table, fill: float) -> np.ndarray:
+    """Per-channel values from {group or channel: value}; 'all' first, then groups, then single channels."""
+    if not isinstance(table, dict):
+        raise LayerConfigError(path, key, f"expected a table of channel groups or channels, got {table!r}")
+    out = np.full(N_CHANNELS, fill)
+
+    def rank(name: str) -> int:
+        return 0 if name == "all" else 1 if name in GROUPS else 2
+
+    for name in sorted(table, key=rank):
+        if name not in GROUPS and name not in CHANNELS:
+            raise LayerConfigError(path, f"{key}.{name}", f"unknown channel group or channel (groups: {list(GROUPS)}; channels: {list(CHANNELS)})")
+        value = _number(path, f"{key}.{name}", table[name])
+        for c in GROUPS.get(name, (name,)):
+            out[CHANNELS.index(c)] = value
+    return out
+
+
+def parse_config(data: dict, path: str | Path = "<memory>", mtime_ns: int = 0) -> LayerConfig:
+    """Validate a parsed TOML document: ``[defaults]`` (blend_in, blend_out) and one table per behaviour."""
+    path = Path(path) if path != "<memory>" else path
+    defaults = data.get("defaults", {})
+    if not isinstance(defaults, dict):
+        raise LayerConfigError(path, "defaults", "expected a table")
+    for k in defaults:
+        if k not in ("blend_in", "blend_out"):
+            raise LayerConfigError(path, f"defaults.{k}", "unknown key (expected blend_in, blend_out)")
+    d_in = _number(path, "defaults.blend_in", defaults.get("blend_in", 6), 0.0)
+    d_out = _number(path, "defaults.blend_out", defaults.get("blend_out", 6), 0.0)
+    behaviours = {}
+    for name, table in data.items():
+        if name == "defaults":
+            continue
+        if not isinstance(table, dict):
+            raise LayerConfigError(path, name, f"expected a behaviour table, got {table!r}")
+        for k in table:
+            if k not in _BEHAVIOUR_KEYS:
+                raise LayerConfigError(path, f"{name}.{k}", f"unknown key (expected one of {list(_BEHAVIOUR_KEYS)})")
+        mode = table.get("mode", "override")
+        if mode not in MODES:
+            raise LayerConfigError(path, f"{name}.mode", f"expected one of {list(MODES)}, got {mode!r}")
+        behaviours[name] = BehaviourConfig(
+            name=name,
+            priorities=_channel_table(path, f"{name}.priority", table.get("priority", {}), -np.inf),
+            gains=_channel_table(path, f"{name}.gains", table.get("gains", {}), 0.0),
+            blend_in=_number(path, f"{name}.blend_in", table.get("blend_in", d_in), 0.0),
+            blend_out=_number(path, f"{name}.blend_out", table.get("blend_out", d_out), 0.0),
+            mode=mode,
+        )
+    return LayerConfig(behaviours, str(path), mtime_ns)
+
+
+def load_config(path: str | Path = DEFAULT_PATH) -> LayerConfig:
+    path = Path(path)
+    try:
+        mtime = os.stat(path).st_mtime_ns
+        data = tomllib.loads(path.read_text())
+    except OSError as e:
+        raise LayerConfigError(path, "", f"cannot read file: {e.strerror or e}") from e
+    except tomllib.TOMLDecodeError as e:
+        raise LayerConfigError(path, "", f"invalid TOML: {e}") from e
+    return parse_config(data, path, mtime)
+
+
+def reload_if_changed(config: LayerConfig) -> LayerConfig:
+    """The config re-read from its file when the file's mtime changed, else the same object.
+
+    A broken edit raises :class:`LayerConfigError`; a running game should catch it, show it and keep the old config.
+    """
+    try:
+        mtime = os.stat(config.path).st_mtime_ns
+    except OSError as e:
+        raise LayerConfigError(config.path, "", f"cannot read file: {e.strerror or e}") from e
+    return config if mtime == config.mtime_ns else load_config(config.path)
+
+
+# ---------------------------------------------------------------------------------------------- blend ramps
+
+
+@dataclass(frozen=True)
+class BlendState:
+    """Blend weight per behaviour still on screen (active, or blending out), in activation order."""
+
+    weights: dict[str, float] = field(default_factory=dict)
+    active: tuple[str, ...] = ()
+
+
+def step_blend(state: BlendState, active: Iterable[str], dt: float, config: LayerConfig) -> BlendState:
+    """Advance the ramps by dt: active behaviours rise to 1 over blend_in frames, the others fall to 0 over blend_out."""
+    active = tuple(dict.fromkeys(active))
+    weights = dict(state.weights)
+    for name in active:
+        weights.setdefault(name, 0.0)
+    out = {}
+    for name, w in weights.items():
+        b = config.behaviour(name)
+        frames = b.blend_in if name in active else b.blend_out
+        step = math.inf if frames <= 0 else dt * FPS / frames
+        w = w + step if name in active else w - step
+        w = 1.0 if w >= 1.0 - 1e-9 else 0.0 if w <= 1e-9 else w
+        if w > 0.0:
+            out[name] = w
+    return replace(state, weights=out, active=active)
+
+
+def make_layer(config: LayerConfig, name: str, series: Series, weight: float = 1.0, offset: np.ndarray | None = None) -> Layer:
+    """A :class:`Layer` with the behaviour's mask from the config; additive-mode behaviours add ``series`` as a delta."""
+    b = config.behaviour(name)
+    if b.mode == "additive":
+        return Layer(name, None, weight, np.full(N_CHANNELS, -np.inf), offset, b.gains.copy(), series)
+    return Layer(name, series, weight, b.priorities.copy(), offset, b.gains.copy())
+
+
+def layers_from_state(state: BlendState, series: Mapping[str, Series], config: LayerConfig,
+                      offsets: Mapping[str, np.ndarray] | None = None) -> list[Layer]:
+    """Layers for every weighted behaviour that has a series this step (a module that produced none is left out)."""
+    offsets = offsets or {}
+    return [make_layer(config, n, series[n], w, offsets.get(n)) for n, w in state.weights.items() if n in series]
+
+
+# ---------------------------------------------------------------------------------------------- full series
+
+
+def history_in_root_space(root_pos: np.ndarray, root_yaw: np.ndarray, root_vel: np.ndarray, length: np.ndarray, keys: np.ndarray,
+                          origin: np.ndarray, yaw: float, length_now: float) -> tuple[np.ndarray, np.ndarray]:
+    """World-space samples (N, ...) into the root space (origin, yaw): root (N, 8) and keys (N, 11, 12).
+
+    ``root_yaw`` unwrapped radians, ``length`` the path length travelled so far; ``keys`` world POS/FWD/UP/VEL.
+    """
+    inv = quat.inv(quat.from_yaw(np.asarray(yaw, dtype=float)))
+    rel = quat.rotate(inv, np.asarray(root_pos, dtype=float) - origin)
+    vel = quat.rotate(inv, np.asarray(root_vel, dtype=float))
+    ang = np.asarray(root_yaw, dtype=float) - yaw
+    root = np.zeros((len(rel), len(_ROOT_FIELDS)))
+    root[:, R_POS] = rel[:, [0, 2]]
+    root[:, R_DIR[0]], root[:, R_DIR[1]] = np.sin(ang), np.cos(ang)
+    root[:, R_VEL] = vel[:, [0, 2]]
+    root[:, R_LEN] = np.asarray(length, dtype=float) - length_now
+    root[:, R_ANG] = ang
+    k = np.empty(np.shape(keys))
+    k[..., POS] = quat.rotate(inv, keys[..., POS] - origin)
+    for part in (FWD, UP, VEL):
+        k[..., part] = quat.rotate(inv, keys[..., part])
+    return root, k
+
+
+def assemble_series(history_root: np.ndarray, history_keys: np.ndarray, future: Series) -> tuple[np.ndarray, np.ndarray]:
+    """The generator's 13-sample control series: past 6 samples (in the current root space) then present + future."""
+    if np.shape(history_root)[0] != PRESENT or np.shape(history_keys)[0] != PRESENT:
+        raise ValueError(f"history needs {PRESENT} past samples, got {np.shape(history_root)} and {np.shape(history_keys)}")
+    root = np.concatenate([history_root, future.root], axis=0)
+    keys = np.concatenate([history_keys, future.keys], axis=0)
+    assert root.shape[0] == WINDOW_SAMPLES
+    return root, keys
