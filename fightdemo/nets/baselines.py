@@ -8,6 +8,8 @@ import torch
 from torch import nn
 from torch.nn import functional as F
 
+from fightdemo.nets.layers import Dropout
+
 
 @dataclass(frozen=True)
 class MLPConfig:
@@ -28,7 +30,7 @@ class MLP(nn.Module):
         self.cfg = cfg
         sizes = (cfg.n_in, cfg.hidden, cfg.hidden, cfg.n_out)
         self.layers = nn.ModuleList([nn.Linear(a, b) for a, b in zip(sizes[:-1], sizes[1:], strict=True)])
-        self.drop = nn.Dropout(cfg.dropout)
+        self.drop = Dropout(cfg.dropout)
 
     def forward(self, x: torch.Tensor) -> tuple[torch.Tensor, None]:
         h = x
@@ -61,7 +63,7 @@ class LSTM(nn.Module):
     def __init__(self, cfg: LSTMConfig):
         super().__init__()
         self.cfg = cfg
-        self.drop = nn.Dropout(cfg.dropout)
+        self.drop = Dropout(cfg.dropout)
         self.lstm = nn.LSTM(cfg.n_in, cfg.hidden, batch_first=True)
         self.out = nn.Linear(cfg.hidden, cfg.n_out)
 

@@ -1,4 +1,8 @@
-"""Reading a generator dataset (what ``fightdemo data build`` writes) for training and evaluation.
+"""Reading a network's dataset (what ``fightdemo data build`` writes) for training and evaluation.
+
+``meta.json`` names the network the rows are for (``"network"``, one of ``fightdemo.layout.NETWORKS``;
+absent means ``"generator"``, as in datasets built before there were several networks) and its
+layouts, which must equal that network's layouts in this code.
 
 X.npy/Y.npy are opened as memmaps; batches are gathered from them by sorted row indices, so a
 dataset larger than RAM trains without ever being loaded whole.
@@ -16,19 +20,30 @@ from pathlib import Path
 
 import numpy as np
 
-from fightdemo.layout import GENERATOR_INPUT, GENERATOR_OUTPUT, layout_mismatch
+from fightdemo.layout import NETWORKS, Network, layout_mismatch
+
+DEFAULT_NETWORK = "generator"  # what a meta.json without "network" is for
 
 
 class DataError(ValueError):
     pass
 
 
+def get_network(name: str) -> Network:
+    """``NETWORKS[name]``, or a :class:`DataError` naming the known networks."""
+    try:
+        return NETWORKS[name]
+    except (KeyError, TypeError):
+        raise DataError(f"unknown network {name!r} (known: {', '.join(NETWORKS)})") from None
+
+
 @dataclass
-class GeneratorData:
+class NetworkData:
     root: Path
     X: np.ndarray  # (N, input size) float32 memmap
     Y: np.ndarray  # (N, output size) float32 memmap
     meta: dict
+    network: Network = NETWORKS[DEFAULT_NETWORK]
 
     @property
     def clips(self) -> list[dict]:
@@ -45,25 +60,41 @@ class GeneratorData:
         raise KeyError(f"no clip named {name!r} in {self.root}")
 
 
-def open_dataset(path: str | Path) -> GeneratorData:
-    """Open X/Y as memmaps and read meta.json; refuse a dataset whose layouts differ from the code's."""
+GeneratorData = NetworkData  # the name from when every dataset was the generator's
+
+
+def dataset_network(meta: dict) -> str:
+    """Name of the network a dataset's meta.json is for (absent: the generator)."""
+    return meta.get("network") or DEFAULT_NETWORK
+
+
+def open_dataset(path: str | Path, network: str | None = None) -> NetworkData:
+    """Open X/Y as memmaps and read meta.json; refuse a dataset whose layouts differ from its network's in this code.
+
+    With ``network``, also refuse a dataset built for another network.
+    """
     root = Path(path)
     for f in ("X.npy", "Y.npy", "meta.json"):
         if not (root / f).exists():
             raise DataError(f"{root}: missing {f} (build the dataset with `fightdemo data build`)")
     meta = json.loads((root / "meta.json").read_text())
-    for key, lay in (("input", GENERATOR_INPUT), ("output", GENERATOR_OUTPUT)):
+    name = dataset_network(meta)
+    if network is not None and name != network:
+        get_network(network)
+        raise DataError(f"{root}: dataset is for the {name} network, not the {network} network")
+    net = get_network(name)
+    for key, lay in (("input", net.input), ("output", net.output)):
         found = meta.get("layouts", {}).get(key)
         if found is None:
             raise DataError(f"{root}/meta.json: no layouts.{key}")
         why = layout_mismatch(lay, found)
         if why:
-            raise DataError(f"{root}: dataset layout differs from the code's ({why}); rebuild the dataset")
+            raise DataError(f"{root}: dataset layout differs from the code's {name} layout ({why}); rebuild the dataset")
     X = np.load(root / "X.npy", mmap_mode="r")
     Y = np.load(root / "Y.npy", mmap_mode="r")
-    if X.shape[0] != Y.shape[0] or X.shape[1] != GENERATOR_INPUT.size or Y.shape[1] != GENERATOR_OUTPUT.size:
-        raise DataError(f"{root}: X {X.shape} / Y {Y.shape} do not match the layouts")
-    return GeneratorData(root, X, Y, meta)
+    if X.shape[0] != Y.shape[0] or X.shape[1] != net.input.size or Y.shape[1] != net.output.size:
+        raise DataError(f"{root}: X {X.shape} / Y {Y.shape} do not match the {name} layouts")
+    return NetworkData(root, X, Y, meta, net)
 
 
 def clip_group(clip: dict) -> str:
@@ -142,7 +173,7 @@ def gather(A: np.ndarray, idx: np.ndarray, window: int = 0) -> np.ndarray:
     return np.asarray(A[idx])
 
 
-def batches(data: GeneratorData, samples: np.ndarray, order: Iterable[int], batch: int, window: int = 0,
+def batches(data: NetworkData, samples: np.ndarray, order: Iterable[int], batch: int, window: int = 0,
             prefetch: int = 2) -> Iterator[tuple[np.ndarray, np.ndarray]]:
     """(X, Y) batches of ``samples[order]`` read on a background thread; each batch is read in sorted row order."""
     order = np.fromiter(order, dtype=np.int64)

@@ -19,7 +19,7 @@ import torch
 
 from fightdemo.layout import GENERATOR_INPUT, GENERATOR_OUTPUT
 from fightdemo.nets import data as D
-from fightdemo.nets.generator import Generator, generator_from_state, load_checkpoint
+from fightdemo.nets.generator import Generator, checkpoint_network, generator_from_state, load_checkpoint
 from fightdemo.skeleton import CANONICAL
 
 CATEGORIES = ("locomotion", "punch", "kick", "other")
@@ -72,7 +72,9 @@ class Rollout:
 
 @torch.no_grad()
 def rollout(gen: Generator, data: D.GeneratorData, clip_ids: list[int], max_frames: int = 0) -> list[Rollout]:
-    """Run ``gen`` autoregressively over each clip (all clips batched, one frame per step)."""
+    """Run the generator ``gen`` autoregressively over each clip (all clips batched, one frame per step)."""
+    if gen.network != "generator" or data.network.name != "generator":
+        raise ValueError(f"rollout needs a generator and a generator dataset (got a {gen.network} model, a {data.network.name} dataset)")
     gen.eval()
     pin, pout = GENERATOR_INPUT.part("pose"), GENERATOR_OUTPUT.part("pose")
     if pin.shape != pout.shape or pin.fields != pout.fields:
@@ -234,8 +236,11 @@ def evaluate_generators(cfg: EvalConfig) -> dict:
     """Roll out every model over the selected clips; write README.md (table), results.json and plots to ``cfg.out``."""
     if cfg.threads:
         torch.set_num_threads(cfg.threads)
-    data = D.open_dataset(cfg.data)
+    data = D.open_dataset(cfg.data, "generator")
     cks = [load_checkpoint(m) for m in cfg.models]
+    for ck in cks:
+        if checkpoint_network(ck) != "generator":
+            raise ValueError(f"{ck['path']} is a {checkpoint_network(ck)} model; `eval generator` evaluates generators only")
     val_fraction = float((cks[0].get("dataset") or {}).get("val_fraction", 0.08))
     ids = select_clips(data, cfg, val_fraction)
     out = Path(cfg.out)

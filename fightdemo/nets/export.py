@@ -1,13 +1,13 @@
-"""Export a trained generator to ONNX (normalisation inside the graph) plus its JSON sidecar.
+"""Export a trained network (generator, locomotion, ...) to ONNX (normalisation inside the graph) plus its JSON sidecar.
 
 The ONNX takes raw inputs ``x`` (batch, input size) and returns raw outputs ``y`` (and ``gating``
 (batch, K) for the MoE; ``h``/``c`` state in and out for the LSTM). The sidecar (same name,
-``.json``) carries what the runtime checks before it runs anything: layouts, sha256, sizes.
+``.json``) carries what the runtime checks before it runs anything: the network's name and
+layouts, sha256, sizes.
 """
 
 from __future__ import annotations
 
-import hashlib
 import json
 import os
 import tempfile
@@ -19,12 +19,12 @@ import torch
 from torch import nn
 
 import fightdemo
-from fightdemo.layout import FPS, FUTURE_SAMPLES, GENERATOR_INPUT, GENERATOR_OUTPUT, PRESENT, WINDOW_SAMPLES, WINDOW_STEP
+from fightdemo.layout import FPS, FUTURE_SAMPLES, NETWORKS, PRESENT, WINDOW_SAMPLES, WINDOW_STEP
 from fightdemo.nets.generator import Generator, generator_from_state, load_checkpoint
+from fightdemo.nets.runtime import SIDECAR_FORMAT, sha256_file, sidecar_path
 from fightdemo.skeleton import CANONICAL
 
 OPSET = 17
-SIDECAR_FORMAT = "fightdemo.generator.onnx/1"
 DATA_LICENCE = (
     "Trained on motion data under non-commercial licences; the model inherits them and is for non-commercial use only. "
     "Bandai Namco Research Motion Dataset: CC BY-NC 4.0 (Bandai Namco Research Inc.). "
@@ -33,18 +33,6 @@ DATA_LICENCE = (
     "(mocap.cs.cmu.edu, NSF EIA-0196217) and the SFU Motion Capture Database (mocap.cs.sfu.ca); "
     "SIE clips (sie_*): CC BY-NC 4.0 (Sony Interactive Entertainment)."
 )
-
-
-def sidecar_path(onnx_path: str | os.PathLike) -> Path:
-    return Path(onnx_path).with_suffix(".json")
-
-
-def sha256_file(path: str | os.PathLike) -> str:
-    h = hashlib.sha256()
-    with open(path, "rb") as f:
-        for block in iter(lambda: f.read(1 << 20), b""):
-            h.update(block)
-    return h.hexdigest()
 
 
 class _Frame(nn.Module):
@@ -79,7 +67,7 @@ def export_onnx(gen: Generator, path: str | os.PathLike, opset: int = OPSET) -> 
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     ins, outs = io_names(gen)
-    x = torch.zeros(2, GENERATOR_INPUT.size)
+    x = torch.zeros(2, NETWORKS[gen.network].input.size)
     if gen.kind == "lstm":
         hs = gen.config["hidden"]
         module, args = _Step(gen), (x, torch.zeros(1, 2, hs), torch.zeros(1, 2, hs))
@@ -87,12 +75,14 @@ def export_onnx(gen: Generator, path: str | os.PathLike, opset: int = OPSET) -> 
     else:
         module, args = _Frame(gen), (x,)
         axes = {n: {0: "batch"} for n in ins + outs}
+    module.eval()  # torch.onnx.export restores the wrapper's mode afterwards, recursively: a new module is in training mode
     fd, tmp = tempfile.mkstemp(prefix=path.name + ".", suffix=".tmp", dir=path.parent)
     os.close(fd)
     try:
         with warnings.catch_warnings(), torch.no_grad():
             warnings.simplefilter("ignore")
             torch.onnx.export(module, args, tmp, input_names=ins, output_names=outs, dynamic_axes=axes, opset_version=opset, dynamo=False)
+        os.chmod(tmp, 0o644)
         os.replace(tmp, path)
     finally:
         Path(tmp).unlink(missing_ok=True)
@@ -103,15 +93,18 @@ def sidecar(gen: Generator, onnx_path: Path, ck: dict | None = None) -> dict:
     ck = ck or {}
     ds = ck.get("dataset") or {}
     ins, outs = io_names(gen)
+    net = NETWORKS[gen.network]
     return {
         "format": SIDECAR_FORMAT,
+        "network": net.name,
         "onnx": onnx_path.name,
         "sha256": sha256_file(onnx_path),
         "opset": OPSET,
         "inputs": ins,
         "outputs": outs,
         "model": gen.sizes(),
-        "layouts": {"input": GENERATOR_INPUT.to_json(), "output": GENERATOR_OUTPUT.to_json()},
+        "layouts": {"input": net.input.to_json(), "output": net.output.to_json()},
+        "gating_input": net.gating if gen.kind == "moe" else None,
         "skeleton": list(CANONICAL.names),
         "fps": int(ds.get("fps", FPS)),
         "window": {"step": WINDOW_STEP, "samples": WINDOW_SAMPLES, "future": FUTURE_SAMPLES, "present": PRESENT},
@@ -127,7 +120,7 @@ def parity(gen: Generator, onnx_path: Path, batch: int = 3, seed: int = 0) -> fl
     import onnxruntime as ort
 
     rng = np.random.default_rng(seed)
-    x = (gen.x_mean.numpy() + gen.x_std.numpy() * rng.standard_normal((batch, GENERATOR_INPUT.size))).astype(np.float32)
+    x = (gen.x_mean.numpy() + gen.x_std.numpy() * rng.standard_normal((batch, gen.x_mean.numel()))).astype(np.float32)
     sess = ort.InferenceSession(str(onnx_path), providers=["CPUExecutionProvider"])
     feeds = {"x": x}
     with torch.no_grad():
@@ -140,8 +133,8 @@ def parity(gen: Generator, onnx_path: Path, batch: int = 3, seed: int = 0) -> fl
     return float(np.abs(sess.run(["y"], feeds)[0] - ref).max())
 
 
-def export_generator(checkpoint: str | os.PathLike, out: str | os.PathLike, check: bool = True) -> dict:
-    """Checkpoint (or run folder) -> ``out`` ONNX + ``out`` with .json sidecar; returns the sidecar."""
+def export_checkpoint(checkpoint: str | os.PathLike, out: str | os.PathLike, check: bool = True) -> dict:
+    """Checkpoint (or run folder) of any network -> ``out`` ONNX + ``out`` with .json sidecar; returns the sidecar."""
     ck = load_checkpoint(checkpoint)
     gen = generator_from_state(ck)
     out = export_onnx(gen, out)
@@ -152,3 +145,6 @@ def export_generator(checkpoint: str | os.PathLike, out: str | os.PathLike, chec
     tmp.write_text(json.dumps(meta, indent=1))
     os.replace(tmp, sidecar_path(out))
     return meta
+
+
+export_generator = export_checkpoint  # the name from when every checkpoint was the generator's

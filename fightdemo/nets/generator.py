@@ -1,8 +1,10 @@
-"""A motion generator network with its normalisation, and its checkpoint format.
+"""A trained network (the motion generator, the locomotion module, ...) with its normalisation, and its checkpoint format.
 
 :class:`Generator` wraps one network (MoE, MLP or LSTM) with the mean/std of the training
 inputs and outputs as buffers, so ``forward`` maps raw inputs to raw outputs and the ONNX
-export carries the normalisation inside the graph.
+export carries the normalisation inside the graph. ``network`` names the entry of
+``fightdemo.layout.NETWORKS`` whose layouts its inputs and outputs follow; checkpoints written
+before there were several networks carry no name and are the generator's.
 """
 
 from __future__ import annotations
@@ -15,10 +17,12 @@ import numpy as np
 import torch
 from torch import nn
 
+from fightdemo.layout import NETWORKS
 from fightdemo.nets.baselines import LSTM, MLP, LSTMConfig, MLPConfig
 from fightdemo.nets.moe import MoE, MoEConfig
 
 KINDS = ("moe", "mlp", "lstm")
+DEFAULT_NETWORK = "generator"  # the network of a checkpoint that names none
 STD_FLOOR = 1e-3  # features whose std is below this are left unscaled (std := 1)
 
 
@@ -44,9 +48,16 @@ def build_net(kind: str, config: dict) -> nn.Module:
 class Generator(nn.Module):
     """Network plus normalisation. ``forward(x_raw, state=None)`` -> (y_raw, gating or None, state or None)."""
 
-    def __init__(self, kind: str, config: dict, x_mean: np.ndarray, x_std: np.ndarray, y_mean: np.ndarray, y_std: np.ndarray):
+    def __init__(self, kind: str, config: dict, x_mean: np.ndarray, x_std: np.ndarray, y_mean: np.ndarray, y_std: np.ndarray,
+                 network: str = DEFAULT_NETWORK):
         super().__init__()
-        self.kind, self.config = kind, dict(config)
+        if network not in NETWORKS:
+            raise ValueError(f"unknown network {network!r} (known: {', '.join(NETWORKS)})")
+        net = NETWORKS[network]
+        if (np.size(x_mean), np.size(y_mean)) != (net.input.size, net.output.size):
+            raise ValueError(f"{network} takes {net.input.size} inputs and gives {net.output.size} outputs; the normalisation "
+                             f"has {np.size(x_mean)} and {np.size(y_mean)}")
+        self.kind, self.config, self.network = kind, dict(config), network
         self.net = build_net(kind, config)
         for name, v in (("x_mean", x_mean), ("x_std", floor_std(x_std)), ("y_mean", y_mean), ("y_std", floor_std(y_std))):
             self.register_buffer(name, torch.as_tensor(np.asarray(v, dtype=np.float32)).clone())
@@ -89,6 +100,7 @@ def atomic_save(obj, path: str | os.PathLike) -> None:
     os.close(fd)
     try:
         torch.save(obj, tmp)
+        os.chmod(tmp, 0o644)
         os.replace(tmp, path)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
@@ -97,13 +109,19 @@ def atomic_save(obj, path: str | os.PathLike) -> None:
 
 def generator_state(gen: Generator, **extra) -> dict:
     """What a checkpoint needs to rebuild ``gen``: kind, network config and state (normalisation included)."""
-    return {"format": "fightdemo.generator/1", "kind": gen.kind, "config": gen.config,
+    return {"format": "fightdemo.generator/1", "network": gen.network, "kind": gen.kind, "config": gen.config,
             "model": {k: v.detach().cpu() for k, v in gen.state_dict().items()}, **extra}
+
+
+def checkpoint_network(ck: dict) -> str:
+    """Network name of a checkpoint: its ``network``, else its training config's, else the generator (older checkpoints)."""
+    return ck.get("network") or (ck.get("train") or {}).get("network") or DEFAULT_NETWORK
 
 
 def generator_from_state(ck: dict) -> Generator:
     sd = ck["model"]
-    gen = Generator(ck["kind"], ck["config"], sd["x_mean"].numpy(), sd["x_std"].numpy(), sd["y_mean"].numpy(), sd["y_std"].numpy())
+    gen = Generator(ck["kind"], ck["config"], sd["x_mean"].numpy(), sd["x_std"].numpy(), sd["y_mean"].numpy(), sd["y_std"].numpy(),
+                    network=checkpoint_network(ck))
     gen.load_state_dict(sd)
     return gen.eval()
 
@@ -123,5 +141,5 @@ def load_checkpoint(path: str | os.PathLike) -> dict:
 
 
 def load_generator(path: str | os.PathLike) -> Generator:
-    """Generator (eval mode, CPU) from a checkpoint file or run folder."""
+    """Generator (eval mode, CPU) from a checkpoint file or run folder, whatever its network."""
     return generator_from_state(load_checkpoint(path))

@@ -16,6 +16,8 @@ import torch
 from torch import nn
 from torch.nn import functional as F
 
+from fightdemo.nets.layers import Dropout
+
 BLEND_MODES = ("outputs", "weights")
 
 
@@ -77,7 +79,7 @@ class MoE(nn.Module):
                                      nn.Linear(cfg.gating_hidden, cfg.experts)])
         sizes = (cfg.n_in, cfg.hidden, cfg.hidden, cfg.n_out)
         self.layers = nn.ModuleList([ExpertLinear(a, c, cfg.experts, cfg.blend) for a, c in zip(sizes[:-1], sizes[1:], strict=True)])
-        self.drop = nn.Dropout(cfg.dropout)
+        self.drop = Dropout(cfg.dropout)
 
     def gate(self, x: torch.Tensor) -> torch.Tensor:
         h = x[:, self.g0:self.g1]

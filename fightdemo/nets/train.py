@@ -1,4 +1,8 @@
-"""Training the motion generator (or a baseline): AdamW + cosine warm restarts, checkpoints, resume, DDP.
+"""Training a network of ``fightdemo.layout.NETWORKS`` (the motion generator, the locomotion module; MoE or a
+baseline): AdamW + cosine warm restarts, checkpoints, resume, DDP.
+
+The network comes from the dataset's meta.json (``TrainConfig.network``, when set, must match it);
+config.json and every checkpoint record its name.
 
 Runs as one process, or under ``torchrun --nproc_per_node N`` (DistributedDataParallel; gloo on
 CPU, nccl on CUDA). Every epoch writes ``last.pt`` (everything needed to resume bit-for-bit) and,
@@ -11,7 +15,7 @@ import json
 import math
 import os
 import time
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -20,9 +24,9 @@ import torch.distributed as dist
 from torch.utils.data import DistributedSampler
 
 import fightdemo
-from fightdemo.layout import GENERATOR_INPUT, GENERATOR_OUTPUT
+from fightdemo.layout import Network
 from fightdemo.nets import data as D
-from fightdemo.nets.generator import KINDS, Generator, atomic_save, generator_state
+from fightdemo.nets.generator import KINDS, Generator, atomic_save, checkpoint_network, generator_state
 
 
 @dataclass
@@ -48,12 +52,16 @@ class TrainConfig:
     threads: int | None = None
     resume: bool = False
     progress: bool = True
+    network: str | None = None  # a name in NETWORKS; None: the dataset's (config.json records the one trained)
 
 
-def net_config(cfg: TrainConfig) -> dict:
-    n_in, n_out = GENERATOR_INPUT.size, GENERATOR_OUTPUT.size
+def net_config(cfg: TrainConfig, network: Network | str | None = None) -> dict:
+    """Network constructor config for ``cfg.model`` on ``network`` (default ``cfg.network``, else the generator)."""
+    if not isinstance(network, Network):
+        network = D.get_network(network or cfg.network or D.DEFAULT_NETWORK)
+    n_in, n_out = network.input.size, network.output.size
     if cfg.model == "moe":
-        g = GENERATOR_INPUT.part("gating")
+        g = network.input.part(network.gating)
         return {"n_in": n_in, "n_out": n_out, "gating_slice": [g.start, g.stop], "experts": cfg.experts, "hidden": cfg.hidden,
                 "gating_hidden": cfg.gating_hidden, "dropout": cfg.dropout}
     if cfg.model == "mlp":
@@ -117,7 +125,7 @@ class _Normalised(torch.nn.Module):
 
 
 @torch.no_grad()
-def validate(gen: Generator, data: D.GeneratorData, samples: np.ndarray, window: int, d: Dist, batch: int = 2048) -> float:
+def validate(gen: Generator, data: D.NetworkData, samples: np.ndarray, window: int, d: Dist, batch: int = 2048) -> float:
     """Mean squared normalised error over ``samples`` (sharded over ranks)."""
     gen.eval()
     mine = samples[d.rank::d.world]
@@ -134,7 +142,7 @@ def validate(gen: Generator, data: D.GeneratorData, samples: np.ndarray, window:
 
 
 def _rng_states(d: Dist) -> list:
-    state = torch.get_rng_state()
+    state = {"cpu": torch.get_rng_state(), "cuda": torch.cuda.get_rng_state(d.device) if d.device.type == "cuda" else None}
     if d.world == 1:
         return [state]
     out = [None] * d.world
@@ -143,14 +151,24 @@ def _rng_states(d: Dist) -> list:
 
 
 def train_generator(cfg: TrainConfig) -> dict:
-    """Train one generator on the dataset ``cfg.data`` into the run folder ``cfg.out``; returns a summary."""
+    """Train the motion generator (``cfg.network`` unset means "generator"); see :func:`train_network`."""
+    return train_network(replace(cfg, network=cfg.network or "generator"))
+
+
+def train_network(cfg: TrainConfig) -> dict:
+    """Train one network on the dataset ``cfg.data`` into the run folder ``cfg.out``; returns a summary.
+
+    The network is the dataset's; with ``cfg.network`` set, a dataset for another network is refused.
+    """
     d = setup_distributed()
     if cfg.threads:
         torch.set_num_threads(cfg.threads)
     elif d.world > 1 and d.device.type == "cpu":
         torch.set_num_threads(max(1, (os.cpu_count() or 1) // int(os.environ.get("LOCAL_WORLD_SIZE", d.world))))
     out = Path(cfg.out)
-    data = D.open_dataset(cfg.data)
+    data = D.open_dataset(cfg.data, cfg.network)
+    network = data.network
+    cfg = replace(cfg, network=network.name)
     clips = data.clips
     train_ids, val_ids = D.split_clips(clips, cfg.val_fraction)
     window = cfg.window if cfg.model == "lstm" else 0
@@ -164,17 +182,24 @@ def train_generator(cfg: TrainConfig) -> dict:
     if n_train == 0:
         raise D.DataError(f"{cfg.data}: no training samples")
 
-    # Normalisation from the training clips (rank 0 computes, the others receive it).
+    ck = None
+    if cfg.resume and (out / "last.pt").exists():
+        ck = torch.load(out / "last.pt", map_location="cpu", weights_only=False)
+        if checkpoint_network(ck) != network.name:
+            raise D.DataError(f"{out}/last.pt is a {checkpoint_network(ck)} run; {cfg.data} is a {network.name} dataset")
+    # Normalisation from the training clips (rank 0 computes, the others receive it; a resumed run has it).
     stats = None
-    if d.main:
+    if ck is not None:
+        stats = tuple(ck["model"][k].numpy() for k in ("x_mean", "x_std", "y_mean", "y_std"))
+    elif d.main:
         stats = (*D.moments(data.X, train_rows), *D.moments(data.Y, train_rows))
-    if d.world > 1:
+    if d.world > 1 and ck is None:
         box = [stats]
         dist.broadcast_object_list(box, src=0)
         stats = box[0]
 
     torch.manual_seed(cfg.seed)
-    gen = Generator(cfg.model, net_config(cfg), *stats).to(d.device)
+    gen = Generator(cfg.model, net_config(cfg, network), *stats, network=network.name).to(d.device)
     gen.train()
     model = _Normalised(gen)
     if d.world > 1:
@@ -184,27 +209,29 @@ def train_generator(cfg: TrainConfig) -> dict:
     torch.manual_seed(cfg.seed * 1000 + d.rank + 1)  # dropout stream, one per rank
 
     start, best, history = 0, math.inf, []
-    if cfg.resume and (out / "last.pt").exists():
-        ck = torch.load(out / "last.pt", map_location="cpu", weights_only=False)
+    if ck is not None:
         gen.load_state_dict(ck["model"])
         opt.load_state_dict(ck["optimizer"])
         sched.load_state_dict(ck["scheduler"])
         start, best, history = ck["epoch"], ck["best_val"], ck["history"]
         states = ck["rng"]
         if len(states) == d.world:
-            torch.set_rng_state(states[d.rank])
+            torch.set_rng_state(states[d.rank]["cpu"])
+            if d.device.type == "cuda" and states[d.rank]["cuda"] is not None:
+                torch.cuda.set_rng_state(states[d.rank]["cuda"], d.device)
         if d.main:
             print(f"resuming {out} at epoch {start}/{cfg.epochs} (best val {best:.5f})")
     elif d.main:
         out.mkdir(parents=True, exist_ok=True)
         (out / "config.json").write_text(json.dumps(asdict(cfg), indent=1))
+        (out / "log.jsonl").write_text("")
 
     per_rank = max(1, cfg.batch // d.world // max(1, window))
-    dataset_info = {"path": str(Path(cfg.data).resolve()), "fps": data.fps, "summary": data.meta.get("summary"),
+    dataset_info = {"path": str(Path(cfg.data).resolve()), "network": network.name, "fps": data.fps, "summary": data.meta.get("summary"),
                     "train_clips": len(train_ids), "val_clips": [clips[i]["name"] for i in val_ids],
                     "train_rows": int(len(train_rows)), "val_fraction": cfg.val_fraction}
     if d.main:
-        print(f"{cfg.model}: {gen.sizes()['parameters']:,} parameters, {n_train:,} training {'windows' if window else 'rows'} "
+        print(f"{network.name} {cfg.model}: {gen.sizes()['parameters']:,} parameters, {n_train:,} training {'windows' if window else 'rows'} "
               f"from {len(train_ids)} clips, {len(val_samples):,} validation from {len(val_ids)} clips, "
               f"{d.world} process(es) on {d.device}, {torch.get_num_threads()} threads each")
     t_run = time.perf_counter()
@@ -219,7 +246,7 @@ def train_generator(cfg: TrainConfig) -> dict:
         if d.main and cfg.progress:
             from tqdm import tqdm
             bar = tqdm(total=steps, desc=f"epoch {epoch + 1}/{cfg.epochs}", unit="step", dynamic_ncols=True, leave=True)
-        run_loss, sum_loss = None, 0.0
+        run_loss, sum_loss, n_seen = None, 0.0, 0
         for i, (xb, yb) in enumerate(D.batches(data, samples, order, per_rank, window)):
             xb, yb = torch.from_numpy(xb).to(d.device), torch.from_numpy(yb).to(d.device)
             yn = model(gen.normalise(xb))[0]
@@ -229,6 +256,7 @@ def train_generator(cfg: TrainConfig) -> dict:
             opt.step()
             sched.step(epoch + (i + 1) / steps)
             li = float(loss.detach())
+            n_seen += len(xb) * max(1, window)
             sum_loss += li
             run_loss = li if run_loss is None else 0.98 * run_loss + 0.02 * li
             if bar is not None:
@@ -238,6 +266,7 @@ def train_generator(cfg: TrainConfig) -> dict:
                 bar.set_postfix_str(f"loss {run_loss:.4f} lr {sched.get_last_lr()[0]:.2e} total ETA {eta / 60:.1f} min", refresh=False)
         if bar is not None:
             bar.close()
+        t_train = time.perf_counter() - t0
         train_loss = _reduce([sum_loss, float(steps)], d)
         train_loss = train_loss[0] / max(1.0, train_loss[1])
         val = validate(gen, data, val_samples, window, d) if len(val_samples) else train_loss
@@ -245,7 +274,7 @@ def train_generator(cfg: TrainConfig) -> dict:
         improved = val < best
         best = min(best, val)
         rec = {"epoch": epoch + 1, "train_loss": train_loss, "val_loss": val, "lr": sched.get_last_lr()[0],
-               "seconds": time.perf_counter() - t0}
+               "seconds": time.perf_counter() - t0, "samples_per_s": n_seen * d.world / t_train}
         history.append(rec)
         if d.main:
             extra = {"epoch": epoch + 1, "val_loss": val, "train": asdict(cfg), "dataset": dataset_info, "version": fightdemo.__version__}
@@ -255,7 +284,8 @@ def train_generator(cfg: TrainConfig) -> dict:
                          "rng": rng, "best_val": best, "history": history}, out / "last.pt")
             with open(out / "log.jsonl", "a") as f:
                 f.write(json.dumps(rec) + "\n")
-            print(f"epoch {epoch + 1}: train {train_loss:.5f} val {val:.5f}{' (best)' if improved else ''}", flush=True)
+            print(f"epoch {epoch + 1}: train {train_loss:.5f} val {val:.5f}{' (best)' if improved else ''} "
+                  f"({rec['samples_per_s']:,.0f} rows/s)", flush=True)
     if d.world > 1:
         dist.barrier()
     return {"out": str(out), "best_val": best, "epochs": cfg.epochs, "history": history, "rank": d.rank}

@@ -1,0 +1,174 @@
+"""onnxruntime wrapper for an exported network (generator, locomotion, ...): numpy in, numpy out, a batch of fighters per call.
+
+Never imports torch. Loading checks the sidecar (present, for the network asked for, same layouts
+and skeleton as this code, sha256 of the ONNX file) and the ONNX itself, and refuses with
+:class:`ModelError` otherwise. A sidecar without ``"network"`` (exported before there were several
+networks) is the generator's.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+from pathlib import Path
+
+import numpy as np
+
+from fightdemo.layout import NETWORKS, Network, layout_mismatch
+from fightdemo.skeleton import CANONICAL
+
+SIDECAR_FORMAT = "fightdemo.generator.onnx/1"  # the sidecar schema (every network's, the name predates the others)
+DEFAULT_NETWORK = "generator"  # the network of a sidecar that names none
+# Measured at paper size (K=8, H=512), batch 2, on the 2-core dev CPU: 2 intra-op threads 1.3 ms, 1 thread 2.3 ms.
+DEFAULT_THREADS = min(2, os.cpu_count() or 1)
+
+
+class ModelError(RuntimeError):
+    """A model file that this code refuses to run, and why."""
+
+    def __init__(self, path: str | os.PathLike, reason: str):
+        self.path, self.reason = str(path), reason
+        super().__init__(f"{path}: {reason}")
+
+
+def sidecar_path(onnx_path: str | os.PathLike) -> Path:
+    return Path(onnx_path).with_suffix(".json")
+
+
+def sha256_file(path: str | os.PathLike) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
+def get_network(name: str) -> Network:
+    """``NETWORKS[name]``; a ValueError naming the known networks otherwise (a caller's mistake, not the file's)."""
+    try:
+        return NETWORKS[name]
+    except (KeyError, TypeError):
+        raise ValueError(f"unknown network {name!r} (known: {', '.join(NETWORKS)})") from None
+
+
+def read_sidecar(onnx_path: str | os.PathLike, check_hash: bool = True, network: str = DEFAULT_NETWORK) -> dict:
+    """The validated sidecar of ``onnx_path``, a model of ``network``; raises :class:`ModelError` on any mismatch."""
+    net = get_network(network)
+    onnx_path = Path(onnx_path)
+    side = sidecar_path(onnx_path)
+    if not onnx_path.exists():
+        raise ModelError(onnx_path, "model file not found")
+    if not side.exists():
+        raise ModelError(onnx_path, f"sidecar {side.name} is missing (re-export with `fightdemo export`)")
+    try:
+        meta = json.loads(side.read_text())
+    except (OSError, ValueError) as e:
+        raise ModelError(side, f"sidecar is not readable JSON ({e})") from None
+    if not isinstance(meta, dict) or meta.get("format") != SIDECAR_FORMAT:
+        raise ModelError(side, f"sidecar format {meta.get('format') if isinstance(meta, dict) else None!r}, expected {SIDECAR_FORMAT!r}")
+    found = meta.get("network") or DEFAULT_NETWORK
+    if found != net.name:
+        raise ModelError(onnx_path, f"this is a {found} model, not a {net.name} model (sidecar network {found!r}, expected {net.name!r})")
+    for key, lay in (("input", net.input), ("output", net.output)):
+        why = layout_mismatch(lay, (meta.get("layouts") or {}).get(key) or {})
+        if why:
+            raise ModelError(onnx_path, f"{key} layout differs from this code's ({why}); retrain or re-export the model")
+    if meta.get("skeleton") != list(CANONICAL.names):
+        raise ModelError(onnx_path, "skeleton joint names differ from this code's canonical skeleton")
+    if check_hash:
+        digest = sha256_file(onnx_path)
+        if digest != meta.get("sha256"):
+            raise ModelError(onnx_path, f"sha256 {digest[:12]}... does not match the sidecar's {str(meta.get('sha256'))[:12]}... "
+                                        "(file changed or truncated)")
+    return meta
+
+
+def session_options(threads: int = DEFAULT_THREADS):
+    import onnxruntime as ort
+
+    so = ort.SessionOptions()
+    so.intra_op_num_threads = threads
+    so.inter_op_num_threads = 1
+    so.execution_mode = ort.ExecutionMode.ORT_SEQUENTIAL
+    so.graph_optimization_level = ort.GraphOptimizationLevel.ORT_ENABLE_ALL
+    so.log_severity_level = 3
+    return so
+
+
+class ModelRuntime:
+    """A loaded network. ``run(x (B, input size))`` -> (y (B, output size), gating (B, K) or None).
+
+    ``network`` is its entry of ``NETWORKS`` (``input``/``output`` its layouts). The LSTM baseline keeps
+    its recurrent state between calls (per batch row); ``reset()`` clears it.
+    """
+
+    def __init__(self, path: str | os.PathLike, network: str, threads: int = DEFAULT_THREADS, check_hash: bool = True):
+        import onnxruntime as ort
+
+        path = Path(path)
+        if path.suffix == ".json":
+            path = path.with_suffix(".onnx")
+        self.path = path
+        self.network = get_network(network)
+        self.input, self.output = self.network.input, self.network.output
+        self.meta = read_sidecar(path, check_hash, network)
+        try:
+            self.session = ort.InferenceSession(str(path), session_options(threads), providers=["CPUExecutionProvider"])
+        except Exception as e:  # onnxruntime raises its own pybind exception types
+            raise ModelError(path, f"onnxruntime cannot load the file ({type(e).__name__}: {str(e)[:200]})") from None
+        names = [i.name for i in self.session.get_inputs()]
+        outs = [o.name for o in self.session.get_outputs()]
+        if names != self.meta.get("inputs") or outs != self.meta.get("outputs"):
+            raise ModelError(path, f"graph inputs/outputs {names}/{outs} differ from the sidecar's {self.meta.get('inputs')}/{self.meta.get('outputs')}")
+        self.kind = self.meta["model"]["kind"]
+        self.n_in, self.n_out = self.input.size, self.output.size
+        self.experts = self.meta["model"].get("experts") if self.kind == "moe" else None
+        self._out_names = outs
+        self._state: tuple[np.ndarray, np.ndarray] | None = None
+
+    def reset(self) -> None:
+        self._state = None
+
+    def run(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:
+        x = np.ascontiguousarray(x, dtype=np.float32)
+        single = x.ndim == 1
+        if single:
+            x = x[None]
+        if x.shape[-1] != self.n_in:
+            raise ValueError(f"input has {x.shape[-1]} features, the {self.network.name} takes {self.n_in}")
+        gating = None
+        if self.kind == "lstm":
+            hs = self.meta["model"]["hidden"]
+            if self._state is None or self._state[0].shape[1] != len(x):
+                self._state = (np.zeros((1, len(x), hs), np.float32), np.zeros((1, len(x), hs), np.float32))
+            y, h, c = self.session.run(self._out_names, {"x": x, "h": self._state[0], "c": self._state[1]})
+            self._state = (h, c)
+        elif self.kind == "moe":
+            y, gating = self.session.run(self._out_names, {"x": x})
+        else:
+            (y,) = self.session.run(self._out_names, {"x": x})
+        if single:
+            return y[0], None if gating is None else gating[0]
+        return y, gating
+
+    __call__ = run
+
+
+class GeneratorRuntime(ModelRuntime):
+    """A loaded motion generator (:class:`ModelRuntime` of the "generator" network)."""
+
+    def __init__(self, path: str | os.PathLike, threads: int = DEFAULT_THREADS, check_hash: bool = True):
+        super().__init__(path, "generator", threads, check_hash)
+
+
+def load_model(path: str | os.PathLike, network: str, threads: int = DEFAULT_THREADS, check_hash: bool = True) -> ModelRuntime:
+    """Load an exported model of ``network`` (a name in ``NETWORKS``; ``.onnx`` with its ``.json`` sidecar) for inference."""
+    if network == "generator":
+        return GeneratorRuntime(path, threads, check_hash)
+    return ModelRuntime(path, network, threads, check_hash)
+
+
+def load_generator_model(path: str | os.PathLike, threads: int = DEFAULT_THREADS) -> GeneratorRuntime:
+    """Load an exported generator (``.onnx`` with its ``.json`` sidecar) for inference."""
+    return GeneratorRuntime(path, threads)
