@@ -1,0 +1,1 @@
+"""Rendering: a code-generated skinned mannequin, GLSL shaders, a moderngl renderer, offscreen capture."""
