@@ -32,8 +32,10 @@ _CONTACT_FIELDS = GENERATOR_OUTPUT.part("contacts").fields
 FOOT_CONTACTS = np.array([_CONTACT_FIELDS.index(f"Foot_{s}") for s in SIDES])
 _RU = GENERATOR_OUTPUT.part("root_update").fields
 DX, DZ, DYAW = _RU.index("dx"), _RU.index("dz"), _RU.index("dyaw")
-HISTORY_FRAMES = PRESENT * WINDOW_STEP  # frames i-29 .. i: the past samples of C_{i+1} are i-29, i-24, .., i-4
-PAST_SAMPLES = np.arange(PRESENT) * WINDOW_STEP
+# Frames i-30 .. i: the past samples of C_{i+1} (the generator's) are i-29, i-24, .., i-4; those of the
+# series around i (the locomotion module's) are i-30, i-25, .., i-5.
+HISTORY_FRAMES = PRESENT * WINDOW_STEP + 1
+PAST_SAMPLES = np.arange(PRESENT) * WINDOW_STEP + 1
 
 
 @dataclass

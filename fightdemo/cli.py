@@ -55,6 +55,21 @@ def _cmd_layout(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_run(args: argparse.Namespace) -> int:
+    import json
+    from pathlib import Path
+
+    from fightdemo.game.models import load_models
+    from fightdemo.game.sim import run
+    from fightdemo.input.script import ScriptInput
+
+    models = load_models(args.models, layers=args.layers)
+    summary = run(ScriptInput(args.script), models, frames=args.frames, out=Path(args.out) if args.out else None,
+                  export_bvh=Path(args.export_bvh) if args.export_bvh else None, seed=args.seed)
+    print(json.dumps(summary, indent=1))
+    return 0 if summary["finite"] else 1
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="fightdemo", description=__doc__, epilog=EPILOG,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -102,6 +117,20 @@ def build_parser() -> argparse.ArgumentParser:
 
     lay = dsub.add_parser("layout", help="print every named slice of the network input and output vectors")
     lay.set_defaults(func=_cmd_layout)
+
+    run = sub.add_parser("run", help="run the game headless from an input script (no window)",
+                         description="Run the fixed-step 30 Hz simulation headless, driven by an input script "
+                                     "(assets/scripts/*.toml: timelines of stick and button events per fighter), "
+                                     "writing per-frame JSON lines and optionally the generated motion as BVH.")
+    run.add_argument("--script", required=True, help="input script (TOML), e.g. assets/scripts/walk_punch.toml")
+    run.add_argument("--frames", type=int, help="frames to simulate at 30 Hz (default: the script's length)")
+    run.add_argument("--out", help="per-frame metrics as JSON lines (root, speed, behaviours, contacts, stage timings)")
+    run.add_argument("--export-bvh", help="write the generated motion as BVH on the canonical skeleton, 30 fps, cm "
+                                          "(one file per fighter, suffixed _fighter1/_fighter2 when two fight)")
+    run.add_argument("--models", default=None, help="folder with generator.onnx, locomotion.onnx, clips.npz (default: models/)")
+    run.add_argument("--layers", default=None, help="layer mask config (default: assets/layers.toml)")
+    run.add_argument("--seed", type=int, default=0, help="seed of the fighters' random choices (idle clips, strikes)")
+    run.set_defaults(func=_cmd_run)
 
     try:
         from fightdemo.nets.cli import register

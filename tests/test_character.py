@@ -216,7 +216,7 @@ def test_generator_input_takes_the_past_from_the_history():
     for _ in range(40):
         s = ch.update(s, output(s.pose, (0.0, 0.05, 0.0)))
     past_root, past_keys = ch.past_control(s)
-    offsets = -(ch.HISTORY_FRAMES - 1) + np.arange(PRESENT) * 5  # frames i-29 .. i-4
+    offsets = -(ch.HISTORY_FRAMES - 1) + ch.PAST_SAMPLES  # frames i-29 .. i-4
     assert np.allclose(past_root[:, R_POS], np.stack([np.zeros(PRESENT), 0.05 * offsets], -1))
     hips = KEY_JOINTS.index("Hips")
     assert np.allclose(past_keys[:, hips, POS], s.pose[J["Hips"], POS] + np.outer(0.05 * offsets, Z))

@@ -52,7 +52,10 @@ class Speeds:
     run_zone: float = 0.75
 
 
-def stick_speed(magnitude: float, sprint: bool, speeds: Speeds = Speeds()) -> float:
+DEFAULT_SPEEDS = Speeds()
+
+
+def stick_speed(magnitude: float, sprint: bool, speeds: Speeds = DEFAULT_SPEEDS) -> float:
     """Commanded speed: none inside the turn zone, walk, run at full tilt, sprint when the stick is pressed."""
     if magnitude < speeds.turn_zone:
         return 0.0

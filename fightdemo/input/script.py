@@ -234,6 +234,10 @@ class ScriptInput:
     def poll(self) -> None:
         self.frame += 1
 
+    def fighters(self) -> tuple[int, ...]:
+        """The fighters this script gives any event to."""
+        return tuple(f for f, (frames, _, _) in self._timelines.items() if frames)
+
     def done(self) -> bool:
         """Whether :meth:`poll` has moved past the script's last frame."""
         return self.frame >= self.frames

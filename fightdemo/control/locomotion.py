@@ -1,0 +1,109 @@
+"""Locomotion module at runtime (paper appendix A.1, section 8's stick mapping).
+
+The left stick gives a goal velocity in the camera's frame and, when it is rolled, an integrated
+turn of the facing; critically damped springs turn those into the future root trajectory; the
+locomotion network reads that trajectory with the character's key-joint state and the feet's local
+motion phases, and returns the future control series and the phase update.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+
+from fightdemo.character import CharacterState
+from fightdemo.control.phases import advance
+from fightdemo.control.spring import DEFAULT_SPEEDS, Speeds, angle_spring, stick_speed, velocity_spring
+from fightdemo.layering import Series, history_in_root_space
+from fightdemo.layout import FPS, FUTURE_SAMPLES, LOCOMOTION_INPUT, LOCOMOTION_OUTPUT, PRESENT, WINDOW_STEP
+from fightdemo.skeleton import KEY_JOINTS
+
+HISTORY = PRESENT * WINDOW_STEP + 1  # frames of history kept: i-30 .. i, as the character's
+PAST_ROWS = np.arange(PRESENT) * WINDOW_STEP  # history rows (oldest first) of the past samples i-30, i-25, ..., i-5
+FUTURE_TIMES = np.arange(FUTURE_SAMPLES) * WINDOW_STEP / FPS  # 0 .. 1 s
+TURN_ZONE_MIN = 0.2  # stick tilt from which its rotation counts as turning
+VELOCITY_HALFLIFE = 0.25  # s
+FACING_HALFLIFE = 0.2  # s
+TRAJECTORY_TRUST = 0.5  # how much the output root channel is pulled onto the spring trajectory
+
+
+@dataclass
+class LocomotionState:
+    """Stick integration and phases of one fighter."""
+
+    facing_goal: float  # world yaw the facing springs towards (integrated stick rotation)
+    stick_angle: float | None = None
+    facing_rate: float = 0.0
+    phase_history: np.ndarray = field(default_factory=lambda: np.zeros((HISTORY, 2, 2)))  # present phase of the last 30 frames
+    phase_future: np.ndarray = field(default_factory=lambda: np.zeros((FUTURE_SAMPLES - 1, 2, 2)))
+
+
+def stick_goal(state: LocomotionState, move: tuple[float, float], sprint: bool, camera_yaw: float = 0.0,
+               speeds: Speeds = DEFAULT_SPEEDS) -> tuple[np.ndarray, LocomotionState]:
+    """Goal velocity (3,) in world space, and the state with the stick's rotation integrated into the facing goal.
+
+    Tilting moves in the stick's direction (camera frame) without turning; rolling the stick turns
+    the facing by the stick's change of angle (clockwise turns right).
+    """
+    x, y = move
+    mag = float(np.hypot(x, y))
+    angle = float(np.arctan2(x, y)) if mag >= TURN_ZONE_MIN else None
+    goal = state.facing_goal
+    if angle is not None and state.stick_angle is not None:
+        goal -= float(np.angle(np.exp(1j * (angle - state.stick_angle))))
+    speed = stick_speed(min(mag, 1.0), sprint, speeds)
+    fwd = np.array([np.sin(camera_yaw), 0.0, np.cos(camera_yaw)])
+    right = np.array([-np.cos(camera_yaw), 0.0, np.sin(camera_yaw)])
+    direction = fwd * y + right * x
+    norm = np.linalg.norm(direction)
+    velocity = direction / norm * speed if norm > 1e-9 and speed > 0 else np.zeros(3)
+    return velocity, replace(state, facing_goal=goal, stick_angle=angle)
+
+
+def spring_trajectory(char: CharacterState, state: LocomotionState, goal_velocity: np.ndarray
+                      ) -> tuple[np.ndarray, LocomotionState]:
+    """Future root samples (7, 8) at now .. +1 s in the current root space, and the state with the facing spring stepped."""
+    h = char.history
+    v0 = h.root_vel[-3:].mean(axis=0)
+    sub = np.linspace(0.0, FUTURE_TIMES[-1], FUTURE_SAMPLES * WINDOW_STEP - WINDOW_STEP + 1)
+    pos, vel, _ = velocity_spring(char.root_pos, v0, np.zeros(3), goal_velocity, VELOCITY_HALFLIFE, sub)
+    yaw, _ = angle_spring(char.root_yaw, state.facing_rate, state.facing_goal, FACING_HALFLIFE, sub)
+    steps = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(pos, axis=0), axis=-1))])
+    pick = np.arange(FUTURE_SAMPLES) * WINDOW_STEP
+    root, _ = history_in_root_space(pos[pick], yaw[pick], vel[pick], h.length[-1] + steps[pick], np.zeros((FUTURE_SAMPLES, 11, 12)),
+                                    char.root_pos, char.root_yaw, float(h.length[-1]))
+    _, rate = angle_spring(char.root_yaw, state.facing_rate, state.facing_goal, FACING_HALFLIFE, np.array([1.0 / FPS]))
+    return root, replace(state, facing_rate=float(rate[0]))
+
+
+def locomotion_input(char: CharacterState, state: LocomotionState, future_root: np.ndarray) -> np.ndarray:
+    """The locomotion network's input (float32): trajectory (past from history, future from the springs), key state, phases."""
+    h = char.history
+    past, _ = history_in_root_space(h.root_pos[PAST_ROWS], h.root_yaw[PAST_ROWS], h.root_vel[PAST_ROWS], h.length[PAST_ROWS],
+                                    h.keys[PAST_ROWS], char.root_pos, char.root_yaw, float(h.length[-1]))
+    _, now = history_in_root_space(h.root_pos[-1:], h.root_yaw[-1:], h.root_vel[-1:], h.length[-1:], h.keys[-1:],
+                                   char.root_pos, char.root_yaw, float(h.length[-1]))
+    x = LOCOMOTION_INPUT.empty()
+    LOCOMOTION_INPUT.set(x, "trajectory", np.concatenate([past, future_root]))
+    LOCOMOTION_INPUT.set(x, "state", now[0])
+    phases = np.concatenate([state.phase_history[PAST_ROWS], state.phase_history[-1:], state.phase_future])
+    LOCOMOTION_INPUT.set(x, "phases", phases)
+    return x
+
+
+def apply_output(y: np.ndarray, state: LocomotionState, future_root: np.ndarray) -> tuple[Series, LocomotionState]:
+    """The module's future control series from the network output, and the state with the phases advanced."""
+    root = np.array(LOCOMOTION_OUTPUT.get(y, "control_root"), dtype=float)
+    keys = np.array(LOCOMOTION_OUTPUT.get(y, "control_keys"), dtype=float)
+    root[:, :6] = (1 - TRAJECTORY_TRUST) * root[:, :6] + TRAJECTORY_TRUST * future_root[:, :6]
+    d = root[:, 2:4]
+    root[:, 2:4] = d / np.maximum(np.linalg.norm(d, axis=-1, keepdims=True), 1e-9)
+    predicted = np.array(LOCOMOTION_OUTPUT.get(y, "phases"), dtype=float)
+    delta = np.array(LOCOMOTION_OUTPUT.get(y, "phase_delta"), dtype=float)
+    present = advance(state.phase_history[-1], delta[0], predicted[0])
+    history = np.concatenate([state.phase_history[1:], present[None]])
+    return Series(root, keys), replace(state, phase_history=history, phase_future=predicted[1:])
+
+
+assert len(KEY_JOINTS) == LOCOMOTION_INPUT.part("state").shape[0]

@@ -1,0 +1,1 @@
+"""The game: fighters' behaviour logic, the fixed-step loop, headless runs."""

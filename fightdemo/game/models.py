@@ -1,0 +1,40 @@
+"""Everything the runtime loads from ``models/``: networks (onnxruntime), the reference clip database, layer masks."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+from fightdemo.control.attacks import Strike, find_strikes
+from fightdemo.control.clipdb import ClipDB, load_clipdb
+from fightdemo.layering import LayerConfig, load_config
+from fightdemo.nets.runtime import ModelRuntime, load_model
+
+ROOT = Path(__file__).resolve().parents[2]
+MODELS = ROOT / "models"
+FILES = {"generator": "generator.onnx", "locomotion": "locomotion.onnx", "clips": "clips.npz"}
+
+
+@dataclass
+class Models:
+    generator: ModelRuntime
+    locomotion: ModelRuntime
+    clips: ClipDB
+    strikes: list[Strike]
+    layers: LayerConfig
+
+
+def load_models(folder: str | Path | None = None, layers: str | Path | None = None, threads: int = 2) -> Models:
+    """Load the shipped set (or another folder with the same file names); errors name the file and the reason."""
+    folder = Path(folder) if folder else MODELS
+    missing = [n for n in FILES.values() if not (folder / n).is_file()]
+    if missing:
+        raise FileNotFoundError(f"{folder}: missing {', '.join(missing)} (train and export them, see README 'Training')")
+    clips = load_clipdb(folder / FILES["clips"])
+    return Models(
+        generator=load_model(folder / FILES["generator"], "generator", threads=threads),
+        locomotion=load_model(folder / FILES["locomotion"], "locomotion", threads=1),
+        clips=clips,
+        strikes=find_strikes(clips),
+        layers=load_config(layers) if layers else load_config(),
+    )

@@ -1,0 +1,44 @@
+"""The runtime builds the networks' inputs exactly as the training features do."""
+
+import numpy as np
+
+from fightdemo.character import CharacterState, FootLock, History, generator_input
+from fightdemo.control.locomotion import LocomotionState, locomotion_input
+from fightdemo.control.locomotion_data import clip_phases, locomotion_pairs
+from fightdemo.features import KEY_INDEX, control_series, generator_pairs, pose, world_frames
+from fightdemo.layering import Series
+from fightdemo.layout import FUTURE_SAMPLES, GENERATOR_INPUT, LOCOMOTION_INPUT, PRESENT
+from tests.synthetic import walk_motion
+
+
+def _state_at(f, i: int) -> CharacterState:
+    rows = np.arange(i - 30, i + 1)
+    keys = np.concatenate([f.pos[rows][:, KEY_INDEX], f.fwd[rows][:, KEY_INDEX], f.up[rows][:, KEY_INDEX], f.vel[rows][:, KEY_INDEX]], axis=-1)
+    history = History(f.root.pos[rows], f.root.yaw[rows], f.root_vel[rows], f.length[rows], keys)
+    feet = FootLock(np.zeros((2, 3)), np.zeros(2), np.zeros(2, bool), np.zeros(2, bool))
+    return CharacterState(f.root.pos[i], float(f.root.yaw[i]), np.zeros((21, 4)), f.pos[i], pose(f, np.array([i]))[0], feet, history, i)
+
+
+def test_runtime_generator_input_matches_training_features():
+    m = walk_motion(5.0, speed=1.3)
+    x, _ = generator_pairs(m)
+    f = world_frames(m)
+    for i in (40, 77, 101):
+        root, keys = control_series(f, np.array([i + 1]), np.array([i]))
+        future = Series(root[0, PRESENT:], keys[0, PRESENT:])
+        xr = generator_input(_state_at(f, i), future)
+        for part in GENERATOR_INPUT.parts:
+            assert np.allclose(GENERATOR_INPUT.get(xr, part.name), GENERATOR_INPUT.get(x[i], part.name), atol=1e-4), part.name
+
+
+def test_runtime_locomotion_input_matches_training_features():
+    m = walk_motion(5.0, speed=1.3)
+    x, _ = locomotion_pairs(m)
+    f = world_frames(m)
+    vectors, _ = clip_phases(f)
+    i = 80
+    loco = LocomotionState(facing_goal=0.0, phase_history=vectors[i - 30:i + 1], phase_future=vectors[i + 5:i + 31:5])
+    root, _ = control_series(f, np.array([i]), np.array([i]))
+    xr = locomotion_input(_state_at(f, i), loco, root[0, PRESENT:PRESENT + FUTURE_SAMPLES])
+    for part in LOCOMOTION_INPUT.parts:
+        assert np.allclose(LOCOMOTION_INPUT.get(xr, part.name), LOCOMOTION_INPUT.get(x[i], part.name), atol=1e-4), part.name
