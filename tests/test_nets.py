@@ -162,6 +162,21 @@ def test_export_parity(runs, tmp_path, kind):
     assert y1.shape == (GENERATOR_OUTPUT.size,)
 
 
+def test_half_weight_export_halves_the_file_and_keeps_parity(runs, tmp_path):
+    from fightdemo.nets.export import round_weights_to_half
+
+    full, half = tmp_path / "full.onnx", tmp_path / "half.onnx"
+    export_generator(runs["moe"], full)
+    meta = export_generator(runs["moe"], half, half_weights=True)
+    assert half.stat().st_size < 0.6 * full.stat().st_size and meta["weights"].startswith("float16")
+    assert meta["export_parity_max_abs"] < 1e-5  # same arithmetic as torch with the rounded weights
+    X = np.load(Path(load_checkpoint(runs["moe"])["dataset"]["path"]) / "X.npy")[[3, 50]]
+    y, _ = GeneratorRuntime(half).run(X)
+    with torch.no_grad():
+        ref = round_weights_to_half(load_generator(runs["moe"]))(torch.from_numpy(X))[0].numpy()
+    np.testing.assert_allclose(y, ref, atol=1e-4, rtol=1e-4)
+
+
 @pytest.mark.parametrize("network", ["generator", "locomotion"])
 def test_runtime_refuses_bad_models(runs, loco_run, tmp_path, network):
     good = tmp_path / "g.onnx"

@@ -66,10 +66,14 @@ def build_clipdb(library: str | Path, labels: tuple[str, ...] = DEFAULT_LABELS) 
     return ClipDB(clips, {n: np.concatenate(v) for n, v in parts.items()})
 
 
+HALF = ("key_fwd", "key_up", "key_vel", "root_vel", "contacts")  # unit axes and velocities keep 3 digits in float16
+
+
 def save_clipdb(db: ClipDB, path: str | Path) -> None:
+    """Write the database; axes and velocities as float16 (1e-3 relative), positions as float32."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    np.savez_compressed(path, **db.arrays)
+    np.savez_compressed(path, **{n: a.astype(np.float16) if n in HALF else a for n, a in db.arrays.items()})
     path.with_suffix(".json").write_text(json.dumps({"version": 1, "key_joints": list(KEY_JOINTS), "clips": db.clips}, indent=1))
 
 

@@ -89,6 +89,45 @@ def export_onnx(gen: Generator, path: str | os.PathLike, opset: int = OPSET) -> 
     return path
 
 
+def halve_weights(path: Path, min_size: int = 4096) -> int:
+    """Store the large float32 weights of an ONNX file as float16, each followed by a Cast back to float32.
+
+    The arithmetic stays float32 (onnxruntime folds the casts when it loads the model); the file
+    halves. Returns the number of weight tensors converted.
+    """
+    import onnx
+    from onnx import TensorProto, helper, numpy_helper
+
+    model = onnx.load(str(path))
+    graph = model.graph
+    casts = []
+    for init in graph.initializer:
+        if init.data_type == TensorProto.FLOAT and int(np.prod(init.dims)) >= min_size:
+            name = init.name
+            half = numpy_helper.from_array(numpy_helper.to_array(init).astype(np.float16), name + "__fp16")
+            init.CopyFrom(half)
+            casts.append(helper.make_node("Cast", [name + "__fp16"], [name], to=TensorProto.FLOAT, name=name + "__cast"))
+    for k, node in enumerate(casts):
+        graph.node.insert(k, node)
+    onnx.checker.check_model(model)
+    tmp = path.with_suffix(".half.tmp")
+    onnx.save(model, str(tmp))
+    os.replace(tmp, path)
+    return len(casts)
+
+
+def round_weights_to_half(gen: Generator, min_size: int = 4096) -> Generator:
+    """The same network with the weights :func:`halve_weights` stores rounded to float16 (for parity checks)."""
+    import copy
+
+    twin = copy.deepcopy(gen)
+    with torch.no_grad():
+        for p in twin.parameters():
+            if p.numel() >= min_size:
+                p.copy_(p.half().float())
+    return twin
+
+
 def sidecar(gen: Generator, onnx_path: Path, ck: dict | None = None) -> dict:
     ck = ck or {}
     ds = ck.get("dataset") or {}
@@ -133,14 +172,24 @@ def parity(gen: Generator, onnx_path: Path, batch: int = 3, seed: int = 0) -> fl
     return float(np.abs(sess.run(["y"], feeds)[0] - ref).max())
 
 
-def export_checkpoint(checkpoint: str | os.PathLike, out: str | os.PathLike, check: bool = True) -> dict:
-    """Checkpoint (or run folder) of any network -> ``out`` ONNX + ``out`` with .json sidecar; returns the sidecar."""
+def export_checkpoint(checkpoint: str | os.PathLike, out: str | os.PathLike, check: bool = True, half_weights: bool = False) -> dict:
+    """Checkpoint (or run folder) of any network -> ``out`` ONNX + ``out`` with .json sidecar; returns the sidecar.
+
+    ``half_weights`` stores the weights as float16 (half the file, float32 arithmetic); the parity check
+    then compares with the torch model whose weights are rounded the same way, and the sidecar also
+    records the deviation from the unrounded model.
+    """
     ck = load_checkpoint(checkpoint)
     gen = generator_from_state(ck)
     out = export_onnx(gen, out)
+    if half_weights:
+        halve_weights(out)
     meta = sidecar(gen, out, ck)
+    meta["weights"] = "float16 storage, float32 arithmetic" if half_weights else "float32"
     if check:
-        meta["export_parity_max_abs"] = parity(gen, out)
+        meta["export_parity_max_abs"] = parity(round_weights_to_half(gen) if half_weights else gen, out)
+        if half_weights:
+            meta["half_weights_deviation_max_abs"] = parity(gen, out)
     tmp = sidecar_path(out).with_suffix(".json.tmp")
     tmp.write_text(json.dumps(meta, indent=1))
     os.replace(tmp, sidecar_path(out))
