@@ -83,7 +83,7 @@ def test_clipdb_future_series_and_round_trip(library, tmp_path):
     assert reach[3] - reach[0] > 0.2  # half a second later the right fist is 25 cm further in front
     save_clipdb(db, tmp_path / "db.npz")
     again = load_clipdb(tmp_path / "db.npz")
-    assert np.allclose(again.future(k, 10)[1], db.future(k, 10)[1])
+    assert np.allclose(again.future(k, 10)[1], db.future(k, 10)[1], atol=5e-3)  # axes and velocities stored as float16
     (tmp_path / "db.npz").write_bytes(b"garbage")
     with pytest.raises(ValueError, match="not a readable clip database"):
         load_clipdb(tmp_path / "db.npz")
