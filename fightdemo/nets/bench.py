@@ -30,6 +30,12 @@ def add_bench_args(parser: argparse.ArgumentParser) -> None:
     g.add_argument("--train-batch", type=int, default=256, help="batch size of the training throughput test (default 256)")
     g.add_argument("--data", help="dataset folder to time batch reading from (default: a temporary memmap of random rows)")
     g.add_argument("--json", metavar="PATH", help="also write the results as JSON to PATH")
+    o = parser.add_argument_group("other sections")
+    o.add_argument("--sim", action="store_true", help="also time the whole simulation step for 1 and 2 fighters on the shipped models "
+                                                     "(--models), against the generator call alone")
+    o.add_argument("--models", help="models folder for --sim (default: models/)")
+    o.add_argument("--render", action="store_true", help="also time rendering two skinned fighters at 1280x720 offscreen (EGL)")
+    o.add_argument("--only", choices=["sim", "render"], help="run only this section (skip the generator benchmark)")
 
 
 def _stats(ts: list[float]) -> dict:
@@ -180,12 +186,28 @@ def format_results(r: dict) -> str:
 
 
 def run_bench(args: argparse.Namespace) -> int:
-    """Run the generator benchmark section; prints a table, writes JSON if asked."""
-    r = {"latency": bench_latency(args.model, args.experts, args.hidden, args.threads, args.iters)}
-    if args.train_steps > 0:
-        r["training"] = bench_training(args.experts, args.hidden, args.threads, args.train_steps, args.train_batch)
-        r["reading"] = bench_reading(args.data, args.train_batch)
-    print(format_results(r))
+    """Run the generator benchmark section (and the simulation / render sections asked for); prints tables, writes JSON if asked."""
+    r: dict = {}
+    if not args.only:
+        r["latency"] = bench_latency(args.model, args.experts, args.hidden, args.threads, args.iters)
+        if args.train_steps > 0:
+            r["training"] = bench_training(args.experts, args.hidden, args.threads, args.train_steps, args.train_batch)
+            r["reading"] = bench_reading(args.data, args.train_batch)
+        print(format_results(r))
+    if args.sim or args.only == "sim":
+        from fightdemo.game.bench import bench_sim, format_sim
+        from fightdemo.game.models import load_models
+
+        models = load_models(args.models, threads=args.threads)
+        r["simulation"] = [bench_sim(models, fighters=n) for n in (1, 2)]
+        print(format_sim(r["simulation"]))
+    if args.render or args.only == "render":
+        from fightdemo.render.bench import bench_render
+
+        rr = bench_render()
+        r["render"] = rr
+        print(f"render two skinned fighters {rr['size'][0]}x{rr['size'][1]} ({rr['renderer']}): median {rr['median_ms']:.2f} ms, "
+              f"p95 {rr['p95_ms']:.2f} ms, {rr['fps']:.1f} fps, {rr['fps'] / 60:.2f}x the 60 fps budget")
     if args.json:
         Path(args.json).parent.mkdir(parents=True, exist_ok=True)
         Path(args.json).write_text(json.dumps(r, indent=1))
