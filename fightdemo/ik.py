@@ -12,19 +12,7 @@ import numpy as np
 
 from fightdemo import quat
 
-
-def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """np.cross for (..., 3), without its per-call overhead (this runs every frame on tiny arrays)."""
-    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
-    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
-    return np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], axis=-1)
-
-
-def rotate(q: np.ndarray, v: np.ndarray) -> np.ndarray:
-    """quat.rotate with the fast :func:`cross`."""
-    w, u = q[..., :1], q[..., 1:]
-    t = 2.0 * cross(u, v)
-    return v + w * t + cross(u, t)
+cross, rotate = quat.cross, quat.rotate
 
 
 def _unit(v: np.ndarray, eps: float = 1e-12) -> tuple[np.ndarray, np.ndarray]:

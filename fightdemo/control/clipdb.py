@@ -8,7 +8,7 @@ which is the fighter's own root space when the clip drives the fighter.
 from __future__ import annotations
 
 import json
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -26,6 +26,7 @@ _KEYS = np.arange(len(KEY_JOINTS))
 class ClipDB:
     clips: list[dict]  # name, label, source, start, frames
     arrays: dict[str, np.ndarray]
+    _frames: dict[int, Frames] = field(default_factory=dict, repr=False)  # float64 views of clips already played
 
     def find(self, label: str | None = None, name: str | None = None) -> list[int]:
         """Indices of clips with this label and/or whose name contains ``name`` (case-insensitive)."""
@@ -33,11 +34,14 @@ class ClipDB:
                 if (label is None or c["label"] == label) and (name is None or name.lower() in c["name"].lower())]
 
     def frames_of(self, k: int) -> Frames:
+        if k in self._frames:
+            return self._frames[k]
         c = self.clips[k]
         sl = slice(c["start"], c["start"] + c["frames"])
         a = {n: self.arrays[n][sl].astype(np.float64) for n in _ARRAYS}
-        return Frames(Root(a["root_pos"], a["root_rot"]), a["key_pos"], a["key_fwd"], a["key_up"], a["key_vel"],
-                      a["root_vel"], a["length"], a["contacts"].astype(bool))
+        self._frames[k] = Frames(Root(a["root_pos"], a["root_rot"]), a["key_pos"], a["key_fwd"], a["key_up"], a["key_vel"],
+                                 a["root_vel"], a["length"], a["contacts"].astype(bool))
+        return self._frames[k]
 
     def future(self, k: int, frame: int, frames: Frames | None = None) -> tuple[np.ndarray, np.ndarray]:
         """Future control series of clip ``k`` at ``frame``: root (7, 8) and keys (7, 11, 12), in that frame's root space."""
