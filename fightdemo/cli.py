@@ -47,6 +47,15 @@ def _cmd_stats(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_preview(args: argparse.Namespace) -> int:
+    from fightdemo.mocap.preview import render_preview
+
+    for i, label in enumerate(render_preview(args.files, args.out, args.frame, args.map)):
+        print(f"{i + 1} (left to right): {label}")
+    print(f"wrote {args.out}")
+    return 0
+
+
 def _cmd_layout(args: argparse.Namespace) -> int:
     from fightdemo.layout import LAYOUTS
 
@@ -114,6 +123,16 @@ def build_parser() -> argparse.ArgumentParser:
     stats = dsub.add_parser("stats", help="frames, hours, per-label counts and mean/std of a dataset")
     stats.add_argument("dataset", help="dataset folder made by 'fightdemo data build'")
     stats.set_defaults(func=_cmd_stats)
+
+    pre = dsub.add_parser("preview", help="render imported clips side by side on the mannequin (PNG) to check retargeting",
+                          description="Import each BVH file onto the canonical skeleton and render them side by side on the "
+                                      "mannequin, facing right, at one frame (default: each clip's peak, where a hand or foot is "
+                                      "highest), offscreen through EGL.")
+    pre.add_argument("files", nargs="+", help="BVH files, left to right")
+    pre.add_argument("--out", default="preview.png", help="PNG to write (default: preview.png)")
+    pre.add_argument("--frame", type=int, help="frame at 30 Hz to show (default: each clip's peak)")
+    pre.add_argument("--map", help="TOML skeleton map for your own skeleton")
+    pre.set_defaults(func=_cmd_preview)
 
     lay = dsub.add_parser("layout", help="print every named slice of the network input and output vectors")
     lay.set_defaults(func=_cmd_layout)
