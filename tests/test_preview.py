@@ -1,4 +1,3 @@
-import numpy as np
 import pytest
 
 from fightdemo.cli import main
@@ -30,4 +29,3 @@ def test_preview_cli_writes_png(tmp_path):
     assert main(["data", "preview", str(tmp_path / "a.bvh"), "--out", str(out)]) == 0
     data = out.read_bytes()
     assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 10_000
-    assert np.frombuffer(data, np.uint8).size > 0
