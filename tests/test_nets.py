@@ -406,3 +406,18 @@ def test_cli_train_commands():
     for name in NETWORKS:
         args = p.parse_args(["train", name, "--data", "d", "--out", "o", "--epochs", "2"])
         assert args.what == name and args.epochs == 2 and args.model == "moe"
+
+
+def test_layered_rollout_takes_the_donors_limbs(dataset, runs):
+    from fightdemo.nets.evaluate import ARM_JOINTS, _parts_of, layered_rollout
+
+    data = D.open_dataset(dataset)
+    gen = load_generator(runs["moe"])
+    r = layered_rollout(gen, data, 0, 1, ARM_JOINTS, 20)
+    _, arms = _parts_of(ARM_JOINTS)
+    sa, sb = data.clips[0]["start"], data.clips[1]["start"]
+    base, donor = GENERATOR_OUTPUT.get(np.asarray(data.Y[sa:sa + 20]), "pose"), GENERATOR_OUTPUT.get(np.asarray(data.Y[sb:sb + 20]), "pose")
+    ref = GENERATOR_OUTPUT.get(r.ref, "pose")
+    others = [j for j in range(ref.shape[1]) if j not in arms]
+    assert np.allclose(ref[:, arms], donor[:, arms]) and np.allclose(ref[:, others], base[:, others])
+    assert r.pred.shape == r.ref.shape and np.isfinite(r.pred).all() and r.gating.shape == (20, 4)

@@ -34,7 +34,7 @@ def _eval_generator(args: argparse.Namespace) -> int:
 
     cfg = EvalConfig(data=args.data, models=args.models, out=args.out, clips=args.clips or [], heldout=args.heldout,
                      mirrored=args.mirrored, max_frames=args.max_frames, threads=args.threads, plot_clip=args.plot_clip,
-                     walk_clip=args.walk_clip, punch_clip=args.punch_clip, combo_clip=args.combo_clip)
+                     walk_clip=args.walk_clip, punch_clip=args.punch_clip, combo_clip=args.combo_clip, table2=args.table2)
     evaluate_generators(cfg)
     print(f"wrote {args.out}/README.md, results.json and plots")
     return 0
@@ -122,6 +122,9 @@ def register(subparsers) -> None:
     e.add_argument("--walk-clip", help="walking clip of the gating plot (default: the first locomotion clip)")
     e.add_argument("--punch-clip", help="punch clip of the gating plot (default: the first punch clip)")
     e.add_argument("--combo-clip", help="combined-action clip for the gating plot (left out if not given)")
+    e.add_argument("--table2", action="store_true", help="also the paper's Table 2: within (held-out clips of seen labels), "
+                                                        "between (layered combinations such as walk legs + punch arms) and outside "
+                                                        "(held-out clips of labels absent from training)")
     e.set_defaults(func=_eval_generator)
 
     x = subparsers.add_parser("export", formatter_class=_FMT, help="export a trained network to ONNX + JSON sidecar",

@@ -115,6 +115,113 @@ def rollout(gen: Generator, data: D.GeneratorData, clip_ids: list[int], max_fram
     return sorted(out, key=lambda r: r.clip)
 
 
+ARM_JOINTS = ("Shoulder", "UpperArm", "LowerArm", "Hand")
+LEG_JOINTS = ("UpperLeg", "LowerLeg", "Foot", "Toes")
+# Between-class combinations (Table 2): (name, base clip pattern, donor clip pattern, limbs taken from the donor).
+COMBINATIONS = (("walk + punch arms", "*_walk_*", "*punch*", ARM_JOINTS), ("run + punch arms", "*_run_*", "*punch*", ARM_JOINTS),
+                ("walk + kick legs", "*_walk_*", "*kick*", LEG_JOINTS), ("idle + punch arms", "Idle*", "*punch*", ARM_JOINTS))
+
+
+def _parts_of(limbs: tuple[str, ...]) -> tuple[list[int], list[int]]:
+    """Key-joint and pose-joint indices of the limbs (both sides)."""
+    from fightdemo.skeleton import KEY_JOINTS
+
+    names = [f"{limb}_{side}" for limb in limbs for side in "LR"]
+    return [KEY_JOINTS.index(n) for n in names if n in KEY_JOINTS], [CANONICAL.index(n) for n in names]
+
+
+@torch.no_grad()
+def layered_rollout(gen: Generator, data: D.GeneratorData, base: int, donor: int, limbs: tuple[str, ...], frames: int) -> Rollout:
+    """Follow a control series layered from two clips: the donor's channels of ``limbs`` over the base clip's.
+
+    The reference pose is the base clip's with the donor's limbs (each in its own root space): a motion
+    that exists in neither clip, the paper's between-class case.
+    """
+    keys_idx, pose_idx = _parts_of(limbs)
+    n = min(frames, data.clips[base]["rows"], data.clips[donor]["rows"])
+    sa, sb = data.clips[base]["start"], data.clips[donor]["start"]
+    xa, xb = np.array(data.X[sa:sa + n], np.float32), np.array(data.X[sb:sb + n], np.float32)
+    ref = np.array(data.Y[sa:sa + n], np.float32)
+    ka, kb = GENERATOR_INPUT.get(xa, "control_keys"), GENERATOR_INPUT.get(xb, "control_keys")
+    ka[:, :, keys_idx] = kb[:, :, keys_idx]
+    GENERATOR_INPUT.set(xa, "gating", gating_of(ka))
+    pa, pb = GENERATOR_OUTPUT.get(ref, "pose"), GENERATOR_OUTPUT.get(np.array(data.Y[sb:sb + n], np.float32), "pose")
+    pa[:, pose_idx] = pb[:, pose_idx]
+    pin, pout = GENERATOR_INPUT.part("pose"), GENERATOR_OUTPUT.part("pose")
+    pi = GENERATOR_INPUT.get(xa[:1], "pose")
+    pi[:, pose_idx] = GENERATOR_INPUT.get(xb[:1], "pose")[:, pose_idx]
+    gen.eval()
+    preds, gates, prev, state = np.zeros_like(ref), [], None, None
+    for k in range(n):
+        x = xa[k:k + 1].copy()
+        if prev is not None:
+            x[:, pin.slice] = prev[:, pout.slice]
+        if gen.stateful:
+            y, g, state = gen(torch.from_numpy(x).unsqueeze(1), state)
+            y = y[:, 0]
+        else:
+            y, g, _ = gen(torch.from_numpy(x))
+        prev = y.numpy()
+        preds[k] = prev[0]
+        if g is not None:
+            gates.append(g.numpy()[0])
+    return Rollout(base, preds, ref, np.array(gates) if gates else None)
+
+
+def gating_of(keys: np.ndarray) -> np.ndarray:
+    """The gating input from control-series key channels (..., 13, 11, 12), as the features compute it."""
+    from fightdemo.features import gating
+
+    return gating(keys)
+
+
+def table2(data: D.GeneratorData, cks: list[dict], names: list[str], val_fraction: float, max_frames: int) -> tuple[dict, str]:
+    """Within (held-out clips of labels seen in training), between (layered combinations of training clips)
+    and outside (held-out clips whose label never occurs in training): mean deviation per class and model."""
+    train, val = D.split_clips(data.clips, val_fraction)
+    train = [i for i in train if not data.clips[i].get("mirrored")]
+    val = [i for i in val if not data.clips[i].get("mirrored")]
+    seen = {data.clips[i]["label"] for i in train}
+    groups = {"within": [i for i in val if data.clips[i]["label"] in seen], "outside": [i for i in val if data.clips[i]["label"] not in seen]}
+    results: dict[str, dict] = {}
+    detail: list[str] = []
+    for name, ck in zip(names, cks, strict=True):
+        gen = generator_from_state(ck)
+        res = {}
+        for g, ids in groups.items():
+            if ids:
+                s = summarise(data, rollout(gen, data, ids, max_frames))["total"]
+                res[g] = s
+        cm, deg, frames = [], [], 0
+        for title, base_pattern, donor_pattern, limbs in COMBINATIONS:
+            base = next((i for i in train if fnmatch.fnmatch(data.clips[i]["name"], base_pattern)), None)
+            donor = next((i for i in train if fnmatch.fnmatch(data.clips[i]["name"], donor_pattern)), None)
+            if base is None or donor is None:
+                continue
+            r = layered_rollout(gen, data, base, donor, limbs, max_frames)
+            c, d = pose_deviation(r.pred, r.ref)
+            cm.append(float(c.sum()))
+            deg.append(float(d.sum()))
+            frames += len(c)
+            if name == names[0]:
+                detail.append(f"{title}: `{data.clips[base]['name']}` + `{data.clips[donor]['name']}`")
+        if frames:
+            res["between"] = {"cm": sum(cm) / frames, "deg": sum(deg) / frames, "frames": frames, "clips": len(cm)}
+        results[name] = res
+    head = "| class | clips | frames | " + " | ".join(f"{n} cm | {n} deg" for n in names) + " |"
+    rows = [head, "| --- | ---: | ---: | " + " | ".join("---: | ---:" for _ in names) + " |"]
+    for g in ("within", "between", "outside"):
+        first = results[names[0]].get(g)
+        if first:
+            cells = " | ".join(f"{results[n][g]['cm']:.2f} | {results[n][g]['deg']:.2f}" for n in names)
+            rows.append(f"| {g} | {first['clips']} | {first['frames']} | {cells} |")
+    outside = ", ".join(f"`{data.clips[i]['name']}` ({data.clips[i]['label']})" for i in groups["outside"]) or "none"
+    text = "\n".join(rows + ["", "Outside-class clips (labels absent from training): " + outside + ".",
+                              "Between-class combinations (layered control series; the reference takes the donor's limbs): "
+                              + "; ".join(detail) + "."])
+    return results, text
+
+
 @dataclass
 class EvalConfig:
     data: str
@@ -129,6 +236,7 @@ class EvalConfig:
     walk_clip: str | None = None
     punch_clip: str | None = None
     combo_clip: str | None = None
+    table2: bool = False
 
 
 def select_clips(data: D.GeneratorData, cfg: EvalConfig, val_fraction: float) -> list[int]:
@@ -291,6 +399,14 @@ def evaluate_generators(cfg: EvalConfig) -> dict:
         mi = r["_model"]
         text.append(f"- {n}: `{mi['checkpoint']}`, {mi['parameters']:,} parameters, epoch {mi['epoch']}, val loss {mi['val_loss']}")
     text += [""] + [f"![{p}]({p})" for p in plots] + [""]
+    if cfg.table2:
+        t2, t2_text = table2(data, cks, list(results), val_fraction, cfg.max_frames)
+        for n in results:
+            results[n]["_table2"] = t2[n]
+        text += ["## Table 2: unseen motion", "", "Mean deviation on motion outside the training set: held-out clips of "
+                 "labels seen in training (within), control series layered from two training clips (between), held-out "
+                 "clips of labels never seen in training (outside).", "", t2_text, ""]
+        print(t2_text)
     (out / "README.md").write_text("\n".join(text))
     (out / "results.json").write_text(json.dumps({"config": cfg.__dict__, "clips": [data.clips[i]["name"] for i in ids], "results": results,
                                                   "seconds": timing}, indent=1, default=str))
