@@ -47,6 +47,19 @@ def _cmd_stats(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_clipdb(args: argparse.Namespace) -> int:
+    from fightdemo.control.attacks import find_strikes
+    from fightdemo.control.clipdb import DEFAULT_LABELS, build_clipdb, save_clipdb
+
+    db = build_clipdb(args.clips, tuple(args.labels or DEFAULT_LABELS))
+    save_clipdb(db, args.out)
+    strikes = find_strikes(db)
+    kinds = {k: sum(s.kind == k for s in strikes) for k in ("punch", "kick", "signature")}
+    print(f"wrote {args.out}: {len(db.clips)} clips, {sum(c['frames'] for c in db.clips):,} frames; "
+          f"strikes found: {kinds['punch']} punches, {kinds['kick']} kicks, {kinds['signature']} signature moves")
+    return 0
+
+
 def _cmd_preview(args: argparse.Namespace) -> int:
     from fightdemo.mocap.preview import render_preview
 
@@ -123,6 +136,15 @@ def build_parser() -> argparse.ArgumentParser:
     stats = dsub.add_parser("stats", help="frames, hours, per-label counts and mean/std of a dataset")
     stats.add_argument("dataset", help="dataset folder made by 'fightdemo data build'")
     stats.set_defaults(func=_cmd_stats)
+
+    cdb = dsub.add_parser("clipdb", help="write the reference clip database (attacks, idles, reactions) the game plays",
+                          description="Store the key-joint trajectories of the reference clips (punch, kick, slash, combo, idle, "
+                                      "dodge, block, fall, getup, taunt by default) compactly for the attack, idle and reaction "
+                                      "modules; strikes are cut from them at run time.")
+    cdb.add_argument("--clips", required=True, help="clip library made by 'fightdemo data import'")
+    cdb.add_argument("--out", default="models/clips.npz", help="database to write (.npz + .json index) (default: models/clips.npz)")
+    cdb.add_argument("--labels", nargs="*", help="clip labels to keep (default: the reference labels above)")
+    cdb.set_defaults(func=_cmd_clipdb)
 
     pre = dsub.add_parser("preview", help="render imported clips side by side on the mannequin (PNG) to check retargeting",
                           description="Import each BVH file onto the canonical skeleton and render them side by side on the "

@@ -87,3 +87,10 @@ def test_clipdb_future_series_and_round_trip(library, tmp_path):
     (tmp_path / "db.npz").write_bytes(b"garbage")
     with pytest.raises(ValueError, match="not a readable clip database"):
         load_clipdb(tmp_path / "db.npz")
+
+
+def test_clipdb_cli(library, tmp_path, capsys):
+    from fightdemo.cli import main
+
+    assert main(["data", "clipdb", "--clips", str(library), "--out", str(tmp_path / "c.npz")]) == 0
+    assert "2 clips" in capsys.readouterr().out and len(load_clipdb(tmp_path / "c.npz").clips) == 2

@@ -42,3 +42,21 @@ def test_runtime_locomotion_input_matches_training_features():
     xr = locomotion_input(_state_at(f, i), loco, root[0, PRESENT:PRESENT + FUTURE_SAMPLES])
     for part in LOCOMOTION_INPUT.parts:
         assert np.allclose(LOCOMOTION_INPUT.get(xr, part.name), LOCOMOTION_INPUT.get(x[i], part.name), atol=1e-4), part.name
+
+
+def test_headless_run_on_the_shipped_models(tmp_path):
+    """A fresh clone plays: the models in models/ load and drive a scripted fighter (JSON lines, BVH)."""
+    import json
+
+    from fightdemo.cli import main
+    from fightdemo.mocap.bvh import read_bvh
+
+    out, bvh = tmp_path / "run.jsonl", tmp_path / "run.bvh"
+    assert main(["run", "--script", "assets/scripts/walk_punch.toml", "--frames", "45", "--out", str(out), "--export-bvh", str(bvh)]) == 0
+    rows = [json.loads(line) for line in out.read_text().splitlines()]
+    assert len(rows) == 45 and set(rows[0]["ms"]) == {"modules", "layering", "inference", "character"}
+    walked = np.hypot(*np.subtract(rows[-1]["fighters"][0]["root"], rows[0]["fighters"][0]["root"]))
+    assert walked > 0.2  # the script walks forward from the first frame
+    assert all(r["fighters"][0]["head_height"] > r["fighters"][0]["hips_height"] for r in rows)
+    motion = read_bvh(bvh)
+    assert motion.frames == 45 and motion.names[0] == "Hips" and abs(motion.fps - 30) < 1e-6
