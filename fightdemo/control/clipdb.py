@@ -26,6 +26,7 @@ _KEYS = np.arange(len(KEY_JOINTS))
 class ClipDB:
     clips: list[dict]  # name, label, source, start, frames
     arrays: dict[str, np.ndarray]
+    start_poses: np.ndarray  # (clips, 21, 12) each clip's first full pose in its root space, to start a fighter from
     _frames: dict[int, Frames] = field(default_factory=dict, repr=False)  # float64 views of clips already played
 
     def find(self, label: str | None = None, name: str | None = None) -> list[int]:
@@ -52,22 +53,23 @@ class ClipDB:
 
 
 def build_clipdb(library: str | Path, labels: tuple[str, ...] = DEFAULT_LABELS) -> ClipDB:
-    from fightdemo.features import KEY_INDEX
+    from fightdemo.features import KEY_INDEX, pose
 
     entries = [e for e in read_index(library) if e.get("label") in labels]
     if not entries:
         raise ValueError(f"{library}: no clips labelled {', '.join(labels)}")
     parts: dict[str, list[np.ndarray]] = {n: [] for n in _ARRAYS}
-    clips, start = [], 0
+    clips, start, poses = [], 0, []
     for e in entries:
         f = world_frames(load_motion(library, e))
+        poses.append(pose(f, np.array([0]))[0].astype(np.float32))
         for n, v in (("root_pos", f.root.pos), ("root_rot", f.root.rot), ("root_vel", f.root_vel), ("length", f.length),
                      ("key_pos", f.pos[:, KEY_INDEX]), ("key_fwd", f.fwd[:, KEY_INDEX]), ("key_up", f.up[:, KEY_INDEX]),
                      ("key_vel", f.vel[:, KEY_INDEX]), ("contacts", f.contacts)):
             parts[n].append(np.asarray(v, np.float32))
         clips.append({"name": e["name"], "label": e["label"], "source": e["source"], "start": start, "frames": f.frames})
         start += f.frames
-    return ClipDB(clips, {n: np.concatenate(v) for n, v in parts.items()})
+    return ClipDB(clips, {n: np.concatenate(v) for n, v in parts.items()}, np.stack(poses))
 
 
 HALF = ("key_fwd", "key_up", "key_vel", "root_vel", "contacts")  # unit axes and velocities keep 3 digits in float16
@@ -77,7 +79,7 @@ def save_clipdb(db: ClipDB, path: str | Path) -> None:
     """Write the database; axes and velocities as float16 (1e-3 relative), positions as float32."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    np.savez_compressed(path, **{n: a.astype(np.float16) if n in HALF else a for n, a in db.arrays.items()})
+    np.savez_compressed(path, start_poses=db.start_poses, **{n: a.astype(np.float16) if n in HALF else a for n, a in db.arrays.items()})
     path.with_suffix(".json").write_text(json.dumps({"version": 1, "key_joints": list(KEY_JOINTS), "clips": db.clips}, indent=1))
 
 
@@ -88,11 +90,12 @@ def load_clipdb(path: str | Path) -> ClipDB:
         meta = json.loads(index.read_text())
         data = np.load(path)
         arrays = {n: data[n] for n in _ARRAYS}
+        start_poses = data["start_poses"].astype(np.float64)
     except (OSError, KeyError, ValueError) as e:
         raise ValueError(f"{path}: not a readable clip database ({e})") from e
     if tuple(meta.get("key_joints", ())) != KEY_JOINTS:
         raise ValueError(f"{index}: key joints {meta.get('key_joints')} differ from the code's {list(KEY_JOINTS)}")
     n = sum(c["frames"] for c in meta["clips"])
-    if any(len(a) != n for a in arrays.values()):
-        raise ValueError(f"{path}: arrays do not hold the {n} frames its index lists")
-    return ClipDB(meta["clips"], arrays)
+    if any(len(a) != n for a in arrays.values()) or len(start_poses) != len(meta["clips"]):
+        raise ValueError(f"{path}: arrays do not hold the {n} frames and {len(meta['clips'])} clips its index lists")
+    return ClipDB(meta["clips"], arrays, start_poses)

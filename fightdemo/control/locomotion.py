@@ -35,6 +35,10 @@ class LocomotionState:
     facing_goal: float  # world yaw the facing springs towards (integrated stick rotation)
     stick_angle: float | None = None
     facing_rate: float = 0.0
+    # The velocity spring's own state (world): it runs towards the stick's goal whatever the character does,
+    # so the future trajectory leads the character instead of settling at its current speed.
+    velocity: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    accel: np.ndarray = field(default_factory=lambda: np.zeros(3))
     phase_history: np.ndarray = field(default_factory=lambda: np.zeros((HISTORY, 2, 2)))  # present phase of the last 30 frames
     phase_future: np.ndarray = field(default_factory=lambda: np.zeros((FUTURE_SAMPLES - 1, 2, 2)))
 
@@ -63,18 +67,18 @@ def stick_goal(state: LocomotionState, move: tuple[float, float], sprint: bool, 
 
 def spring_trajectory(char: CharacterState, state: LocomotionState, goal_velocity: np.ndarray
                       ) -> tuple[np.ndarray, LocomotionState]:
-    """Future root samples (7, 8) at now .. +1 s in the current root space, and the state with the facing spring stepped."""
+    """Future root samples (7, 8) at now .. +1 s in the current root space, and the state with both springs stepped."""
     h = char.history
-    v0 = h.root_vel[-3:].mean(axis=0)
     sub = np.linspace(0.0, FUTURE_TIMES[-1], FUTURE_SAMPLES * WINDOW_STEP - WINDOW_STEP + 1)
-    pos, vel, _ = velocity_spring(char.root_pos, v0, np.zeros(3), goal_velocity, VELOCITY_HALFLIFE, sub)
+    pos, vel, acc = velocity_spring(char.root_pos, state.velocity, state.accel, goal_velocity, VELOCITY_HALFLIFE, sub)
     yaw, _ = angle_spring(char.root_yaw, state.facing_rate, state.facing_goal, FACING_HALFLIFE, sub)
     steps = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(pos, axis=0), axis=-1))])
     pick = np.arange(FUTURE_SAMPLES) * WINDOW_STEP
     root, _ = history_in_root_space(pos[pick], yaw[pick], vel[pick], h.length[-1] + steps[pick], np.zeros((FUTURE_SAMPLES, 11, 12)),
                                     char.root_pos, char.root_yaw, float(h.length[-1]))
     _, rate = angle_spring(char.root_yaw, state.facing_rate, state.facing_goal, FACING_HALFLIFE, np.array([1.0 / FPS]))
-    return root, replace(state, facing_rate=float(rate[0]))
+    step = 1  # sub[1] is one frame ahead
+    return root, replace(state, facing_rate=float(rate[0]), velocity=vel[step], accel=acc[step])
 
 
 def locomotion_input(char: CharacterState, state: LocomotionState, future_root: np.ndarray) -> np.ndarray:

@@ -43,14 +43,15 @@ def new_fighter(models: Models, root_pos: np.ndarray | None = None, yaw: float =
     idles = models.clips.find(label="idle")
     if not idles:
         raise ValueError("the clip database has no idle clips")
-    return Fighter(initial_state(root_pos=root_pos, root_yaw=yaw), LocomotionState(facing_goal=yaw),
-                   BlendState({"idle": 1.0}, ("idle",)), Idle(int(rng.choice(idles))), rng=rng)
+    clip = int(rng.choice(idles))
+    character = initial_state(models.clips.start_poses[clip], root_pos=root_pos, root_yaw=yaw)  # the stance the idle clip starts in
+    return Fighter(character, LocomotionState(facing_goal=yaw), BlendState({"idle": 1.0}, ("idle",)), Idle(clip), rng=rng)
 
 
 def idle_series(models: Models, idle: Idle, rng: np.random.Generator) -> tuple[Series, Idle]:
     """The idle stance clip's series; at its end a random other idle clip takes over with a crossfade."""
     db = models.clips
-    root, keys = db.future(idle.clip, idle.frame)
+    root, keys = db.future(idle.clip, idle.frame + 1)
     if idle.previous is not None and idle.fade > 0:
         t = 1.0 - idle.fade / IDLE_SWITCH_FRAMES
         proot, pkeys = db.future(*idle.previous)
