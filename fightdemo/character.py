@@ -199,7 +199,8 @@ def update(state: CharacterState, y: np.ndarray, dt: float = 1.0 / FPS, *, swing
     root_pos[1] = 0.0
     root_yaw = state.root_yaw + float(ru[DYAW])
 
-    rot, wpos, _, _ = pose_from_vector(pred, root_pos, root_yaw)
+    rot, wpos, wvel, _ = pose_from_vector(pred, root_pos, root_yaw)
+    predicted_keys = world_keys(rot, wpos, wvel)
     rot, pos = ik.swing_towards(PARENTS, OFFSETS, rot, wpos[0], wpos, swing)
     feet, targets = foot_targets(state.feet, pos[FOOT], contact, enabled=foot_lock, drift=drift,
                                  release_step=dt * FPS / max(release_frames, 1e-9))
@@ -207,8 +208,10 @@ def update(state: CharacterState, y: np.ndarray, dt: float = 1.0 / FPS, *, swing
 
     vel = (pos - state.positions) / dt
     step = root_pos - state.root_pos
-    history = state.history.push(root_pos, root_yaw, step / dt, state.history.length[-1] + float(np.linalg.norm(step)),
-                                 world_keys(rot, pos, vel))
+    # The past half of the next control series: the network's own prediction (what it was trained on: clean,
+    # self-consistent trajectories), or the corrected pose when that is what is fed back.
+    keys = predicted_keys if feedback == "predicted" else world_keys(rot, pos, vel)
+    history = state.history.push(root_pos, root_yaw, step / dt, state.history.length[-1] + float(np.linalg.norm(step)), keys)
     pose = pred if feedback == "predicted" else pose_vector(rot, pos, vel, root_pos, root_yaw)
     return CharacterState(root_pos, root_yaw, rot, pos, pose, feet, history, state.frame + 1)
 

@@ -40,6 +40,19 @@ def _eval_generator(args: argparse.Namespace) -> int:
     return 0
 
 
+def _eval_layering(args: argparse.Namespace) -> int:
+    from fightdemo.game.layering_eval import evaluate_layering
+    from fightdemo.nets.runtime import load_model
+
+    results = evaluate_layering(args.clips, load_model(args.model, "generator"), args.out, frames=args.frames)
+    for name, r in results.items():
+        o, n = r["ours"], r["naive"]
+        print(f"{name}: skating {o['foot_skating_cm_per_s']:.1f} vs {n['foot_skating_cm_per_s']:.1f} cm/s, "
+              f"jitter {o['jitter_m_per_s3']:.0f} vs {n['jitter_m_per_s3']:.0f} m/s^3 (ours vs naive)")
+    print(f"wrote {args.out}/README.md, results.json and layering.png")
+    return 0
+
+
 def _export(args: argparse.Namespace) -> int:
     from fightdemo.nets.export import export_checkpoint, sidecar_path
 
@@ -126,6 +139,16 @@ def register(subparsers) -> None:
                                                         "between (layered combinations such as walk legs + punch arms) and outside "
                                                         "(held-out clips of labels absent from training)")
     e.set_defaults(func=_eval_generator)
+
+    lay = esub.add_parser("layering", formatter_class=_FMT, help="neural layering vs naive pose-level layering (the paper's claim)",
+                          description="Combine pairs of behaviours (walk + punch, kick legs + punch arms, idle + punch, punch + "
+                                      "height offset) through the generator and by per-bone override of joint rotations, and "
+                                      "report foot skating, ground penetration, jitter and tracking of the layered channels.")
+    lay.add_argument("--clips", required=True, help="clip library made by 'fightdemo data import'")
+    lay.add_argument("--model", default="models/generator.onnx", help="exported generator (default: models/generator.onnx)")
+    lay.add_argument("--out", default="docs/layering_eval", help="folder for README.md, results.json and layering.png")
+    lay.add_argument("--frames", type=int, default=150, help="frames per pair at 30 Hz (default 150)")
+    lay.set_defaults(func=_eval_layering)
 
     x = subparsers.add_parser("export", formatter_class=_FMT, help="export a trained network to ONNX + JSON sidecar",
                               description="Write a trained network (generator, locomotion) as ONNX (raw inputs in, raw outputs out: "
