@@ -385,6 +385,10 @@ def evaluate_generators(cfg: EvalConfig) -> dict:
             c = None if title == "combination" and not nm else _pick(data, ids, nm, cat)
             if c is not None:
                 named[title] = roll_of(n, c)
+        if "combination" not in named and "walk" in named and "punch" in named:
+            # the paper's Fig. 17 combination: the walk's control series with the punch's arm channels layered over it
+            named["walk + punch arms (layered)"] = layered_rollout(generator_from_state(by_name[n]), data, named["walk"].clip,
+                                                                   named["punch"].clip, ARM_JOINTS, cfg.max_frames)
         if named:
             plot_gating(out / "gating.png", data, named)
             plots.append("gating.png")
