@@ -7,6 +7,7 @@ clip and then gathered for all frames at once.
 from __future__ import annotations
 
 from dataclasses import dataclass, replace
+from functools import cached_property
 
 import numpy as np
 
@@ -65,8 +66,9 @@ class Root:
     pos: np.ndarray
     rot: np.ndarray
 
-    @property
+    @cached_property
     def yaw(self) -> np.ndarray:
+        """Unwrapped heading angles (T,), computed once (the rotations are not changed after construction)."""
         return np.unwrap(quat.yaw(self.rot))
 
 

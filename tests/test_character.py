@@ -116,8 +116,7 @@ def test_swing_between_and_swing_matrix():
     assert np.allclose(np.einsum("nij,nj->ni", ik.swing_matrix(a, b), ua), ub)
     half = np.einsum("nij,nj->ni", ik.swing_matrix(a, b, 0.5), ua)
     assert np.allclose(np.sum(half * ua, -1), np.sum(half * ub, -1))
-    assert np.allclose(ik.cross(a, b), np.cross(a, b)) and np.allclose(ik.rotate(quat.normalize(a @ np.ones((3, 4))), b),
-                                                                        quat.rotate(quat.normalize(a @ np.ones((3, 4))), b))
+    assert np.allclose(ik.cross(a, b), np.cross(a, b))  # the fast cross product equals numpy's
 
 
 def test_two_bone_ik_reaches_and_straightens():

@@ -3,7 +3,7 @@ import pytest
 
 from fightdemo.control.clipdb import build_clipdb, load_clipdb, save_clipdb
 from fightdemo.control.locomotion_data import locomotion_pairs
-from fightdemo.control.phases import MAX_CYCLE, advance, foot_phase, phase_delta, phase_vectors
+from fightdemo.control.phases import advance, foot_phase, phase_delta, phase_vectors
 from fightdemo.control.spring import Speeds, angle_spring, stick_speed, velocity_spring
 from fightdemo.layout import LOCOMOTION_INPUT, LOCOMOTION_OUTPUT
 from fightdemo.mocap.bvh import write_bvh
@@ -18,9 +18,8 @@ def test_phase_advances_linearly_between_onsets_and_holds_at_rest():
     contact[120:] = True  # then standing
     p = foot_phase(contact)
     assert np.allclose(p[30:60], np.arange(30) / 30)
-    assert np.allclose(phase_delta(p)[30:110], 1 / 30, atol=1e-9) or np.allclose(phase_delta(p)[31:59], 1 / 30)
+    assert np.allclose(phase_delta(p)[30:110], 1 / 30, atol=1e-9)
     assert np.ptp(p[150:]) == 0.0  # holds while resting
-    assert MAX_CYCLE >= 30
 
 
 def test_phase_vectors_vanish_standing_still_and_network_phase_stays_in_sync():

@@ -1,6 +1,5 @@
 import numpy as np
 
-from fightdemo import quat
 from fightdemo.features import generator_pairs, mirror, world_frames
 from fightdemo.layout import GENERATOR_INPUT, GENERATOR_OUTPUT, LAYOUTS, Layout, layout_mismatch
 from fightdemo.skeleton import CANONICAL
@@ -87,4 +86,3 @@ def test_pose_axes_are_orthonormal_and_velocity_consistent():
     assert np.allclose(np.linalg.norm(fwd, axis=-1), 1, atol=1e-5) and np.allclose(np.sum(fwd * up, -1), 0, atol=1e-5)
     # next pose in the dataset's input equals this row's target (same frame, same root space)
     assert np.allclose(GENERATOR_INPUT.get(x, "pose")[1:], pose[:-1], atol=1e-5)
-    assert quat is not None

@@ -60,3 +60,42 @@ def test_headless_run_on_the_shipped_models(tmp_path):
     assert all(r["fighters"][0]["head_height"] > r["fighters"][0]["hips_height"] for r in rows)
     motion = read_bvh(bvh)
     assert motion.frames == 45 and motion.names[0] == "Hips" and abs(motion.fps - 30) < 1e-6
+
+
+def test_two_fighters_run_and_attacks_blend_out(tmp_path):
+    import json
+
+    from fightdemo.game.fighter import new_fighter
+    from fightdemo.game.models import load_models
+    from fightdemo.game.sim import run, step
+    from fightdemo.input.command import Command
+    from fightdemo.input.script import ScriptInput
+
+    models = load_models(threads=1)
+    summary = run(ScriptInput("assets/scripts/showcase.toml"), models, frames=3, out=tmp_path / "two.jsonl")
+    rows = [json.loads(line) for line in (tmp_path / "two.jsonl").read_text().splitlines()]
+    assert summary["fighters"] == 2 and len(rows) == 3 and len(rows[0]["fighters"]) == 2
+    fs = [new_fighter(models)]
+    weights = []
+    for frame in range(90):
+        fs, info = step(fs, [Command(punch=frame == 0)], models)
+        weights.append(info.behaviours[0].get("punch", 0.0))
+    peak = int(np.argmax(weights))
+    after = weights[peak:]
+    ends = next(i for i, w in enumerate(after) if w == 0.0)
+    assert max(weights) == 1.0 and ends > 2  # the punch's layer ramps out over several frames, not at once
+    assert all(a >= b for a, b in zip(after[:ends], after[1:ends], strict=False))
+    assert "punch" not in fs[0].attacks  # and leaves once its weight is 0
+
+
+def test_cli_refuses_a_corrupt_model_with_a_message(tmp_path, capsys):
+    import shutil
+
+    from fightdemo.cli import main
+
+    for name in ("generator.onnx", "generator.json", "locomotion.onnx", "locomotion.json", "clips.npz", "clips.json"):
+        shutil.copy(f"models/{name}", tmp_path / name)
+    (tmp_path / "generator.onnx").write_bytes(b"not a model")
+    assert main(["run", "--script", "assets/scripts/walk_punch.toml", "--frames", "2", "--models", str(tmp_path)]) == 2
+    err = capsys.readouterr().err
+    assert "generator.onnx" in err and "Traceback" not in err

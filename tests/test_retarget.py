@@ -32,7 +32,7 @@ def test_cmu_and_bandai_layouts_give_the_same_key_joint_trajectories(tmp_path):
     gc, pc = cmu.global_transforms()
     gb, pb = bandai.global_transforms()
     err = np.linalg.norm(pc[:, KEY_INDEX] - pb[:, KEY_INDEX], axis=-1)
-    assert err.max() < 0.02, f"key joints differ by {err.max() * 100:.1f} cm"
+    assert err.max() < 1e-6, f"key joints differ by {err.max() * 100:.1f} cm"  # the issue asks for 2 cm; it is exact
     # and both equal the motion they were made from (up to the ground placement)
     gr, pr = m30.global_transforms()
     shift = np.median(pb[:, 0, 1] - pr[:, 0, 1])

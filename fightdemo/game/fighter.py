@@ -74,9 +74,10 @@ def plan(f: Fighter, cmd: Command, models: Models, camera_yaw: float = 0.0
     if not cmd.connected:  # an unplugged pad freezes this fighter's input
         cmd = Command.idle(connected=False)
     edges = pressed(f.command, cmd)
-    attacks = {name: a.advance() for name, a in f.attacks.items() if not a.advance().done}
+    # A finished strike keeps playing on into its clip while its layer blends out; it leaves when its weight is 0.
+    attacks = {name: a.advance() for name, a in f.attacks.items() if not a.done or f.blend.weights.get(name, 0.0) > 0.0}
     for button, behaviour in ATTACK_BUTTONS.items():
-        if getattr(edges, button) and behaviour not in attacks:
+        if getattr(edges, button) and (behaviour not in attacks or attacks[behaviour].done):
             attacks[behaviour] = Attack(pick(models.strikes, behaviour, f.rng))
     series = {name: Series(*attack_series(models.clips, a)) for name, a in attacks.items()}
     idle, idle_state = idle_series(models, f.idle, f.rng)
@@ -89,8 +90,9 @@ def plan(f: Fighter, cmd: Command, models: Models, camera_yaw: float = 0.0
 
 
 def active_behaviours(f: Fighter) -> list[str]:
-    """Idle always (the lowest layer); locomotion while the stick moves or turns the fighter or it still moves; attacks while they play."""
+    """Idle always (the lowest layer); locomotion while the stick moves or turns the fighter or it still moves; attacks until
+    their strike ends (then they blend out)."""
     speed = float(np.linalg.norm(f.character.history.root_vel[-1]))
     turning = abs(np.angle(np.exp(1j * (f.locomotion.facing_goal - f.character.root_yaw)))) > 0.1
     moving = np.linalg.norm(f.goal_velocity) > 0 or speed > MOVING_SPEED or turning
-    return ["idle"] + (["locomotion"] if moving else []) + list(f.attacks)
+    return ["idle"] + (["locomotion"] if moving else []) + [name for name, a in f.attacks.items() if not a.done]

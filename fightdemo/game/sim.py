@@ -8,6 +8,7 @@ fighters) -> character update (root, FK, foot locks, IK). The same ``step`` serv
 from __future__ import annotations
 
 import json
+import sys
 import time
 from dataclasses import dataclass, replace
 from pathlib import Path
@@ -19,7 +20,7 @@ from fightdemo.control.locomotion import apply_output, locomotion_input
 from fightdemo.game.fighter import Fighter, active_behaviours, new_fighter, plan
 from fightdemo.game.models import Models
 from fightdemo.input.command import Command
-from fightdemo.layering import layers_from_state, mix, reload_if_changed, step_blend
+from fightdemo.layering import LayerConfigError, layers_from_state, mix, reload_if_changed, step_blend
 from fightdemo.layout import FPS, GENERATOR_OUTPUT
 from fightdemo.mocap.bvh import write_bvh
 from fightdemo.skeleton import CANONICAL
@@ -62,13 +63,13 @@ def step(fighters: list[Fighter], commands: list[Command], models: Models) -> tu
 def frame_metrics(frame: int, fighters: list[Fighter], info: StepInfo) -> dict:
     """One JSON line: time, per fighter root, speed, heading, behaviours, contacts, key end effectors; stage timings."""
     rows = []
-    for f in fighters:
+    for k, f in enumerate(fighters):
         c: CharacterState = f.character
         rows.append({
             "root": [round(float(v), 4) for v in c.root_pos[[0, 2]]],
             "yaw": round(float(c.root_yaw), 4),
             "speed": round(float(np.linalg.norm(c.history.root_vel[-1])), 4),
-            "behaviours": {k: round(v, 3) for k, v in info.behaviours[fighters.index(f)].items()},
+            "behaviours": {name: round(w, 3) for name, w in info.behaviours[k].items()},
             "feet_locked": [bool(v) for v in c.feet.locked],
             "head_height": round(float(c.positions[CANONICAL.index("Head"), 1]), 4),
             "hips_height": round(float(c.positions[0, 1]), 4),
@@ -88,9 +89,15 @@ def run(script, models: Models, frames: int | None = None, out: Path | None = No
     motion: list[list[tuple[np.ndarray, np.ndarray]]] = [[] for _ in fs]
     totals = []
     sink = open(out, "w") if out else None  # noqa: SIM115
+    last_error = ""
     try:
         for frame in range(frames):
-            models.layers = reload_if_changed(models.layers)
+            try:
+                models.layers = reload_if_changed(models.layers)
+            except LayerConfigError as e:  # a half-saved edit: keep the old masks, say why once per change
+                if str(e) != last_error:
+                    print(f"layer masks not reloaded: {e}", file=sys.stderr)
+                    last_error = str(e)
             script.poll()
             commands = [script.command(k + 1, frame) for k in range(n)]
             t = time.perf_counter()

@@ -6,8 +6,6 @@ import json
 import re
 from pathlib import Path
 
-LOCOMOTION = ("walk", "run", "turn")
-
 _BANDAI = {
     "walk": "walk", "walk-back": "walk", "walk-left": "walk", "walk-right": "walk", "walk-turn-left": "turn",
     "walk-turn-right": "turn", "run": "run", "dash": "run", "punch": "punch", "kick": "kick", "slash": "slash",
@@ -44,8 +42,3 @@ def label_for(path: str | Path) -> tuple[str, str | None]:
         if pattern in stem:
             return label, None
     return "other", None
-
-
-def category(label: str) -> str:
-    """Table 1 category of a label: locomotion, punch, kick or other."""
-    return "locomotion" if label in LOCOMOTION else label if label in ("punch", "kick") else "other"

@@ -24,7 +24,7 @@ DEFAULT_NETWORK = "generator"  # the network of a sidecar that names none
 DEFAULT_THREADS = min(2, os.cpu_count() or 1)
 
 
-class ModelError(RuntimeError):
+class ModelError(ValueError):
     """A model file that this code refuses to run, and why."""
 
     def __init__(self, path: str | os.PathLike, reason: str):
