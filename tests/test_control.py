@@ -93,3 +93,14 @@ def test_clipdb_cli(library, tmp_path, capsys):
 
     assert main(["data", "clipdb", "--clips", str(library), "--out", str(tmp_path / "c.npz")]) == 0
     assert "2 clips" in capsys.readouterr().out and len(load_clipdb(tmp_path / "c.npz").clips) == 2
+
+
+def test_phase_delta_target_advances_into_each_sample():
+    from fightdemo.control.locomotion_data import clip_phases
+    from fightdemo.features import world_frames
+
+    m = walk_motion(3.0)
+    x, y = locomotion_pairs(m)
+    _, delta = clip_phases(world_frames(m))
+    i = 40
+    assert np.allclose(LOCOMOTION_OUTPUT.get(y, "phase_delta")[i, 0], delta[i])  # phase of frame i -> i+1

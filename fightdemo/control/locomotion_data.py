@@ -27,7 +27,8 @@ def locomotion_pairs(m: Motion) -> tuple[np.ndarray, np.ndarray]:
 
     Row i: root trajectory around i, key-joint state at i and phases around i, all in the root space
     of frame i; target: the future half of C_{i+1} (same root space, as the generator reads it), the
-    future phase vectors of frame i+1 and their per-frame advance.
+    future phase vectors of frame i+1 and the per-frame advance into each of those samples (so the first
+    advances the phase of frame i to i+1, as the runtime integrates it).
     """
     f = world_frames(m)
     vectors, delta = clip_phases(f)
@@ -44,5 +45,5 @@ def locomotion_pairs(m: Motion) -> tuple[np.ndarray, np.ndarray]:
     LOCOMOTION_OUTPUT.set(y, "control_root", root[:, PRESENT:PRESENT + FUTURE_SAMPLES])
     LOCOMOTION_OUTPUT.set(y, "control_keys", keys[:, PRESENT:PRESENT + FUTURE_SAMPLES])
     LOCOMOTION_OUTPUT.set(y, "phases", vectors[nxt])
-    LOCOMOTION_OUTPUT.set(y, "phase_delta", delta[nxt])
+    LOCOMOTION_OUTPUT.set(y, "phase_delta", delta[nxt - 1])  # the advance *into* each sample: delta[0] takes frame i to i+1
     return x, y
