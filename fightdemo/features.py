@@ -146,14 +146,16 @@ def _to_root(rot_inv: np.ndarray, origin: np.ndarray, p: np.ndarray | None = Non
     return quat.rotate(rot_inv, d)
 
 
-def control_series(f: Frames, at: np.ndarray, space: np.ndarray, key_index: np.ndarray = KEY_INDEX) -> tuple[np.ndarray, np.ndarray]:
+def control_series(f: Frames, at: np.ndarray, space: np.ndarray, key_index: np.ndarray = KEY_INDEX,
+                   offsets: np.ndarray = OFFSETS) -> tuple[np.ndarray, np.ndarray]:
     """Control series sampled around frames ``at`` (N,) in the root spaces of frames ``space`` (N,).
 
     Returns the root channel (N, 13, 8) and key-joint channels (N, 13, 11, 12); samples past the
     clip's ends hold the first/last frame. ``key_index`` picks the key joints out of ``f``'s joints
-    (all 21 by default; pass ``arange(11)`` for frames that hold only the key joints).
+    (all 21 by default; pass ``arange(11)`` for frames that hold only the key joints). ``offsets`` picks
+    the sample frames relative to ``at`` (default: all 13; the future half alone is ``OFFSETS[PRESENT:]``).
     """
-    s = np.clip(at[:, None] + OFFSETS[None], 0, f.frames - 1)  # (N, 13)
+    s = np.clip(at[:, None] + offsets[None], 0, f.frames - 1)  # (N, samples)
     inv = quat.inv(f.root.rot[space])[:, None]  # (N, 1, 4)
     origin = f.root.pos[space][:, None]
     root = np.zeros(s.shape + (8,))

@@ -13,13 +13,14 @@ from pathlib import Path
 
 import numpy as np
 
-from fightdemo.features import FUTURE_SAMPLES, PRESENT, Frames, Root, control_series, world_frames
+from fightdemo.features import FUTURE_SAMPLES, OFFSETS, PRESENT, Frames, Root, control_series, world_frames
 from fightdemo.mocap.library import load_motion, read_index
 from fightdemo.skeleton import KEY_JOINTS
 
 DEFAULT_LABELS = ("punch", "kick", "slash", "combo", "idle", "dodge", "block", "fall", "getup", "taunt")
 _ARRAYS = ("root_pos", "root_rot", "root_vel", "length", "key_pos", "key_fwd", "key_up", "key_vel", "contacts")
 _KEYS = np.arange(len(KEY_JOINTS))
+_FUTURE = OFFSETS[PRESENT:PRESENT + FUTURE_SAMPLES]
 
 
 @dataclass
@@ -44,12 +45,12 @@ class ClipDB:
                                  a["root_vel"], a["length"], a["contacts"].astype(bool))
         return self._frames[k]
 
-    def future(self, k: int, frame: int, frames: Frames | None = None) -> tuple[np.ndarray, np.ndarray]:
+    def future(self, k: int, frame: int) -> tuple[np.ndarray, np.ndarray]:
         """Future control series of clip ``k`` at ``frame``: root (7, 8) and keys (7, 11, 12), in that frame's root space."""
-        f = frames or self.frames_of(k)
+        f = self.frames_of(k)
         at = np.array([min(max(frame, 0), f.frames - 1)])
-        root, keys = control_series(f, at, at, key_index=_KEYS)
-        return root[0, PRESENT:PRESENT + FUTURE_SAMPLES], keys[0, PRESENT:PRESENT + FUTURE_SAMPLES]
+        root, keys = control_series(f, at, at, key_index=_KEYS, offsets=_FUTURE)
+        return root[0], keys[0]
 
 
 def build_clipdb(library: str | Path, labels: tuple[str, ...] = DEFAULT_LABELS) -> ClipDB:

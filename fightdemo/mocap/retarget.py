@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import tomllib
 from dataclasses import dataclass
+from functools import lru_cache
 from importlib import resources
 from pathlib import Path
 
@@ -55,12 +56,14 @@ def load_map(path: str | Path) -> SkeletonMap:
     return SkeletonMap(str(data.get("name", path.stem)), dict(joints), str(path))
 
 
-def builtin_maps() -> list[SkeletonMap]:
+@lru_cache(maxsize=1)
+def builtin_maps() -> tuple[SkeletonMap, ...]:
+    """The maps shipped in fightdemo/mocap/skeletons (read once per process)."""
     folder = resources.files("fightdemo.mocap") / "skeletons"
-    return [load_map(Path(str(f))) for f in sorted(folder.iterdir(), key=lambda f: f.name) if f.name.endswith(".toml")]
+    return tuple(load_map(Path(str(f))) for f in sorted(folder.iterdir(), key=lambda f: f.name) if f.name.endswith(".toml"))
 
 
-def detect_map(bvh: Bvh, maps: list[SkeletonMap]) -> SkeletonMap:
+def detect_map(bvh: Bvh, maps: tuple[SkeletonMap, ...] | list[SkeletonMap]) -> SkeletonMap:
     """The map whose source joints all exist in ``bvh`` (the one mapping most joints wins)."""
     names = set(bvh.names)
     fitting = [m for m in maps if set(m.joints.values()) <= names]
