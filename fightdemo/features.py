@@ -40,7 +40,7 @@ CONTACT_HEIGHT = {"Foot": (0.07, 0.13), "Hand": (0.10, 0.10)}
 CONTACT_SPEED = 0.6
 
 
-def _smooth(x: np.ndarray, sigma: float) -> np.ndarray:
+def smooth(x: np.ndarray, sigma: float) -> np.ndarray:
     """Gaussian smoothing along axis 0 with edge padding."""
     if sigma <= 0 or len(x) < 2:
         return x
@@ -78,9 +78,9 @@ def extract_root(gpos: np.ndarray, facing_sigma: float = 4.0, position_sigma: fl
     across = (gpos[:, idx("UpperLeg_L")] - gpos[:, idx("UpperLeg_R")]) + (gpos[:, idx("UpperArm_L")] - gpos[:, idx("UpperArm_R")])
     fwd = np.cross(across, Y)
     fwd[:, 1] = 0.0
-    fwd = _smooth(fwd, facing_sigma)
+    fwd = smooth(fwd, facing_sigma)
     yaw = np.arctan2(fwd[:, 0], fwd[:, 2])
-    pos = _smooth(gpos[:, 0].copy(), position_sigma)
+    pos = smooth(gpos[:, 0].copy(), position_sigma)
     pos[:, 1] = 0.0
     return Root(pos, quat.from_yaw(yaw))
 

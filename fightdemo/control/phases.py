@@ -10,15 +10,10 @@ from __future__ import annotations
 
 import numpy as np
 
+from fightdemo.features import smooth
+
 MAX_CYCLE = 45  # frames: a longer gap between two onsets is a rest, not a step (1.5 s)
 AMPLITUDE_SIGMA = 10.0  # frames of Gaussian smoothing on the foot speed (a walking step is ~30 frames)
-
-
-def _smooth1(x: np.ndarray, sigma: float) -> np.ndarray:
-    r = int(3 * sigma)
-    k = np.exp(-0.5 * (np.arange(-r, r + 1) / sigma) ** 2)
-    k /= k.sum()
-    return np.convolve(np.pad(x, r, mode="edge"), k, mode="valid")
 
 
 def foot_phase(contact: np.ndarray, max_cycle: int = MAX_CYCLE) -> np.ndarray:
@@ -62,7 +57,7 @@ def phase_delta(phase: np.ndarray) -> np.ndarray:
 def feet_phases(contacts: np.ndarray, foot_speed: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Phases (T, 2), amplitudes (T, 2) and per-frame deltas (T, 2) of both feet."""
     phase = np.stack([foot_phase(contacts[:, k]) for k in range(contacts.shape[1])], axis=1)
-    amp = np.stack([_smooth1(foot_speed[:, k], AMPLITUDE_SIGMA) for k in range(foot_speed.shape[1])], axis=1)
+    amp = smooth(np.asarray(foot_speed, float), AMPLITUDE_SIGMA)
     delta = np.stack([phase_delta(phase[:, k]) for k in range(phase.shape[1])], axis=1)
     return phase, amp, delta
 

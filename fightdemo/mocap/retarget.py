@@ -20,7 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
-from fightdemo import quat
+from fightdemo import ik, quat
 from fightdemo.mocap.bvh import Bvh, BvhError
 from fightdemo.mocap.motion import Motion
 from fightdemo.skeleton import CANONICAL, END_OFFSETS, TOE_HEIGHT, fk, local_from_global, rest_positions
@@ -156,16 +156,6 @@ def _axis(kind: str, p: dict[str, np.ndarray]) -> np.ndarray:
     return np.cross(_unit(b - a), _unit(c - b))
 
 
-def _from_two_vectors(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Smallest rotation taking unit vector a onto unit vector b."""
-    a, b = _unit(a), _unit(b)
-    w = 1.0 + np.dot(a, b)
-    if w < 1e-8:
-        perp = np.cross(a, [1.0, 0, 0]) if abs(a[0]) < 0.9 else np.cross(a, [0, 1.0, 0])
-        return quat.from_axis_angle(perp, np.pi)
-    return quat.normalize(np.concatenate([[w], np.cross(a, b)]))
-
-
 def calibrate(bvh: Bvh, smap: SkeletonMap, grot: np.ndarray, gpos: np.ndarray) -> dict[str, np.ndarray]:
     """Per canonical joint, the constant C_j with G_can_j = G_src_j * C_j (see module docstring)."""
     idx = {c: bvh.names.index(s) for c, s in smap.joints.items()}
@@ -190,7 +180,7 @@ def calibrate(bvh: Bvh, smap: SkeletonMap, grot: np.ndarray, gpos: np.ndarray) -
             calib[name] = quat.average(delta, weight**2)
         else:  # never bent or degenerate: align the bone direction only
             local_dir = quat.rotate(quat.inv(g), primary).mean(axis=0)
-            calib[name] = _from_two_vectors(rest_primary, local_dir)
+            calib[name] = ik.swing_between(rest_primary, local_dir)
     for name in CANONICAL.names:  # leaves continuing their parent, and joints without an aim target
         if name in idx and name not in calib:
             j = CANONICAL.index(name)
