@@ -153,6 +153,15 @@ NETWORKS = {
     "generator": Network("generator", GENERATOR_INPUT, GENERATOR_OUTPUT, "gating"),
     "locomotion": Network("locomotion", LOCOMOTION_INPUT, LOCOMOTION_OUTPUT, "phases"),
 }
+DEFAULT_NETWORK = "generator"  # what a dataset, checkpoint or sidecar that names no network is for
+
+
+def get_network(name: str) -> Network:
+    """``NETWORKS[name]``, or a ValueError naming the known networks."""
+    try:
+        return NETWORKS[name]
+    except (KeyError, TypeError):
+        raise ValueError(f"unknown network {name!r} (known: {', '.join(NETWORKS)})") from None
 
 
 def layout_mismatch(expected: Layout, found: dict) -> str | None:

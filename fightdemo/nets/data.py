@@ -20,9 +20,8 @@ from pathlib import Path
 
 import numpy as np
 
-from fightdemo.layout import NETWORKS, Network, layout_mismatch
-
-DEFAULT_NETWORK = "generator"  # what a meta.json without "network" is for
+from fightdemo.layout import DEFAULT_NETWORK, NETWORKS, Network, layout_mismatch
+from fightdemo.layout import get_network as layout_network
 
 
 class DataError(ValueError):
@@ -30,11 +29,11 @@ class DataError(ValueError):
 
 
 def get_network(name: str) -> Network:
-    """``NETWORKS[name]``, or a :class:`DataError` naming the known networks."""
+    """:func:`fightdemo.layout.get_network`, its error as a :class:`DataError` (a dataset's mistake)."""
     try:
-        return NETWORKS[name]
-    except (KeyError, TypeError):
-        raise DataError(f"unknown network {name!r} (known: {', '.join(NETWORKS)})") from None
+        return layout_network(name)
+    except ValueError as e:
+        raise DataError(str(e)) from None
 
 
 @dataclass

@@ -17,12 +17,11 @@ import numpy as np
 import torch
 from torch import nn
 
-from fightdemo.layout import NETWORKS
+from fightdemo.layout import DEFAULT_NETWORK, get_network
 from fightdemo.nets.baselines import LSTM, MLP, LSTMConfig, MLPConfig
 from fightdemo.nets.moe import MoE, MoEConfig
 
 KINDS = ("moe", "mlp", "lstm")
-DEFAULT_NETWORK = "generator"  # the network of a checkpoint that names none
 STD_FLOOR = 1e-3  # features whose std is below this are left unscaled (std := 1)
 
 
@@ -51,9 +50,7 @@ class Generator(nn.Module):
     def __init__(self, kind: str, config: dict, x_mean: np.ndarray, x_std: np.ndarray, y_mean: np.ndarray, y_std: np.ndarray,
                  network: str = DEFAULT_NETWORK):
         super().__init__()
-        if network not in NETWORKS:
-            raise ValueError(f"unknown network {network!r} (known: {', '.join(NETWORKS)})")
-        net = NETWORKS[network]
+        net = get_network(network)
         if (np.size(x_mean), np.size(y_mean)) != (net.input.size, net.output.size):
             raise ValueError(f"{network} takes {net.input.size} inputs and gives {net.output.size} outputs; the normalisation "
                              f"has {np.size(x_mean)} and {np.size(y_mean)}")

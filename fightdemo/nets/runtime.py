@@ -15,11 +15,10 @@ from pathlib import Path
 
 import numpy as np
 
-from fightdemo.layout import NETWORKS, Network, layout_mismatch
+from fightdemo.layout import DEFAULT_NETWORK, get_network, layout_mismatch
 from fightdemo.skeleton import CANONICAL
 
 SIDECAR_FORMAT = "fightdemo.generator.onnx/1"  # the sidecar schema (every network's, the name predates the others)
-DEFAULT_NETWORK = "generator"  # the network of a sidecar that names none
 # Measured at paper size (K=8, H=512), batch 2, on the 2-core dev CPU: 2 intra-op threads 1.3 ms, 1 thread 2.3 ms.
 DEFAULT_THREADS = min(2, os.cpu_count() or 1)
 
@@ -42,14 +41,6 @@ def sha256_file(path: str | os.PathLike) -> str:
         for block in iter(lambda: f.read(1 << 20), b""):
             h.update(block)
     return h.hexdigest()
-
-
-def get_network(name: str) -> Network:
-    """``NETWORKS[name]``; a ValueError naming the known networks otherwise (a caller's mistake, not the file's)."""
-    try:
-        return NETWORKS[name]
-    except (KeyError, TypeError):
-        raise ValueError(f"unknown network {name!r} (known: {', '.join(NETWORKS)})") from None
 
 
 def read_sidecar(onnx_path: str | os.PathLike, check_hash: bool = True, network: str = DEFAULT_NETWORK) -> dict:
