@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from fightdemo import ik, quat
+from fightdemo import ik, quat, rotmat
 from fightdemo.features import KEY_INDEX, gating
 from fightdemo.layering import Series, assemble_series, history_in_root_space
 from fightdemo.layout import FPS, FWD, GENERATOR_INPUT, GENERATOR_OUTPUT, POS, PRESENT, UP, VEL, WINDOW_STEP
@@ -35,6 +35,12 @@ DX, DZ, DYAW = _RU.index("dx"), _RU.index("dz"), _RU.index("dyaw")
 # Frames i-30 .. i: the past samples of C_{i+1} (the generator's) are i-29, i-24, .., i-4; those of the
 # series around i (the locomotion module's) are i-30, i-25, .., i-5.
 HISTORY_FRAMES = PRESENT * WINDOW_STEP + 1
+N_JOINTS = len(PARENTS)
+PARENTS_ARR = np.asarray(PARENTS)
+_LEVELS = ik.levels(PARENTS)
+SWUNG = np.array([j for j in range(N_JOINTS) if ik.only_child(PARENTS)[j] >= 0])  # single-child joints: the bone has one direction
+SWUNG_CHILD = ik.only_child(PARENTS)[SWUNG]
+_POSE, _CONTACTS, _ROOT_UPDATE = (GENERATOR_OUTPUT.part(n).slice for n in ("pose", "contacts", "root_update"))
 PAST_SAMPLES = np.arange(PRESENT) * WINDOW_STEP + 1
 
 
@@ -184,27 +190,35 @@ def update(state: CharacterState, y: np.ndarray, dt: float = 1.0 / FPS, *, swing
            foot_lock: bool = True, drift: float = 0.15, release_frames: float = 4.0, contact_threshold: float = 0.5) -> CharacterState:
     """One step from the generator's output ``y`` (GENERATOR_OUTPUT vector); returns the new state.
 
-    ``swing``: how far (0..1, by angle) each bone turns from the predicted rotations towards the predicted
-    positions. ``feedback``: "predicted" feeds the network's own pose vector back (what it was trained on),
-    "corrected" the cleaned pose (finite-difference velocities). Foot locks hold while the predicted foot
-    contact exceeds ``contact_threshold``, up to ``drift`` metres, and release over ``release_frames``.
+    ``swing``: how far (0..1, by angle) each bone turns from its predicted rotation towards the bone
+    between the predicted positions. ``feedback``: "predicted" feeds the network's own pose vector back
+    (what it was trained on), "corrected" the cleaned pose (finite-difference velocities). Foot locks hold
+    while the predicted foot contact exceeds ``contact_threshold``, up to ``drift`` metres, and release
+    over ``release_frames``. Works on rotation matrices throughout (the step's hot path); one conversion
+    to quaternions at the end.
     """
     if feedback not in ("predicted", "corrected"):
         raise ValueError(f"feedback must be 'predicted' or 'corrected', got {feedback!r}")
     y = np.asarray(y, dtype=float)
-    pred = np.array(GENERATOR_OUTPUT.get(y, "pose"))
-    contact = GENERATOR_OUTPUT.get(y, "contacts")[FOOT_CONTACTS] > contact_threshold
-    ru = GENERATOR_OUTPUT.get(y, "root_update")
-    root_pos = state.root_pos + ik.rotate(_heading(state.root_yaw), np.array([ru[DX], 0.0, ru[DZ]]))
+    pred = y[_POSE].reshape(N_JOINTS, 12)
+    contact = y[_CONTACTS][FOOT_CONTACTS] > contact_threshold
+    ru = y[_ROOT_UPDATE]
+    root_pos = state.root_pos + rotmat.yaw_matrix(state.root_yaw) @ np.array([ru[DX], 0.0, ru[DZ]])
     root_pos[1] = 0.0
     root_yaw = state.root_yaw + float(ru[DYAW])
 
-    rot, wpos, wvel, _ = pose_from_vector(pred, root_pos, root_yaw)
-    predicted_keys = world_keys(rot, wpos, wvel)
-    rot, pos = ik.swing_towards(PARENTS, OFFSETS, rot, wpos[0], wpos, swing)
+    world = pred.reshape(N_JOINTS, 4, 3) @ rotmat.yaw_matrix(root_yaw).T  # POS (root-relative), FWD, UP, VEL in world axes
+    wpos = world[:, 0] + root_pos
+    m = rotmat.axes_matrix(world[:, 1], world[:, 2])
+    predicted_keys = np.concatenate([wpos[KEY_INDEX], m[KEY_INDEX, :, 2], m[KEY_INDEX, :, 1], world[KEY_INDEX, 3]], axis=-1)
+    if swing:
+        bone = np.einsum("jab,jb->ja", m[SWUNG], OFFSETS[SWUNG_CHILD])
+        m[SWUNG] = rotmat.swing(bone, wpos[SWUNG_CHILD] - wpos[SWUNG], swing) @ m[SWUNG]
+    pos = fk_matrices(m, wpos[0])
     feet, targets = foot_targets(state.feet, pos[FOOT], contact, enabled=foot_lock, drift=drift,
                                  release_step=dt * FPS / max(release_frames, 1e-9))
-    rot, pos = solve_legs(rot, pos, targets)
+    m, pos = solve_legs_matrices(m, pos, targets)
+    rot = quat.from_matrix(m)
 
     vel = (pos - state.positions) / dt
     step = root_pos - state.root_pos
@@ -212,8 +226,34 @@ def update(state: CharacterState, y: np.ndarray, dt: float = 1.0 / FPS, *, swing
     # self-consistent trajectories), or the corrected pose when that is what is fed back.
     keys = predicted_keys if feedback == "predicted" else world_keys(rot, pos, vel)
     history = state.history.push(root_pos, root_yaw, step / dt, state.history.length[-1] + float(np.linalg.norm(step)), keys)
-    pose = pred if feedback == "predicted" else pose_vector(rot, pos, vel, root_pos, root_yaw)
+    pose = np.array(pred) if feedback == "predicted" else pose_vector(rot, pos, vel, root_pos, root_yaw)
     return CharacterState(root_pos, root_yaw, rot, pos, pose, feet, history, state.frame + 1)
+
+
+def fk_matrices(m: np.ndarray, root_pos: np.ndarray) -> np.ndarray:
+    """Joint positions (21, 3) of global rotation matrices ``m`` (21, 3, 3), the hips at ``root_pos`` (exact bone lengths)."""
+    bones = np.einsum("jab,jb->ja", m[PARENTS_ARR[1:]], OFFSETS[1:])
+    pos = np.empty((N_JOINTS, 3))
+    pos[0] = root_pos
+    for lev in _LEVELS[1:]:
+        pos[lev] = pos[PARENTS_ARR[lev]] + bones[lev - 1]
+    return pos
+
+
+def solve_legs_matrices(m: np.ndarray, pos: np.ndarray, targets: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`solve_legs` on rotation matrices (21, 3, 3): two-bone IK of both legs, feet keep their global rotations."""
+    toe_rel = np.einsum("jab,jb->ja", m[FOOT], OFFSETS[TOES])
+    t = np.array(targets, dtype=float)
+    t[:, 1] = np.maximum(t[:, 1], np.maximum(ANKLE_HEIGHT, TOE_HEIGHT - toe_rel[:, 1]))
+    a, b, c = pos[UPPER], pos[LOWER], pos[FOOT]
+    b_new, c_new = ik.two_bone(a, b, c, t, hint=m[LOWER, :, 2])
+    turn = rotmat.swing(np.concatenate([b - a, c - b]), np.concatenate([b_new - a, c_new - b_new]))
+    m = m.copy()
+    m[UPPER] = turn[:2] @ m[UPPER]
+    m[LOWER] = turn[2:] @ m[LOWER]
+    pos = pos.copy()
+    pos[LOWER], pos[FOOT], pos[TOES] = b_new, c_new, c_new + toe_rel
+    return m, pos
 
 
 # ---------------------------------------------------------------------------------------------- generator input

@@ -50,6 +50,16 @@ def _structure(parents: tuple[int, ...]) -> tuple[list[np.ndarray], np.ndarray]:
     return levels, only
 
 
+def levels(parents: tuple[int, ...]) -> list[np.ndarray]:
+    """Joint indices grouped by depth in the tree, root first."""
+    return _structure(tuple(parents))[0]
+
+
+def only_child(parents: tuple[int, ...]) -> np.ndarray:
+    """Each joint's only child, -1 where it has none or several."""
+    return _structure(tuple(parents))[1]
+
+
 def _apply(m: np.ndarray, v: np.ndarray) -> np.ndarray:
     return np.einsum("...ij,...j->...i", m, v)
 

@@ -18,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
-from fightdemo import quat
+from fightdemo import quat, rotmat
 from fightdemo.layout import FPS, FUTURE_SAMPLES, FWD, GENERATOR_INPUT, POS, PRESENT, UP, VEL, WINDOW_SAMPLES
 from fightdemo.skeleton import KEY_JOINTS
 
@@ -373,27 +373,27 @@ def layers_from_state(state: BlendState, series: Mapping[str, Series], config: L
 # ---------------------------------------------------------------------------------------------- full series
 
 
-def history_in_root_space(root_pos: np.ndarray, root_yaw: np.ndarray, root_vel: np.ndarray, length: np.ndarray, keys: np.ndarray,
-                          origin: np.ndarray, yaw: float, length_now: float) -> tuple[np.ndarray, np.ndarray]:
-    """World-space samples (N, ...) into the root space (origin, yaw): root (N, 8) and keys (N, 11, 12).
+def history_in_root_space(root_pos: np.ndarray, root_yaw: np.ndarray, root_vel: np.ndarray, length: np.ndarray, keys: np.ndarray | None,
+                          origin: np.ndarray, yaw: float, length_now: float) -> tuple[np.ndarray, np.ndarray | None]:
+    """World-space samples (N, ...) into the root space (origin, yaw): root (N, 8) and keys (N, 11, 12) (None without keys).
 
     ``root_yaw`` unwrapped radians, ``length`` the path length travelled so far; ``keys`` world POS/FWD/UP/VEL.
     """
-    inv = quat.inv(quat.from_yaw(np.asarray(yaw, dtype=float)))
-    rel = quat.rotate(inv, np.asarray(root_pos, dtype=float) - origin)
-    vel = quat.rotate(inv, np.asarray(root_vel, dtype=float))
+    to_root = rotmat.yaw_matrix(float(yaw))  # rows @ R = rows rotated by -yaw
+    rel = (np.asarray(root_pos, dtype=float) - origin) @ to_root
+    vel = np.asarray(root_vel, dtype=float) @ to_root
     ang = np.asarray(root_yaw, dtype=float) - yaw
-    root = np.zeros((len(rel), len(_ROOT_FIELDS)))
-    root[:, R_POS] = rel[:, [0, 2]]
+    root = np.empty((len(rel), len(_ROOT_FIELDS)))
+    root[:, R_POS] = rel[:, 0::2]
     root[:, R_DIR[0]], root[:, R_DIR[1]] = np.sin(ang), np.cos(ang)
-    root[:, R_VEL] = vel[:, [0, 2]]
+    root[:, R_VEL] = vel[:, 0::2]
     root[:, R_LEN] = np.asarray(length, dtype=float) - length_now
     root[:, R_ANG] = ang
-    k = np.empty(np.shape(keys))
-    k[..., POS] = quat.rotate(inv, keys[..., POS] - origin)
-    for part in (FWD, UP, VEL):
-        k[..., part] = quat.rotate(inv, keys[..., part])
-    return root, k
+    if keys is None:
+        return root, None
+    k = np.array(keys, dtype=float).reshape(keys.shape[:-1] + (4, 3))
+    k[..., 0, :] -= origin
+    return root, (k @ to_root).reshape(keys.shape)
 
 
 def assemble_series(history_root: np.ndarray, history_keys: np.ndarray, future: Series) -> tuple[np.ndarray, np.ndarray]:

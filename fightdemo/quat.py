@@ -40,11 +40,12 @@ def inv(q: np.ndarray) -> np.ndarray:
     return q * np.array([1.0, -1.0, -1.0, -1.0])
 
 
+_C1, _C2 = np.array([1, 2, 0]), np.array([2, 0, 1])
+
+
 def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Cross product over the last axis (np.cross's axis handling costs more than the product on small arrays)."""
-    ax, ay, az = a[..., 0], a[..., 1], a[..., 2]
-    bx, by, bz = b[..., 0], b[..., 1], b[..., 2]
-    return np.stack([ay * bz - az * by, az * bx - ax * bz, ax * by - ay * bx], axis=-1)
+    return a[..., _C1] * b[..., _C2] - a[..., _C2] * b[..., _C1]
 
 
 def rotate(q: np.ndarray, v: np.ndarray) -> np.ndarray:
@@ -87,36 +88,61 @@ def to_euler(q: np.ndarray, order: str) -> np.ndarray:
     return np.degrees(np.stack([a, b, c], axis=-1))
 
 
-def to_matrix(q: np.ndarray) -> np.ndarray:
-    w, x, y, z = np.moveaxis(q, -1, 0)
-    return np.stack(
-        [
-            np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)], -1),
-            np.stack([2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)], -1),
-            np.stack([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)], -1),
-        ],
-        axis=-2,
+def _quadratic_map() -> tuple[np.ndarray, np.ndarray]:
+    """R(q) entries as one linear map of the products q_i q_j (16 -> 9), plus the identity's constant."""
+    a = np.zeros((4, 4, 3, 3))
+    w, x, y, z = range(4)
+    for i, j, r, c, k in ((y, y, 0, 0, -2), (z, z, 0, 0, -2), (x, y, 0, 1, 2), (w, z, 0, 1, -2), (x, z, 0, 2, 2), (w, y, 0, 2, 2),
+                          (x, y, 1, 0, 2), (w, z, 1, 0, 2), (x, x, 1, 1, -2), (z, z, 1, 1, -2), (y, z, 1, 2, 2), (w, x, 1, 2, -2),
+                          (x, z, 2, 0, 2), (w, y, 2, 0, -2), (y, z, 2, 1, 2), (w, x, 2, 1, 2), (x, x, 2, 2, -2), (y, y, 2, 2, -2)):
+        a[i, j, r, c] += k
+    return a.reshape(16, 9), np.eye(3).reshape(9)
+
+
+def _shepperd_map() -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Shepperd's four candidate (unnormalised) quaternions and the diagonal that picks one, as linear maps of R's 9 entries."""
+    c = np.zeros((3, 3, 4, 4))
+    const = np.zeros((4, 4))
+    # candidate rows: 4 * {w, x, y, z} * {w, x, y, z}[row]; trace terms written out per entry
+    rows = (
+        ((None, [(0, 0, 1), (1, 1, 1), (2, 2, 1)], 1.0), ([(2, 1, 1), (1, 2, -1)], None, 0.0), ([(0, 2, 1), (2, 0, -1)], None, 0.0),
+         ([(1, 0, 1), (0, 1, -1)], None, 0.0)),
+        (([(2, 1, 1), (1, 2, -1)], None, 0.0), (None, [(0, 0, 1), (1, 1, -1), (2, 2, -1)], 1.0), ([(0, 1, 1), (1, 0, 1)], None, 0.0),
+         ([(0, 2, 1), (2, 0, 1)], None, 0.0)),
+        (([(0, 2, 1), (2, 0, -1)], None, 0.0), ([(0, 1, 1), (1, 0, 1)], None, 0.0), (None, [(0, 0, -1), (1, 1, 1), (2, 2, -1)], 1.0),
+         ([(1, 2, 1), (2, 1, 1)], None, 0.0)),
+        (([(1, 0, 1), (0, 1, -1)], None, 0.0), ([(0, 2, 1), (2, 0, 1)], None, 0.0), ([(1, 2, 1), (2, 1, 1)], None, 0.0),
+         (None, [(0, 0, -1), (1, 1, -1), (2, 2, 1)], 1.0)),
     )
+    for r, row in enumerate(rows):
+        for k, (off, diag, k0) in enumerate(row):
+            for i, j, v in (off or []) + (diag or []):
+                c[i, j, r, k] += v
+            const[r, k] = k0
+    d = np.zeros((3, 3, 4))
+    d[0, 0, 0] = d[1, 1, 0] = d[2, 2, 0] = 1.0
+    d[0, 0, 1] = d[1, 1, 2] = d[2, 2, 3] = 1.0
+    return c.reshape(9, 16), const.reshape(16), d.reshape(9, 4)
+
+
+_TO_MATRIX, _EYE9 = _quadratic_map()
+_CANDS, _CANDS0, _DIAG = _shepperd_map()
+
+
+def to_matrix(q: np.ndarray) -> np.ndarray:
+    q = np.asarray(q, dtype=float)
+    outer = (q[..., :, None] * q[..., None, :]).reshape(q.shape[:-1] + (16,))
+    return (outer @ _TO_MATRIX + _EYE9).reshape(q.shape[:-1] + (3, 3))
 
 
 def from_matrix(m: np.ndarray) -> np.ndarray:
-    """Rotation matrix to unit quaternion (Shepperd's method, vectorised)."""
+    """Rotation matrix to unit quaternion (Shepperd's method, vectorised: the candidates are linear in the entries)."""
     m = np.asarray(m, dtype=float)
-    tr = m[..., 0, 0] + m[..., 1, 1] + m[..., 2, 2]
-    cands = np.stack(
-        [
-            np.stack([1 + tr, m[..., 2, 1] - m[..., 1, 2], m[..., 0, 2] - m[..., 2, 0], m[..., 1, 0] - m[..., 0, 1]], -1),
-            np.stack([m[..., 2, 1] - m[..., 1, 2], 1 + 2 * m[..., 0, 0] - tr, m[..., 0, 1] + m[..., 1, 0], m[..., 0, 2] + m[..., 2, 0]], -1),
-            np.stack([m[..., 0, 2] - m[..., 2, 0], m[..., 0, 1] + m[..., 1, 0], 1 + 2 * m[..., 1, 1] - tr, m[..., 1, 2] + m[..., 2, 1]], -1),
-            np.stack([m[..., 1, 0] - m[..., 0, 1], m[..., 0, 2] + m[..., 2, 0], m[..., 1, 2] + m[..., 2, 1], 1 + 2 * m[..., 2, 2] - tr], -1),
-        ],
-        axis=-2,
-    )
-    diag = np.stack([tr, m[..., 0, 0], m[..., 1, 1], m[..., 2, 2]], -1)
-    best = np.argmax(diag, axis=-1)
-    q = np.take_along_axis(cands, best[..., None, None], axis=-2)[..., 0, :]
-    q = normalize(q)
-    return q * np.where(q[..., :1] < 0, -1.0, 1.0)
+    flat = m.reshape(-1, 9)
+    cands = (flat @ _CANDS + _CANDS0).reshape(-1, 4, 4)
+    q = cands[np.arange(len(flat)), np.argmax(flat @ _DIAG, axis=-1)]
+    q *= np.copysign(1.0 / np.maximum(np.sqrt(np.sum(q * q, axis=-1)), 1e-12), q[:, 0])[:, None]
+    return q.reshape(m.shape[:-2] + (4,))
 
 
 def from_frame(primary: np.ndarray, secondary: np.ndarray, rest_primary: np.ndarray, rest_secondary: np.ndarray) -> np.ndarray:

@@ -88,7 +88,20 @@ def test_bone_lengths_stay_exact_with_inconsistent_predictions():
             arms = [J[n] for n in CANONICAL.names if "Arm" in n or "Hand" in n]
             err.append(np.linalg.norm(s.positions[arms] - ch.pose_from_vector(p, s.root_pos, s.root_yaw)[1][arms], axis=-1).mean())
         errors[w] = np.mean(err)
-    assert errors[1.0] < errors[0.5] < errors[0.0]  # swing corrections pull towards the predicted positions
+    assert errors[0.5] < errors[0.0]  # swing corrections pull towards the predicted positions
+    assert errors[0.5] < errors[1.0]  # full swing copies every noisy bone direction: errors add up along the chain
+
+
+def test_full_swing_aligns_arm_bones_with_the_predicted_positions():
+    rng = np.random.default_rng(2)
+    s0 = crouch_state()
+    p = s0.pose.copy()
+    p[:, POS] += rng.normal(scale=0.05, size=(len(p), 3))
+    s = ch.update(s0, output(p), swing=1.0)
+    pred = ch.pose_from_vector(p, s.root_pos, s.root_yaw)[1]
+    for a, b in (("UpperArm_L", "LowerArm_L"), ("LowerArm_R", "Hand_R"), ("Neck", "Head")):
+        got, want = s.positions[J[b]] - s.positions[J[a]], pred[J[b]] - pred[J[a]]
+        assert np.allclose(got / np.linalg.norm(got), want / np.linalg.norm(want), atol=1e-9)
 
 
 def test_swing_towards_with_full_weight_points_single_child_bones_at_their_targets():

@@ -29,6 +29,7 @@ class ClipDB:
     arrays: dict[str, np.ndarray]
     start_poses: np.ndarray  # (clips, 21, 12) each clip's first full pose in its root space, to start a fighter from
     _frames: dict[int, Frames] = field(default_factory=dict, repr=False)  # float64 views of clips already played
+    _futures: dict[int, tuple[np.ndarray, np.ndarray]] = field(default_factory=dict, repr=False)  # every frame's future series
 
     def find(self, label: str | None = None, name: str | None = None) -> list[int]:
         """Indices of clips with this label and/or whose name contains ``name`` (case-insensitive)."""
@@ -47,10 +48,15 @@ class ClipDB:
 
     def future(self, k: int, frame: int) -> tuple[np.ndarray, np.ndarray]:
         """Future control series of clip ``k`` at ``frame``: root (7, 8) and keys (7, 11, 12), in that frame's root space."""
-        f = self.frames_of(k)
-        at = np.array([min(max(frame, 0), f.frames - 1)])
-        root, keys = control_series(f, at, at, key_index=_KEYS, offsets=_FUTURE)
-        return root[0], keys[0]
+        if k not in self._futures:  # a clip's first play computes all its frames at once (one vectorised call)
+            f = self.frames_of(k)
+            at = np.arange(f.frames)
+            root, keys = control_series(f, at, at, key_index=_KEYS, offsets=_FUTURE)
+            root.flags.writeable = keys.flags.writeable = False  # shared by every caller: read-only
+            self._futures[k] = root, keys
+        root, keys = self._futures[k]
+        at = min(max(frame, 0), len(root) - 1)
+        return root[at], keys[at]
 
 
 def build_clipdb(library: str | Path, labels: tuple[str, ...] = DEFAULT_LABELS) -> ClipDB:

@@ -74,7 +74,7 @@ def spring_trajectory(char: CharacterState, state: LocomotionState, goal_velocit
     yaw, _ = angle_spring(char.root_yaw, state.facing_rate, state.facing_goal, FACING_HALFLIFE, sub)
     steps = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(pos, axis=0), axis=-1))])
     pick = np.arange(FUTURE_SAMPLES) * WINDOW_STEP
-    root, _ = history_in_root_space(pos[pick], yaw[pick], vel[pick], h.length[-1] + steps[pick], np.zeros((FUTURE_SAMPLES, 11, 12)),
+    root, _ = history_in_root_space(pos[pick], yaw[pick], vel[pick], h.length[-1] + steps[pick], None,
                                     char.root_pos, char.root_yaw, float(h.length[-1]))
     _, rate = angle_spring(char.root_yaw, state.facing_rate, state.facing_goal, FACING_HALFLIFE, np.array([1.0 / FPS]))
     step = 1  # sub[1] is one frame ahead

@@ -1,0 +1,54 @@
+"""Rotation matrices for the per-step hot path, where one matrix product replaces many quaternion operations.
+
+Vectors are rows: ``v @ m.T`` rotates ``v`` by ``m`` (the same rotation as ``quat.rotate(q, v)`` for
+``m = quat.to_matrix(q)``). Angles and axes follow :mod:`fightdemo.quat`: yaw 0 faces +Z, positive towards +X.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from fightdemo.quat import cross
+
+
+def yaw_matrix(yaw: float) -> np.ndarray:
+    """(3, 3) rotation about +Y by ``yaw`` radians: +Z goes to (sin yaw, 0, cos yaw)."""
+    c, s = math.cos(yaw), math.sin(yaw)
+    return np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
+
+
+def axes_matrix(fwd: np.ndarray, up: np.ndarray) -> np.ndarray:
+    """Rotations (..., 3, 3) taking +Z onto ``fwd`` and +Y onto ``up`` (made orthogonal to fwd first, Gram-Schmidt)."""
+    f = fwd / np.maximum(np.sqrt(np.sum(fwd * fwd, axis=-1, keepdims=True)), 1e-12)
+    u = up - f * np.sum(up * f, axis=-1, keepdims=True)
+    u = u / np.maximum(np.sqrt(np.sum(u * u, axis=-1, keepdims=True)), 1e-12)
+    return np.stack([cross(u, f), u, f], axis=-1)
+
+
+def swing(a: np.ndarray, b: np.ndarray, weight: float | np.ndarray = 1.0) -> np.ndarray:
+    """Rotations (..., 3, 3) turning direction ``a`` ``weight`` of the way (by angle) onto ``b`` (Rodrigues).
+
+    Identity where either is zero-length or they are parallel; opposite directions turn about an axis
+    orthogonal to ``a``.
+    """
+    a = a / np.maximum(np.sqrt(np.sum(a * a, axis=-1, keepdims=True)), 1e-12)
+    b = b / np.maximum(np.sqrt(np.sum(b * b, axis=-1, keepdims=True)), 1e-12)
+    axis = cross(a, b)
+    s = np.sqrt(np.sum(axis * axis, axis=-1))
+    c = np.sum(a * b, axis=-1)
+    opposite = (s < 1e-9) & (c < 0)
+    if opposite.any():
+        other = np.where(np.abs(a[..., :1]) < 0.9, np.array([1.0, 0.0, 0.0]), np.array([0.0, 1.0, 0.0]))
+        alt = cross(a, other)
+        axis = np.where(opposite[..., None], alt, axis)
+        s = np.where(opposite, np.sqrt(np.sum(alt * alt, axis=-1)), s)
+    k = axis / np.maximum(s, 1e-300)[..., None]
+    theta = np.arctan2(np.where(opposite, 0.0, s), c) * weight
+    sin, one_cos = np.sin(theta)[..., None, None], (1.0 - np.cos(theta))[..., None, None]
+    kx, ky, kz = k[..., 0], k[..., 1], k[..., 2]
+    skew = np.zeros(k.shape[:-1] + (3, 3))
+    skew[..., 0, 1], skew[..., 0, 2], skew[..., 1, 2] = -kz, ky, -kx
+    skew[..., 1, 0], skew[..., 2, 0], skew[..., 2, 1] = kz, -ky, kx
+    return np.eye(3) + sin * skew + one_cos * (skew @ skew)
