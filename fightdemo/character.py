@@ -7,6 +7,7 @@ clamps feet above the floor. The state is explicit: a :class:`CharacterState` in
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -14,7 +15,7 @@ import numpy as np
 
 from fightdemo import ik, quat, rotmat
 from fightdemo.features import KEY_INDEX, gating
-from fightdemo.layering import Series, assemble_series, history_in_root_space
+from fightdemo.layering import Series, history_in_root_space
 from fightdemo.layout import FPS, FWD, GENERATOR_INPUT, GENERATOR_OUTPUT, POS, PRESENT, UP, VEL, WINDOW_STEP
 from fightdemo.mocap.bvh import Bvh, from_transforms
 from fightdemo.skeleton import CANONICAL, END_OFFSETS, TOE_HEIGHT, hip_height, local_from_global
@@ -139,7 +140,7 @@ def foot_targets(lock: FootLock, free: np.ndarray, contact: np.ndarray, *, enabl
     foot drifts more than ``drift`` from it, then fades by ``release_step`` per frame.
     """
     contact = np.asarray(contact, dtype=bool)
-    shown = free + lock.weight[:, None] * (lock.target - free)
+    shown = free + lock.weight[..., None] * (lock.target - free)
     target, weight, locked = lock.target.copy(), lock.weight.copy(), lock.locked.copy()
     if enabled:
         onset = contact & ~lock.contact
@@ -152,7 +153,7 @@ def foot_targets(lock: FootLock, free: np.ndarray, contact: np.ndarray, *, enabl
         locked[:] = False
         weight[:] = 0.0
     new = FootLock(target, weight, locked, contact)
-    return new, free + weight[:, None] * (target - free)
+    return new, free + weight[..., None] * (target - free)
 
 
 # ---------------------------------------------------------------------------------------------- state
@@ -186,73 +187,91 @@ def initial_state(pose: np.ndarray | None = None, root_pos: np.ndarray | None = 
     return _state(rot, ik.fk_global(PARENTS, OFFSETS, rot, pred[0]), vel, root_pos, root_yaw, pose)
 
 
-def update(state: CharacterState, y: np.ndarray, dt: float = 1.0 / FPS, *, swing: float = 0.5, feedback: str = "predicted",
-           foot_lock: bool = True, drift: float = 0.15, release_frames: float = 4.0, contact_threshold: float = 0.5) -> CharacterState:
-    """One step from the generator's output ``y`` (GENERATOR_OUTPUT vector); returns the new state.
+def update(state: CharacterState, y: np.ndarray, dt: float = 1.0 / FPS, **options) -> CharacterState:
+    """One step of one character from the generator's output ``y`` (GENERATOR_OUTPUT vector): :func:`update_many`."""
+    return update_many([state], np.asarray(y, dtype=float)[None], dt, **options)[0]
 
-    ``swing``: how far (0..1, by angle) each bone turns from its predicted rotation towards the bone
-    between the predicted positions. ``feedback``: "predicted" feeds the network's own pose vector back
-    (what it was trained on), "corrected" the cleaned pose (finite-difference velocities). Foot locks hold
-    while the predicted foot contact exceeds ``contact_threshold``, up to ``drift`` metres, and release
-    over ``release_frames``. Works on rotation matrices throughout (the step's hot path); one conversion
-    to quaternions at the end.
+
+def update_many(states: Sequence[CharacterState], y: np.ndarray, dt: float = 1.0 / FPS, *, swing: float = 0.5, feedback: str = "predicted",
+                foot_lock: bool = True, drift: float = 0.15, release_frames: float = 4.0, contact_threshold: float = 0.5) -> list[CharacterState]:
+    """One step of every character from its row of the generator's output ``y`` (B, GENERATOR_OUTPUT); the new states.
+
+    Root update, then the pose: FK from the predicted rotations, each bone swung ``swing`` of the way (0..1, by
+    angle) towards the bone between the predicted positions; feet in predicted contact (above
+    ``contact_threshold``) locked where they touched down, up to ``drift`` metres, released over
+    ``release_frames``, by two-bone IK; ground clamp. ``feedback``: "predicted" feeds the network's own pose
+    vector back (what it was trained on), "corrected" the cleaned pose (finite-difference velocities).
+    Vectorised over the characters on rotation matrices (the step's hot path); one conversion to
+    quaternions at the end.
     """
     if feedback not in ("predicted", "corrected"):
         raise ValueError(f"feedback must be 'predicted' or 'corrected', got {feedback!r}")
-    y = np.asarray(y, dtype=float)
-    pred = y[_POSE].reshape(N_JOINTS, 12)
-    contact = y[_CONTACTS][FOOT_CONTACTS] > contact_threshold
-    ru = y[_ROOT_UPDATE]
-    root_pos = state.root_pos + rotmat.yaw_matrix(state.root_yaw) @ np.array([ru[DX], 0.0, ru[DZ]])
-    root_pos[1] = 0.0
-    root_yaw = state.root_yaw + float(ru[DYAW])
+    b = len(states)
+    y = np.asarray(y, dtype=float).reshape(b, -1)
+    pred = y[:, _POSE].reshape(b, N_JOINTS, 12)
+    contact = y[:, _CONTACTS][:, FOOT_CONTACTS] > contact_threshold
+    ru = y[:, _ROOT_UPDATE]
+    root_pos0 = np.stack([s.root_pos for s in states])
+    yaw0 = np.array([s.root_yaw for s in states])
+    local_step = np.zeros((b, 3))
+    local_step[:, 0], local_step[:, 2] = ru[:, DX], ru[:, DZ]
+    root_pos = root_pos0 + np.einsum("bij,bj->bi", rotmat.yaw_matrices(yaw0), local_step)
+    root_pos[:, 1] = 0.0
+    root_yaw = yaw0 + ru[:, DYAW]
 
-    world = pred.reshape(N_JOINTS, 4, 3) @ rotmat.yaw_matrix(root_yaw).T  # POS (root-relative), FWD, UP, VEL in world axes
-    wpos = world[:, 0] + root_pos
-    m = rotmat.axes_matrix(world[:, 1], world[:, 2])
-    predicted_keys = np.concatenate([wpos[KEY_INDEX], m[KEY_INDEX, :, 2], m[KEY_INDEX, :, 1], world[KEY_INDEX, 3]], axis=-1)
+    world = pred.reshape(b, N_JOINTS, 4, 3) @ np.swapaxes(rotmat.yaw_matrices(root_yaw), -1, -2)[:, None]  # POS, FWD, UP, VEL
+    wpos = world[:, :, 0] + root_pos[:, None]
+    m = rotmat.axes_matrix(world[:, :, 1], world[:, :, 2])
+    mk = m[:, KEY_INDEX]
+    predicted_keys = np.concatenate([wpos[:, KEY_INDEX], mk[..., 2], mk[..., 1], world[:, KEY_INDEX, 3]], axis=-1)
     if swing:
-        bone = np.einsum("jab,jb->ja", m[SWUNG], OFFSETS[SWUNG_CHILD])
-        m[SWUNG] = rotmat.swing(bone, wpos[SWUNG_CHILD] - wpos[SWUNG], swing) @ m[SWUNG]
-    pos = fk_matrices(m, wpos[0])
-    feet, targets = foot_targets(state.feet, pos[FOOT], contact, enabled=foot_lock, drift=drift,
-                                 release_step=dt * FPS / max(release_frames, 1e-9))
+        bone = np.einsum("...jab,jb->...ja", m[:, SWUNG], OFFSETS[SWUNG_CHILD])
+        m[:, SWUNG] = rotmat.swing(bone, wpos[:, SWUNG_CHILD] - wpos[:, SWUNG], swing) @ m[:, SWUNG]
+    pos = fk_matrices(m, wpos[:, 0])
+    locks = FootLock(*(np.stack([getattr(s.feet, f) for s in states]) for f in ("target", "weight", "locked", "contact")))
+    locks, targets = foot_targets(locks, pos[:, FOOT], contact, enabled=foot_lock, drift=drift,
+                                  release_step=dt * FPS / max(release_frames, 1e-9))
     m, pos = solve_legs_matrices(m, pos, targets)
     rot = quat.from_matrix(m)
 
-    vel = (pos - state.positions) / dt
-    step = root_pos - state.root_pos
-    # The past half of the next control series: the network's own prediction (what it was trained on: clean,
-    # self-consistent trajectories), or the corrected pose when that is what is fed back.
-    keys = predicted_keys if feedback == "predicted" else world_keys(rot, pos, vel)
-    history = state.history.push(root_pos, root_yaw, step / dt, state.history.length[-1] + float(np.linalg.norm(step)), keys)
-    pose = np.array(pred) if feedback == "predicted" else pose_vector(rot, pos, vel, root_pos, root_yaw)
-    return CharacterState(root_pos, root_yaw, rot, pos, pose, feet, history, state.frame + 1)
+    out = []
+    for k, s in enumerate(states):
+        step = root_pos[k] - s.root_pos
+        length = s.history.length[-1] + math.sqrt(float(step @ step))
+        if feedback == "predicted":  # the network's own prediction: the clean, self-consistent trajectories it was trained on
+            keys, pose = predicted_keys[k], np.array(pred[k])
+        else:
+            vel = (pos[k] - s.positions) / dt
+            keys, pose = world_keys(rot[k], pos[k], vel), pose_vector(rot[k], pos[k], vel, root_pos[k], float(root_yaw[k]))
+        feet = FootLock(locks.target[k], locks.weight[k], locks.locked[k], locks.contact[k])
+        history = s.history.push(root_pos[k], float(root_yaw[k]), step / dt, length, keys)
+        out.append(CharacterState(root_pos[k], float(root_yaw[k]), rot[k], pos[k], pose, feet, history, s.frame + 1))
+    return out
 
 
 def fk_matrices(m: np.ndarray, root_pos: np.ndarray) -> np.ndarray:
-    """Joint positions (21, 3) of global rotation matrices ``m`` (21, 3, 3), the hips at ``root_pos`` (exact bone lengths)."""
-    bones = np.einsum("jab,jb->ja", m[PARENTS_ARR[1:]], OFFSETS[1:])
-    pos = np.empty((N_JOINTS, 3))
-    pos[0] = root_pos
+    """Joint positions (..., 21, 3) of global rotation matrices ``m`` (..., 21, 3, 3), the hips at ``root_pos`` (exact bone lengths)."""
+    bones = np.einsum("...jab,jb->...ja", m[..., PARENTS_ARR[1:], :, :], OFFSETS[1:])
+    pos = np.empty(m.shape[:-2] + (3,))
+    pos[..., 0, :] = root_pos
     for lev in _LEVELS[1:]:
-        pos[lev] = pos[PARENTS_ARR[lev]] + bones[lev - 1]
+        pos[..., lev, :] = pos[..., PARENTS_ARR[lev], :] + bones[..., lev - 1, :]
     return pos
 
 
 def solve_legs_matrices(m: np.ndarray, pos: np.ndarray, targets: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """:func:`solve_legs` on rotation matrices (21, 3, 3): two-bone IK of both legs, feet keep their global rotations."""
-    toe_rel = np.einsum("jab,jb->ja", m[FOOT], OFFSETS[TOES])
+    """:func:`solve_legs` on rotation matrices (..., 21, 3, 3): two-bone IK of both legs, feet keep their global rotations."""
+    toe_rel = np.einsum("...jab,jb->...ja", m[..., FOOT, :, :], OFFSETS[TOES])
     t = np.array(targets, dtype=float)
-    t[:, 1] = np.maximum(t[:, 1], np.maximum(ANKLE_HEIGHT, TOE_HEIGHT - toe_rel[:, 1]))
-    a, b, c = pos[UPPER], pos[LOWER], pos[FOOT]
-    b_new, c_new = ik.two_bone(a, b, c, t, hint=m[LOWER, :, 2])
-    turn = rotmat.swing(np.concatenate([b - a, c - b]), np.concatenate([b_new - a, c_new - b_new]))
+    t[..., 1] = np.maximum(t[..., 1], np.maximum(ANKLE_HEIGHT, TOE_HEIGHT - toe_rel[..., 1]))
+    a, b, c = pos[..., UPPER, :], pos[..., LOWER, :], pos[..., FOOT, :]
+    b_new, c_new = ik.two_bone(a, b, c, t, hint=m[..., LOWER, :, :][..., 2])
+    turn = rotmat.swing(np.concatenate([b - a, c - b], axis=-2), np.concatenate([b_new - a, c_new - b_new], axis=-2))
     m = m.copy()
-    m[UPPER] = turn[:2] @ m[UPPER]
-    m[LOWER] = turn[2:] @ m[LOWER]
+    m[..., UPPER, :, :] = turn[..., :2, :, :] @ m[..., UPPER, :, :]
+    m[..., LOWER, :, :] = turn[..., 2:, :, :] @ m[..., LOWER, :, :]
     pos = pos.copy()
-    pos[LOWER], pos[FOOT], pos[TOES] = b_new, c_new, c_new + toe_rel
+    pos[..., LOWER, :], pos[..., FOOT, :], pos[..., TOES, :] = b_new, c_new, c_new + toe_rel
     return m, pos
 
 
@@ -268,11 +287,22 @@ def past_control(state: CharacterState) -> tuple[np.ndarray, np.ndarray]:
 
 def generator_input(state: CharacterState, future: Series) -> np.ndarray:
     """The generator's input vector (float32): past from the history, present + future from the mixed series, pose, gating."""
-    root, keys = assemble_series(*past_control(state), future)
-    x = GENERATOR_INPUT.empty()
+    return generator_inputs([state], [future])[0]
+
+
+def generator_inputs(states: Sequence[CharacterState], futures: Sequence[Series]) -> np.ndarray:
+    """The generator's input rows (B, input size) of several characters at once (:func:`generator_input`)."""
+    hs, s = [st.history for st in states], PAST_SAMPLES
+    past_root, past_keys = history_in_root_space(
+        np.stack([h.root_pos[s] for h in hs]), np.stack([h.root_yaw[s] for h in hs]), np.stack([h.root_vel[s] for h in hs]),
+        np.stack([h.length[s] for h in hs]), np.stack([h.keys[s] for h in hs]), np.stack([st.root_pos for st in states]),
+        np.array([st.root_yaw for st in states]), np.array([h.length[-1] for h in hs]))
+    root = np.concatenate([past_root, np.stack([f.root for f in futures])], axis=1)
+    keys = np.concatenate([past_keys, np.stack([f.keys for f in futures])], axis=1)
+    x = GENERATOR_INPUT.empty((len(states),))
     GENERATOR_INPUT.set(x, "control_root", root)
     GENERATOR_INPUT.set(x, "control_keys", keys)
-    GENERATOR_INPUT.set(x, "pose", state.pose)
+    GENERATOR_INPUT.set(x, "pose", np.stack([st.pose for st in states]))
     GENERATOR_INPUT.set(x, "gating", gating(keys))
     return x
 

@@ -131,6 +131,10 @@ def swing_towards(parents: tuple[int, ...], offsets: np.ndarray, grot: np.ndarra
     return out, pos
 
 
+def _norm(v: np.ndarray) -> np.ndarray:
+    return np.sqrt(np.sum(v * v, axis=-1))
+
+
 def two_bone(a: np.ndarray, b: np.ndarray, c: np.ndarray, target: np.ndarray, pole: np.ndarray | None = None,
              hint: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Analytic two-bone IK: new middle and end positions (b', c') of the chain a-b-c reaching for ``target``.
@@ -139,10 +143,13 @@ def two_bone(a: np.ndarray, b: np.ndarray, c: np.ndarray, target: np.ndarray, po
     towards them (or fold it when too close). The bend plane contains the pole direction (default: the
     middle joint's current offset b - a); where that is parallel to the target line, ``hint`` is used.
     """
-    l1 = np.linalg.norm(b - a, axis=-1)
-    l2 = np.linalg.norm(c - b, axis=-1)
-    u, d0 = _unit(target - a)
-    u = np.where((d0 < 1e-9)[..., None], _unit(c - a)[0], u)
+    l1 = _norm(b - a)
+    l2 = _norm(c - b)
+    u = target - a
+    d0 = _norm(u)
+    u = u / np.maximum(d0, 1e-12)[..., None]
+    if np.any(d0 < 1e-9):
+        u = np.where((d0 < 1e-9)[..., None], _unit(c - a)[0], u)
     d = np.clip(d0, np.abs(l1 - l2), l1 + l2)
     pole = b - a if pole is None else pole
 
@@ -150,12 +157,15 @@ def two_bone(a: np.ndarray, b: np.ndarray, c: np.ndarray, target: np.ndarray, po
         return _unit(v - u * np.sum(v * u, axis=-1, keepdims=True))
 
     v, nv = perp(pole)
-    if hint is not None:
-        vh, _ = perp(hint)
-        v = np.where((nv < 1e-6)[..., None], vh, v)
-        nv = np.where(nv < 1e-6, np.linalg.norm(vh, axis=-1), nv)
-    any_perp, _ = perp(np.where(np.abs(u[..., :1]) < 0.9, np.array([1.0, 0.0, 0.0]), np.array([0.0, 1.0, 0.0])))
-    v = np.where((nv < 1e-6)[..., None], any_perp, v)
+    degenerate = nv < 1e-6
+    if np.any(degenerate) and hint is not None:  # the chain is straight along the target line: bend towards the hint
+        vh, nh = perp(hint)
+        v = np.where(degenerate[..., None], vh, v)
+        nv = np.where(degenerate, nh, nv)
+        degenerate = nv < 1e-6
+    if np.any(degenerate):
+        any_perp, _ = perp(np.where(np.abs(u[..., :1]) < 0.9, np.array([1.0, 0.0, 0.0]), np.array([0.0, 1.0, 0.0])))
+        v = np.where(degenerate[..., None], any_perp, v)
     cos_a = np.clip((l1**2 + d**2 - l2**2) / np.maximum(2 * l1 * d, 1e-12), -1.0, 1.0)
     sin_a = np.sqrt(1.0 - cos_a**2)
     b_new = a + l1[..., None] * (cos_a[..., None] * u + sin_a[..., None] * v)

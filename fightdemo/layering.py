@@ -160,8 +160,12 @@ def mix(layers: list[Layer], base: Series | None = None) -> Series:
         roots = np.stack([ly.series.root for ly in owners])  # (L, 7, 8)
         keys = np.stack([ly.series.keys for ly in owners])  # (L, 7, 11, 12)
         weights = np.clip(np.array([ly.weight for ly in owners], dtype=float), 0.0, 1.0)
-        order = np.argsort(np.where(np.isfinite(pri), pri, -np.inf), axis=0, kind="stable")  # (L, 12)
         ch = np.arange(len(KEY_JOINTS))
+        if base is None and owned_any.all() and np.all(weights >= 1.0):  # nothing ramping: each channel from its top owner
+            top = len(owners) - 1 - np.argmax(pri[::-1], axis=0)  # the highest priority; ties go to the later layer
+            acc_root, acc_keys = roots[top[0]].copy(), np.swapaxes(keys[top[1:], :, ch], 0, 1).copy()
+            return _add_offsets(layers, Series(acc_root, acc_keys))
+        order = np.argsort(np.where(np.isfinite(pri), pri, -np.inf), axis=0, kind="stable")  # (L, 12)
         if base is None:  # channel-first keys (11, 7, 12) while mixing
             acc_root, acc_keys, have = roots[order[0, 0]].copy(), keys[order[0, 1:], :, ch].copy(), np.zeros(N_CHANNELS, bool)
         else:
@@ -185,6 +189,11 @@ def mix(layers: list[Layer], base: Series | None = None) -> Series:
         out = Series(acc_root, acc_keys)
     else:
         out = base.copy()
+    return _add_offsets(layers, out)
+
+
+def _add_offsets(layers: list[Layer], out: Series) -> Series:
+    """The additive part of :func:`mix`: offsets on positions and delta series, scaled by weight and gains (in place)."""
     for ly in layers:
         g = ly.weight * np.asarray(ly.gains, dtype=float)
         if ly.offset is not None and np.any(g):
@@ -374,26 +383,29 @@ def layers_from_state(state: BlendState, series: Mapping[str, Series], config: L
 
 
 def history_in_root_space(root_pos: np.ndarray, root_yaw: np.ndarray, root_vel: np.ndarray, length: np.ndarray, keys: np.ndarray | None,
-                          origin: np.ndarray, yaw: float, length_now: float) -> tuple[np.ndarray, np.ndarray | None]:
+                          origin: np.ndarray, yaw: float | np.ndarray, length_now: float | np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:
     """World-space samples (N, ...) into the root space (origin, yaw): root (N, 8) and keys (N, 11, 12) (None without keys).
 
     ``root_yaw`` unwrapped radians, ``length`` the path length travelled so far; ``keys`` world POS/FWD/UP/VEL.
+    With a leading batch axis on every argument (origin (B, 3), yaw and length_now (B,)), B fighters at once.
     """
-    to_root = rotmat.yaw_matrix(float(yaw))  # rows @ R = rows rotated by -yaw
+    yaw = np.asarray(yaw, dtype=float)
+    to_root = rotmat.yaw_matrices(yaw)  # rows @ R = rows rotated by -yaw
+    origin = np.asarray(origin, dtype=float)[..., None, :]
     rel = (np.asarray(root_pos, dtype=float) - origin) @ to_root
     vel = np.asarray(root_vel, dtype=float) @ to_root
-    ang = np.asarray(root_yaw, dtype=float) - yaw
-    root = np.empty((len(rel), len(_ROOT_FIELDS)))
-    root[:, R_POS] = rel[:, 0::2]
-    root[:, R_DIR[0]], root[:, R_DIR[1]] = np.sin(ang), np.cos(ang)
-    root[:, R_VEL] = vel[:, 0::2]
-    root[:, R_LEN] = np.asarray(length, dtype=float) - length_now
-    root[:, R_ANG] = ang
+    ang = np.asarray(root_yaw, dtype=float) - yaw[..., None]
+    root = np.empty(rel.shape[:-1] + (len(_ROOT_FIELDS),))
+    root[..., R_POS] = rel[..., 0::2]
+    root[..., R_DIR[0]], root[..., R_DIR[1]] = np.sin(ang), np.cos(ang)
+    root[..., R_VEL] = vel[..., 0::2]
+    root[..., R_LEN] = np.asarray(length, dtype=float) - np.asarray(length_now, dtype=float)[..., None]
+    root[..., R_ANG] = ang
     if keys is None:
         return root, None
     k = np.array(keys, dtype=float).reshape(keys.shape[:-1] + (4, 3))
-    k[..., 0, :] -= origin
-    return root, (k @ to_root).reshape(keys.shape)
+    k[..., 0, :] -= origin[..., None, :]
+    return root, (k @ to_root[..., None, None, :, :]).reshape(keys.shape)
 
 
 def assemble_series(history_root: np.ndarray, history_keys: np.ndarray, future: Series) -> tuple[np.ndarray, np.ndarray]:

@@ -19,6 +19,15 @@ def yaw_matrix(yaw: float) -> np.ndarray:
     return np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
 
 
+def yaw_matrices(yaw: np.ndarray) -> np.ndarray:
+    """:func:`yaw_matrix` of every angle in ``yaw`` (...,): (..., 3, 3)."""
+    yaw = np.asarray(yaw, dtype=float)
+    c, s = np.cos(yaw), np.sin(yaw)
+    m = np.zeros(yaw.shape + (3, 3))
+    m[..., 0, 0], m[..., 0, 2], m[..., 1, 1], m[..., 2, 0], m[..., 2, 2] = c, s, 1.0, -s, c
+    return m
+
+
 def axes_matrix(fwd: np.ndarray, up: np.ndarray) -> np.ndarray:
     """Rotations (..., 3, 3) taking +Z onto ``fwd`` and +Y onto ``up`` (made orthogonal to fwd first, Gram-Schmidt)."""
     f = fwd / np.maximum(np.sqrt(np.sum(fwd * fwd, axis=-1, keepdims=True)), 1e-12)

@@ -8,6 +8,7 @@ motion phases, and returns the future control series and the phase update.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field, replace
 
 import numpy as np
@@ -26,6 +27,14 @@ TURN_ZONE_MIN = 0.2  # stick tilt from which its rotation counts as turning
 VELOCITY_HALFLIFE = 0.25  # s
 FACING_HALFLIFE = 0.2  # s
 TRAJECTORY_TRUST = 0.5  # how much the output root channel is pulled onto the spring trajectory
+SUB_TIMES = np.arange(FUTURE_SAMPLES * WINDOW_STEP - WINDOW_STEP + 1) / FPS  # every frame of the next second
+PICK = np.arange(FUTURE_SAMPLES) * WINDOW_STEP  # the samples of the series among SUB_TIMES
+NOW_ROWS = np.append(PAST_ROWS, HISTORY - 1)  # past samples then the present frame
+
+
+def wrap_angle(a: float) -> float:
+    """Angle in [-pi, pi)."""
+    return (a + math.pi) % (2.0 * math.pi) - math.pi
 
 
 @dataclass
@@ -50,18 +59,17 @@ def stick_goal(state: LocomotionState, move: tuple[float, float], sprint: bool, 
     Tilting moves in the stick's direction (camera frame) without turning; rolling the stick turns
     the facing by the stick's change of angle (clockwise turns right).
     """
-    x, y = move
-    mag = float(np.hypot(x, y))
-    angle = float(np.arctan2(x, y)) if mag >= TURN_ZONE_MIN else None
+    x, y = float(move[0]), float(move[1])
+    mag = math.hypot(x, y)
+    angle = math.atan2(x, y) if mag >= TURN_ZONE_MIN else None
     goal = state.facing_goal
     if angle is not None and state.stick_angle is not None:
-        goal -= float(np.angle(np.exp(1j * (angle - state.stick_angle))))
+        goal -= wrap_angle(angle - state.stick_angle)
     speed = stick_speed(min(mag, 1.0), sprint, speeds)
-    fwd = np.array([np.sin(camera_yaw), 0.0, np.cos(camera_yaw)])
-    right = np.array([-np.cos(camera_yaw), 0.0, np.sin(camera_yaw)])
-    direction = fwd * y + right * x
-    norm = np.linalg.norm(direction)
-    velocity = direction / norm * speed if norm > 1e-9 and speed > 0 else np.zeros(3)
+    s, c = math.sin(camera_yaw), math.cos(camera_yaw)
+    dx, dz = s * y - c * x, c * y + s * x  # forward (sin, 0, cos) * y + right (-cos, 0, sin) * x
+    norm = math.hypot(dx, dz)
+    velocity = np.array([dx, 0.0, dz]) * (speed / norm) if norm > 1e-9 and speed > 0 else np.zeros(3)
     return velocity, replace(state, facing_goal=goal, stick_angle=angle)
 
 
@@ -69,28 +77,24 @@ def spring_trajectory(char: CharacterState, state: LocomotionState, goal_velocit
                       ) -> tuple[np.ndarray, LocomotionState]:
     """Future root samples (7, 8) at now .. +1 s in the current root space, and the state with both springs stepped."""
     h = char.history
-    sub = np.linspace(0.0, FUTURE_TIMES[-1], FUTURE_SAMPLES * WINDOW_STEP - WINDOW_STEP + 1)
-    pos, vel, acc = velocity_spring(char.root_pos, state.velocity, state.accel, goal_velocity, VELOCITY_HALFLIFE, sub)
-    yaw, _ = angle_spring(char.root_yaw, state.facing_rate, state.facing_goal, FACING_HALFLIFE, sub)
-    steps = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(pos, axis=0), axis=-1))])
-    pick = np.arange(FUTURE_SAMPLES) * WINDOW_STEP
-    root, _ = history_in_root_space(pos[pick], yaw[pick], vel[pick], h.length[-1] + steps[pick], None,
-                                    char.root_pos, char.root_yaw, float(h.length[-1]))
-    _, rate = angle_spring(char.root_yaw, state.facing_rate, state.facing_goal, FACING_HALFLIFE, np.array([1.0 / FPS]))
-    step = 1  # sub[1] is one frame ahead
-    return root, replace(state, facing_rate=float(rate[0]), velocity=vel[step], accel=acc[step])
+    pos, vel, acc = velocity_spring(char.root_pos, state.velocity, state.accel, goal_velocity, VELOCITY_HALFLIFE, SUB_TIMES)
+    yaw, rate = angle_spring(char.root_yaw, state.facing_rate, state.facing_goal, FACING_HALFLIFE, SUB_TIMES)
+    d = pos[1:] - pos[:-1]
+    steps = np.concatenate([[0.0], np.cumsum(np.sqrt(np.sum(d * d, axis=-1)))])
+    length_now = float(h.length[-1])
+    root, _ = history_in_root_space(pos[PICK], yaw[PICK], vel[PICK], length_now + steps[PICK], None, char.root_pos, char.root_yaw, length_now)
+    step = 1  # SUB_TIMES[1] is one frame ahead
+    return root, replace(state, facing_rate=float(rate[step]), velocity=vel[step], accel=acc[step])
 
 
 def locomotion_input(char: CharacterState, state: LocomotionState, future_root: np.ndarray) -> np.ndarray:
     """The locomotion network's input (float32): trajectory (past from history, future from the springs), key state, phases."""
-    h = char.history
-    past, _ = history_in_root_space(h.root_pos[PAST_ROWS], h.root_yaw[PAST_ROWS], h.root_vel[PAST_ROWS], h.length[PAST_ROWS],
-                                    h.keys[PAST_ROWS], char.root_pos, char.root_yaw, float(h.length[-1]))
-    _, now = history_in_root_space(h.root_pos[-1:], h.root_yaw[-1:], h.root_vel[-1:], h.length[-1:], h.keys[-1:],
-                                   char.root_pos, char.root_yaw, float(h.length[-1]))
+    h, r = char.history, NOW_ROWS
+    past, keys = history_in_root_space(h.root_pos[r], h.root_yaw[r], h.root_vel[r], h.length[r], h.keys[-1:],
+                                       char.root_pos, char.root_yaw, float(h.length[-1]))
     x = LOCOMOTION_INPUT.empty()
-    LOCOMOTION_INPUT.set(x, "trajectory", np.concatenate([past, future_root]))
-    LOCOMOTION_INPUT.set(x, "state", now[0])
+    LOCOMOTION_INPUT.set(x, "trajectory", np.concatenate([past[:-1], future_root]))
+    LOCOMOTION_INPUT.set(x, "state", keys[0])
     phases = np.concatenate([state.phase_history[PAST_ROWS], state.phase_history[-1:], state.phase_future])
     LOCOMOTION_INPUT.set(x, "phases", phases)
     return x

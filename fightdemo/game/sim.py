@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
-from fightdemo.character import CharacterState, generator_input, to_bvh, update
+from fightdemo.character import CharacterState, generator_inputs, to_bvh, update_many
 from fightdemo.control.locomotion import apply_output, locomotion_input
 from fightdemo.game.fighter import Fighter, active_behaviours, new_fighter, plan
 from fightdemo.game.models import Models
@@ -43,18 +43,19 @@ def step(fighters: list[Fighter], commands: list[Command], models: Models) -> tu
     x_loc = np.stack([locomotion_input(f.character, f.locomotion, fr) for f, _, _, fr in planned])
     y_loc, _ = models.locomotion.run(x_loc)
     t1 = time.perf_counter()
-    x_gen, staged = [], []
+    futures, staged = [], []
     for (f, series, offsets, future_root), y in zip(planned, y_loc, strict=True):
         loco_series, loco_state = apply_output(y, f.locomotion, future_root)
         series = {**series, "locomotion": loco_series}
         blend = step_blend(f.blend, active_behaviours(f), DT, models.layers)
-        future = mix(layers_from_state(blend, series, models.layers, offsets))
-        x_gen.append(generator_input(f.character, future))
+        futures.append(mix(layers_from_state(blend, series, models.layers, offsets)))
         staged.append(replace(f, locomotion=loco_state, blend=blend))
+    x_gen = generator_inputs([f.character for f in staged], futures)
     t2 = time.perf_counter()
-    y_gen, gating = models.generator.run(np.stack(x_gen))
+    y_gen, gating = models.generator.run(x_gen)
     t3 = time.perf_counter()
-    out = [replace(f, character=update(f.character, y)) for f, y in zip(staged, y_gen, strict=True)]
+    chars = update_many([f.character for f in staged], y_gen)
+    out = [replace(f, character=c) for f, c in zip(staged, chars, strict=True)]
     t4 = time.perf_counter()
     times = dict(zip(STAGES, np.diff([t0, t1, t2, t3, t4]) * 1e3, strict=True))
     return out, StepInfo({k: float(v) for k, v in times.items()}, [dict(f.blend.weights) for f in out], gating)

@@ -56,13 +56,15 @@ def _eval_layering(args: argparse.Namespace) -> int:
 def _export(args: argparse.Namespace) -> int:
     from fightdemo.nets.export import export_checkpoint, sidecar_path
 
-    meta = export_checkpoint(args.checkpoint, args.out, check=not args.no_check, half_weights=args.half_weights)
+    meta = export_checkpoint(args.checkpoint, args.out, check=not args.no_check, half_weights=args.half_weights, int8=args.int8)
     m = meta["model"]
     print(f"wrote {args.out} ({meta['network']} {m['kind']}, {m['parameters']:,} parameters, sha256 {meta['sha256'][:12]}) and {sidecar_path(args.out)}")
     if "export_parity_max_abs" in meta:
         print(f"onnxruntime vs torch max |diff| on random inputs: {meta['export_parity_max_abs']:.2e}")
     if "half_weights_deviation_max_abs" in meta:
         print(f"float16 weight storage vs the float32 model: max |diff| {meta['half_weights_deviation_max_abs']:.2e}")
+    if "int8_deviation_mean_abs" in meta:
+        print(f"int8 weights vs the float32 model: mean |diff| {meta['int8_deviation_mean_abs']:.2e} (max {meta['export_parity_max_abs']:.2e})")
     return 0
 
 
@@ -159,7 +161,10 @@ def register(subparsers) -> None:
     x.add_argument("--out", default="models/generator.onnx", help="ONNX path; the sidecar goes next to it with .json")
     x.add_argument("--no-check", action="store_true", help="skip the onnxruntime-vs-torch parity check after export")
     x.add_argument("--half-weights", action="store_true",
-                   help="store the weights as float16 (half the file; arithmetic stays float32), as the shipped models do")
+                   help="store the weights as float16 (half the file; arithmetic stays float32)")
+    x.add_argument("--int8", action="store_true",
+                   help="store the weight matrices as int8 (onnxruntime dynamic quantisation: a quarter of the file, about twice as fast "
+                        "per call), as the shipped models do")
     x.set_defaults(func=_export)
 
     b = subparsers.add_parser("bench", formatter_class=_FMT, help="measure performance against the design budgets",

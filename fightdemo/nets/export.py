@@ -116,6 +116,25 @@ def halve_weights(path: Path, min_size: int = 4096) -> int:
     return len(casts)
 
 
+def quantize_int8(path: Path) -> int:
+    """Store the MatMul/Gemm weight matrices as int8 (onnxruntime dynamic quantisation: per-tensor weight scales,
+    activations quantised per call). A batch-1 generator call streams every expert's weights, so a quarter of
+    the bytes is what makes it faster. Returns the number of integer matrix products in the new graph.
+    """
+    import onnx
+    from onnxruntime.quantization import QuantType, quantize_dynamic
+
+    tmp = path.with_suffix(".int8.tmp")
+    try:
+        quantize_dynamic(str(path), str(tmp), weight_type=QuantType.QInt8, op_types_to_quantize=["MatMul", "Gemm"])
+        model = onnx.load(str(tmp))
+        onnx.checker.check_model(model)
+        os.replace(tmp, path)
+    finally:
+        tmp.unlink(missing_ok=True)
+    return sum(n.op_type in ("MatMulInteger", "DynamicQuantizeMatMul", "MatMulIntegerToFloat") for n in model.graph.node)
+
+
 def round_weights_to_half(gen: Generator, min_size: int = 4096) -> Generator:
     """The same network with the weights :func:`halve_weights` stores rounded to float16 (for parity checks)."""
     import copy
@@ -154,8 +173,8 @@ def sidecar(gen: Generator, onnx_path: Path, ck: dict | None = None) -> dict:
     }
 
 
-def parity(gen: Generator, onnx_path: Path, batch: int = 3, seed: int = 0) -> float:
-    """Max |onnxruntime - torch| over random raw inputs near the training distribution."""
+def parity(gen: Generator, onnx_path: Path, batch: int = 3, seed: int = 0, stat: str = "max") -> float:
+    """Max (or mean, ``stat="mean"``) |onnxruntime - torch| over random raw inputs near the training distribution."""
     import onnxruntime as ort
 
     rng = np.random.default_rng(seed)
@@ -169,27 +188,36 @@ def parity(gen: Generator, onnx_path: Path, batch: int = 3, seed: int = 0) -> fl
             ref = gen(torch.from_numpy(x).unsqueeze(1))[0][:, 0].numpy()
         else:
             ref = gen(torch.from_numpy(x))[0].numpy()
-    return float(np.abs(sess.run(["y"], feeds)[0] - ref).max())
+    diff = np.abs(sess.run(["y"], feeds)[0] - ref)
+    return float(diff.max() if stat == "max" else diff.mean())
 
 
-def export_checkpoint(checkpoint: str | os.PathLike, out: str | os.PathLike, check: bool = True, half_weights: bool = False) -> dict:
+def export_checkpoint(checkpoint: str | os.PathLike, out: str | os.PathLike, check: bool = True, half_weights: bool = False,
+                      int8: bool = False) -> dict:
     """Checkpoint (or run folder) of any network -> ``out`` ONNX + ``out`` with .json sidecar; returns the sidecar.
 
     ``half_weights`` stores the weights as float16 (half the file, float32 arithmetic); the parity check
     then compares with the torch model whose weights are rounded the same way, and the sidecar also
-    records the deviation from the unrounded model.
+    records the deviation from the unrounded model. ``int8`` stores the weight matrices as int8 instead
+    (a quarter of the file, about twice as fast at batch 1-2; the sidecar records the deviation).
     """
+    if half_weights and int8:
+        raise ValueError("choose one of half_weights and int8")
     ck = load_checkpoint(checkpoint)
     gen = generator_from_state(ck)
     out = export_onnx(gen, out)
     if half_weights:
         halve_weights(out)
+    if int8:
+        quantize_int8(out)
     meta = sidecar(gen, out, ck)
-    meta["weights"] = "float16 storage, float32 arithmetic" if half_weights else "float32"
+    meta["weights"] = "float16 storage, float32 arithmetic" if half_weights else "int8 weights (dynamic quantisation)" if int8 else "float32"
     if check:
         meta["export_parity_max_abs"] = parity(round_weights_to_half(gen) if half_weights else gen, out)
         if half_weights:
             meta["half_weights_deviation_max_abs"] = parity(gen, out)
+        if int8:
+            meta["int8_deviation_mean_abs"] = parity(gen, out, batch=64, stat="mean")
     tmp = sidecar_path(out).with_suffix(".json.tmp")
     tmp.write_text(json.dumps(meta, indent=1))
     os.replace(tmp, sidecar_path(out))
