@@ -177,6 +177,22 @@ def test_half_weight_export_halves_the_file_and_keeps_parity(runs, tmp_path):
     np.testing.assert_allclose(y, ref, atol=1e-4, rtol=1e-4)
 
 
+def test_int8_export_quarters_the_weights_and_stays_close(runs, tmp_path):
+    full, q = tmp_path / "full.onnx", tmp_path / "q.onnx"
+    export_generator(runs["moe"], full)
+    meta = export_generator(runs["moe"], q, int8=True)
+    assert q.stat().st_size < 0.4 * full.stat().st_size and meta["weights"].startswith("int8")
+    X = np.load(Path(load_checkpoint(runs["moe"])["dataset"]["path"]) / "X.npy")[:64]
+    y, g = GeneratorRuntime(q).run(X)
+    yf, gf = GeneratorRuntime(full).run(X)
+    scale = np.abs(yf).mean()
+    assert np.abs(y - yf).mean() < 0.05 * scale  # quantisation error small against the outputs' size
+    assert meta["int8_deviation_mean_abs"] > 0  # it is a different model, and the sidecar says by how much
+    assert np.allclose(g.sum(-1), 1, atol=1e-5)
+    with pytest.raises(ValueError, match="one of"):
+        export_generator(runs["moe"], q, half_weights=True, int8=True)
+
+
 @pytest.mark.parametrize("network", ["generator", "locomotion"])
 def test_runtime_refuses_bad_models(runs, loco_run, tmp_path, network):
     good = tmp_path / "g.onnx"

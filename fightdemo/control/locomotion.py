@@ -32,6 +32,44 @@ PICK = np.arange(FUTURE_SAMPLES) * WINDOW_STEP  # the samples of the series amon
 NOW_ROWS = np.append(PAST_ROWS, HISTORY - 1)  # past samples then the present frame
 
 
+PHASE_AMPLITUDE_PER_SPEED = 1.1  # the feet's phase amplitude per m/s of root speed in the locomotion data (1.23 at 0.9-1.3 m/s)
+KICKSTART = 0.8  # fraction of that amplitude the phases are raised to when the trajectory asks for motion the feet do not show
+
+
+def kickstart_phases(phases: np.ndarray, speed: float) -> np.ndarray:
+    """Phase vectors (S, 2, 2) raised to the amplitude of walking at ``speed`` where they are weaker (a start from standstill).
+
+    The locomotion data holds almost no starts from standing still (38 of 60,000 sampled rows have a
+    standing past and a walking future), so a network shown standing feet and a walking trajectory
+    keeps standing. Raising the input phases to the amplitude the data has at the goal speed (feet
+    half a cycle apart when they were still) starts the stepping; once the feet move, the network's own
+    phases exceed the floor and take over.
+    """
+    floor = KICKSTART * PHASE_AMPLITUDE_PER_SPEED * speed
+    amp = np.sqrt(np.sum(phases * phases, axis=-1))
+    if floor <= 0.0 or np.all(amp >= floor):
+        return phases
+    ang = np.arctan2(phases[..., 0], phases[..., 1])
+    still = amp < 0.25 * floor
+    ang[..., 1] = np.where(still[..., 0] & still[..., 1], ang[..., 0] + np.pi, ang[..., 1])
+    a = np.maximum(amp, floor)
+    return np.stack([a * np.sin(ang), a * np.cos(ang)], axis=-1)
+
+
+DRIVE_P, DRIVE_I = 0.8, 1.5  # governor gains: per (m/s) of velocity error, and per (m/s * s) of its integral
+DRIVE_MAX = 1.5  # m/s: the most the governor adds to the goal velocity
+DRIVE_MIN_SPEED = 0.3  # m/s of goal speed below which the governor rests (standing, turning on the spot)
+PHASE_TRUST = 0.5  # how far each step pulls the integrated phases onto the network's predicted ones
+# Phase advance per frame (cycles) of the locomotion data at root speeds (m/s): medians of 60,000 sampled rows.
+CADENCE_SPEEDS = (0.2, 0.4, 0.75, 1.1, 1.55, 2.1, 3.0)
+CADENCE_DELTAS = (0.0, 0.0286, 0.0303, 0.0303, 0.0323, 0.0417, 0.0417)
+
+
+def cadence(speed: float) -> float:
+    """The data's median phase advance per frame at root speed ``speed`` (0 below 0.2 m/s): the floor of a moving fighter's phases."""
+    return float(np.interp(speed, CADENCE_SPEEDS, CADENCE_DELTAS))
+
+
 def wrap_angle(a: float) -> float:
     """Angle in [-pi, pi)."""
     return (a + math.pi) % (2.0 * math.pi) - math.pi
@@ -48,6 +86,10 @@ class LocomotionState:
     # so the future trajectory leads the character instead of settling at its current speed.
     velocity: np.ndarray = field(default_factory=lambda: np.zeros(3))
     accel: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    # Speed governor (world m/s): what the network's input trajectory asks for beyond the stick's goal, so the
+    # character reaches the goal speed and direction (a PI controller on the root velocity).
+    drive: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    drive_integral: np.ndarray = field(default_factory=lambda: np.zeros(3))
     phase_history: np.ndarray = field(default_factory=lambda: np.zeros((HISTORY, 2, 2)))  # present phase of the last 30 frames
     phase_future: np.ndarray = field(default_factory=lambda: np.zeros((FUTURE_SAMPLES - 1, 2, 2)))
 
@@ -84,7 +126,40 @@ def spring_trajectory(char: CharacterState, state: LocomotionState, goal_velocit
     length_now = float(h.length[-1])
     root, _ = history_in_root_space(pos[PICK], yaw[PICK], vel[PICK], length_now + steps[PICK], None, char.root_pos, char.root_yaw, length_now)
     step = 1  # SUB_TIMES[1] is one frame ahead
-    return root, replace(state, facing_rate=float(rate[step]), velocity=vel[step], accel=acc[step])
+    drive, integral = govern(goal_velocity, h.root_vel[-1], state.drive_integral)
+    return root, replace(state, facing_rate=float(rate[step]), velocity=vel[step], accel=acc[step], drive=drive, drive_integral=integral)
+
+
+def govern(goal: np.ndarray, actual: np.ndarray, integral: np.ndarray, dt: float = 1.0 / FPS) -> tuple[np.ndarray, np.ndarray]:
+    """The governor's extra velocity (3,) for the network's input trajectory, and its new integral.
+
+    The locomotion network has almost no starts from standstill in its data and settles at its own
+    speeds (walking from a stand it shuffles at 0.2 m/s; running it overshoots 2.0 m/s by a quarter);
+    asking it for goal + P * error + I * integral of error makes the character's root reach the goal.
+    """
+    if float(np.hypot(goal[0], goal[2])) < DRIVE_MIN_SPEED:
+        return np.zeros(3), integral * 0.8
+    err = goal - actual
+    err[1] = 0.0
+    integral = integral + err * dt
+    drive = DRIVE_P * err + DRIVE_I * integral
+    n = float(np.hypot(drive[0], drive[2]))
+    if n > DRIVE_MAX:  # clamp, and stop the integral winding up beyond it
+        drive *= DRIVE_MAX / n
+        integral = integral - err * dt
+    return drive, integral
+
+
+def driven(future_root: np.ndarray, drive_root: np.ndarray) -> np.ndarray:
+    """The future root samples (7, 8) with a constant extra velocity (2,: x, z in root space) added."""
+    if not drive_root.any():
+        return future_root
+    out = future_root.copy()
+    out[:, 0:2] += drive_root * FUTURE_TIMES[:, None]
+    out[:, 4:6] += drive_root
+    d = out[1:, 0:2] - out[:-1, 0:2]
+    out[:, 6] = np.concatenate([[0.0], np.cumsum(np.sqrt(np.sum(d * d, axis=-1)))])
+    return out
 
 
 def locomotion_input(char: CharacterState, state: LocomotionState, future_root: np.ndarray) -> np.ndarray:
@@ -92,26 +167,32 @@ def locomotion_input(char: CharacterState, state: LocomotionState, future_root: 
     h, r = char.history, NOW_ROWS
     past, keys = history_in_root_space(h.root_pos[r], h.root_yaw[r], h.root_vel[r], h.length[r], h.keys[-1:],
                                        char.root_pos, char.root_yaw, float(h.length[-1]))
+    c, s = math.cos(char.root_yaw), math.sin(char.root_yaw)
+    drive = np.array([c * state.drive[0] - s * state.drive[2], s * state.drive[0] + c * state.drive[2]])  # world -> root space (x, z)
     x = LOCOMOTION_INPUT.empty()
-    LOCOMOTION_INPUT.set(x, "trajectory", np.concatenate([past[:-1], future_root]))
+    LOCOMOTION_INPUT.set(x, "trajectory", np.concatenate([past[:-1], driven(future_root, drive)]))
     LOCOMOTION_INPUT.set(x, "state", keys[0])
     phases = np.concatenate([state.phase_history[PAST_ROWS], state.phase_history[-1:], state.phase_future])
-    LOCOMOTION_INPUT.set(x, "phases", phases)
+    LOCOMOTION_INPUT.set(x, "phases", kickstart_phases(phases, math.hypot(future_root[-1, 4], future_root[-1, 5])))
     return x
 
 
 def apply_output(y: np.ndarray, state: LocomotionState, future_root: np.ndarray) -> tuple[Series, LocomotionState]:
     """The module's future control series from the network output, and the state with the phases advanced."""
-    root = np.array(LOCOMOTION_OUTPUT.get(y, "control_root"), dtype=float)
-    keys = np.array(LOCOMOTION_OUTPUT.get(y, "control_keys"), dtype=float)
+    y = np.asarray(y, dtype=float)
+    root = y[_OUT_ROOT].reshape(LOCOMOTION_OUTPUT.part("control_root").shape)
+    keys = y[_OUT_KEYS].reshape(LOCOMOTION_OUTPUT.part("control_keys").shape)
     root[:, :6] = (1 - TRAJECTORY_TRUST) * root[:, :6] + TRAJECTORY_TRUST * future_root[:, :6]
     d = root[:, 2:4]
-    root[:, 2:4] = d / np.maximum(np.linalg.norm(d, axis=-1, keepdims=True), 1e-9)
-    predicted = np.array(LOCOMOTION_OUTPUT.get(y, "phases"), dtype=float)
-    delta = np.array(LOCOMOTION_OUTPUT.get(y, "phase_delta"), dtype=float)
-    present = advance(state.phase_history[-1], delta[0], predicted[0])
+    root[:, 2:4] = d / np.maximum(np.sqrt(np.sum(d * d, axis=-1, keepdims=True)), 1e-9)
+    predicted = y[_OUT_PHASES].reshape(LOCOMOTION_OUTPUT.part("phases").shape)
+    delta = y[_OUT_DELTA].reshape(LOCOMOTION_OUTPUT.part("phase_delta").shape)
+    floor = cadence(math.hypot(future_root[-1, 4], future_root[-1, 5]))
+    slow = delta[0] < floor  # the trajectory asks for steps the phases do not make: integrate the cadence alone
+    present = advance(state.phase_history[-1], np.where(slow, floor, delta[0]), predicted[0], np.where(slow, 0.0, PHASE_TRUST))
     history = np.concatenate([state.phase_history[1:], present[None]])
     return Series(root, keys), replace(state, phase_history=history, phase_future=predicted[1:])
 
 
+_OUT_ROOT, _OUT_KEYS, _OUT_PHASES, _OUT_DELTA = (LOCOMOTION_OUTPUT.part(n).slice for n in ("control_root", "control_keys", "phases", "phase_delta"))
 assert len(KEY_JOINTS) == LOCOMOTION_INPUT.part("state").shape[0]

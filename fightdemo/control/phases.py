@@ -62,7 +62,7 @@ def feet_phases(contacts: np.ndarray, foot_speed: np.ndarray) -> tuple[np.ndarra
     return phase, amp, delta
 
 
-def advance(vectors: np.ndarray, delta: np.ndarray, predicted: np.ndarray, trust: float = 0.5) -> np.ndarray:
+def advance(vectors: np.ndarray, delta: np.ndarray, predicted: np.ndarray, trust: float | np.ndarray = 0.5) -> np.ndarray:
     """Integrate phase vectors (2, 2) by predicted deltas (2,) and pull them towards the predicted vectors.
 
     The angle is the current one rotated by the delta, blended with the predicted angle by ``trust``;
@@ -71,7 +71,7 @@ def advance(vectors: np.ndarray, delta: np.ndarray, predicted: np.ndarray, trust
     """
     ang_now = np.arctan2(vectors[..., 0], vectors[..., 1]) + 2 * np.pi * delta
     ang_pred = np.arctan2(predicted[..., 0], predicted[..., 1])
-    diff = np.angle(np.exp(1j * (ang_pred - ang_now)))
+    diff = (ang_pred - ang_now + np.pi) % (2 * np.pi) - np.pi
     ang = ang_now + trust * diff
-    amp = np.linalg.norm(predicted, axis=-1)
+    amp = np.sqrt(np.sum(predicted * predicted, axis=-1))
     return amp[..., None] * np.stack([np.sin(ang), np.cos(ang)], axis=-1)

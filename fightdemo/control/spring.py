@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -32,7 +33,7 @@ def velocity_spring(x: np.ndarray, v: np.ndarray, a: np.ndarray, v_goal: np.ndar
 
 def angle_spring(angle: float, rate: float, goal: float, halflife: float, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Angle and angular rate at times ``t`` of an angle springing towards ``goal`` (the shortest way round)."""
-    goal = angle + float(np.angle(np.exp(1j * (goal - angle))))
+    goal = angle + (goal - angle + math.pi) % (2 * math.pi) - math.pi
     y = halflife_to_damping(halflife) / 2.0
     j0 = angle - goal
     j1 = rate + j0 * y
