@@ -17,6 +17,10 @@ from fightdemo.skeleton import KEY_JOINTS
 
 LIMBS = {"Hand_L": "punch", "Hand_R": "punch", "Foot_L": "kick", "Foot_R": "kick"}
 MIN_SPEED = {"punch": 2.5, "kick": 4.0}  # m/s relative to the root; Bandai's calm punches peak at 3-5 m/s
+# What makes a strike: the hand this far (m) in front of the chest; the foot this high. Half the punches the peak
+# detector finds in the clips reach 40 cm or less (guard jabs, slashes, combo set-ups): 45 cm keeps the 43 that
+# extend; 60 cm keeps the kicks above the knee (the low sweeps of the combos are left out).
+PUNCH_REACH, KICK_HEIGHT = 0.45, 0.6
 BEFORE, AFTER = 15, 20  # frames around the peak: wind-up and recovery
 SIGNATURE = ("spinkick", "Atk_Spin", "Atk_Jump")
 
@@ -36,7 +40,7 @@ class Strike:
 def find_strikes(db: ClipDB, labels: tuple[str, ...] = ("punch", "kick", "slash", "combo")) -> list[Strike]:
     """Every strike in the clips with these labels, plus whole signature clips (spin kick, spinning slash, jump attack)."""
     out: list[Strike] = []
-    chest, hips = KEY_JOINTS.index("Chest"), KEY_JOINTS.index("Hips")
+    chest = KEY_JOINTS.index("Chest")
     for k, c in enumerate(db.clips):
         if any(s.lower() in c["name"].lower() for s in SIGNATURE):
             out.append(Strike(k, 0, c["frames"] // 2, c["frames"] - 1, "all", "signature", 0.0, c["name"]))
@@ -50,9 +54,9 @@ def find_strikes(db: ClipDB, labels: tuple[str, ...] = ("punch", "kick", "slash"
             j = KEY_JOINTS.index(limb)
             speed = np.linalg.norm(f.vel[:, j] - f.root_vel, axis=-1)
             if kind == "punch":
-                out_far = local[:, j, 2] - local[:, chest, 2] > 0.25
+                out_far = local[:, j, 2] - local[:, chest, 2] > PUNCH_REACH
             else:
-                out_far = (local[:, j, 1] > 0.45) | (local[:, j, 2] - local[:, hips, 2] > 0.35)
+                out_far = local[:, j, 1] > KICK_HEIGHT
             peaks = np.flatnonzero((speed[1:-1] > MIN_SPEED[kind]) & (speed[1:-1] >= speed[:-2]) & (speed[1:-1] >= speed[2:])) + 1
             last = -10**9
             for p in peaks:

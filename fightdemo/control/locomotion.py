@@ -56,7 +56,7 @@ def kickstart_phases(phases: np.ndarray, speed: float) -> np.ndarray:
     return np.stack([a * np.sin(ang), a * np.cos(ang)], axis=-1)
 
 
-DRIVE_P, DRIVE_I = 0.8, 1.5  # governor gains: per (m/s) of velocity error, and per (m/s * s) of its integral
+DRIVE_P, DRIVE_I = 0.5, 0.3  # governor gains: per (m/s) of velocity error, and per (m/s * s) of its integral
 DRIVE_MAX = 1.5  # m/s: the most the governor adds to the goal velocity
 DRIVE_MIN_SPEED = 0.3  # m/s of goal speed below which the governor rests (standing, turning on the spot)
 PHASE_TRUST = 0.5  # how far each step pulls the integrated phases onto the network's predicted ones
@@ -137,10 +137,10 @@ def govern(goal: np.ndarray, actual: np.ndarray, integral: np.ndarray, dt: float
     speeds (walking from a stand it shuffles at 0.2 m/s; running it overshoots 2.0 m/s by a quarter);
     asking it for goal + P * error + I * integral of error makes the character's root reach the goal.
     """
-    if float(np.hypot(goal[0], goal[2])) < DRIVE_MIN_SPEED:
-        return np.zeros(3), integral * 0.8
     err = goal - actual
     err[1] = 0.0
+    if float(np.hypot(goal[0], goal[2])) < DRIVE_MIN_SPEED:  # stopping: brake the remaining speed, forget the integral
+        return DRIVE_P * err, integral * 0.8
     integral = integral + err * dt
     drive = DRIVE_P * err + DRIVE_I * integral
     n = float(np.hypot(drive[0], drive[2]))
