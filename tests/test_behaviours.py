@@ -1,0 +1,147 @@
+"""One fighter on the shipped models, behaviour by behaviour: the motion itself is checked, not just that it runs.
+
+Thresholds: speeds within 15% of the commanded ones (the issue's tolerance); foot skating under 40 cm/s, because
+the mocap clips themselves measure 2-34 cm/s by the same metric (docs/layering_eval: idle + punch 2.2, kick + punch
+10.3, walk + punch 22.6, punch + offset 34.2 for the naive layering of the raw clips).
+"""
+
+import numpy as np
+import pytest
+
+from fightdemo.control.attacks import Attack
+from fightdemo.control.spring import DEFAULT_SPEEDS
+from fightdemo.game.fighter import new_fighter
+from fightdemo.game.layering_eval import foot_skating
+from fightdemo.game.models import load_models
+from fightdemo.game.sim import step
+from fightdemo.input.command import Command
+from fightdemo.skeleton import CANONICAL
+
+J = CANONICAL.index
+SKATING_LIMIT = 40.0  # cm/s
+
+
+@pytest.fixture(scope="module")
+def models():
+    return load_models(threads=1)
+
+
+def simulate(models, commands, seed=0, attack=None):
+    """World positions (T, 21, 3), roots (T, 3), yaws (T,) and per-frame behaviour weights of a commanded fighter."""
+    fs = [new_fighter(models, np.zeros(3), 0.0, seed=seed)]
+    if attack is not None:
+        fs[0].attacks[attack[0]] = Attack(attack[1])
+    pos, root, yaw, weights = [], [], [], []
+    for c in commands:
+        fs, info = step(fs, [c], models)
+        ch = fs[0].character
+        pos.append(ch.positions.copy())
+        root.append(ch.root_pos.copy())
+        yaw.append(ch.root_yaw)
+        weights.append(info.behaviours[0])
+    return np.array(pos), np.array(root), np.array(yaw), weights
+
+
+def root_space(pos, root, yaw):
+    """Joint positions relative to the root, in its frame: x to the fighter's left, y up, z forward."""
+    c, s = np.cos(yaw)[:, None], np.sin(yaw)[:, None]
+    d = pos - root[:, None]
+    return np.stack([c * d[..., 0] - s * d[..., 2], d[..., 1], s * d[..., 0] + c * d[..., 2]], axis=-1)
+
+
+def speed(root, a, b):
+    return float(np.linalg.norm(root[b, [0, 2]] - root[a, [0, 2]]) / ((b - a) / 30))
+
+
+def upright_and_exact(pos):
+    assert np.all(pos[:, J("Head"), 1] > pos[:, J("Hips"), 1] + 0.3)
+    bones = np.linalg.norm(pos[:, 1:] - pos[:, list(CANONICAL.parents[1:])], axis=-1)
+    assert np.allclose(bones, CANONICAL.bone_lengths[1:], atol=1e-6)
+
+
+@pytest.mark.parametrize("name, move, sprint, goal", [("walk", (0.0, 0.6), False, DEFAULT_SPEEDS.walk),
+                                                      ("run", (0.0, 1.0), False, DEFAULT_SPEEDS.run),
+                                                      ("sprint", (0.0, 1.0), True, DEFAULT_SPEEDS.sprint)])
+def test_locomotion_from_a_stand_reaches_the_commanded_speed_with_planted_feet(models, name, move, sprint, goal):
+    pos, root, yaw, _ = simulate(models, [Command(move=move, sprint=sprint)] * 180)
+    v = speed(root, 90, 179)
+    assert abs(v - goal) < 0.15 * goal, f"{name}: {v:.2f} m/s for {goal}"
+    assert abs(root[-1, 0]) < 0.25 * root[-1, 2]  # straight ahead (+Z)
+    assert foot_skating(pos[90:]) < SKATING_LIMIT
+    upright_and_exact(pos)
+
+
+def test_tilting_sideways_sidesteps_without_turning(models):
+    pos, root, yaw, _ = simulate(models, [Command(move=(0.6, 0.0))] * 180)
+    d = root[179, [0, 2]] - root[90, [0, 2]]
+    assert abs(speed(root, 90, 179) - DEFAULT_SPEEDS.walk) < 0.15 * DEFAULT_SPEEDS.walk
+    assert d[0] < 0 and abs(d[1]) < 0.6 * abs(d[0])  # to the right (-X), within ~30 degrees of sideways
+    assert np.all(np.abs(yaw) < 0.3)  # still facing +Z
+
+
+def test_rolling_the_stick_turns_on_the_spot(models):
+    # two turns of the stick at a tilt inside the turn zone: the facing follows, the root stays
+    cmds = [Command(move=(0.3 * np.sin(2 * np.pi * f / 60), 0.3 * np.cos(2 * np.pi * f / 60))) for f in range(120)] + [Command()] * 30
+    pos, root, yaw, _ = simulate(models, cmds)
+    assert abs(abs(yaw[-1] - yaw[0]) - 4 * np.pi) < 0.15 * 4 * np.pi
+    assert np.linalg.norm(root[-1, [0, 2]] - root[0, [0, 2]]) < 0.3
+    upright_and_exact(pos)
+
+
+def test_releasing_the_stick_stops_and_idle_stands_still(models):
+    pos, root, yaw, weights = simulate(models, [Command(move=(0.0, 1.0))] * 90 + [Command()] * 120)
+    assert speed(root, 80, 89) > 1.5
+    assert speed(root, 180, 209) < 0.1  # stopped within 3 s
+    assert "locomotion" not in weights[-1] and weights[-1]["idle"] == 1.0
+    pos, root, _, _ = simulate(models, [Command()] * 150)
+    assert speed(root, 30, 149) < 0.05 and foot_skating(pos[30:]) < SKATING_LIMIT
+    upright_and_exact(pos)
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_punch_reaches_forward_at_least_40_cm_from_the_chest(models, seed):
+    pos, root, yaw, weights = simulate(models, [Command(punch=f == 10) for f in range(60)], seed=seed)
+    local = root_space(pos, root, yaw)
+    reach = np.maximum(local[:, J("Hand_L"), 2], local[:, J("Hand_R"), 2]) - local[:, J("Chest"), 2]
+    assert reach[:10].max() < 0.35 < 0.40 < reach.max()  # from the guard to a real extension
+    assert any("punch" in w for w in weights) and "punch" not in weights[-1]  # played and blended out
+    upright_and_exact(pos)
+
+
+def test_kick_lifts_the_kicking_foot(models):
+    pos, root, yaw, _ = simulate(models, [Command(kick=f == 10) for f in range(60)])
+    feet = pos[:, [J("Foot_L"), J("Foot_R")], 1].max(axis=1)
+    assert feet[:10].max() < 0.2 and feet.max() > 0.3
+    upright_and_exact(pos)
+
+
+def test_walk_punch_keeps_walking_while_the_arms_punch(models):
+    cmds = [Command(move=(0.0, 0.6), punch=f in (90, 125)) for f in range(160)]
+    pos, root, yaw, weights = simulate(models, cmds)
+    local = root_space(pos, root, yaw)
+    reach = np.maximum(local[:, J("Hand_L"), 2], local[:, J("Hand_R"), 2]) - local[:, J("Chest"), 2]
+    assert speed(root, 90, 159) > 0.6 * DEFAULT_SPEEDS.walk  # the legs and root keep walking (override: punch owns arms + spine)
+    assert reach[90:].max() > 0.35
+    assert any(w.get("punch", 0) == 1.0 and w.get("locomotion", 0) == 1.0 for w in weights)
+
+
+def _kick_and_punch(models, kind, limb):
+    return next(s for s in models.strikes if s.kind == kind and s.limb == limb)
+
+
+def test_low_kick_by_a_downward_height_offset(models):
+    kick = _kick_and_punch(models, "kick", "Foot_R")
+    high, _, _, _ = simulate(models, [Command()] * 40, attack=("kick", kick))
+    low, _, _, _ = simulate(models, [Command(aim=(0.0, -1.0))] * 40, attack=("kick", kick))
+    assert low[:, J("Foot_R"), 1].max() < high[:, J("Foot_R"), 1].max() - 0.1
+
+
+def test_right_stick_aims_the_punch(models):
+    punch = [s for s in models.strikes if s.kind == "punch" and s.limb == "Hand_R"][3]
+    hands = {}
+    for aim in ((0.0, 0.0), (1.0, 0.0), (-1.0, 0.0), (0.0, 1.0)):
+        pos, root, yaw, _ = simulate(models, [Command(aim=aim)] * 30, attack=("punch", punch))
+        hands[aim] = root_space(pos, root, yaw)[5:25, J("Hand_R")].mean(axis=0)
+    assert hands[(1.0, 0.0)][0] < hands[(0.0, 0.0)][0] - 0.1  # right
+    assert hands[(-1.0, 0.0)][0] > hands[(0.0, 0.0)][0] + 0.1  # left
+    assert hands[(0.0, 1.0)][1] > hands[(0.0, 0.0)][1] + 0.1  # up
