@@ -145,3 +145,13 @@ def test_right_stick_aims_the_punch(models):
     assert hands[(1.0, 0.0)][0] < hands[(0.0, 0.0)][0] - 0.1  # right
     assert hands[(-1.0, 0.0)][0] > hands[(0.0, 0.0)][0] + 0.1  # left
     assert hands[(0.0, 1.0)][1] > hands[(0.0, 0.0)][1] + 0.1  # up
+
+
+def test_random_input_keeps_the_fighter_finite_upright_and_exact(models):
+    """90 simulated seconds of the soak (``fightdemo soak`` runs ten minutes): no NaN, upright, bone lengths exact."""
+    from fightdemo.game.soak import soak
+
+    r = soak(models, 90.0, fighters=1, seed=3)
+    assert r["frames"] == 2700 and r["finite"]
+    assert r["min_head_above_hips_m"] > 0.1 and r["max_bone_length_error_m"] < 1e-9
+    assert len(r["rss_mb"]) == 3
