@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -53,6 +53,7 @@ class FootLock:
     weight: np.ndarray  # (2,)
     locked: np.ndarray  # (2,) bool
     contact: np.ndarray  # (2,) bool
+    rotation: np.ndarray = field(default_factory=lambda: np.broadcast_to(np.eye(3), (2, 3, 3)).copy())  # (2, 3, 3) held foot rotations
 
 
 @dataclass
@@ -137,13 +138,14 @@ def foot_targets(lock: FootLock, free: np.ndarray, contact: np.ndarray, *, enabl
     """Advance the foot locks; returns the new locks and the IK targets (2, 3) for the free foot positions ``free``.
 
     A contact onset holds the foot where it is shown now; the hold ends when the contact ends or the free
-    foot drifts more than ``drift`` from it, then fades by ``release_step`` per frame.
+    foot drifts more than ``drift`` from it, then fades by ``release_step`` per frame; a foot still in
+    contact when the fade is over is held again where it stands (a planted foot that shifted).
     """
     contact = np.asarray(contact, dtype=bool)
     shown = free + lock.weight[..., None] * (lock.target - free)
     target, weight, locked = lock.target.copy(), lock.weight.copy(), lock.locked.copy()
     if enabled:
-        onset = contact & ~lock.contact
+        onset = contact & ~locked & (weight <= 0.0)
         target[onset] = shown[onset]
         locked |= onset
         drifted = np.linalg.norm(free - target, axis=-1) > drift
@@ -152,8 +154,20 @@ def foot_targets(lock: FootLock, free: np.ndarray, contact: np.ndarray, *, enabl
     else:
         locked[:] = False
         weight[:] = 0.0
-    new = FootLock(target, weight, locked, contact)
+    new = FootLock(target, weight, locked, contact, lock.rotation)
     return new, free + weight[..., None] * (target - free)
+
+
+def hold_feet(old: FootLock, new: FootLock, m_feet: np.ndarray) -> tuple[FootLock, np.ndarray]:
+    """Feet rotations (..., 2, 3, 3) held while locked: captured at the lock's onset, blended out with its weight.
+
+    A locked foot that kept turning with the network's prediction would swing its toes across the floor.
+    """
+    onset = new.locked & ~old.locked
+    held = np.where(onset[..., None, None], m_feet, old.rotation)
+    w = new.weight[..., None]
+    out = rotmat.axes_matrix(w * held[..., 2] + (1 - w) * m_feet[..., 2], w * held[..., 1] + (1 - w) * m_feet[..., 1])
+    return FootLock(new.target, new.weight, new.locked, new.contact, held), np.where((w > 0)[..., None], out, m_feet)
 
 
 # ---------------------------------------------------------------------------------------------- state
@@ -228,9 +242,10 @@ def update_many(states: Sequence[CharacterState], y: np.ndarray, dt: float = 1.0
         bone = np.einsum("...jab,jb->...ja", m[:, SWUNG], OFFSETS[SWUNG_CHILD])
         m[:, SWUNG] = rotmat.swing(bone, wpos[:, SWUNG_CHILD] - wpos[:, SWUNG], swing) @ m[:, SWUNG]
     pos = fk_matrices(m, wpos[:, 0])
-    locks = FootLock(*(np.stack([getattr(s.feet, f) for s in states]) for f in ("target", "weight", "locked", "contact")))
-    locks, targets = foot_targets(locks, pos[:, FOOT], contact, enabled=foot_lock, drift=drift,
+    old = FootLock(*(np.stack([getattr(s.feet, f) for s in states]) for f in ("target", "weight", "locked", "contact", "rotation")))
+    locks, targets = foot_targets(old, pos[:, FOOT], contact, enabled=foot_lock, drift=drift,
                                   release_step=dt * FPS / max(release_frames, 1e-9))
+    locks, m[:, FOOT] = hold_feet(old, locks, m[:, FOOT])
     m, pos = solve_legs_matrices(m, pos, targets)
     rot = quat.from_matrix(m)
 
@@ -243,7 +258,7 @@ def update_many(states: Sequence[CharacterState], y: np.ndarray, dt: float = 1.0
         else:
             vel = (pos[k] - s.positions) / dt
             keys, pose = world_keys(rot[k], pos[k], vel), pose_vector(rot[k], pos[k], vel, root_pos[k], float(root_yaw[k]))
-        feet = FootLock(locks.target[k], locks.weight[k], locks.locked[k], locks.contact[k])
+        feet = FootLock(locks.target[k], locks.weight[k], locks.locked[k], locks.contact[k], locks.rotation[k])
         history = s.history.push(root_pos[k], float(root_yaw[k]), step / dt, length, keys)
         out.append(CharacterState(root_pos[k], float(root_yaw[k]), rot[k], pos[k], pose, feet, history, s.frame + 1))
     return out

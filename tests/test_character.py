@@ -186,15 +186,29 @@ def test_a_locked_foot_stays_put_while_the_prediction_slides():
     assert gaps[0] > gaps[1] > gaps[2] > 1e-4 and gaps[3] < 1e-9 and s.feet.weight.tolist() == [0.0, 0.0]
 
 
-def test_a_lock_drifting_too_far_is_released():
+def test_a_lock_drifting_too_far_is_released_then_held_again_where_the_foot_stands():
     s0 = crouch_state()
     s = ch.update(s0, output(s0.pose, contacts=("Foot_L",)))
-    for k in range(1, 9):  # 4 cm per frame: past 15 cm the lock lets go
+    locked = []
+    for k in range(1, 9):  # 4 cm per frame: past 15 cm the lock lets go, fades over 4 frames, then holds again
         p = s0.pose.copy()
         p[:, POS] += [0.0, 0.0, 0.04 * k]
         s = ch.update(s, output(p, contacts=("Foot_L",)), drift=0.15)
-    assert not s.feet.locked[0] and s.feet.weight[0] == 0.0
+        locked.append(bool(s.feet.locked[0]))
+    assert locked == [True, True, True, False, False, False, False, True]
     assert np.isclose(s.positions[J["Foot_L"], 2] - s0.positions[J["Foot_L"], 2], 0.32, atol=1e-6)
+    assert np.isclose(s.feet.target[0, 2] - s0.positions[J["Foot_L"], 2], 0.32, atol=1e-6)
+
+
+def test_a_locked_foot_keeps_its_rotation():
+    s0 = crouch_state()
+    s = ch.update(s0, output(s0.pose, contacts=("Foot_L",)))
+    held = s.rotations[J["Foot_L"]].copy()
+    p = s0.pose.copy()
+    turn = quat.from_axis_angle(np.array([0.0, 1.0, 0.0]), 0.3)  # the prediction turns the planted foot by 17 degrees
+    p[J["Foot_L"], FWD] = quat.rotate(turn, p[J["Foot_L"], FWD])
+    s = ch.update(s, output(p, contacts=("Foot_L",)), swing=0.0)
+    assert s.feet.locked[0] and np.allclose(np.abs(s.rotations[J["Foot_L"]] @ held), 1.0, atol=1e-9)
 
 
 def test_ground_clamp_keeps_feet_above_the_floor():
