@@ -207,7 +207,7 @@ def update(state: CharacterState, y: np.ndarray, dt: float = 1.0 / FPS, **option
 
 
 def update_many(states: Sequence[CharacterState], y: np.ndarray, dt: float = 1.0 / FPS, *, swing: float = 0.5, feedback: str = "predicted",
-                foot_lock: bool = True, drift: float = 0.15, release_frames: float = 4.0, contact_threshold: float = 0.5) -> list[CharacterState]:
+                foot_lock: bool = True, drift: float = 0.3, release_frames: float = 6.0, contact_threshold: float = 0.4) -> list[CharacterState]:
     """One step of every character from its row of the generator's output ``y`` (B, GENERATOR_OUTPUT); the new states.
 
     Root update, then the pose: FK from the predicted rotations, each bone swung ``swing`` of the way (0..1, by

@@ -193,7 +193,7 @@ def test_a_lock_drifting_too_far_is_released_then_held_again_where_the_foot_stan
     for k in range(1, 9):  # 4 cm per frame: past 15 cm the lock lets go, fades over 4 frames, then holds again
         p = s0.pose.copy()
         p[:, POS] += [0.0, 0.0, 0.04 * k]
-        s = ch.update(s, output(p, contacts=("Foot_L",)), drift=0.15)
+        s = ch.update(s, output(p, contacts=("Foot_L",)), drift=0.15, release_frames=4.0)
         locked.append(bool(s.feet.locked[0]))
     assert locked == [True, True, True, False, False, False, False, True]
     assert np.isclose(s.positions[J["Foot_L"], 2] - s0.positions[J["Foot_L"], 2], 0.32, atol=1e-6)

@@ -46,17 +46,29 @@ class ClipDB:
                                  a["root_vel"], a["length"], a["contacts"].astype(bool))
         return self._frames[k]
 
+    def _compute_futures(self, k: int) -> tuple[np.ndarray, np.ndarray]:
+        """All frames' future series of clip ``k`` at once (one vectorised call), float32 and read-only (shared by callers)."""
+        f = self.frames_of(k)
+        at = np.arange(f.frames)
+        root, keys = (a.astype(np.float32) for a in control_series(f, at, at, key_index=_KEYS, offsets=_FUTURE))
+        root.flags.writeable = keys.flags.writeable = False
+        return root, keys
+
     def future(self, k: int, frame: int) -> tuple[np.ndarray, np.ndarray]:
         """Future control series of clip ``k`` at ``frame``: root (7, 8) and keys (7, 11, 12), in that frame's root space."""
-        if k not in self._futures:  # a clip's first play computes all its frames at once (one vectorised call)
-            f = self.frames_of(k)
-            at = np.arange(f.frames)
-            root, keys = control_series(f, at, at, key_index=_KEYS, offsets=_FUTURE)
-            root.flags.writeable = keys.flags.writeable = False  # shared by every caller: read-only
-            self._futures[k] = root, keys
+        if k not in self._futures:
+            self._futures[k] = self._compute_futures(k)
         root, keys = self._futures[k]
         at = min(max(frame, 0), len(root) - 1)
         return root[at], keys[at]
+
+
+def precompute(db: ClipDB) -> ClipDB:
+    """Compute every clip's frames and future series now (float32 series, about 4 KB per frame), so playing allocates no more."""
+    for k in range(len(db.clips)):
+        if k not in db._futures:
+            db._futures[k] = db._compute_futures(k)
+    return db
 
 
 def build_clipdb(library: str | Path, labels: tuple[str, ...] = DEFAULT_LABELS) -> ClipDB:

@@ -6,7 +6,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from fightdemo.control.attacks import Strike, find_strikes
-from fightdemo.control.clipdb import ClipDB, load_clipdb
+from fightdemo.control.clipdb import ClipDB, load_clipdb, precompute
 from fightdemo.layering import LayerConfig, load_config
 from fightdemo.nets.runtime import ModelRuntime, load_model
 
@@ -30,7 +30,7 @@ def load_models(folder: str | Path | None = None, layers: str | Path | None = No
     missing = [n for n in FILES.values() if not (folder / n).is_file()]
     if missing:
         raise FileNotFoundError(f"{folder}: missing {', '.join(missing)} (train and export them, see README 'Training')")
-    clips = load_clipdb(folder / FILES["clips"])
+    clips = precompute(load_clipdb(folder / FILES["clips"]))  # every clip's series up front: memory stays flat while playing
     return Models(
         generator=load_model(folder / FILES["generator"], "generator", threads=threads),
         locomotion=load_model(folder / FILES["locomotion"], "locomotion", threads=1),
