@@ -158,6 +158,23 @@ def foot_targets(lock: FootLock, free: np.ndarray, contact: np.ndarray, *, enabl
     return new, free + weight[..., None] * (target - free)
 
 
+SWING_CLEARANCE = 0.06  # m the ankle rises above its standing height when a free foot sweeps at SWING_SPEED or faster
+SWING_SPEED = 2.0  # m/s
+
+
+def lift_moving_feet(targets: np.ndarray, velocity: np.ndarray, weight: np.ndarray) -> np.ndarray:
+    """IK targets (..., 2, 3) of free feet raised with their predicted horizontal speed: a foot sweeping over the floor is a step.
+
+    The generator's swing feet sometimes skim the floor; lifting them by up to :data:`SWING_CLEARANCE` in
+    proportion to their speed (none for a held foot) keeps a moving foot off the ground without touching a planted one.
+    """
+    speed = np.sqrt(velocity[..., 0] ** 2 + velocity[..., 2] ** 2)
+    lift = SWING_CLEARANCE * np.clip(speed / SWING_SPEED, 0.0, 1.0) * (1.0 - weight)
+    out = targets.copy()
+    out[..., 1] = np.maximum(out[..., 1], ANKLE_HEIGHT + lift)
+    return out
+
+
 def hold_feet(old: FootLock, new: FootLock, m_feet: np.ndarray) -> tuple[FootLock, np.ndarray]:
     """Feet rotations (..., 2, 3, 3) held while locked: captured at the lock's onset, blended out with its weight.
 
@@ -246,6 +263,7 @@ def update_many(states: Sequence[CharacterState], y: np.ndarray, dt: float = 1.0
     locks, targets = foot_targets(old, pos[:, FOOT], contact, enabled=foot_lock, drift=drift,
                                   release_step=dt * FPS / max(release_frames, 1e-9))
     locks, m[:, FOOT] = hold_feet(old, locks, m[:, FOOT])
+    targets = lift_moving_feet(targets, world[:, FOOT, 3], locks.weight)
     m, pos = solve_legs_matrices(m, pos, targets)
     rot = quat.from_matrix(m)
 
