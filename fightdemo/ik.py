@@ -24,7 +24,7 @@ def swing_between(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Shortest rotation (..., 4) taking direction a onto direction b; identity where either is zero-length."""
     a, na = _unit(a)
     b, nb = _unit(b)
-    d = np.sum(a * b, axis=-1)
+    d = (a * b).sum(axis=-1)
     q = np.concatenate([(1.0 + d)[..., None], cross(a, b)], axis=-1)
     # opposite directions: half turn about any axis orthogonal to a
     other = np.where(np.abs(a[..., :1]) < 0.9, np.array([1.0, 0.0, 0.0]), np.array([0.0, 1.0, 0.0]))
@@ -73,7 +73,7 @@ def swing_matrix(a: np.ndarray, b: np.ndarray, weight: float | np.ndarray = 1.0)
     b, _ = _unit(b)
     axis = cross(a, b)
     k, s = _unit(axis)
-    c = np.sum(a * b, axis=-1)
+    c = (a * b).sum(axis=-1)
     opposite = (s < 1e-9) & (c < 0)
     if np.any(opposite):
         other = np.where(np.abs(a[..., :1]) < 0.9, np.array([1.0, 0.0, 0.0]), np.array([0.0, 1.0, 0.0]))
@@ -132,7 +132,7 @@ def swing_towards(parents: tuple[int, ...], offsets: np.ndarray, grot: np.ndarra
 
 
 def _norm(v: np.ndarray) -> np.ndarray:
-    return np.sqrt(np.sum(v * v, axis=-1))
+    return np.sqrt((v * v).sum(axis=-1))
 
 
 def two_bone(a: np.ndarray, b: np.ndarray, c: np.ndarray, target: np.ndarray, pole: np.ndarray | None = None,
@@ -154,7 +154,7 @@ def two_bone(a: np.ndarray, b: np.ndarray, c: np.ndarray, target: np.ndarray, po
     pole = b - a if pole is None else pole
 
     def perp(v):
-        return _unit(v - u * np.sum(v * u, axis=-1, keepdims=True))
+        return _unit(v - u * (v * u).sum(axis=-1, keepdims=True))
 
     v, nv = perp(pole)
     degenerate = nv < 1e-6

@@ -76,7 +76,7 @@ class Series:
 def orthonormalize(fwd: np.ndarray, up: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Gram-Schmidt: unit forward, and up made orthogonal to it and unit."""
     f = fwd / np.maximum(np.linalg.norm(fwd, axis=-1, keepdims=True), 1e-12)
-    u = up - f * np.sum(up * f, axis=-1, keepdims=True)
+    u = up - f * (up * f).sum(axis=-1, keepdims=True)
     return f, u / np.maximum(np.linalg.norm(u, axis=-1, keepdims=True), 1e-12)
 
 

@@ -30,9 +30,9 @@ def yaw_matrices(yaw: np.ndarray) -> np.ndarray:
 
 def axes_matrix(fwd: np.ndarray, up: np.ndarray) -> np.ndarray:
     """Rotations (..., 3, 3) taking +Z onto ``fwd`` and +Y onto ``up`` (made orthogonal to fwd first, Gram-Schmidt)."""
-    f = fwd / np.maximum(np.sqrt(np.sum(fwd * fwd, axis=-1, keepdims=True)), 1e-12)
-    u = up - f * np.sum(up * f, axis=-1, keepdims=True)
-    u = u / np.maximum(np.sqrt(np.sum(u * u, axis=-1, keepdims=True)), 1e-12)
+    f = fwd / np.maximum(np.sqrt((fwd * fwd).sum(axis=-1, keepdims=True)), 1e-12)
+    u = up - f * (up * f).sum(axis=-1, keepdims=True)
+    u = u / np.maximum(np.sqrt((u * u).sum(axis=-1, keepdims=True)), 1e-12)
     return np.stack([cross(u, f), u, f], axis=-1)
 
 
@@ -42,17 +42,17 @@ def swing(a: np.ndarray, b: np.ndarray, weight: float | np.ndarray = 1.0) -> np.
     Identity where either is zero-length or they are parallel; opposite directions turn about an axis
     orthogonal to ``a``.
     """
-    a = a / np.maximum(np.sqrt(np.sum(a * a, axis=-1, keepdims=True)), 1e-12)
-    b = b / np.maximum(np.sqrt(np.sum(b * b, axis=-1, keepdims=True)), 1e-12)
+    a = a / np.maximum(np.sqrt((a * a).sum(axis=-1, keepdims=True)), 1e-12)
+    b = b / np.maximum(np.sqrt((b * b).sum(axis=-1, keepdims=True)), 1e-12)
     axis = cross(a, b)
-    s = np.sqrt(np.sum(axis * axis, axis=-1))
-    c = np.sum(a * b, axis=-1)
+    s = np.sqrt((axis * axis).sum(axis=-1))
+    c = (a * b).sum(axis=-1)
     opposite = (s < 1e-9) & (c < 0)
     if opposite.any():
         other = np.where(np.abs(a[..., :1]) < 0.9, np.array([1.0, 0.0, 0.0]), np.array([0.0, 1.0, 0.0]))
         alt = cross(a, other)
         axis = np.where(opposite[..., None], alt, axis)
-        s = np.where(opposite, np.sqrt(np.sum(alt * alt, axis=-1)), s)
+        s = np.where(opposite, np.sqrt((alt * alt).sum(axis=-1)), s)
     k = axis / np.maximum(s, 1e-300)[..., None]
     theta = np.arctan2(np.where(opposite, 0.0, s), c) * weight
     sin, one_cos = np.sin(theta)[..., None, None], (1.0 - np.cos(theta))[..., None, None]

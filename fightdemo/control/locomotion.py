@@ -46,7 +46,7 @@ def kickstart_phases(phases: np.ndarray, speed: float) -> np.ndarray:
     phases exceed the floor and take over.
     """
     floor = KICKSTART * PHASE_AMPLITUDE_PER_SPEED * speed
-    amp = np.sqrt(np.sum(phases * phases, axis=-1))
+    amp = np.sqrt((phases * phases).sum(axis=-1))
     if floor <= 0.0 or np.all(amp >= floor):
         return phases
     ang = np.arctan2(phases[..., 0], phases[..., 1])
@@ -122,7 +122,7 @@ def spring_trajectory(char: CharacterState, state: LocomotionState, goal_velocit
     pos, vel, acc = velocity_spring(char.root_pos, state.velocity, state.accel, goal_velocity, VELOCITY_HALFLIFE, SUB_TIMES)
     yaw, rate = angle_spring(char.root_yaw, state.facing_rate, state.facing_goal, FACING_HALFLIFE, SUB_TIMES)
     d = pos[1:] - pos[:-1]
-    steps = np.concatenate([[0.0], np.cumsum(np.sqrt(np.sum(d * d, axis=-1)))])
+    steps = np.concatenate([[0.0], np.cumsum(np.sqrt((d * d).sum(axis=-1)))])
     length_now = float(h.length[-1])
     root, _ = history_in_root_space(pos[PICK], yaw[PICK], vel[PICK], length_now + steps[PICK], None, char.root_pos, char.root_yaw, length_now)
     step = 1  # SUB_TIMES[1] is one frame ahead
@@ -158,7 +158,7 @@ def driven(future_root: np.ndarray, drive_root: np.ndarray) -> np.ndarray:
     out[:, 0:2] += drive_root * FUTURE_TIMES[:, None]
     out[:, 4:6] += drive_root
     d = out[1:, 0:2] - out[:-1, 0:2]
-    out[:, 6] = np.concatenate([[0.0], np.cumsum(np.sqrt(np.sum(d * d, axis=-1)))])
+    out[:, 6] = np.concatenate([[0.0], np.cumsum(np.sqrt((d * d).sum(axis=-1)))])
     return out
 
 
@@ -184,7 +184,7 @@ def apply_output(y: np.ndarray, state: LocomotionState, future_root: np.ndarray)
     keys = y[_OUT_KEYS].reshape(LOCOMOTION_OUTPUT.part("control_keys").shape)
     root[:, :6] = (1 - TRAJECTORY_TRUST) * root[:, :6] + TRAJECTORY_TRUST * future_root[:, :6]
     d = root[:, 2:4]
-    root[:, 2:4] = d / np.maximum(np.sqrt(np.sum(d * d, axis=-1, keepdims=True)), 1e-9)
+    root[:, 2:4] = d / np.maximum(np.sqrt((d * d).sum(axis=-1, keepdims=True)), 1e-9)
     predicted = y[_OUT_PHASES].reshape(LOCOMOTION_OUTPUT.part("phases").shape)
     delta = y[_OUT_DELTA].reshape(LOCOMOTION_OUTPUT.part("phase_delta").shape)
     floor = cadence(math.hypot(future_root[-1, 4], future_root[-1, 5]))

@@ -73,5 +73,5 @@ def advance(vectors: np.ndarray, delta: np.ndarray, predicted: np.ndarray, trust
     ang_pred = np.arctan2(predicted[..., 0], predicted[..., 1])
     diff = (ang_pred - ang_now + np.pi) % (2 * np.pi) - np.pi
     ang = ang_now + trust * diff
-    amp = np.sqrt(np.sum(predicted * predicted, axis=-1))
+    amp = np.sqrt((predicted * predicted).sum(axis=-1))
     return amp[..., None] * np.stack([np.sin(ang), np.cos(ang)], axis=-1)
