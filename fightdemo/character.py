@@ -41,6 +41,12 @@ PARENTS_ARR = np.asarray(PARENTS)
 _LEVELS = ik.levels(PARENTS)
 SWUNG = np.array([j for j in range(N_JOINTS) if ik.only_child(PARENTS)[j] >= 0])  # single-child joints: the bone has one direction
 SWUNG_CHILD = ik.only_child(PARENTS)[SWUNG]
+_ANCESTRY = np.zeros((N_JOINTS, N_JOINTS - 1))  # [j, b - 1] = 1 where bone b (joint b and its parent) lies on the chain to joint j
+for _j in range(1, N_JOINTS):
+    _b = _j
+    while _b > 0:
+        _ANCESTRY[_j, _b - 1] = 1.0
+        _b = PARENTS[_b]
 _POSE, _CONTACTS, _ROOT_UPDATE = (GENERATOR_OUTPUT.part(n).slice for n in ("pose", "contacts", "root_update"))
 PAST_SAMPLES = np.arange(PRESENT) * WINDOW_STEP + 1
 
@@ -183,8 +189,11 @@ def hold_feet(old: FootLock, new: FootLock, m_feet: np.ndarray) -> tuple[FootLoc
     onset = new.locked & ~old.locked
     held = np.where(onset[..., None, None], m_feet, old.rotation)
     w = new.weight[..., None]
+    lock = FootLock(new.target, new.weight, new.locked, new.contact, held)
+    if np.all((new.weight == 0.0) | (new.weight == 1.0)):  # no hold fading in or out: held or free as they are
+        return lock, np.where((w > 0)[..., None], held, m_feet)
     out = rotmat.axes_matrix(w * held[..., 2] + (1 - w) * m_feet[..., 2], w * held[..., 1] + (1 - w) * m_feet[..., 1])
-    return FootLock(new.target, new.weight, new.locked, new.contact, held), np.where((w > 0)[..., None], out, m_feet)
+    return lock, np.where((w > 0)[..., None], out, m_feet)
 
 
 # ---------------------------------------------------------------------------------------------- state
@@ -283,13 +292,12 @@ def update_many(states: Sequence[CharacterState], y: np.ndarray, dt: float = 1.0
 
 
 def fk_matrices(m: np.ndarray, root_pos: np.ndarray) -> np.ndarray:
-    """Joint positions (..., 21, 3) of global rotation matrices ``m`` (..., 21, 3, 3), the hips at ``root_pos`` (exact bone lengths)."""
+    """Joint positions (..., 21, 3) of global rotation matrices ``m`` (..., 21, 3, 3), the hips at ``root_pos`` (exact bone lengths).
+
+    Every joint is the root plus the bones of its ancestors: one product with the (21, 20) ancestry matrix.
+    """
     bones = np.einsum("...jab,jb->...ja", m[..., PARENTS_ARR[1:], :, :], OFFSETS[1:])
-    pos = np.empty(m.shape[:-2] + (3,))
-    pos[..., 0, :] = root_pos
-    for lev in _LEVELS[1:]:
-        pos[..., lev, :] = pos[..., PARENTS_ARR[lev], :] + bones[..., lev - 1, :]
-    return pos
+    return root_pos[..., None, :] + _ANCESTRY @ bones
 
 
 def solve_legs_matrices(m: np.ndarray, pos: np.ndarray, targets: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
