@@ -8,12 +8,10 @@ the mocap clips themselves measure 2-34 cm/s by the same metric (docs/layering_e
 import numpy as np
 import pytest
 
-from fightdemo.control.attacks import Attack
 from fightdemo.control.spring import DEFAULT_SPEEDS
-from fightdemo.game.fighter import new_fighter
+from fightdemo.game.behaviour_eval import reach, root_space, simulate, speed, turn_commands
 from fightdemo.game.layering_eval import foot_skating
 from fightdemo.game.models import load_models
-from fightdemo.game.sim import step
 from fightdemo.input.command import Command
 from fightdemo.skeleton import CANONICAL
 
@@ -24,33 +22,6 @@ SKATING_LIMIT = 40.0  # cm/s
 @pytest.fixture(scope="module")
 def models():
     return load_models(threads=1)
-
-
-def simulate(models, commands, seed=0, attack=None):
-    """World positions (T, 21, 3), roots (T, 3), yaws (T,) and per-frame behaviour weights of a commanded fighter."""
-    fs = [new_fighter(models, np.zeros(3), 0.0, seed=seed)]
-    if attack is not None:
-        fs[0].attacks[attack[0]] = Attack(attack[1])
-    pos, root, yaw, weights = [], [], [], []
-    for c in commands:
-        fs, info = step(fs, [c], models)
-        ch = fs[0].character
-        pos.append(ch.positions.copy())
-        root.append(ch.root_pos.copy())
-        yaw.append(ch.root_yaw)
-        weights.append(info.behaviours[0])
-    return np.array(pos), np.array(root), np.array(yaw), weights
-
-
-def root_space(pos, root, yaw):
-    """Joint positions relative to the root, in its frame: x to the fighter's left, y up, z forward."""
-    c, s = np.cos(yaw)[:, None], np.sin(yaw)[:, None]
-    d = pos - root[:, None]
-    return np.stack([c * d[..., 0] - s * d[..., 2], d[..., 1], s * d[..., 0] + c * d[..., 2]], axis=-1)
-
-
-def speed(root, a, b):
-    return float(np.linalg.norm(root[b, [0, 2]] - root[a, [0, 2]]) / ((b - a) / 30))
 
 
 def upright_and_exact(pos):
@@ -80,9 +51,7 @@ def test_tilting_sideways_sidesteps_without_turning(models):
 
 
 def test_rolling_the_stick_turns_on_the_spot(models):
-    # two turns of the stick at a tilt inside the turn zone: the facing follows, the root stays
-    cmds = [Command(move=(0.3 * np.sin(2 * np.pi * f / 60), 0.3 * np.cos(2 * np.pi * f / 60))) for f in range(120)] + [Command()] * 30
-    pos, root, yaw, _ = simulate(models, cmds)
+    pos, root, yaw, _ = simulate(models, turn_commands())  # two turns of the stick: the facing follows, the root stays
     assert abs(abs(yaw[-1] - yaw[0]) - 4 * np.pi) < 0.15 * 4 * np.pi
     assert np.linalg.norm(root[-1, [0, 2]] - root[0, [0, 2]]) < 0.3
     upright_and_exact(pos)
@@ -101,9 +70,8 @@ def test_releasing_the_stick_stops_and_idle_stands_still(models):
 @pytest.mark.parametrize("seed", [0, 1, 2])
 def test_punch_reaches_forward_at_least_40_cm_from_the_chest(models, seed):
     pos, root, yaw, weights = simulate(models, [Command(punch=f == 10) for f in range(60)], seed=seed)
-    local = root_space(pos, root, yaw)
-    reach = np.maximum(local[:, J("Hand_L"), 2], local[:, J("Hand_R"), 2]) - local[:, J("Chest"), 2]
-    assert reach[:10].max() < 0.35 < 0.40 < reach.max()  # from the guard to a real extension
+    r = reach(pos, root, yaw)
+    assert r[:10].max() < 0.35 < 0.40 < r.max()  # from the guard to a real extension
     assert any("punch" in w for w in weights) and "punch" not in weights[-1]  # played and blended out
     upright_and_exact(pos)
 
@@ -118,10 +86,9 @@ def test_kick_lifts_the_kicking_foot(models):
 def test_walk_punch_keeps_walking_while_the_arms_punch(models):
     cmds = [Command(move=(0.0, 0.6), punch=f in (90, 125)) for f in range(160)]
     pos, root, yaw, weights = simulate(models, cmds)
-    local = root_space(pos, root, yaw)
-    reach = np.maximum(local[:, J("Hand_L"), 2], local[:, J("Hand_R"), 2]) - local[:, J("Chest"), 2]
-    assert speed(root, 90, 159) > 0.6 * DEFAULT_SPEEDS.walk  # the legs and root keep walking (override: punch owns arms + spine)
-    assert reach[90:].max() > 0.35
+    assert speed(root, 90, 159) > 0.7 * DEFAULT_SPEEDS.walk  # the legs and root keep walking (override: punch owns arms, chest, head)
+    r = reach(pos, root, yaw)
+    assert r[80:90].max() < 0.25 < 0.3 < r[90:].max()  # walking guard, then the punch extends
     assert any(w.get("punch", 0) == 1.0 and w.get("locomotion", 0) == 1.0 for w in weights)
 
 

@@ -7,6 +7,7 @@ Heavy imports (torch) happen inside the handlers, so ``fightdemo --help`` stays 
 from __future__ import annotations
 
 import argparse
+from pathlib import Path
 
 from fightdemo.layout import NETWORKS
 from fightdemo.nets.bench import add_bench_args, run_bench
@@ -37,6 +38,19 @@ def _eval_generator(args: argparse.Namespace) -> int:
                      walk_clip=args.walk_clip, punch_clip=args.punch_clip, combo_clip=args.combo_clip, table2=args.table2)
     evaluate_generators(cfg)
     print(f"wrote {args.out}/README.md, results.json and plots")
+    return 0
+
+
+def _eval_behaviours(args: argparse.Namespace) -> int:
+    import json
+
+    from fightdemo.game.behaviour_eval import evaluate_behaviours, format_behaviours
+    from fightdemo.game.models import load_models
+
+    rows = evaluate_behaviours(load_models(args.models))
+    print(format_behaviours(rows))
+    if args.json:
+        Path(args.json).write_text(json.dumps(rows, indent=1))
     return 0
 
 
@@ -141,6 +155,14 @@ def register(subparsers) -> None:
                                                         "between (layered combinations such as walk legs + punch arms) and outside "
                                                         "(held-out clips of labels absent from training)")
     e.set_defaults(func=_eval_generator)
+
+    beh = esub.add_parser("behaviours", formatter_class=_FMT, help="each behaviour of one fighter on the shipped models, measured",
+                          description="Command one fighter from standing (walk, run, sprint, sidestep, turn on the spot, stop, idle, "
+                                      "punch, kick, walk punch, low kick, aimed punch) and print what it did: root speeds against the "
+                                      "commanded ones, foot skating, jitter, punch reach, kick height, the right stick's offsets.")
+    beh.add_argument("--models", default=None, help="folder with the models (default: models/)")
+    beh.add_argument("--json", default=None, help="also write the rows as JSON here")
+    beh.set_defaults(func=_eval_behaviours)
 
     lay = esub.add_parser("layering", formatter_class=_FMT, help="neural layering vs naive pose-level layering (the paper's claim)",
                           description="Combine pairs of behaviours (walk + punch, kick legs + punch arms, idle + punch, punch + "
