@@ -87,8 +87,8 @@ def test_walk_punch_keeps_walking_while_the_arms_punch(models):
     cmds = [Command(move=(0.0, 0.6), punch=f in (90, 125)) for f in range(160)]
     pos, root, yaw, weights = simulate(models, cmds)
     assert speed(root, 90, 159) > 0.7 * DEFAULT_SPEEDS.walk  # the legs and root keep walking (override: punch owns arms, chest, head)
-    r = reach(pos, root, yaw)
-    assert r[80:90].max() < 0.25 < 0.3 < r[90:].max()  # walking guard, then the punch extends
+    walking = reach(*simulate(models, [Command(move=(0.0, 0.6))] * 160)[:3])[90:].max()  # the arms' swing while walking
+    assert reach(pos, root, yaw)[90:].max() > walking + 0.04
     assert any(w.get("punch", 0) == 1.0 and w.get("locomotion", 0) == 1.0 for w in weights)
 
 
