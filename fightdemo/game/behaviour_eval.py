@@ -103,17 +103,30 @@ def evaluate_behaviours(models: Models, seeds: tuple[int, ...] = (0, 1, 2)) -> l
     return rows
 
 
-def format_behaviours(rows: list[dict]) -> str:
-    """The rows as a markdown table (behaviour, command, measurements)."""
-    def fmt(v):
-        if isinstance(v, list):
-            return "/".join(f"{x:.0f}" for x in v)
-        if isinstance(v, float):
-            return f"{v:.2f}"
-        return str(v)
+_UNITS = (("_m_per_s3", "m/s³"), ("_cm_per_s", "cm/s"), ("_m_per_s", "m/s"), ("_deg", "°"), ("_cm", "cm"), ("_m", "m"))
 
+
+def _measure(key: str, value) -> str:
+    unit = ""
+    for suffix, u in _UNITS:
+        if key.endswith(suffix):
+            key, unit = key[: -len(suffix)], u
+            break
+    if key.startswith("seconds_"):
+        key, unit = key[len("seconds_"):], "s"
+    if isinstance(value, list):
+        text = " / ".join(f"{v:.0f}" for v in value)
+    elif isinstance(value, float):
+        text = f"{value:.2f}" if abs(value) < 10 else f"{value:.0f}"
+    else:
+        text = str(value)
+    return f"{key.replace('_', ' ')} {text}{' ' + unit if unit and unit != '°' else unit}"
+
+
+def format_behaviours(rows: list[dict]) -> str:
+    """The rows as a markdown table (behaviour, command, measurements with units)."""
     lines = ["| behaviour | command | measured |", "| --- | --- | --- |"]
     for r in rows:
-        meas = ", ".join(f"{k.replace('_', ' ')} {fmt(v)}" for k, v in r.items() if k not in ("behaviour", "command"))
+        meas = ", ".join(_measure(k, v) for k, v in r.items() if k not in ("behaviour", "command"))
         lines.append(f"| {r['behaviour']} | {r['command']} | {meas} |")
     return "\n".join(lines)
