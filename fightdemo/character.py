@@ -250,16 +250,17 @@ def update_many(states: Sequence[CharacterState], y: np.ndarray, dt: float = 1.0
     y = np.asarray(y, dtype=float).reshape(b, -1)
     pred = y[:, _POSE].reshape(b, N_JOINTS, 12)
     contact = y[:, _CONTACTS][:, FOOT_CONTACTS] > contact_threshold
-    ru = y[:, _ROOT_UPDATE]
-    root_pos0 = np.stack([s.root_pos for s in states])
-    yaw0 = np.array([s.root_yaw for s in states])
-    local_step = np.zeros((b, 3))
-    local_step[:, 0], local_step[:, 2] = ru[:, DX], ru[:, DZ]
-    root_pos = root_pos0 + np.einsum("bij,bj->bi", rotmat.yaw_matrices(yaw0), local_step)
-    root_pos[:, 1] = 0.0
-    root_yaw = yaw0 + ru[:, DYAW]
+    ru = y[:, _ROOT_UPDATE].tolist()
+    root_pos, root_yaw, to_world = np.empty((b, 3)), np.empty(b), np.zeros((b, 3, 3))
+    for k, s in enumerate(states):  # the root update in plain floats: a few numbers per fighter
+        c, sn = math.cos(s.root_yaw), math.sin(s.root_yaw)
+        dx, dz = ru[k][DX], ru[k][DZ]
+        root_pos[k] = (s.root_pos[0] + c * dx + sn * dz, 0.0, s.root_pos[2] - sn * dx + c * dz)
+        root_yaw[k] = yaw = s.root_yaw + ru[k][DYAW]
+        c, sn = math.cos(yaw), math.sin(yaw)
+        to_world[k] = ((c, 0.0, -sn), (0.0, 1.0, 0.0), (sn, 0.0, c))  # transposed yaw matrix: rows @ it rotate by yaw
 
-    world = pred.reshape(b, N_JOINTS, 4, 3) @ np.swapaxes(rotmat.yaw_matrices(root_yaw), -1, -2)[:, None]  # POS, FWD, UP, VEL
+    world = pred.reshape(b, N_JOINTS, 4, 3) @ to_world[:, None]  # POS (root-relative), FWD, UP, VEL in world axes
     wpos = world[:, :, 0] + root_pos[:, None]
     m = rotmat.axes_matrix(world[:, :, 1], world[:, :, 2])
     mk = m[:, KEY_INDEX]
@@ -268,7 +269,7 @@ def update_many(states: Sequence[CharacterState], y: np.ndarray, dt: float = 1.0
         bone = np.einsum("...jab,jb->...ja", m[:, SWUNG], OFFSETS[SWUNG_CHILD])
         m[:, SWUNG] = rotmat.swing(bone, wpos[:, SWUNG_CHILD] - wpos[:, SWUNG], swing) @ m[:, SWUNG]
     pos = fk_matrices(m, wpos[:, 0])
-    old = FootLock(*(np.stack([getattr(s.feet, f) for s in states]) for f in ("target", "weight", "locked", "contact", "rotation")))
+    old = FootLock(*(_stack([getattr(s.feet, f) for s in states]) for f in ("target", "weight", "locked", "contact", "rotation")))
     locks, targets = foot_targets(old, pos[:, FOOT], contact, enabled=foot_lock, drift=drift,
                                   release_step=dt * FPS / max(release_frames, 1e-9))
     locks, m[:, FOOT] = hold_feet(old, locks, m[:, FOOT])
@@ -289,6 +290,11 @@ def update_many(states: Sequence[CharacterState], y: np.ndarray, dt: float = 1.0
         history = s.history.push(root_pos[k], float(root_yaw[k]), step / dt, length, keys)
         out.append(CharacterState(root_pos[k], float(root_yaw[k]), rot[k], pos[k], pose, feet, history, s.frame + 1))
     return out
+
+
+def _stack(arrays: list[np.ndarray]) -> np.ndarray:
+    """np.stack, without the copy for a single array (one fighter: a view with a leading axis)."""
+    return arrays[0][None] if len(arrays) == 1 else np.stack(arrays)
 
 
 def fk_matrices(m: np.ndarray, root_pos: np.ndarray) -> np.ndarray:
@@ -335,15 +341,15 @@ def generator_inputs(states: Sequence[CharacterState], futures: Sequence[Series]
     """The generator's input rows (B, input size) of several characters at once (:func:`generator_input`)."""
     hs, s = [st.history for st in states], PAST_SAMPLES
     past_root, past_keys = history_in_root_space(
-        np.stack([h.root_pos[s] for h in hs]), np.stack([h.root_yaw[s] for h in hs]), np.stack([h.root_vel[s] for h in hs]),
-        np.stack([h.length[s] for h in hs]), np.stack([h.keys[s] for h in hs]), np.stack([st.root_pos for st in states]),
+        _stack([h.root_pos[s] for h in hs]), _stack([h.root_yaw[s] for h in hs]), _stack([h.root_vel[s] for h in hs]),
+        _stack([h.length[s] for h in hs]), _stack([h.keys[s] for h in hs]), _stack([st.root_pos for st in states]),
         np.array([st.root_yaw for st in states]), np.array([h.length[-1] for h in hs]))
-    root = np.concatenate([past_root, np.stack([f.root for f in futures])], axis=1)
-    keys = np.concatenate([past_keys, np.stack([f.keys for f in futures])], axis=1)
+    root = np.concatenate([past_root, _stack([f.root for f in futures])], axis=1)
+    keys = np.concatenate([past_keys, _stack([f.keys for f in futures])], axis=1)
     x = GENERATOR_INPUT.empty((len(states),))
     GENERATOR_INPUT.set(x, "control_root", root)
     GENERATOR_INPUT.set(x, "control_keys", keys)
-    GENERATOR_INPUT.set(x, "pose", np.stack([st.pose for st in states]))
+    GENERATOR_INPUT.set(x, "pose", _stack([st.pose for st in states]))
     GENERATOR_INPUT.set(x, "gating", gating(keys))
     return x
 
