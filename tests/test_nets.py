@@ -187,10 +187,15 @@ def test_int8_export_quarters_the_weights_and_stays_close(runs, tmp_path):
     yf, gf = GeneratorRuntime(full).run(X)
     scale = np.abs(yf).mean()
     assert np.abs(y - yf).mean() < 0.05 * scale  # quantisation error small against the outputs' size
-    assert meta["int8_deviation_mean_abs"] > 0  # it is a different model, and the sidecar says by how much
+    assert meta["quantised_deviation_mean_abs"] > 0  # it is a different model, and the sidecar says by how much
     assert np.allclose(g.sum(-1), 1, atol=1e-5)
     with pytest.raises(ValueError, match="one of"):
         export_generator(runs["moe"], q, half_weights=True, int8=True)
+    q4 = tmp_path / "q4.onnx"
+    meta = export_generator(runs["moe"], q4, int4=True)
+    assert q4.stat().st_size < 0.25 * full.stat().st_size and meta["weights"].startswith("int4")
+    y4, _ = GeneratorRuntime(q4).run(X)
+    assert np.abs(y4 - yf).mean() < 0.05 * scale
 
 
 @pytest.mark.parametrize("network", ["generator", "locomotion"])

@@ -70,15 +70,16 @@ def _eval_layering(args: argparse.Namespace) -> int:
 def _export(args: argparse.Namespace) -> int:
     from fightdemo.nets.export import export_checkpoint, sidecar_path
 
-    meta = export_checkpoint(args.checkpoint, args.out, check=not args.no_check, half_weights=args.half_weights, int8=args.int8)
+    meta = export_checkpoint(args.checkpoint, args.out, check=not args.no_check, half_weights=args.half_weights, int8=args.int8, int4=args.int4)
     m = meta["model"]
     print(f"wrote {args.out} ({meta['network']} {m['kind']}, {m['parameters']:,} parameters, sha256 {meta['sha256'][:12]}) and {sidecar_path(args.out)}")
     if "export_parity_max_abs" in meta:
         print(f"onnxruntime vs torch max |diff| on random inputs: {meta['export_parity_max_abs']:.2e}")
     if "half_weights_deviation_max_abs" in meta:
         print(f"float16 weight storage vs the float32 model: max |diff| {meta['half_weights_deviation_max_abs']:.2e}")
-    if "int8_deviation_mean_abs" in meta:
-        print(f"int8 weights vs the float32 model: mean |diff| {meta['int8_deviation_mean_abs']:.2e} (max {meta['export_parity_max_abs']:.2e})")
+    if "quantised_deviation_mean_abs" in meta:
+        print(f"{meta['weights']} vs the float32 model: mean |diff| {meta['quantised_deviation_mean_abs']:.2e} "
+              f"(max {meta['export_parity_max_abs']:.2e})")
     return 0
 
 
@@ -186,7 +187,10 @@ def register(subparsers) -> None:
                    help="store the weights as float16 (half the file; arithmetic stays float32)")
     x.add_argument("--int8", action="store_true",
                    help="store the weight matrices as int8 (onnxruntime dynamic quantisation: a quarter of the file, about twice as fast "
-                        "per call), as the shipped models do")
+                        "per call)")
+    x.add_argument("--int4", action="store_true",
+                   help="store the weight matrices as 4-bit blocks of 32 with a scale each (onnxruntime MatMulNBits: an eighth of the "
+                        "file, faster again than int8 at batch 1-2), as the shipped models do; needs the onnx_ir package")
     x.set_defaults(func=_export)
 
     b = subparsers.add_parser("bench", formatter_class=_FMT, help="measure performance against the design budgets",

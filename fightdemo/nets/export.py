@@ -135,6 +135,26 @@ def quantize_int8(path: Path) -> int:
     return sum(n.op_type in ("MatMulInteger", "DynamicQuantizeMatMul", "MatMulIntegerToFloat") for n in model.graph.node)
 
 
+def quantize_int4(path: Path, block: int = 32) -> int:
+    """Store the MatMul weight matrices as 4-bit integers in blocks of ``block`` with a float scale each
+    (onnxruntime's MatMulNBits, int8 arithmetic): an eighth of the float bytes, so the batch-1 call that
+    streams every expert's weights is faster again than int8. Returns the number of MatMulNBits nodes.
+    """
+    import onnx
+    from onnxruntime.quantization.matmul_nbits_quantizer import MatMulNBitsQuantizer
+
+    quantizer = MatMulNBitsQuantizer(onnx.load(str(path)), block_size=block, is_symmetric=True, accuracy_level=4)
+    quantizer.process()
+    tmp = path.with_suffix(".int4.tmp")
+    try:
+        quantizer.model.save_model_to_file(str(tmp), use_external_data_format=False)
+        model = onnx.load(str(tmp))
+        os.replace(tmp, path)
+    finally:
+        tmp.unlink(missing_ok=True)
+    return sum(n.op_type == "MatMulNBits" for n in model.graph.node)
+
+
 def round_weights_to_half(gen: Generator, min_size: int = 4096) -> Generator:
     """The same network with the weights :func:`halve_weights` stores rounded to float16 (for parity checks)."""
     import copy
@@ -193,16 +213,17 @@ def parity(gen: Generator, onnx_path: Path, batch: int = 3, seed: int = 0, stat:
 
 
 def export_checkpoint(checkpoint: str | os.PathLike, out: str | os.PathLike, check: bool = True, half_weights: bool = False,
-                      int8: bool = False) -> dict:
+                      int8: bool = False, int4: bool = False) -> dict:
     """Checkpoint (or run folder) of any network -> ``out`` ONNX + ``out`` with .json sidecar; returns the sidecar.
 
     ``half_weights`` stores the weights as float16 (half the file, float32 arithmetic); the parity check
     then compares with the torch model whose weights are rounded the same way, and the sidecar also
     records the deviation from the unrounded model. ``int8`` stores the weight matrices as int8 instead
-    (a quarter of the file, about twice as fast at batch 1-2; the sidecar records the deviation).
+    (a quarter of the file, about twice as fast at batch 1-2; the sidecar records the deviation); ``int4``
+    as 4-bit blocks (an eighth, faster again).
     """
-    if half_weights and int8:
-        raise ValueError("choose one of half_weights and int8")
+    if half_weights + int8 + int4 > 1:
+        raise ValueError("choose one of half_weights, int8 and int4")
     ck = load_checkpoint(checkpoint)
     gen = generator_from_state(ck)
     out = export_onnx(gen, out)
@@ -210,14 +231,17 @@ def export_checkpoint(checkpoint: str | os.PathLike, out: str | os.PathLike, che
         halve_weights(out)
     if int8:
         quantize_int8(out)
+    if int4:
+        quantize_int4(out)
     meta = sidecar(gen, out, ck)
-    meta["weights"] = "float16 storage, float32 arithmetic" if half_weights else "int8 weights (dynamic quantisation)" if int8 else "float32"
+    meta["weights"] = ("float16 storage, float32 arithmetic" if half_weights else "int8 weights (dynamic quantisation)" if int8
+                       else "int4 weight blocks of 32 (MatMulNBits)" if int4 else "float32")
     if check:
         meta["export_parity_max_abs"] = parity(round_weights_to_half(gen) if half_weights else gen, out)
         if half_weights:
             meta["half_weights_deviation_max_abs"] = parity(gen, out)
-        if int8:
-            meta["int8_deviation_mean_abs"] = parity(gen, out, batch=64, stat="mean")
+        if int8 or int4:
+            meta["quantised_deviation_mean_abs"] = parity(gen, out, batch=64, stat="mean")
     tmp = sidecar_path(out).with_suffix(".json.tmp")
     tmp.write_text(json.dumps(meta, indent=1))
     os.replace(tmp, sidecar_path(out))
