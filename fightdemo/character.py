@@ -168,17 +168,15 @@ SWING_CLEARANCE = 0.06  # m the ankle rises above its standing height when a fre
 SWING_SPEED = 2.0  # m/s
 
 
-def lift_moving_feet(targets: np.ndarray, velocity: np.ndarray, weight: np.ndarray) -> np.ndarray:
-    """IK targets (..., 2, 3) of free feet raised with their predicted horizontal speed: a foot sweeping over the floor is a step.
+def swing_lift(velocity: np.ndarray, weight: np.ndarray) -> np.ndarray:
+    """How far (..., 2) (m) free feet are raised with their horizontal speed: a foot sweeping over the floor is a step.
 
-    The generator's swing feet sometimes skim the floor; lifting them by up to :data:`SWING_CLEARANCE` in
-    proportion to their speed (none for a held foot) keeps a moving foot off the ground without touching a planted one.
+    The generator's swing feet sometimes skim the floor; lifting the ankle and toes by up to
+    :data:`SWING_CLEARANCE` in proportion to the speed (none for a held foot) keeps a moving foot off the
+    ground without touching a planted one.
     """
     speed = np.sqrt(velocity[..., 0] ** 2 + velocity[..., 2] ** 2)
-    lift = SWING_CLEARANCE * np.clip(speed / SWING_SPEED, 0.0, 1.0) * (1.0 - weight)
-    out = targets.copy()
-    out[..., 1] = np.maximum(out[..., 1], ANKLE_HEIGHT + lift)
-    return out
+    return SWING_CLEARANCE * np.clip(speed / SWING_SPEED, 0.0, 1.0) * (1.0 - weight)
 
 
 def hold_feet(old: FootLock, new: FootLock, m_feet: np.ndarray) -> tuple[FootLock, np.ndarray]:
@@ -273,8 +271,9 @@ def update_many(states: Sequence[CharacterState], y: np.ndarray, dt: float = 1.0
     locks, targets = foot_targets(old, pos[:, FOOT], contact, enabled=foot_lock, drift=drift,
                                   release_step=dt * FPS / max(release_frames, 1e-9))
     locks, m[:, FOOT] = hold_feet(old, locks, m[:, FOOT])
-    targets = lift_moving_feet(targets, world[:, FOOT, 3], locks.weight)
-    m, pos = solve_legs_matrices(m, pos, targets)
+    moved = (targets - _stack([s.positions[FOOT] for s in states])) / dt  # where the feet are asked to go (releases included)
+    lift = swing_lift(np.maximum(np.abs(world[:, FOOT, 3]), np.abs(moved)), locks.weight)
+    m, pos = solve_legs_matrices(m, pos, targets, lift)
     rot = quat.from_matrix(m)
 
     out = []
@@ -306,11 +305,14 @@ def fk_matrices(m: np.ndarray, root_pos: np.ndarray) -> np.ndarray:
     return root_pos[..., None, :] + _ANCESTRY @ bones
 
 
-def solve_legs_matrices(m: np.ndarray, pos: np.ndarray, targets: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """:func:`solve_legs` on rotation matrices (..., 21, 3, 3): two-bone IK of both legs, feet keep their global rotations."""
+def solve_legs_matrices(m: np.ndarray, pos: np.ndarray, targets: np.ndarray, lift: np.ndarray | float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`solve_legs` on rotation matrices (..., 21, 3, 3): two-bone IK of both legs, feet keep their global rotations.
+
+    Ankles and toes stay ``lift`` (..., 2) above their floor heights.
+    """
     toe_rel = np.einsum("...jab,jb->...ja", m[..., FOOT, :, :], OFFSETS[TOES])
     t = np.array(targets, dtype=float)
-    t[..., 1] = np.maximum(t[..., 1], np.maximum(ANKLE_HEIGHT, TOE_HEIGHT - toe_rel[..., 1]))
+    t[..., 1] = np.maximum(t[..., 1], np.maximum(ANKLE_HEIGHT, TOE_HEIGHT - toe_rel[..., 1]) + lift)
     a, b, c = pos[..., UPPER, :], pos[..., LOWER, :], pos[..., FOOT, :]
     b_new, c_new = ik.two_bone(a, b, c, t, hint=m[..., LOWER, :, :][..., 2])
     turn = rotmat.swing(np.concatenate([b - a, c - b], axis=-2), np.concatenate([b_new - a, c_new - b_new], axis=-2))
