@@ -177,13 +177,16 @@ def test_a_locked_foot_stays_put_while_the_prediction_slides():
     assert np.isclose(s.positions[J["Foot_R"], 2] - foot_r[2], 0.05, atol=1e-6)
     assert np.isclose(s.positions[J["Hips"], 2], s0.positions[J["Hips"], 2] + 0.05)
     assert s.feet.locked.tolist() == [True, False]
-    # contact ends: the lock fades out over release_frames and the foot rejoins the prediction
+    # contact ends: the lock fades out over release_frames and the foot rejoins the prediction (over the floor: a
+    # foot that moves is lifted with its speed, so it steps there instead of sliding)
     free = ch.update(ch.update(s0, output(p, contacts=())), output(p, contacts=())).positions[J["Foot_L"]]
-    gaps = []
+    gaps, heights = [], []
     for _ in range(4):
         s = ch.update(s, output(p), release_frames=4)
-        gaps.append(np.linalg.norm(s.positions[J["Foot_L"]] - free))
+        gaps.append(np.linalg.norm((s.positions[J["Foot_L"]] - free)[[0, 2]]))
+        heights.append(s.positions[J["Foot_L"], 1] - free[1])
     assert gaps[0] > gaps[1] > gaps[2] > 1e-4 and gaps[3] < 1e-9 and s.feet.weight.tolist() == [0.0, 0.0]
+    assert min(heights[:3]) > 0.0  # lifted while it moves
 
 
 def test_a_lock_drifting_too_far_is_released_then_held_again_where_the_foot_stands():
