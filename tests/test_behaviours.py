@@ -48,6 +48,7 @@ def test_tilting_sideways_sidesteps_without_turning(models):
     assert abs(speed(root, 90, 179) - DEFAULT_SPEEDS.walk) < 0.15 * DEFAULT_SPEEDS.walk
     assert d[0] < 0 and abs(d[1]) < 0.6 * abs(d[0])  # to the right (-X), within ~30 degrees of sideways
     assert np.all(np.abs(yaw) < 0.3)  # still facing +Z
+    assert foot_skating(pos[90:]) < SKATING_LIMIT
 
 
 def test_rolling_the_stick_turns_on_the_spot(models):
@@ -89,6 +90,7 @@ def test_walk_punch_keeps_walking_while_the_arms_punch(models):
     assert speed(root, 90, 159) > 0.7 * DEFAULT_SPEEDS.walk  # the legs and root keep walking (override: punch owns arms, chest, head)
     walking = reach(*simulate(models, [Command(move=(0.0, 0.6))] * 160)[:3])[90:].max()  # the arms' swing while walking
     assert reach(pos, root, yaw)[90:].max() > walking + 0.04
+    assert foot_skating(pos[90:]) < SKATING_LIMIT
     assert any(w.get("punch", 0) == 1.0 and w.get("locomotion", 0) == 1.0 for w in weights)
 
 
