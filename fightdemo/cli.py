@@ -83,11 +83,15 @@ def _cmd_run(args: argparse.Namespace) -> int:
 
     from fightdemo.game.models import load_models
     from fightdemo.game.sim import run
-    from fightdemo.input.script import ScriptInput
+    from fightdemo.input.script import ScriptInput, random_script
 
+    if (args.script is None) == (args.random is None):
+        raise ValueError("give either --script FILE or --random SECONDS")
+    script = ScriptInput(args.script) if args.script else ScriptInput(random_script(args.random, seed=args.seed))
     models = load_models(args.models, layers=args.layers)
-    summary = run(ScriptInput(args.script), models, frames=args.frames, out=Path(args.out) if args.out else None,
-                  export_bvh=Path(args.export_bvh) if args.export_bvh else None, seed=args.seed)
+    summary = run(script, models, frames=args.frames, out=Path(args.out) if args.out else None,
+                  export_bvh=Path(args.export_bvh) if args.export_bvh else None, seed=args.seed,
+                  targeting=not args.no_targeting, ai_both=args.ai_both)
     print(json.dumps(summary, indent=1))
     return 0 if summary["finite"] else 1
 
@@ -163,7 +167,13 @@ def build_parser() -> argparse.ArgumentParser:
                          description="Run the fixed-step 30 Hz simulation headless, driven by an input script "
                                      "(assets/scripts/*.toml: timelines of stick and button events per fighter), "
                                      "writing per-frame JSON lines and optionally the generated motion as BVH.")
-    run.add_argument("--script", required=True, help="input script (TOML), e.g. assets/scripts/walk_punch.toml")
+    run.add_argument("--script", help="input script (TOML), e.g. assets/scripts/walk_punch.toml")
+    run.add_argument("--random", type=float, metavar="SECONDS", help="instead of a script: a seeded random script of this length "
+                                                                      "(fightdemo.input.script.random_script, seed --seed)")
+    run.add_argument("--ai-both", action="store_true", help="hand both fighters to the opponent AI (e.g. --random 600 --ai-both: "
+                                                            "10 minutes of AI vs AI)")
+    run.add_argument("--no-targeting", action="store_true", help="play strikes as cut from their clips, not redirected onto the "
+                                                                 "opponent (to compare hit rates)")
     run.add_argument("--frames", type=int, help="frames to simulate at 30 Hz (default: the script's length)")
     run.add_argument("--out", help="per-frame metrics as JSON lines (root, speed, behaviours, contacts, stage timings)")
     run.add_argument("--export-bvh", help="write the generated motion as BVH on the canonical skeleton, 30 fps, cm "

@@ -54,7 +54,7 @@ def test_headless_run_on_the_shipped_models(tmp_path):
     out, bvh = tmp_path / "run.jsonl", tmp_path / "run.bvh"
     assert main(["run", "--script", "assets/scripts/walk_punch.toml", "--frames", "45", "--out", str(out), "--export-bvh", str(bvh)]) == 0
     rows = [json.loads(line) for line in out.read_text().splitlines()]
-    assert len(rows) == 45 and set(rows[0]["ms"]) == {"modules", "layering", "inference", "character"}
+    assert len(rows) == 45 and set(rows[0]["ms"]) == {"logic", "modules", "layering", "inference", "character", "collisions"}
     walked = np.hypot(*np.subtract(rows[-1]["fighters"][0]["root"], rows[0]["fighters"][0]["root"]))
     assert walked > 0.2  # the script walks forward from the first frame
     assert all(r["fighters"][0]["head_height"] > r["fighters"][0]["hips_height"] for r in rows)

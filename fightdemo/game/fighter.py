@@ -9,8 +9,11 @@ import numpy as np
 from fightdemo.character import CharacterState, initial_state
 from fightdemo.control.attacks import Attack, attack_series, pick
 from fightdemo.control.locomotion import LocomotionState, spring_trajectory, stick_goal
+from fightdemo.game import avoidance, reactions, targeting
+from fightdemo.game.ai import AIState
+from fightdemo.game.matching import Play
 from fightdemo.game.models import Models
-from fightdemo.input.command import Command, pressed
+from fightdemo.input.command import Command, Pressed, pressed
 from fightdemo.layering import BlendState, Series, blend_keys, blend_root
 
 MOVING_SPEED = 0.15  # m/s of the root below which a fighter without stick input counts as standing
@@ -26,6 +29,34 @@ class Idle:
     fade: int = 0
 
 
+REACH = {"punch": 1.25, "kick": 1.55, "signature": 1.7}  # metres root to target within which a strike counts as in range
+
+
+@dataclass(frozen=True)
+class Engagement:
+    """Bookkeeping of one strike: launched at ``frame``; whether it was in range, hit, was avoided or blocked."""
+
+    kind: str
+    frame: int
+    in_range: bool
+    targeted: bool
+    hit: bool = False
+    reacted: bool = False  # the opponent started an avoidance while it was coming
+    blocked: bool = False
+
+
+@dataclass(frozen=True)
+class Opponent:
+    """What a fighter's logic sees of the other fighter this step."""
+
+    root_pos: np.ndarray
+    root_yaw: float
+    positions: np.ndarray  # (21, 3) world
+    velocity: np.ndarray  # (3,) root velocity
+    strikes: dict[str, int]  # behaviour -> launch frame of the strikes it plays
+    reacting: bool
+
+
 @dataclass
 class Fighter:
     character: CharacterState
@@ -36,6 +67,20 @@ class Fighter:
     command: Command = field(default_factory=Command.idle)
     rng: np.random.Generator = field(default_factory=lambda: np.random.default_rng(0))
     goal_velocity: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    engaged: dict[str, Engagement] = field(default_factory=dict)  # behaviour -> its strike's record
+    finished: tuple[Engagement, ...] = ()  # strikes that ended this step
+    avoid: Play | None = None
+    reaction: Play | None = None
+    pending: Play | None = None  # the get-up after a fall
+    impact: np.ndarray = field(default_factory=lambda: np.zeros(3))  # last hit's impact velocity, own root space
+    since_hit: int = 10**6
+    ai: AIState = field(default_factory=AIState)
+    lock_on: bool = True  # face the opponent (turning towards it while standing, attacking and moving)
+
+    @property
+    def stunned(self) -> bool:
+        """Hit-stun: input is ignored while a hit reaction (and the get-up after a fall) plays."""
+        return self.reaction is not None
 
 
 def new_fighter(models: Models, root_pos: np.ndarray | None = None, yaw: float = 0.0, seed: int = 0) -> Fighter:
@@ -67,26 +112,89 @@ def idle_series(models: Models, idle: Idle, rng: np.random.Generator) -> tuple[S
 ATTACK_BUTTONS = {"punch": "punch", "kick": "kick", "signature": "signature"}
 
 
-def plan(f: Fighter, cmd: Command, models: Models, camera_yaw: float = 0.0
+def opponent_view(f: Fighter) -> Opponent:
+    c = f.character
+    return Opponent(c.root_pos, c.root_yaw, c.positions, c.history.root_vel[-1],
+                    {n: e.frame for n, e in f.engaged.items() if n in f.attacks and not f.attacks[n].done}, f.reaction is not None)
+
+
+def _in_range(kind: str, me: CharacterState, opp: Opponent | None) -> bool:
+    if opp is None or opp.reacting:
+        return False
+    return float(np.hypot(*(opp.root_pos - me.root_pos)[[0, 2]])) <= REACH[kind]
+
+
+def _advance_plays(f: Fighter, db) -> tuple[Play | None, Play | None, Play | None]:
+    avoid = None if f.avoid is None or f.avoid.done else f.avoid.advance()
+    reaction, pending = f.reaction, f.pending
+    if reaction is not None:
+        reaction = reaction.advance()
+        if reaction.done:
+            reaction, pending = (pending, None) if pending is not None else (None, None)
+    return avoid, reaction, pending
+
+
+def plan(f: Fighter, cmd: Command, models: Models, camera_yaw: float = 0.0, opponent: Opponent | None = None, targeting_on: bool = True
          ) -> tuple[Fighter, dict[str, Series], dict[str, np.ndarray], np.ndarray]:
-    """Read the command: start/advance attacks, integrate the stick; returns the fighter, the clip-based
-    modules' series, the additive offsets per behaviour, and the springs' future root trajectory (7, 8)."""
+    """Read the command: start/advance attacks, avoidance and hit reactions, aim strikes at the opponent, integrate the
+    stick; returns the fighter, the clip-based modules' series, the additive offsets per behaviour, and the springs'
+    future root trajectory (7, 8)."""
     if not cmd.connected:  # an unplugged pad freezes this fighter's input
         cmd = Command.idle(connected=False)
-    edges = pressed(f.command, cmd)
+    db, c = models.clips, f.character
+    avoid, reaction, pending = _advance_plays(f, db)
+    stunned = reaction is not None
+    edges = Pressed() if stunned else pressed(f.command, cmd)
+    move, sprint = ((0.0, 0.0), False) if stunned or avoid is not None else (cmd.move, cmd.sprint)
     # A finished strike keeps playing on into its clip while its layer blends out; it leaves when its weight is 0.
-    attacks = {name: a.advance() for name, a in f.attacks.items() if not a.done or f.blend.weights.get(name, 0.0) > 0.0}
+    # A hit reaction cuts every strike off.
+    attacks = {} if stunned else {name: a.advance() for name, a in f.attacks.items() if not a.done or f.blend.weights.get(name, 0.0) > 0.0}
+    engaged = dict(f.engaged)
+    finished = [e for n, e in engaged.items() if n not in attacks or attacks[n].done]
+    engaged = {n: e for n, e in engaged.items() if n in attacks and not attacks[n].done}
     for button, behaviour in ATTACK_BUTTONS.items():
-        if getattr(edges, button) and (behaviour not in attacks or attacks[behaviour].done):
+        if avoid is None and getattr(edges, button) and (behaviour not in attacks or attacks[behaviour].done):
             attacks[behaviour] = Attack(pick(models.strikes, behaviour, f.rng))
-    series = {name: Series(*attack_series(models.clips, a)) for name, a in attacks.items()}
+            engaged[behaviour] = Engagement(behaviour, c.frame, _in_range(behaviour, c, opponent), targeting_on and opponent is not None)
+    series = {}
+    for name, a in attacks.items():
+        s = Series(*attack_series(db, a))
+        if targeting_on and opponent is not None and not a.done:
+            limb = targeting.striking_limb(db, a)
+            peak = targeting.peak_in_root_space(db, a, limb)
+            lead = a.strike.peak - (a.strike.start + a.frame)
+            goal = targeting.target_point(opponent.positions, opponent.velocity, lead, peak[1])
+            s = targeting.redirect_attack(s, a, targeting.aim(db, a, limb, targeting.to_local(c.root_pos, c.root_yaw, goal)))
+        series[name] = s
+    if edges.avoid and avoid is None and not stunned and models.avoidance is not None:
+        at = targeting.to_local(c.root_pos, c.root_yaw, opponent.root_pos) if opponent is not None else np.array([0.0, 0.0, 1.0])
+        height = 1.2
+        if opponent is not None and opponent.strikes:
+            height = 1.5 if "punch" in opponent.strikes else 1.0
+        avoid = avoidance.choose_avoidance(models.avoidance, at, height)
     idle, idle_state = idle_series(models, f.idle, f.rng)
+    loco_in = f.locomotion
+    facing = 0.0
+    if opponent is not None and f.lock_on and not stunned:
+        facing = targeting.bearing(c.root_pos, c.root_yaw, opponent.root_pos)
+        loco_in = replace(loco_in, facing_goal=c.root_yaw + facing)
+        idle = targeting.rotate_samples(idle, targeting.turn_angles(facing))
     series["idle"] = idle
-    goal, loco = stick_goal(f.locomotion, cmd.move, cmd.sprint, camera_yaw)
-    future_root, loco = spring_trajectory(f.character, loco, goal)
+    if avoid is not None:
+        series["avoid"] = avoid.series(db)
+    if reaction is not None:
+        series["hit_reaction"] = reaction.series(db)
+    goal, loco = stick_goal(loco_in, move, sprint, camera_yaw)
+    if opponent is not None and f.lock_on and not stunned:
+        loco = replace(loco, facing_goal=c.root_yaw + facing)
+    future_root, loco = spring_trajectory(c, loco, goal)
     aim = np.array([-cmd.aim[0], cmd.aim[1], 0.0]) * AIM_REACH
     offsets = {name: aim for name in attacks}
-    return replace(f, locomotion=loco, idle=idle_state, attacks=attacks, command=cmd, goal_velocity=goal), series, offsets, future_root
+    since = f.since_hit + 1
+    if reaction is not None:
+        offsets["hit_reaction"] = reactions.push_offset(f.impact, since)
+    return replace(f, locomotion=loco, idle=idle_state, attacks=attacks, command=cmd, goal_velocity=goal, engaged=engaged,
+                   finished=tuple(finished), avoid=avoid, reaction=reaction, pending=pending, since_hit=since), series, offsets, future_root
 
 
 def active_behaviours(f: Fighter) -> list[str]:
@@ -95,4 +203,5 @@ def active_behaviours(f: Fighter) -> list[str]:
     speed = float(np.linalg.norm(f.character.history.root_vel[-1]))
     turning = abs(np.angle(np.exp(1j * (f.locomotion.facing_goal - f.character.root_yaw)))) > 0.1
     moving = np.linalg.norm(f.goal_velocity) > 0 or speed > MOVING_SPEED or turning
-    return ["idle"] + (["locomotion"] if moving else []) + [name for name, a in f.attacks.items() if not a.done]
+    return (["idle"] + (["locomotion"] if moving else []) + [name for name, a in f.attacks.items() if not a.done]
+            + (["avoid"] if f.avoid is not None else []) + (["hit_reaction"] if f.reaction is not None else []))

@@ -7,6 +7,9 @@ from pathlib import Path
 
 from fightdemo.control.attacks import Strike, find_strikes
 from fightdemo.control.clipdb import ClipDB, load_clipdb
+from fightdemo.game.avoidance import avoidance_db
+from fightdemo.game.matching import FrameDB
+from fightdemo.game.reactions import ReactionDB, reaction_db
 from fightdemo.layering import LayerConfig, load_config
 from fightdemo.nets.runtime import ModelRuntime, load_model
 
@@ -22,6 +25,8 @@ class Models:
     clips: ClipDB
     strikes: list[Strike]
     layers: LayerConfig
+    avoidance: FrameDB | None = None  # motion-matching candidates for avoiding strikes (dodge, block, parry clips)
+    reactions: ReactionDB | None = None  # hit reactions (stumbles, falls, get-ups)
 
 
 def load_models(folder: str | Path | None = None, layers: str | Path | None = None, threads: int = 2) -> Models:
@@ -37,4 +42,6 @@ def load_models(folder: str | Path | None = None, layers: str | Path | None = No
         clips=clips,
         strikes=find_strikes(clips),
         layers=load_config(layers) if layers else load_config(),
+        avoidance=avoidance_db(clips),
+        reactions=reaction_db(clips),
     )

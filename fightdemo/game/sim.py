@@ -10,15 +10,18 @@ from __future__ import annotations
 import json
 import sys
 import time
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
 
 from fightdemo.character import CharacterState, generator_input, to_bvh, update
 from fightdemo.control.locomotion import apply_output, locomotion_input
-from fightdemo.game.fighter import Fighter, active_behaviours, new_fighter, plan
+from fightdemo.game import colliders, combat, reactions
+from fightdemo.game.ai import ai_command
+from fightdemo.game.fighter import Fighter, active_behaviours, new_fighter, opponent_view, plan
 from fightdemo.game.models import Models
+from fightdemo.game.summary import combat_summary, stumble_agreement
 from fightdemo.input.command import Command
 from fightdemo.layering import LayerConfigError, layers_from_state, mix, reload_if_changed, step_blend
 from fightdemo.layout import FPS, GENERATOR_OUTPUT
@@ -26,7 +29,7 @@ from fightdemo.mocap.bvh import write_bvh
 from fightdemo.skeleton import CANONICAL
 
 DT = 1.0 / FPS
-STAGES = ("modules", "layering", "inference", "character")
+STAGES = ("logic", "modules", "layering", "inference", "character", "collisions")
 
 
 @dataclass
@@ -34,12 +37,72 @@ class StepInfo:
     times_ms: dict[str, float]
     behaviours: list[dict[str, float]]  # per fighter: behaviour -> blend weight
     gating: np.ndarray | None  # (fighters, K) expert weights of the generator
+    events: list[dict] = field(default_factory=list)  # launches, strike outcomes, avoidances, hits of this step
+    penetration: tuple[float, float] | None = None  # deepest torso overlap (m) before and after the push-apart (two fighters)
 
 
-def step(fighters: list[Fighter], commands: list[Command], models: Models) -> tuple[list[Fighter], StepInfo]:
-    """Advance every fighter by one 30 Hz step."""
+def _logic(fighters: list[Fighter], commands: list[Command], models: Models, targeting: bool) -> tuple[list, list[dict]]:
+    """Opponent AI, behaviour logic and strike bookkeeping of every fighter; returns the planned fighters and events."""
+    n = len(fighters)
+    views = [opponent_view(f) for f in fighters]
+    planned, events = [], []
+    for k, (f, cmd) in enumerate(zip(fighters, commands, strict=True)):
+        opp = views[1 - k] if n == 2 else None
+        if cmd.ai and cmd.connected and opp is not None:
+            busy = bool(f.attacks) or f.avoid is not None or f.reaction is not None
+            cmd, ai = ai_command(f.ai, f.character.root_pos, opp.root_pos, opp.strikes, busy, f.rng)
+            f = replace(f, ai=ai)
+        p = plan(f, cmd, models, opponent=opp, targeting_on=targeting)
+        nf = p[0]
+        for name, e in nf.engaged.items():
+            if name not in f.engaged or f.engaged[name].frame != e.frame:
+                events.append({"type": "launch", "fighter": k + 1, "kind": e.kind, "in_range": e.in_range, "targeted": e.targeted})
+        events += [{"type": "strike", "fighter": k + 1, "kind": e.kind, "in_range": e.in_range, "hit": e.hit, "reacted": e.reacted,
+                    "blocked": e.blocked} for e in nf.finished]
+        planned.append(p)
+    if n == 2:  # an avoidance that starts while the opponent's strike is still coming counts as reacting to it
+        for k in range(2):
+            f, old = planned[k][0], fighters[k]
+            if f.avoid is not None and old.avoid is None:
+                o = planned[1 - k][0]
+                coming = {nm for nm, a in o.attacks.items() if nm in o.engaged and a.strike.start + a.frame <= a.strike.peak + combat.ACTIVE[1]}
+                if coming:
+                    eng = {nm: replace(e, reacted=True) if nm in coming else e for nm, e in o.engaged.items()}
+                    planned[1 - k] = (replace(o, engaged=eng),) + tuple(planned[1 - k][1:])
+                events.append({"type": "avoid", "fighter": k + 1, "clip": models.clips.clips[f.avoid.clip]["name"], "against": sorted(coming)})
+    return planned, events
+
+
+def _contacts(before: list[Fighter], fighters: list[Fighter], models: Models) -> tuple[list[Fighter], list[dict], tuple[float, float]]:
+    """Torso push-apart and strike hits between two fighters; hits start the defender's reaction."""
+    caps = [colliders.capsules(f.character.rotations, f.character.positions) for f in fighters]
+    fa, fb, pen0, pen1 = combat.push_apart(fighters[0], fighters[1], caps[0], caps[1])
+    fs = [fa, fb]
+    caps = [colliders.capsules(f.character.rotations, f.character.positions) for f in fs]
+    events = []
+    for k in range(2):
+        for ct in combat.strike_contacts(k, fs[k], fs[1 - k], caps[k], caps[1 - k], before[k].character.positions, models.clips):
+            a, d = fs[k], fs[1 - k]
+            a = replace(a, engaged={**a.engaged, ct.behaviour: replace(a.engaged[ct.behaviour], hit=not ct.blocked, blocked=ct.blocked)})
+            row = {"type": "block" if ct.blocked else "hit", "attacker": k + 1, "defender": 2 - k, "kind": a.engaged[ct.behaviour].kind,
+                   "region": ct.region, "velocity": [round(float(v), 3) for v in ct.velocity], "speed": round(float(np.linalg.norm(ct.velocity)), 3)}
+            if not ct.blocked and models.reactions is not None:
+                imp = combat.impact_local(d, ct.velocity)
+                r = reactions.choose_reaction(models.reactions, ct.region, imp)
+                pending = reactions.getup_after(models.clips, r) if r.kind == "fall" else None
+                d = replace(d, reaction=r, pending=pending, impact=imp, since_hit=0, avoid=None)
+                row["reaction"] = models.clips.clips[r.clip]["name"]
+                row["reaction_kind"] = r.kind
+            fs[k], fs[1 - k] = a, d
+            events.append(row)
+    return fs, events, (pen0, pen1)
+
+
+def step(fighters: list[Fighter], commands: list[Command], models: Models, targeting: bool = True) -> tuple[list[Fighter], StepInfo]:
+    """Advance every fighter by one 30 Hz step (two fighters: aimed at, avoiding, colliding with and hitting each other)."""
+    tl = time.perf_counter()
+    planned, events = _logic(fighters, commands, models, targeting)
     t0 = time.perf_counter()
-    planned = [plan(f, c, models) for f, c in zip(fighters, commands, strict=True)]
     x_loc = np.stack([locomotion_input(f.character, f.locomotion, fr) for f, _, _, fr in planned])
     y_loc, _ = models.locomotion.run(x_loc)
     t1 = time.perf_counter()
@@ -56,8 +119,13 @@ def step(fighters: list[Fighter], commands: list[Command], models: Models) -> tu
     t3 = time.perf_counter()
     out = [replace(f, character=update(f.character, y)) for f, y in zip(staged, y_gen, strict=True)]
     t4 = time.perf_counter()
-    times = dict(zip(STAGES, np.diff([t0, t1, t2, t3, t4]) * 1e3, strict=True))
-    return out, StepInfo({k: float(v) for k, v in times.items()}, [dict(f.blend.weights) for f in out], gating)
+    pen = None
+    if len(out) == 2:
+        out, hits, pen = _contacts(fighters, out, models)
+        events += hits
+    t5 = time.perf_counter()
+    times = dict(zip(STAGES, np.diff([tl, t0, t1, t2, t3, t4, t5]) * 1e3, strict=True))
+    return out, StepInfo({k: float(v) for k, v in times.items()}, [dict(f.blend.weights) for f in out], gating, events, pen)
 
 
 def frame_metrics(frame: int, fighters: list[Fighter], info: StepInfo) -> dict:
@@ -79,15 +147,19 @@ def frame_metrics(frame: int, fighters: list[Fighter], info: StepInfo) -> dict:
 
 
 def run(script, models: Models, frames: int | None = None, out: Path | None = None, export_bvh: Path | None = None,
-        fighters: int | None = None, seed: int = 0) -> dict:
-    """Run ``script`` (a ScriptInput) headless; JSON lines to ``out``; one BVH per fighter with ``export_bvh``."""
-    n = fighters or (2 if 2 in script.fighters() else 1)
+        fighters: int | None = None, seed: int = 0, targeting: bool = True, ai_both: bool = False) -> dict:
+    """Run ``script`` (a ScriptInput) headless; JSON lines to ``out``; one BVH per fighter with ``export_bvh``.
+
+    ``targeting=False`` plays strikes as cut from their clips (no redirect onto the opponent); ``ai_both`` hands both
+    fighters to the opponent AI whatever the script says. Two fighters add the combat summary (:func:`combat_summary`).
+    """
+    n = fighters or (2 if 2 in script.fighters() or ai_both else 1)
     start = [np.array([0.0, 0.0, 0.0]), np.array([0.0, 0.0, 2.5])]
     yaws = [0.0, np.pi]
     fs = [new_fighter(models, start[k], yaws[k], seed=seed + k) for k in range(n)]
     frames = frames or script.frames
     motion: list[list[tuple[np.ndarray, np.ndarray]]] = [[] for _ in fs]
-    totals = []
+    totals, roots, events, pens = [], [], [], []
     sink = open(out, "w") if out else None  # noqa: SIM115
     last_error = ""
     try:
@@ -100,13 +172,21 @@ def run(script, models: Models, frames: int | None = None, out: Path | None = No
                     last_error = str(e)
             script.poll()
             commands = [script.command(k + 1, frame) for k in range(n)]
+            if ai_both:
+                commands = [replace(c, ai=True) for c in commands]
             t = time.perf_counter()
-            fs, info = step(fs, commands, models)
+            fs, info = step(fs, commands, models, targeting=targeting)
             totals.append((time.perf_counter() - t) * 1e3)
+            roots.append([f.character.root_pos.copy() for f in fs])
+            events += [{**e, "frame": frame} for e in info.events]
+            if info.penetration is not None:
+                pens.append(info.penetration)
             for k, f in enumerate(fs):
                 motion[k].append((f.character.rotations.copy(), f.character.positions.copy()))
             if sink:
-                sink.write(json.dumps(frame_metrics(frame, fs, info)) + "\n")
+                row = frame_metrics(frame, fs, info)
+                row["events"] = info.events
+                sink.write(json.dumps(row) + "\n")
     finally:
         if sink:
             sink.close()
@@ -116,8 +196,30 @@ def run(script, models: Models, frames: int | None = None, out: Path | None = No
             path = export_bvh if n == 1 else export_bvh.with_name(f"{export_bvh.stem}_fighter{k + 1}{export_bvh.suffix}")
             write_bvh(path, to_bvh((rot, pos), scale=100.0), precision=7)
     finite = all(np.isfinite(f.character.positions).all() for f in fs)
-    return {"frames": frames, "fighters": n, "step_ms_median": float(np.median(totals)), "step_ms_p95": float(np.percentile(totals, 95)),
-            "finite": finite, "final_roots": [f.character.root_pos[[0, 2]].round(3).tolist() for f in fs]}
+    summary = {"frames": frames, "fighters": n, "step_ms_median": float(np.median(totals)), "step_ms_p95": float(np.percentile(totals, 95)),
+               "finite": finite, "final_roots": [f.character.root_pos[[0, 2]].round(3).tolist() for f in fs]}
+    if n == 2:
+        strikes = [e for e in events if e["type"] == "strike"]
+        strikes += [{"type": "strike", "fighter": k + 1, **{x: getattr(e, x) for x in ("kind", "in_range", "hit", "reacted", "blocked")}}
+                    for k, f in enumerate(fs) for e in f.engaged.values()]  # still playing at the end
+        hits = [e for e in events if e["type"] == "hit"]
+        agree = stumble_agreement([(e["frame"], e["defender"] - 1, np.array(e["velocity"])) for e in hits], np.array(roots))
+        summary["targeting"] = targeting
+        summary |= combat_summary(strikes, hits, [e for e in events if e["type"] == "avoid"], agree, pens)
+        summary["bone_length_error_max_m"] = bone_length_error(motion)
+    return summary
+
+
+def bone_length_error(motion: list[list[tuple[np.ndarray, np.ndarray]]]) -> float:
+    """Largest deviation (m) of any bone's length from the canonical skeleton over the run."""
+    parents, offsets = np.array(CANONICAL.parents), CANONICAL.offsets
+    child = np.flatnonzero(parents >= 0)
+    rest = np.linalg.norm(offsets[child], axis=-1)
+    worst = 0.0
+    for m in motion:
+        pos = np.stack([p for _, p in m])
+        worst = max(worst, float(np.abs(np.linalg.norm(pos[:, child] - pos[:, parents[child]], axis=-1) - rest).max()))
+    return worst
 
 
 assert GENERATOR_OUTPUT.part("pose").shape[0] == len(CANONICAL.names)

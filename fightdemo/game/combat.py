@@ -1,0 +1,101 @@
+"""Contacts between two fighters after the character update: torso push-apart and strike hits.
+
+Both use the 16 capsules per fighter (:mod:`fightdemo.game.colliders`). Torsos that overlap are pushed
+apart along the line between the roots, half each (the whole pose, its root, history sample and foot
+locks move together). A strike connects when one of its limb's capsules touches any opponent capsule
+during the strike's active frames; the contact gives the region hit and the striking joint's velocity.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from fightdemo.character import CharacterState
+from fightdemo.game import colliders
+from fightdemo.game.fighter import Fighter
+from fightdemo.game.targeting import striking_limb, to_local
+from fightdemo.layout import FPS, POS
+from fightdemo.skeleton import CANONICAL
+
+ACTIVE = (-5, 6)  # frames around a strike's peak in which it can connect (the generator follows the series a little late)
+PUSH_MARGIN = 0.005  # metres of clearance the push-apart leaves
+_JOINT = {n: CANONICAL.index(n) for n in ("Hand_L", "Hand_R", "Foot_L", "Foot_R")}
+_LIMB_OF = {"forearm_l": "Hand_L", "hand_l": "Hand_L", "forearm_r": "Hand_R", "hand_r": "Hand_R",
+            "shin_l": "Foot_L", "foot_l": "Foot_L", "shin_r": "Foot_R", "foot_r": "Foot_R"}
+
+
+@dataclass(frozen=True)
+class Contact:
+    attacker: int
+    defender: int
+    behaviour: str
+    region: str
+    velocity: np.ndarray  # (3,) world, of the striking joint
+    blocked: bool
+
+
+def shift_character(c: CharacterState, delta: np.ndarray) -> CharacterState:
+    """The same pose moved by ``delta`` (3,) on the floor: root, joints, the newest history sample, foot locks."""
+    d = np.array([delta[0], 0.0, delta[2]])
+    h = c.history
+    hpos, keys = h.root_pos.copy(), h.keys.copy()
+    hpos[-1] += d
+    keys[-1, :, POS] += d
+    return replace(c, root_pos=c.root_pos + d, positions=c.positions + d, history=replace(h, root_pos=hpos, keys=keys),
+                   feet=replace(c.feet, target=c.feet.target + d))
+
+
+def torso_penetration(a: np.ndarray, b: np.ndarray) -> float:
+    """Deepest overlap (m, negative: the gap) between two fighters' torso capsules (16, 2, 3) each."""
+    return float(colliders.penetration(a, b, colliders.TORSO, colliders.TORSO).max())
+
+
+def push_apart(fa: Fighter, fb: Fighter, caps_a: np.ndarray, caps_b: np.ndarray) -> tuple[Fighter, Fighter, float, float]:
+    """Resolve torso overlap; returns both fighters, and the overlap before and after (m)."""
+    before = torso_penetration(caps_a, caps_b)
+    if before <= 0.0:
+        return fa, fb, before, before
+    d = fb.character.root_pos - fa.character.root_pos
+    d[1] = 0.0
+    n = float(np.linalg.norm(d))
+    u = d / n if n > 1e-6 else np.array([0.0, 0.0, 1.0])
+    move = (before + PUSH_MARGIN) / 2
+    fa = replace(fa, character=shift_character(fa.character, -u * move))
+    fb = replace(fb, character=shift_character(fb.character, u * move))
+    after = torso_penetration(caps_a - u * move, caps_b + u * move)
+    return fa, fb, before, after
+
+
+def strike_contacts(k: int, attacker: Fighter, defender: Fighter, caps_a: np.ndarray, caps_d: np.ndarray,
+                    previous_positions: np.ndarray, db) -> list[Contact]:
+    """Contacts of ``attacker``'s strikes (in their active frames, not yet connected) with ``defender``."""
+    out = []
+    if defender.reaction is not None:  # a fighter already reeling is not hit again until it recovers
+        return out
+    for name, a in attacker.attacks.items():
+        e = attacker.engaged.get(name)
+        if e is None or e.hit or e.blocked:
+            continue
+        rel = a.strike.start + a.frame - a.strike.peak
+        if not ACTIVE[0] <= rel <= ACTIVE[1]:
+            continue
+        limb = a.strike.limb if a.strike.limb != "all" else "all"
+        rows = colliders.STRIKING_INDEX[limb]
+        pen = colliders.penetration(caps_a, caps_d, rows)
+        if pen.max() <= 0.0:
+            continue
+        i, j = np.unravel_index(int(np.argmax(pen)), pen.shape)
+        joint = _JOINT[_LIMB_OF[colliders.NAMES[rows[i]]]] if limb == "all" else _JOINT[striking_limb(db, a)]
+        vel = (attacker.character.positions[joint] - previous_positions[joint]) * FPS
+        region = colliders.REGIONS[colliders.REGION[j]]
+        blocked = defender.avoid is not None and defender.avoid.kind == "block" and region == "arms"
+        out.append(Contact(k, 1 - k, name, region, vel, blocked))
+    return out
+
+
+def impact_local(defender: Fighter, velocity: np.ndarray) -> np.ndarray:
+    """Impact velocity in the defender's root space."""
+    c = defender.character
+    return to_local(np.zeros(3), c.root_yaw, velocity)

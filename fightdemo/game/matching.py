@@ -1,0 +1,87 @@
+"""Motion matching over frames of reference clips: per-frame features, a weighted nearest-frame query, and clip playback.
+
+Features of frame i look ahead ``horizon`` frames in the root space of frame i: the root's horizontal
+displacement (x, z), the head's height change, and the head height itself. A query is the same vector;
+the best frame minimises the weighted squared distance (one vectorised pass over all frames).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from fightdemo import quat
+from fightdemo.control.clipdb import ClipDB
+from fightdemo.layering import Series
+from fightdemo.skeleton import KEY_JOINTS
+
+HEAD = KEY_JOINTS.index("Head")
+FEATURES = ("dx", "dz", "head_drop", "head_height")
+
+
+@dataclass(frozen=True)
+class Play:
+    """A clip being played from ``frame`` until ``end`` (exclusive), one frame per step."""
+
+    clip: int
+    frame: int
+    end: int
+    kind: str = ""  # what the game plays it as (dodge, block, stumble, fall, getup)
+
+    @property
+    def done(self) -> bool:
+        return self.frame >= self.end - 1
+
+    def advance(self) -> Play:
+        return Play(self.clip, self.frame + 1, self.end, self.kind)
+
+    def series(self, db: ClipDB) -> Series:
+        return Series(*db.future(self.clip, self.frame + 1))
+
+
+@dataclass
+class FrameDB:
+    """Candidate frames (clip, frame, end) and their features (N, 4)."""
+
+    rows: np.ndarray  # (N, 3) int: clip, frame, end of the window to play
+    features: np.ndarray  # (N, 4)
+    kinds: list[str]  # per row
+
+    def query(self, q: np.ndarray, weights: np.ndarray, mask: np.ndarray | None = None) -> int:
+        """Index of the best row for query ``q`` (4,) with per-feature ``weights``; ``mask`` limits the rows."""
+        cost = np.sum(weights * (self.features - q) ** 2, axis=1)
+        if mask is not None:
+            cost = np.where(mask, cost, np.inf)
+        return int(np.argmin(cost))
+
+    def play(self, i: int, kind: str | None = None) -> Play:
+        c, f, e = (int(v) for v in self.rows[i])
+        return Play(c, f, e, kind or self.kinds[i])
+
+
+def frame_features(db: ClipDB, clip: int, frames: np.ndarray, horizon: int) -> np.ndarray:
+    """Features (len(frames), 4) of clip frames: root displacement over ``horizon`` frames, head drop, head height."""
+    f = db.frames_of(clip)
+    later = np.minimum(frames + horizon, f.frames - 1)
+    inv = quat.inv(f.root.rot[frames])
+    d = quat.rotate(inv, f.root.pos[later] - f.root.pos[frames])
+    head = f.pos[:, HEAD, 1]
+    drop = head[frames] - np.array([head[a:b + 1].min() for a, b in zip(frames, later, strict=True)])
+    return np.stack([d[:, 0], d[:, 2], drop, head[frames]], axis=1)
+
+
+def build_framedb(db: ClipDB, entries: list[tuple[int, np.ndarray, int, str]], horizon: int) -> FrameDB:
+    """Rows from (clip, start frames, window length, kind) entries; a window ends at the clip's end at the latest."""
+    rows, feats, kinds = [], [], []
+    for clip, starts, length, kind in entries:
+        n = db.clips[clip]["frames"]
+        starts = starts[starts < n - 2]
+        if not len(starts):
+            continue
+        feats.append(frame_features(db, clip, starts, horizon))
+        rows.append(np.stack([np.full(len(starts), clip), starts, np.minimum(starts + length, n)], axis=1))
+        kinds += [kind] * len(starts)
+    if not rows:
+        raise ValueError("no clip frames to match against")
+    return FrameDB(np.concatenate(rows).astype(int), np.concatenate(feats), kinds)
