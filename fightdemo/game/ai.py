@@ -12,12 +12,11 @@ import numpy as np
 
 from fightdemo.input.command import Command
 
-KEEP = 1.0  # metres between roots the AI likes to fight at
-APPROACH = 1.6  # farther than this it walks in (sprints beyond SPRINT)
+APPROACH = 1.3  # metres between roots farther than which it walks in (sprints beyond SPRINT)
 SPRINT = 3.5
-RETREAT = 0.7  # closer than this it backs off
-ATTACK_RANGE = 1.35  # attacks when the opponent is within this
-COOLDOWN = (20, 45)  # frames between its attacks (uniform)
+RETREAT = 0.9  # closer than this it backs off
+ATTACK_RANGE = 1.25  # attacks when the opponent is within this
+COOLDOWN = (35, 75)  # frames between its attacks (uniform)
 AVOID_CHANCE = 0.5  # of the opponent's strikes it tries to avoid
 
 

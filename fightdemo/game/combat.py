@@ -16,10 +16,12 @@ from fightdemo.character import CharacterState
 from fightdemo.game import colliders
 from fightdemo.game.fighter import Fighter
 from fightdemo.game.targeting import striking_limb, to_local
-from fightdemo.layout import FPS, POS
-from fightdemo.skeleton import CANONICAL
+from fightdemo.layout import FPS, POS, VEL
+from fightdemo.skeleton import CANONICAL, KEY_JOINTS
 
-ACTIVE = (-5, 6)  # frames around a strike's peak in which it can connect (the generator follows the series a little late)
+ACTIVE = (-6, 10)  # frames around a strike's peak in which it can connect (the generator follows the series a little late)
+APPROACH_FRAMES = 4  # the impact velocity is the striking joint's fastest over the last frames (it slows as it arrives)
+MIN_IMPACT = 1.0  # m/s: a slower touch of the striking limb is contact, not a hit
 PUSH_MARGIN = 0.005  # metres of clearance the push-apart leaves
 _JOINT = {n: CANONICAL.index(n) for n in ("Hand_L", "Hand_R", "Foot_L", "Foot_R")}
 _LIMB_OF = {"forearm_l": "Hand_L", "hand_l": "Hand_L", "forearm_r": "Hand_R", "hand_r": "Hand_R",
@@ -68,6 +70,14 @@ def push_apart(fa: Fighter, fb: Fighter, caps_a: np.ndarray, caps_b: np.ndarray)
     return fa, fb, before, after
 
 
+def _approach_velocity(c: CharacterState, joint: int, previous_positions: np.ndarray) -> np.ndarray:
+    """The striking joint's fastest velocity over the last :data:`APPROACH_FRAMES` frames (the generator's predicted
+    velocities in the history), or this step's finite difference if that is faster."""
+    k = KEY_JOINTS.index(CANONICAL.names[joint])
+    v = np.concatenate([c.history.keys[-APPROACH_FRAMES:, k, VEL], ((c.positions[joint] - previous_positions[joint]) * FPS)[None]])
+    return v[int(np.argmax(np.linalg.norm(v, axis=1)))]
+
+
 def strike_contacts(k: int, attacker: Fighter, defender: Fighter, caps_a: np.ndarray, caps_d: np.ndarray,
                     previous_positions: np.ndarray, db) -> list[Contact]:
     """Contacts of ``attacker``'s strikes (in their active frames, not yet connected) with ``defender``."""
@@ -88,7 +98,9 @@ def strike_contacts(k: int, attacker: Fighter, defender: Fighter, caps_a: np.nda
             continue
         i, j = np.unravel_index(int(np.argmax(pen)), pen.shape)
         joint = _JOINT[_LIMB_OF[colliders.NAMES[rows[i]]]] if limb == "all" else _JOINT[striking_limb(db, a)]
-        vel = (attacker.character.positions[joint] - previous_positions[joint]) * FPS
+        vel = _approach_velocity(attacker.character, joint, previous_positions)
+        if float(np.linalg.norm(vel)) < MIN_IMPACT:
+            continue
         region = colliders.REGIONS[colliders.REGION[j]]
         blocked = defender.avoid is not None and defender.avoid.kind == "block" and region == "arms"
         out.append(Contact(k, 1 - k, name, region, vel, blocked))

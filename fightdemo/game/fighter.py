@@ -43,6 +43,7 @@ class Engagement:
     hit: bool = False
     reacted: bool = False  # the opponent started an avoidance while it was coming
     blocked: bool = False
+    interrupted: bool = False  # cut off by a hit on the attacker before it could connect
 
 
 @dataclass(frozen=True)
@@ -150,7 +151,8 @@ def plan(f: Fighter, cmd: Command, models: Models, camera_yaw: float = 0.0, oppo
     # A hit reaction cuts every strike off.
     attacks = {} if stunned else {name: a.advance() for name, a in f.attacks.items() if not a.done or f.blend.weights.get(name, 0.0) > 0.0}
     engaged = dict(f.engaged)
-    finished = [e for n, e in engaged.items() if n not in attacks or attacks[n].done]
+    finished = [replace(e, interrupted=not e.hit and stunned and n in f.attacks and not f.attacks[n].done)
+                for n, e in engaged.items() if n not in attacks or attacks[n].done]
     engaged = {n: e for n, e in engaged.items() if n in attacks and not attacks[n].done}
     for button, behaviour in ATTACK_BUTTONS.items():
         if avoid is None and getattr(edges, button) and (behaviour not in attacks or attacks[behaviour].done):

@@ -58,7 +58,7 @@ def _logic(fighters: list[Fighter], commands: list[Command], models: Models, tar
             if name not in f.engaged or f.engaged[name].frame != e.frame:
                 events.append({"type": "launch", "fighter": k + 1, "kind": e.kind, "in_range": e.in_range, "targeted": e.targeted})
         events += [{"type": "strike", "fighter": k + 1, "kind": e.kind, "in_range": e.in_range, "hit": e.hit, "reacted": e.reacted,
-                    "blocked": e.blocked} for e in nf.finished]
+                    "blocked": e.blocked, "interrupted": e.interrupted} for e in nf.finished]
         planned.append(p)
     if n == 2:  # an avoidance that starts while the opponent's strike is still coming counts as reacting to it
         for k in range(2):
@@ -200,7 +200,7 @@ def run(script, models: Models, frames: int | None = None, out: Path | None = No
                "finite": finite, "final_roots": [f.character.root_pos[[0, 2]].round(3).tolist() for f in fs]}
     if n == 2:
         strikes = [e for e in events if e["type"] == "strike"]
-        strikes += [{"type": "strike", "fighter": k + 1, **{x: getattr(e, x) for x in ("kind", "in_range", "hit", "reacted", "blocked")}}
+        strikes += [{"type": "strike", "fighter": k + 1, **{x: getattr(e, x) for x in ("kind", "in_range", "hit", "reacted", "blocked", "interrupted")}}
                     for k, f in enumerate(fs) for e in f.engaged.values()]  # still playing at the end
         hits = [e for e in events if e["type"] == "hit"]
         agree = stumble_agreement([(e["frame"], e["defender"] - 1, np.array(e["velocity"])) for e in hits], np.array(roots))

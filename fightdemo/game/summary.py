@@ -27,14 +27,19 @@ def _rate(num: int, den: int) -> float | None:
 
 
 def combat_summary(strikes: list[dict], hits: list[dict], avoids: list[dict], agreement: list[float], penetration: list[tuple[float, float]]) -> dict:
-    """Counts and rates over finished strikes (``type == "strike"`` events), hits, avoidances and per-step torso overlaps."""
-    in_range = [s for s in strikes if s["in_range"]]
+    """Counts and rates over finished strikes (``type == "strike"`` events), hits, avoidances and per-step torso overlaps.
+
+    In range: launched with the opponent's root within the strike's reach (and the opponent not reeling from a hit),
+    and not cut off by a hit on the attacker first. Reacted to: the opponent started an avoidance while it came.
+    """
+    in_range = [s for s in strikes if s["in_range"] and not s["interrupted"]]
     reacted = [s for s in strikes if s["reacted"]]
     clean = [s for s in in_range if not s["reacted"]]
     pen = np.array(penetration) if penetration else np.zeros((1, 2))
     return {
         "attacks_launched": len(strikes),
         "attacks_in_range": len(in_range),
+        "attacks_interrupted": sum(s["interrupted"] for s in strikes),
         "hits": sum(s["hit"] for s in strikes),
         "hits_in_range": sum(s["hit"] for s in in_range),
         "hit_rate_in_range": _rate(sum(s["hit"] for s in in_range), len(in_range)),

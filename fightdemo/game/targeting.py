@@ -26,7 +26,10 @@ from fightdemo.skeleton import KEY_JOINTS
 
 TURN_RATE = 5.0  # rad/s the lock-on facing may turn the series by
 MAX_SWING = 0.9  # rad: largest yaw the redirect swings a strike by
-MAX_REACH = 0.45  # metres: largest translation of the striking limb
+MAX_REACH = 0.6  # metres: largest translation of the striking limb
+OVERSHOOT = 0.25  # metres the limb is aimed past the target point (the generator follows a key joint's series short of it)
+BODY_FOLLOW = {"Chest": 0.5, "Head": 0.5, "Hips": 0.3}  # share of the limb's shift the body leans in by
+HOLD = 6  # frames the redirect stays fully on after the peak (the generator reaches the series' peak a few frames late)
 SAMPLE_FRAMES = np.arange(FUTURE_SAMPLES) * WINDOW_STEP  # the future samples' frame offsets 0 .. 30
 SAMPLE_TIMES = SAMPLE_FRAMES / FPS
 _K = {n: i for i, n in enumerate(KEY_JOINTS)}
@@ -122,6 +125,8 @@ def striking_limb(db: ClipDB, attack: Attack) -> str:
 def aim(db: ClipDB, attack: Attack, limb: str, target_local: np.ndarray) -> Aim:
     """Swing and shift that bring the clip's peak onto ``target_local`` (root space), each bounded."""
     peak = peak_in_root_space(db, attack, limb)
+    flat = np.array([target_local[0], 0.0, target_local[2]])
+    target_local = target_local + flat / max(float(np.linalg.norm(flat)), 1e-6) * OVERSHOOT
     swing = float(np.clip(wrap(np.arctan2(target_local[0], target_local[2]) - np.arctan2(peak[0], peak[2])), -MAX_SWING, MAX_SWING))
     shift = target_local - _rotate_y(peak, np.array(swing))
     n = float(np.linalg.norm(shift))
@@ -132,12 +137,14 @@ def aim(db: ClipDB, attack: Attack, limb: str, target_local: np.ndarray) -> Aim:
 
 
 def strike_weights(attack: Attack) -> np.ndarray:
-    """Blend weight (7,) of the redirect at each future sample: smooth 0 -> 1 over the wind-up, 1 -> 0 over the recovery."""
+    """Blend weight (7,) of the redirect at each future sample: smooth 0 -> 1 over the wind-up, 1 for :data:`HOLD` frames,
+    1 -> 0 over the rest of the recovery."""
     s = attack.strike
     frames = s.start + attack.frame + 1 + SAMPLE_FRAMES
     up = np.clip((frames - s.start) / max(s.peak - s.start, 1), 0.0, 1.0)
-    down = np.clip((s.end - frames) / max(s.end - s.peak, 1), 0.0, 1.0)
-    w = np.where(frames <= s.peak, up, down)
+    hold = s.peak + HOLD
+    down = np.clip((s.end - frames) / max(s.end - hold, 1), 0.0, 1.0)
+    w = np.where(frames <= s.peak, up, np.where(frames <= hold, 1.0, down))
     return w * w * (3 - 2 * w)
 
 
@@ -148,6 +155,8 @@ def redirect_attack(series: Series, attack: Attack, a: Aim) -> Series:
     hand, fore = LIMB_CHAIN[a.limb]
     out.keys[:, _K[hand], POS] += w[:, None] * a.shift
     out.keys[:, _K[fore], POS] += 0.5 * w[:, None] * a.shift
+    for joint, share in BODY_FOLLOW.items():
+        out.keys[:, _K[joint], POS] += share * w[:, None] * a.shift
     return out
 
 
