@@ -69,14 +69,19 @@ def segment_distances(s: np.ndarray, t: np.ndarray) -> np.ndarray:
     c = np.sum(d1 * r, -1)
     b = np.sum(d1 * d2, -1)
     eps = 1e-12
+    sa, se = np.maximum(a, eps), np.maximum(e, eps)
     denom = a * e - b * b
     sn = np.where(denom > eps, np.clip((b * f - c * e) / np.maximum(denom, eps), 0.0, 1.0), 0.0)
-    tn = np.where(e > eps, (b * sn + f) / np.maximum(e, eps), 0.0)
+    tn = (b * sn + f) / se
     # t outside [0, 1]: clamp it and recompute s for the clamped t
-    s_lo = np.where(a > eps, np.clip(-c / np.maximum(a, eps), 0.0, 1.0), 0.0)
-    s_hi = np.where(a > eps, np.clip((b - c) / np.maximum(a, eps), 0.0, 1.0), 0.0)
-    sn = np.where(tn < 0.0, s_lo, np.where(tn > 1.0, s_hi, sn))
+    sn = np.where(tn < 0.0, np.clip(-c / sa, 0.0, 1.0), np.where(tn > 1.0, np.clip((b - c) / sa, 0.0, 1.0), sn))
     tn = np.clip(tn, 0.0, 1.0)
+    # degenerate segments (points)
+    point_t, point_s = e <= eps, a <= eps
+    sn = np.where(point_t, np.clip(-c / sa, 0.0, 1.0), sn)
+    tn = np.where(point_t, 0.0, tn)
+    tn = np.where(point_s, np.clip(f / se, 0.0, 1.0), tn)
+    sn = np.where(point_s, 0.0, sn)
     c1 = p1 + sn[..., None] * d1
     c2 = p2 + tn[..., None] * d2
     return np.linalg.norm(c1 - c2, axis=-1)

@@ -23,6 +23,7 @@ ACTIVE = (-6, 10)  # frames around a strike's peak in which it can connect (the 
 APPROACH_FRAMES = 4  # the impact velocity is the striking joint's fastest over the last frames (it slows as it arrives)
 MIN_IMPACT = 1.0  # m/s: a slower touch of the striking limb is contact, not a hit
 PUSH_MARGIN = 0.005  # metres of clearance the push-apart leaves
+PUSH_ITERATIONS = 4
 _JOINT = {n: CANONICAL.index(n) for n in ("Hand_L", "Hand_R", "Foot_L", "Foot_R")}
 _LIMB_OF = {"forearm_l": "Hand_L", "hand_l": "Hand_L", "forearm_r": "Hand_R", "hand_r": "Hand_R",
             "shin_l": "Foot_L", "foot_l": "Foot_L", "shin_r": "Foot_R", "foot_r": "Foot_R"}
@@ -54,20 +55,25 @@ def torso_penetration(a: np.ndarray, b: np.ndarray) -> float:
     return float(colliders.penetration(a, b, colliders.TORSO, colliders.TORSO).max())
 
 
-def push_apart(fa: Fighter, fb: Fighter, caps_a: np.ndarray, caps_b: np.ndarray) -> tuple[Fighter, Fighter, float, float]:
-    """Resolve torso overlap; returns both fighters, and the overlap before and after (m)."""
+def push_apart(fa: Fighter, fb: Fighter, caps_a: np.ndarray, caps_b: np.ndarray
+               ) -> tuple[Fighter, Fighter, float, float, np.ndarray]:
+    """Resolve torso overlap; returns both fighters, the overlap before and after (m), and fighter b's shift (a moved by minus it)."""
     before = torso_penetration(caps_a, caps_b)
     if before <= 0.0:
-        return fa, fb, before, before
+        return fa, fb, before, before, np.zeros(3)
     d = fb.character.root_pos - fa.character.root_pos
     d[1] = 0.0
     n = float(np.linalg.norm(d))
     u = d / n if n > 1e-6 else np.array([0.0, 0.0, 1.0])
-    move = (before + PUSH_MARGIN) / 2
-    fa = replace(fa, character=shift_character(fa.character, -u * move))
-    fb = replace(fb, character=shift_character(fb.character, u * move))
-    after = torso_penetration(caps_a - u * move, caps_b + u * move)
-    return fa, fb, before, after
+    total, after = 0.0, before
+    for _ in range(PUSH_ITERATIONS):  # the deepest pair need not lie along the roots' line: push until clear
+        total += (after + PUSH_MARGIN) / 2
+        after = torso_penetration(caps_a - u * total, caps_b + u * total)
+        if after <= 0.0:
+            break
+    fa = replace(fa, character=shift_character(fa.character, -u * total))
+    fb = replace(fb, character=shift_character(fb.character, u * total))
+    return fa, fb, before, after, u * total
 
 
 def _approach_velocity(c: CharacterState, joint: int, previous_positions: np.ndarray) -> np.ndarray:

@@ -7,6 +7,7 @@ fighters) -> character update (root, FK, foot locks, IK). The same ``step`` serv
 
 from __future__ import annotations
 
+import hashlib
 import json
 import sys
 import time
@@ -76,9 +77,9 @@ def _logic(fighters: list[Fighter], commands: list[Command], models: Models, tar
 def _contacts(before: list[Fighter], fighters: list[Fighter], models: Models) -> tuple[list[Fighter], list[dict], tuple[float, float]]:
     """Torso push-apart and strike hits between two fighters; hits start the defender's reaction."""
     caps = [colliders.capsules(f.character.rotations, f.character.positions) for f in fighters]
-    fa, fb, pen0, pen1 = combat.push_apart(fighters[0], fighters[1], caps[0], caps[1])
+    fa, fb, pen0, pen1, shift = combat.push_apart(fighters[0], fighters[1], caps[0], caps[1])
     fs = [fa, fb]
-    caps = [colliders.capsules(f.character.rotations, f.character.positions) for f in fs]
+    caps = [caps[0] - shift, caps[1] + shift]
     events = []
     for k in range(2):
         for ct in combat.strike_contacts(k, fs[k], fs[1 - k], caps[k], caps[1 - k], before[k].character.positions, models.clips):
@@ -196,7 +197,9 @@ def run(script, models: Models, frames: int | None = None, out: Path | None = No
             path = export_bvh if n == 1 else export_bvh.with_name(f"{export_bvh.stem}_fighter{k + 1}{export_bvh.suffix}")
             write_bvh(path, to_bvh((rot, pos), scale=100.0), precision=7)
     finite = all(np.isfinite(f.character.positions).all() for f in fs)
-    summary = {"frames": frames, "fighters": n, "step_ms_median": float(np.median(totals)), "step_ms_p95": float(np.percentile(totals, 95)),
+    digest = hashlib.sha256(b"".join(np.ascontiguousarray(p).tobytes() for m in motion for _, p in m)).hexdigest()
+    summary = {"frames": frames, "fighters": n, "motion_sha256": digest,
+               "step_ms_median": float(np.median(totals)), "step_ms_p95": float(np.percentile(totals, 95)),
                "finite": finite, "final_roots": [f.character.root_pos[[0, 2]].round(3).tolist() for f in fs]}
     if n == 2:
         strikes = [e for e in events if e["type"] == "strike"]
