@@ -16,8 +16,8 @@ APPROACH = 1.3  # metres between roots farther than which it walks in (sprints b
 SPRINT = 3.5
 RETREAT = 0.9  # closer than this it backs off
 ATTACK_RANGE = 1.25  # attacks when the opponent is within this
-COOLDOWN = (35, 75)  # frames between its attacks (uniform)
-AVOID_CHANCE = 0.5  # of the opponent's strikes it tries to avoid
+COOLDOWN = (45, 90)  # frames between its attacks (uniform)
+AVOID_CHANCE = 0.6  # of the opponent's strikes it tries to avoid
 
 
 @dataclass(frozen=True)

@@ -19,7 +19,7 @@ from fightdemo.game.targeting import striking_limb, to_local
 from fightdemo.layout import FPS, POS, VEL
 from fightdemo.skeleton import CANONICAL, KEY_JOINTS
 
-ACTIVE = (-6, 10)  # frames around a strike's peak in which it can connect (the generator follows the series a little late)
+ACTIVE = (-6, 14)  # frames around a strike's peak in which it can connect (the generator follows the series a little late)
 APPROACH_FRAMES = 4  # the impact velocity is the striking joint's fastest over the last frames (it slows as it arrives)
 MIN_IMPACT = 1.0  # m/s: a slower touch of the striking limb is contact, not a hit
 PUSH_MARGIN = 0.005  # metres of clearance the push-apart leaves

@@ -10,6 +10,7 @@ from fightdemo.control.clipdb import ClipDB, load_clipdb
 from fightdemo.game.avoidance import avoidance_db
 from fightdemo.game.matching import FrameDB
 from fightdemo.game.reactions import ReactionDB, reaction_db
+from fightdemo.game.targeting import strikes_at_an_opponent
 from fightdemo.layering import LayerConfig, load_config
 from fightdemo.nets.runtime import ModelRuntime, load_model
 
@@ -40,7 +41,7 @@ def load_models(folder: str | Path | None = None, layers: str | Path | None = No
         generator=load_model(folder / FILES["generator"], "generator", threads=threads),
         locomotion=load_model(folder / FILES["locomotion"], "locomotion", threads=1),
         clips=clips,
-        strikes=find_strikes(clips),
+        strikes=strikes_at_an_opponent(clips, find_strikes(clips)),
         layers=load_config(layers) if layers else load_config(),
         avoidance=avoidance_db(clips),
         reactions=reaction_db(clips),

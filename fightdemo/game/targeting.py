@@ -18,18 +18,18 @@ from dataclasses import dataclass
 import numpy as np
 
 from fightdemo import quat
-from fightdemo.control.attacks import Attack
+from fightdemo.control.attacks import Attack, Strike
 from fightdemo.control.clipdb import ClipDB
 from fightdemo.layering import Series
 from fightdemo.layout import FPS, FUTURE_SAMPLES, FWD, POS, UP, VEL, WINDOW_STEP
-from fightdemo.skeleton import KEY_JOINTS
+from fightdemo.skeleton import CANONICAL, KEY_JOINTS
 
 TURN_RATE = 5.0  # rad/s the lock-on facing may turn the series by
 MAX_SWING = 0.9  # rad: largest yaw the redirect swings a strike by
 MAX_REACH = 0.6  # metres: largest translation of the striking limb
 OVERSHOOT = 0.25  # metres the limb is aimed past the target point (the generator follows a key joint's series short of it)
 BODY_FOLLOW = {"Chest": 0.5, "Head": 0.5, "Hips": 0.3}  # share of the limb's shift the body leans in by
-HOLD = 6  # frames the redirect stays fully on after the peak (the generator reaches the series' peak a few frames late)
+HOLD = 8  # frames the redirect stays fully on after the peak (the generator reaches the series' peak a few frames late)
 SAMPLE_FRAMES = np.arange(FUTURE_SAMPLES) * WINDOW_STEP  # the future samples' frame offsets 0 .. 30
 SAMPLE_TIMES = SAMPLE_FRAMES / FPS
 _K = {n: i for i, n in enumerate(KEY_JOINTS)}
@@ -122,6 +122,23 @@ def striking_limb(db: ClipDB, attack: Attack) -> str:
     return cand[int(np.argmax(reach))]
 
 
+def strikes_at_an_opponent(db: ClipDB, strikes: list[Strike]) -> list[Strike]:
+    """The strikes that go at someone in front: the limb peaks ahead of the root (punches: hand at least 0.35 m ahead,
+    0.9-1.9 m high; kicks: foot at least 0.25 m ahead and 0.45 m high). Steps in sword combos that the speed detector
+    took for kicks drop out. Kinds left with none keep all theirs; signature moves are kept."""
+    keep = []
+    for s in strikes:
+        if s.kind == "signature":
+            keep.append(s)
+            continue
+        p = peak_in_root_space(db, Attack(s, 0), s.limb)
+        ok = p[2] >= 0.35 and 0.9 <= p[1] <= 1.9 if s.kind == "punch" else p[2] >= 0.25 and p[1] >= 0.45
+        if ok:
+            keep.append(s)
+    kinds = {s.kind for s in strikes}
+    return keep + [s for s in strikes if s.kind in kinds - {k.kind for k in keep}]
+
+
 def aim(db: ClipDB, attack: Attack, limb: str, target_local: np.ndarray) -> Aim:
     """Swing and shift that bring the clip's peak onto ``target_local`` (root space), each bounded."""
     peak = peak_in_root_space(db, attack, limb)
@@ -162,8 +179,6 @@ def redirect_attack(series: Series, attack: Attack, a: Aim) -> Series:
 
 def target_point(opponent_positions: np.ndarray, opponent_velocity: np.ndarray, frames_ahead: int, peak_height: float) -> np.ndarray:
     """World target: the opponent's head, chest or hips (the one nearest the strike's peak height), led by its velocity."""
-    from fightdemo.skeleton import CANONICAL
-
     joints = np.array([CANONICAL.index(n) for n in TARGETS])
     heights = opponent_positions[joints, 1]
     p = opponent_positions[joints[int(np.argmin(np.abs(heights - peak_height)))]]
