@@ -29,6 +29,7 @@ class Idle:
     fade: int = 0
 
 
+COMMIT = 6  # frames before its peak from which a strike's aim no longer follows the opponent (a dodge then escapes it)
 REACH = {"punch": 1.25, "kick": 1.55, "signature": 1.7}  # metres root to target within which a strike counts as in range
 
 
@@ -44,6 +45,7 @@ class Engagement:
     reacted: bool = False  # the opponent started an avoidance while it was coming
     blocked: bool = False
     interrupted: bool = False  # cut off by a hit on the attacker before it could connect
+    target: np.ndarray | None = None  # world point the strike is aimed at (held from COMMIT frames before its peak)
 
 
 @dataclass(frozen=True)
@@ -165,7 +167,13 @@ def plan(f: Fighter, cmd: Command, models: Models, camera_yaw: float = 0.0, oppo
             limb = targeting.striking_limb(db, a)
             peak = targeting.peak_in_root_space(db, a, limb)
             lead = a.strike.peak - (a.strike.start + a.frame)
-            goal = targeting.target_point(opponent.positions, opponent.velocity, lead, peak[1])
+            e = engaged.get(name)
+            if e is not None and e.target is not None and lead <= COMMIT:
+                goal = e.target
+            else:
+                goal = targeting.target_point(opponent.positions, opponent.velocity, lead, peak[1])
+                if e is not None:
+                    engaged[name] = replace(e, target=goal)
             s = targeting.redirect_attack(s, a, targeting.aim(db, a, limb, targeting.to_local(c.root_pos, c.root_yaw, goal)))
         series[name] = s
     if edges.avoid and avoid is None and not stunned and models.avoidance is not None:
