@@ -172,3 +172,14 @@ def test_ai_approaches_retreats_attacks_and_avoids():
 
 def test_hit_joint_names_are_canonical():
     assert all(n in CANONICAL.names for n in ("Hand_L", "Hand_R", "Foot_L", "Foot_R"))
+
+
+def test_push_offset_follows_the_impact_and_fades():
+    from fightdemo.game.reactions import MAX_PUSH, MIN_PUSH, PUSH_FRAMES, push_offset
+
+    v = np.array([3.0, 1.0, -4.0])
+    first = push_offset(v, 0)
+    assert first[1] == 0.0 and first[[0, 2]] @ v[[0, 2]] > 0 and first[0] * v[2] - first[2] * v[0] == pytest.approx(0.0, abs=1e-12)
+    assert MIN_PUSH <= np.linalg.norm(first) <= MAX_PUSH
+    norms = [np.linalg.norm(push_offset(v, k)) for k in range(PUSH_FRAMES + 2)]
+    assert all(a > b for a, b in zip(norms[:PUSH_FRAMES], norms[1:PUSH_FRAMES + 1], strict=True)) and norms[-1] == 0.0

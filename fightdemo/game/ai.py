@@ -12,10 +12,10 @@ import numpy as np
 
 from fightdemo.input.command import Command
 
-APPROACH = 1.3  # metres between roots farther than which it walks in (sprints beyond SPRINT)
+APPROACH = 1.1  # metres between roots farther than which it walks in (sprints beyond SPRINT)
 SPRINT = 3.5
-RETREAT = 0.9  # closer than this it backs off
-ATTACK_RANGE = 1.25  # attacks when the opponent is within this
+RETREAT = 0.75  # closer than this it backs off
+ATTACK_RANGE = 1.15  # attacks when the opponent is within this
 COOLDOWN = (45, 90)  # frames between its attacks (uniform)
 AVOID_CHANCE = 0.6  # of the opponent's strikes it tries to avoid
 
@@ -38,7 +38,8 @@ def ai_command(state: AIState, me_pos: np.ndarray, opp_pos: np.ndarray, opp_stri
     """This step's command and the next AI state.
 
     ``opp_strikes``: the opponent's strikes being played (behaviour -> launch frame); ``busy``: this fighter
-    is attacking, avoiding or reacting (no new decisions but moving).
+    is attacking, avoiding or reacting (no new attack; an avoidance still may start while it attacks, which cuts
+    its own strike off, but not while it avoids or reels: the game ignores that press).
     """
     d = opp_pos - me_pos
     dist = float(np.hypot(d[0], d[2]))
@@ -53,7 +54,7 @@ def ai_command(state: AIState, me_pos: np.ndarray, opp_pos: np.ndarray, opp_stri
     fresh = {f"{k}@{v}" for k, v in opp_strikes.items()} - watched
     if fresh:
         watched = watched | fresh
-        avoid = not busy and rng.random() < AVOID_CHANCE
+        avoid = rng.random() < AVOID_CHANCE
     if not avoid and not busy and cooldown == 0 and dist < ATTACK_RANGE:
         attack = True
         cooldown = int(rng.integers(*COOLDOWN))

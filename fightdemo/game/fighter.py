@@ -44,7 +44,7 @@ class Engagement:
     hit: bool = False
     reacted: bool = False  # the opponent started an avoidance while it was coming
     blocked: bool = False
-    interrupted: bool = False  # cut off by a hit on the attacker before it could connect
+    interrupted: bool = False  # cut off before it could connect (a hit on the attacker, or its own dodge)
     target: np.ndarray | None = None  # world point the strike is aimed at (held from COMMIT frames before its peak)
 
 
@@ -182,6 +182,10 @@ def plan(f: Fighter, cmd: Command, models: Models, camera_yaw: float = 0.0, oppo
         if opponent is not None and opponent.strikes:
             height = 1.5 if "punch" in opponent.strikes else 1.0
         avoid = avoidance.choose_avoidance(models.avoidance, at, height)
+        # dodging cuts the fighter's own strikes off
+        finished += [replace(e, interrupted=not e.hit) for e in engaged.values()]
+        engaged, attacks = {}, {}
+        series = {}
     idle, idle_state = idle_series(models, f.idle, f.rng)
     loco_in = f.locomotion
     facing = 0.0

@@ -22,7 +22,8 @@ STUMBLE_HORIZON, FALL_HORIZON = 15, 60
 STUMBLE_FRAMES = 24
 FALL_SPEED = 7.0  # m/s: impacts at least this fast fall (head hits fall from FALL_SPEED_HEAD)
 FALL_SPEED_HEAD = 4.0
-PUSH_PER_MS = 0.05  # metres of root offset per m/s of impact velocity ...
+MIN_PUSH = 0.15  # metres of root offset for the slowest hit, plus ...
+PUSH_PER_MS = 0.05  # metres per m/s of impact velocity ...
 MAX_PUSH = 0.35  # ... at most
 PUSH_FRAMES = 15  # the offset fades out over these frames
 WEIGHTS = np.array([1.0, 1.0, 0.0, 4.0])
@@ -84,4 +85,4 @@ def push_offset(impact_local: np.ndarray, frames_since: int) -> np.ndarray:
     n = float(np.linalg.norm(v))
     if n < 1e-6 or frames_since >= PUSH_FRAMES:
         return np.zeros(3)
-    return v / n * min(n * PUSH_PER_MS, MAX_PUSH) * (1.0 - frames_since / PUSH_FRAMES)
+    return v / n * min(MIN_PUSH + n * PUSH_PER_MS, MAX_PUSH) * (1.0 - frames_since / PUSH_FRAMES)
