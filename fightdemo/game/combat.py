@@ -23,7 +23,7 @@ ACTIVE = (-6, 14)  # frames around a strike's peak in which it can connect (the 
 APPROACH_FRAMES = 4  # the impact velocity is the striking joint's fastest over the last frames (it slows as it arrives)
 MIN_IMPACT = 1.0  # m/s: a slower touch of the striking limb is contact, not a hit
 PUSH_MARGIN = 0.005  # metres of clearance the push-apart leaves
-PUSH_ITERATIONS = 4
+PUSH_ITERATIONS = 8
 _JOINT = {n: CANONICAL.index(n) for n in ("Hand_L", "Hand_R", "Foot_L", "Foot_R")}
 _LIMB_OF = {"forearm_l": "Hand_L", "hand_l": "Hand_L", "forearm_r": "Hand_R", "hand_r": "Hand_R",
             "shin_l": "Foot_L", "foot_l": "Foot_L", "shin_r": "Foot_R", "foot_r": "Foot_R"}
@@ -66,8 +66,8 @@ def push_apart(fa: Fighter, fb: Fighter, caps_a: np.ndarray, caps_b: np.ndarray
     n = float(np.linalg.norm(d))
     u = d / n if n > 1e-6 else np.array([0.0, 0.0, 1.0])
     total, after = 0.0, before
-    for _ in range(PUSH_ITERATIONS):  # the deepest pair need not lie along the roots' line: push until clear
-        total += (after + PUSH_MARGIN) / 2
+    for i in range(PUSH_ITERATIONS):  # the deepest pair need not lie along the roots' line: push until clear
+        total += (after + PUSH_MARGIN) / (2 if i == 0 else 1)
         after = torso_penetration(caps_a - u * total, caps_b + u * total)
         if after <= 0.0:
             break
