@@ -2,8 +2,8 @@
 
 Two pieces, both applied to control series in the fighter's root space:
 
-- :func:`turn_series` rotates every future sample about the vertical axis by an angle that ramps towards the
-  bearing of the opponent at a limited turn rate (lock-on facing while standing or attacking).
+- :func:`rotate_samples` with :func:`turn_angles` rotates every future sample about the vertical axis by an angle
+  that ramps towards the bearing of the opponent at a limited turn rate (lock-on facing of the idle series).
 - :func:`redirect_attack` moves the strike so its peak lands on the opponent's target joint: the series is
   expressed relative to the opponent (T_B^A: where the target is in the attacker's space at the strike's peak,
   from the opponent's root and its velocity), and the difference between where the clip's limb peaks and that
@@ -94,12 +94,6 @@ class Aim:
     frames_to_peak: int
     swing: float  # rad, clamped
     shift: np.ndarray  # (3,) limb translation after the swing, clamped to MAX_REACH
-
-    @property
-    def reachable(self) -> bool:
-        """Whether the swing and shift bring the limb onto the target (neither was clamped)."""
-        miss = self.target - _rotate_y(self.peak, np.array(self.swing)) - self.shift
-        return bool(np.linalg.norm(miss) < 0.05)
 
 
 def peak_in_root_space(db: ClipDB, attack: Attack, limb: str) -> np.ndarray:
