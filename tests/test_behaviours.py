@@ -68,9 +68,13 @@ def test_releasing_the_stick_stops_and_idle_stands_still(models):
     upright_and_exact(pos)
 
 
-@pytest.mark.parametrize("seed", [0, 1, 2])
-def test_punch_reaches_forward_at_least_40_cm_from_the_chest(models, seed):
-    pos, root, yaw, weights = simulate(models, [Command(punch=f == 10) for f in range(60)], seed=seed)
+def test_every_punch_reaches_forward_at_least_40_cm_from_the_chest(models):
+    punches = [s for s in models.strikes if s.kind == "punch"]
+    assert len(punches) >= 10
+    for strike in punches:
+        pos, root, yaw, weights = simulate(models, [Command()] * 40, attack=("punch", strike))
+        assert reach(pos, root, yaw).max() > 0.40, strike.name
+    pos, root, yaw, weights = simulate(models, [Command(punch=f == 10) for f in range(60)])  # the A button
     r = reach(pos, root, yaw)
     assert r[:10].max() < 0.35 < 0.40 < r.max()  # from the guard to a real extension
     assert any("punch" in w for w in weights) and "punch" not in weights[-1]  # played and blended out

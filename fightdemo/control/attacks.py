@@ -18,9 +18,10 @@ from fightdemo.skeleton import KEY_JOINTS
 LIMBS = {"Hand_L": "punch", "Hand_R": "punch", "Foot_L": "kick", "Foot_R": "kick"}
 MIN_SPEED = {"punch": 2.5, "kick": 4.0}  # m/s relative to the root; Bandai's calm punches peak at 3-5 m/s
 # What makes a strike: the hand this far (m) in front of the chest; the foot this high. Half the punches the peak
-# detector finds in the clips reach 40 cm or less (guard jabs, slashes, combo set-ups): 45 cm keeps the 43 that
-# extend; 60 cm keeps the kicks above the knee (the low sweeps of the combos are left out).
-PUNCH_REACH, KICK_HEIGHT = 0.45, 0.6
+# detector finds in the clips reach 40 cm or less (guard jabs, slashes, combo set-ups); the generator brings a
+# hand to about 7 cm short of its clip, so 47 cm keeps the punches that land 40 cm out. 60 cm keeps the kicks
+# above the knee (the low sweeps of the combos are left out).
+PUNCH_REACH, KICK_HEIGHT = 0.47, 0.6
 BEFORE, AFTER = 15, 20  # frames around the peak: wind-up and recovery
 SIGNATURE = ("spinkick", "Atk_Spin", "Atk_Jump")
 
