@@ -212,6 +212,10 @@ def build_parser() -> argparse.ArgumentParser:
     soak.add_argument("--json", default=None, help="also write the report as JSON here")
     soak.set_defaults(func=_cmd_soak)
 
+    from fightdemo.app.cli import register as register_app
+
+    register_app(sub)
+
     try:
         from fightdemo.nets.cli import register
     except ImportError:

@@ -2,25 +2,29 @@
 // Lit ground: anti-aliased 1 m grid lines (0.25 m minor lines nearby) and distance fog.
 // Shadows are received in a second pass over the shadow region only (ground_shadow.frag), so the
 // full-screen ground does no shadow-map lookups (they dominate the frame time on llvmpipe).
-uniform vec3 u_lit;         // linear radiance of a fully lit upward surface per unit albedo
-uniform vec3 u_albedo;
-uniform vec3 u_line_color;
-uniform vec3 u_fog_color;
+// The ground covers most of the screen, so the colours come in display space (lit albedo, lit line
+// colour and fog already gamma-encoded on the CPU) and the lines and fog mix there: no per-pixel sqrt,
+// one reciprocal instead of four divisions (about half the fragment cost on llvmpipe). FOG: the ground
+// beyond the near square around the eye (renderer.NEAR_GROUND); the near square, most of the screen, skips it.
+uniform vec3 u_base;        // display colour of the lit ground
+uniform vec3 u_line;        // display colour of a lit major grid line
+uniform vec3 u_fog_color;   // display colour of the fog (the sky)
+uniform vec3 u_eye;
+uniform float u_inv_fog2;   // 1 / fog distance^2: fog = (distance / fog distance)^2, no sqrt
 in vec3 v_world;
-in float v_fog;
 out vec4 f_color;
 
 void main() {
     vec2 p = v_world.xz;
-    vec2 d = max(fwidth(p), vec2(1e-5));
+    vec2 inv = 1.0 / max(fwidth(p), vec2(1e-5));  // pixels per metre along x and z
     // per axis: distance to the nearest line in pixels, faded out before lines get dense enough to alias (moire)
-    vec2 g1 = abs(fract(p - 0.5) - 0.5) / d;
-    vec2 major2 = clamp(1.4 - g1, 0.0, 1.0) * clamp(1.0 / (5.0 * d) - 1.0, 0.0, 1.0);
-    vec2 g2 = abs(fract(p * 4.0 - 0.5) - 0.5) / (4.0 * d);
-    vec2 minor2 = clamp(1.0 - g2, 0.0, 1.0) * clamp(0.25 / (8.0 * d) - 1.0, 0.0, 1.0);
-    float major = max(major2.x, major2.y);
-    float minor = max(minor2.x, minor2.y);
-    vec3 albedo = mix(u_albedo, u_line_color, max(major, 0.4 * minor));
-    vec3 c = mix(albedo * u_lit, u_fog_color, v_fog);
-    f_color = vec4(sqrt(clamp(c, 0.0, 1.0)), 1.0);
+    vec2 major2 = clamp(1.4 - abs(fract(p - 0.5) - 0.5) * inv, 0.0, 1.0) * clamp(0.2 * inv - 1.0, 0.0, 1.0);
+    vec2 minor2 = clamp(1.0 - abs(fract(p * 4.0 - 0.5) - 0.5) * (0.25 * inv), 0.0, 1.0) * clamp(0.03125 * inv - 1.0, 0.0, 1.0);
+    float a = max(max(major2.x, major2.y), 0.4 * max(minor2.x, minor2.y));
+    vec3 c = mix(u_base, u_line, a);
+#ifdef FOG
+    vec3 e = v_world - u_eye;
+    c = mix(c, u_fog_color, min(dot(e, e) * u_inv_fog2, 1.0));
+#endif
+    f_color = vec4(c, 1.0);
 }

@@ -33,3 +33,16 @@ vec3 hemisphere(vec3 normal) {
 vec3 to_display(vec3 linear) {
     return sqrt(clamp(linear, 0.0, 1.0));
 }
+
+// Fighter shading split by what the shadow dims: unshadowed = hemisphere ambient and rim, shadowed = diffuse
+// and a soft (n.h)^24 specular; the colour is unshadowed + shadowed * shadow.
+void fighter_lighting(vec3 n, vec3 v, vec3 albedo, out vec3 unshadowed, out vec3 shadowed) {
+    float ndl = max(dot(n, u_light_dir), 0.0);
+    vec3 h = normalize(u_light_dir + v);
+    float nh = max(dot(n, h), 0.0);
+    float nh2 = nh * nh, nh4 = nh2 * nh2, nh8 = nh4 * nh4;
+    float spec = nh8 * nh8 * nh8 * 0.22 * step(0.0, ndl);
+    float f = 1.0 - max(dot(n, v), 0.0);
+    unshadowed = albedo * hemisphere(n) + f * f * f * 0.25 * u_sky_color;
+    shadowed = u_light_color * (albedo * ndl + spec);
+}

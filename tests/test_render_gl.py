@@ -181,3 +181,42 @@ def test_debug_lines_and_msaa(ctx):
     r.resize((160, 120))
     r.draw(fighters, cam)
     assert r.read_pixels().shape == (120, 160, 3)
+
+
+def test_elbow_bend_against_bind_pose(renderer):
+    """Seen from above, the arm bent 100 degrees covers its bones like the bind-pose arm does, and its area stays within
+    what the bind pose covers (a tear would open background along the bones, a crease would lose area)."""
+    s = CANONICAL
+    names = ("UpperArm_L", "LowerArm_L", "Hand_L")
+    root = np.array([0.0, hip_height(), 0.0])
+    bind = pose_from_local(bent_elbow_local(0.0), root, BLUE)
+    bent = pose_from_local(bent_elbow_local(100.0), root, BLUE)
+    elbow = bind.positions[s.index("LowerArm_L")]
+    cam = Camera(target=tuple(elbow + np.array([0.0, 0.0, 0.15])), yaw=0.0, pitch=1.5, distance=1.6)
+    areas = []
+    for pose in (bind, bent):
+        renderer.draw([pose], cam)
+        mask = blue_mask(renderer.read_pixels())
+        chain = [pose.positions[s.index(n)] for n in names]
+        pts = np.concatenate([np.linspace(chain[0], chain[1], 40), np.linspace(chain[1], chain[2], 40)])
+        px = np.round(project(cam, pts)).astype(int)
+        assert mask[px[:, 1], px[:, 0]].all()
+        x, y = np.round(project(cam, chain[1][None])[0]).astype(int)
+        assert mask[y - 2:y + 3, x - 2:x + 3].all()
+        x0 = int(project(cam, pose.positions[s.index("Shoulder_L")][None])[0, 0]) + 4  # the arm only: right of the shoulder
+        areas.append(int(mask[:, x0:].sum()) if x0 < SIZE[0] else 0)
+    assert areas[0] > 500 and 0.85 * areas[0] < areas[1] < 1.05 * areas[0], areas
+
+
+def test_per_pixel_and_per_vertex_lighting_agree(ctx):
+    """The GPU path (per-pixel lighting, full mesh, 4 PCF taps) and the software path draw the same scene alike."""
+    fighters = two_fighters(0.3)
+    cam = framed(fighters)
+    images = []
+    for vertex_lighting, taps in ((True, 1), (False, 4)):
+        r = Renderer(ctx, SIZE, vertex_lighting=vertex_lighting, shadow_taps=taps)
+        r.draw(fighters, cam)
+        images.append(r.read_pixels().astype(int))
+    a, b = images
+    assert red_mask(b).sum() > 1500 and blue_mask(b).sum() > 1500
+    assert np.abs(a - b).mean() < 2.0 and (np.abs(a - b).max(axis=2) > 40).mean() < 0.01

@@ -4,6 +4,7 @@ import struct
 import zlib
 
 import numpy as np
+import pytest
 
 from fightdemo import quat
 from fightdemo.render.camera import Camera, frame_fighters, orbit
@@ -127,3 +128,15 @@ def test_png_encoding_roundtrip():
     raw = np.frombuffer(zlib.decompress(data[41:41 + n]), np.uint8).reshape(5, 1 + 7 * 3)
     assert (raw[:, 0] == 0).all()
     np.testing.assert_array_equal(raw[:, 1:].reshape(5, 7, 3), img)
+
+
+def test_follow_side_on_turns_smoothly_and_never_flips():
+    from fightdemo.render.camera import Camera, follow_side_on, side_on_yaw
+
+    a, b = np.array([0.0, 1.0, 0.0]), np.array([2.0, 1.0, 0.0])
+    cam = follow_side_on(Camera(yaw=0.3), a, b, dt=None)
+    assert cam.yaw == pytest.approx(side_on_yaw(a, b))
+    swapped = follow_side_on(cam, b, a, dt=None)  # the fighters swap places: same side, no half turn
+    assert abs(np.angle(np.exp(1j * (swapped.yaw - cam.yaw)))) < 1e-9
+    part = follow_side_on(Camera(yaw=0.5), a, b, dt=0.1, time_constant=1.0)
+    assert 0.0 < part.yaw < 0.5

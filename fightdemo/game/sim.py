@@ -24,7 +24,7 @@ from fightdemo.game.fighter import Fighter, active_behaviours, new_fighter, oppo
 from fightdemo.game.models import Models
 from fightdemo.game.summary import combat_summary, stumble_agreement
 from fightdemo.input.command import Command
-from fightdemo.layering import LayerConfigError, layers_from_state, mix, reload_if_changed, step_blend
+from fightdemo.layering import LayerConfigError, Series, layers_from_state, mix, reload_if_changed, step_blend
 from fightdemo.layout import FPS, GENERATOR_OUTPUT
 from fightdemo.mocap.bvh import write_bvh
 from fightdemo.skeleton import CANONICAL
@@ -40,6 +40,8 @@ class StepInfo:
     gating: np.ndarray | None  # (fighters, K) expert weights of the generator
     events: list[dict] = field(default_factory=list)  # launches, strike outcomes, avoidances, hits of this step
     penetration: tuple[float, float] | None = None  # deepest torso overlap (m) before and after the push-apart (two fighters)
+    modules: list[dict[str, tuple[Series, float]]] = field(default_factory=list)  # per fighter: behaviour -> (its series, blend weight)
+    mixed: list[Series] = field(default_factory=list)  # per fighter: the mixed series the generator was fed (root space before the step)
 
 
 def _logic(fighters: list[Fighter], commands: list[Command], models: Models, targeting: bool) -> tuple[list, list[dict]]:
@@ -107,12 +109,13 @@ def step(fighters: list[Fighter], commands: list[Command], models: Models, targe
     x_loc = np.stack([locomotion_input(f.character, f.locomotion, fr) for f, _, _, fr in planned])
     y_loc, _ = models.locomotion.run(x_loc)
     t1 = time.perf_counter()
-    futures, staged = [], []
+    futures, staged, modules = [], [], []
     for (f, series, offsets, future_root), y in zip(planned, y_loc, strict=True):
         loco_series, loco_state = apply_output(y, f.locomotion, future_root)
         series = {**series, "locomotion": loco_series}
         blend = step_blend(f.blend, active_behaviours(f), DT, models.layers)
         futures.append(mix(layers_from_state(blend, series, models.layers, offsets)))
+        modules.append({name: (series[name], w) for name, w in blend.weights.items() if name in series})
         staged.append(replace(f, locomotion=loco_state, blend=blend))
     x_gen = generator_inputs([f.character for f in staged], futures)
     t2 = time.perf_counter()
@@ -127,7 +130,7 @@ def step(fighters: list[Fighter], commands: list[Command], models: Models, targe
         events += hits
     t5 = time.perf_counter()
     times = dict(zip(STAGES, np.diff([tl, t0, t1, t2, t3, t4, t5]) * 1e3, strict=True))
-    return out, StepInfo({k: float(v) for k, v in times.items()}, [dict(f.blend.weights) for f in out], gating, events, pen)
+    return out, StepInfo({k: float(v) for k, v in times.items()}, [dict(f.blend.weights) for f in out], gating, events, pen, modules, futures)
 
 
 def frame_metrics(frame: int, fighters: list[Fighter], info: StepInfo) -> dict:

@@ -202,12 +202,10 @@ def run_bench(args: argparse.Namespace) -> int:
         r["simulation"] = [bench_sim(models, fighters=n) for n in (1, 2)]
         print(format_sim(r["simulation"]))
     if args.render or args.only == "render":
-        from fightdemo.render.bench import bench_render
+        from fightdemo.render.bench import bench_render, format_render
 
-        rr = bench_render()
-        r["render"] = rr
-        print(f"render two skinned fighters {rr['size'][0]}x{rr['size'][1]} ({rr['renderer']}): median {rr['median_ms']:.2f} ms, "
-              f"p95 {rr['p95_ms']:.2f} ms, {rr['fps']:.1f} fps, {rr['fps'] / 60:.2f}x the 60 fps budget")
+        r["render"] = bench_render()
+        print(format_render(r["render"]))
     if args.json:
         Path(args.json).parent.mkdir(parents=True, exist_ok=True)
         Path(args.json).write_text(json.dumps(r, indent=1))

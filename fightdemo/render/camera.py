@@ -114,3 +114,16 @@ def side_on_yaw(a: np.ndarray, b: np.ndarray) -> float:
     """Yaw that looks at the line between two fighters from the side (fighting-game view)."""
     d = np.asarray(b, float) - np.asarray(a, float)
     return float(np.arctan2(-d[2], d[0]))
+
+
+def follow_side_on(camera: Camera, a: np.ndarray, b: np.ndarray, dt: float | None, time_constant: float = 1.0) -> Camera:
+    """Turn the camera's yaw smoothly towards the side-on view of fighters at ``a`` and ``b`` (whichever side it is
+    nearer, so it never swings round when they swap places); ``dt`` None snaps."""
+    want = side_on_yaw(a, b)
+    d = np.angle(np.exp(1j * (want - camera.yaw)))
+    if abs(d) > np.pi / 2:  # the other side of the line is nearer
+        d = np.angle(np.exp(1j * (want + np.pi - camera.yaw)))
+    if np.linalg.norm(np.asarray(b, float)[[0, 2]] - np.asarray(a, float)[[0, 2]]) < 0.3:
+        return camera  # too close to say which way the line runs
+    alpha = 1.0 if dt is None else 1.0 - np.exp(-dt / time_constant)
+    return replace(camera, yaw=float(camera.yaw + alpha * d))

@@ -4,8 +4,11 @@ Works on any moderngl context: an EGL standalone one (tests, recording) or a win
 drawn into an offscreen framebuffer (multisampled where that is cheap), then resolved into ``output``;
 ``present()`` copies that to a window's framebuffer and ``read_pixels()`` returns it as an image.
 
-Passes per frame: shadow map (fighters, coarse mesh) -> ground (lit, grid, fog) -> ground shadow
-receiver (a patch over the shadow map's footprint, multiplicative) -> fighters -> debug lines -> resolve.
+Passes per frame: shadow map (fighters, coarse mesh) -> ground (lit, grid, fog) -> fighters -> ground shadow
+receiver (a patch where the shadows fall, multiplicative, depth-tested) -> debug lines -> resolve. The ground
+goes before the fighters and the shadow map is bound only after it: on llvmpipe the first draw that samples the
+map waits for the map's rasterisation, and the ground's binning fills that wait (5 % faster per frame than drawing
+the fighters first for the early depth test).
 """
 
 from __future__ import annotations
@@ -24,6 +27,8 @@ from fightdemo.render.pose import FighterPose
 from fightdemo.render.skinning import skin_matrices
 
 SHADOW_MESH = MannequinParams(segments=12, ring_step=0.05, cap_rings=3)
+NEAR_GROUND = 7.0  # metres either side of the eye drawn without fog: there it would shift the colour by at most 3/255 (measured)
+SOFTWARE_MESH = MannequinParams(segments=16, ring_step=0.04, cap_rings=4)  # 5,344 triangles instead of 8,680: llvmpipe bins per triangle
 
 
 def srgb_to_linear(c: Sequence[float]) -> tuple[float, ...]:
@@ -35,6 +40,11 @@ def is_software(ctx: moderngl.Context) -> bool:
     """True on CPU rasterisers (Mesa llvmpipe/softpipe, SwiftShader), where MSAA and wide PCF cost too much."""
     name = ctx.info.get("GL_RENDERER", "").lower()
     return any(k in name for k in ("llvmpipe", "softpipe", "swrast", "swiftshader"))
+
+
+def to_display(linear: np.ndarray) -> np.ndarray:
+    """Linear colour to display with the shaders' gamma 2.0 (``sqrt`` of the clamped value)."""
+    return np.sqrt(np.clip(np.asarray(linear, float), 0.0, 1.0))
 
 
 @dataclass
@@ -60,7 +70,7 @@ class Lighting:
 @dataclass(frozen=True)
 class ShadowFit:
     view_proj: np.ndarray  # (4, 4) light clip from world
-    ground_patch: np.ndarray  # (4, 3) corners on y = 0 of the map's footprint (where ground shadows can fall)
+    ground_patch: np.ndarray  # (4, 3) corners on y = 0 of the rectangle where the points' ground shadows fall
 
 
 def fit_shadow(points: np.ndarray, light_dir: np.ndarray, shadow_size: int, pad: float = 0.35) -> ShadowFit:
@@ -75,22 +85,49 @@ def fit_shadow(points: np.ndarray, light_dir: np.ndarray, shadow_size: int, pad:
     texel = 2 * half / shadow_size
     mid = np.round((lo + hi) / 2 / texel) * texel
     proj = orthographic(mid[0] - half, mid[0] + half, mid[1] - half, mid[1] + half, 1.0, 80.0)
-    inv = np.linalg.inv(view)
-    corners = []
-    for sx, sy in ((-1, -1), (1, -1), (1, 1), (-1, 1)):
-        w = inv[:3, :3] @ np.array([mid[0] + sx * half, mid[1] + sy * half, -30.0]) + inv[:3, 3]
-        corners.append(w - d * (w[1] / d[1]) if d[1] > 1e-6 else w * np.array([1.0, 0.0, 1.0]))
-    return ShadowFit(proj @ view, np.array(corners))
+    return ShadowFit(proj @ view, ground_patch(pts, d, pad))
 
 
-def ground_grid(extent: float, n: int = 32) -> tuple[np.ndarray, np.ndarray]:
+def ground_patch(points: np.ndarray, light_dir: np.ndarray, pad: float = 0.35) -> np.ndarray:
+    """(4, 3) corners on y = 0 of the world-axis rectangle holding every point's shadow (projected along the light), padded.
+
+    The shadow receiver only shades this patch, which is a fraction of the shadow map's ground footprint.
+    """
+    d = light_dir / np.linalg.norm(light_dir)
+    pts = np.asarray(points, float).reshape(-1, 3)
+    y = np.maximum(pts[:, 1:2], 0.0)
+    ground = pts[:, [0, 2]] - d[[0, 2]] * (y / max(d[1], 0.05))  # where each point's shadow falls (and the point's foot)
+    xz = np.concatenate([ground, pts[:, [0, 2]]])
+    lo, hi = xz.min(0) - pad, xz.max(0) + pad
+    return np.array([[lo[0], 0.0, lo[1]], [lo[0], 0.0, hi[1]], [hi[0], 0.0, hi[1]], [hi[0], 0.0, lo[1]]])
+
+
+def ground_grid(extent: float, n: int = 1) -> tuple[np.ndarray, np.ndarray]:
     """Vertices (V, 3) and triangle indices of an n x n subdivided square on y = 0 (upward facing)."""
     xs = np.linspace(-extent, extent, n + 1)
-    gx, gz = np.meshgrid(xs, xs)
+    return _grid(xs, xs)
+
+
+def _grid(xs: np.ndarray, zs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    gx, gz = np.meshgrid(xs, zs)
     verts = np.stack([gx, np.zeros_like(gx), gz], -1).reshape(-1, 3)
-    a = (np.arange(n)[:, None] * (n + 1) + np.arange(n)[None, :]).ravel()
-    idx = np.stack([a, a + n + 1, a + 1, a + 1, a + n + 1, a + n + 2], 1).reshape(-1, 3)
+    nx, nz = len(xs) - 1, len(zs) - 1
+    a = (np.arange(nz)[:, None] * (nx + 1) + np.arange(nx)[None, :]).ravel()
+    idx = np.stack([a, a + nx + 1, a + 1, a + 1, a + nx + 1, a + nx + 2], 1).reshape(-1, 3)
     return verts.astype(np.float32), idx.astype(np.uint32)
+
+
+def ground_split(eye: np.ndarray, extent: float, near: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The ground square cut 3 x 3 around the eye: vertices (16, 3), the near square's triangles (2, 3) and the
+    outer ring's (16, 3). The near square (``near`` metres either side of the eye) needs no fog; every edge is
+    shared whole by its neighbours, so the cut leaves no T-junction cracks."""
+    x0, x1 = np.clip([eye[0] - near, eye[0] + near], -extent, extent)
+    z0, z1 = np.clip([eye[2] - near, eye[2] + near], -extent, extent)
+    verts, idx = _grid(np.array([-extent, x0, x1, extent]), np.array([-extent, z0, z1, extent]))
+    centre = np.zeros(len(idx) // 2, bool)
+    centre[4] = True  # quad (row 1, column 1) of the 3 x 3
+    tri_centre = np.repeat(centre, 2)
+    return verts, idx[tri_centre], idx[~tri_centre]
 
 
 def _mat(m: np.ndarray) -> bytes:
@@ -112,32 +149,43 @@ def _set(prog: moderngl.Program, **values: object) -> None:
 class Renderer:
     """Renders fighters, ground, shadows and debug lines into an offscreen framebuffer of ``size`` (W, H).
 
-    ``samples``, ``shadow_size`` and ``shadow_taps`` default by rasteriser: on a GPU 4x MSAA, a 2048 map and 4 PCF
-    taps; on llvmpipe no MSAA, a 1024 map and one bilinear compare tap (2x2 PCF), to hold 60 fps at 1280x720.
+    ``samples``, ``shadow_size``, ``shadow_taps`` and the mesh default by rasteriser: on a GPU 4x MSAA, a 2048 map,
+    4 PCF taps, per-pixel lighting and the 8,680-triangle mannequin; on llvmpipe no MSAA, a 512 map (the map is fitted
+    to the fighters: 9-11 mm texels 1.6-2.2 m apart), one bilinear compare tap (2x2 PCF), per-vertex lighting and self-shadowing
+    (``vertex_lighting``; ground shadows stay per pixel) and a 5,344-triangle mannequin, to hold 60 fps at 1280x720.
     The shadow pass draws a coarser mesh with the same skinning (``shadow_mesh``).
     """
 
     def __init__(self, ctx: moderngl.Context, size: tuple[int, int] = (1280, 720), samples: int | None = None, shadow_size: int | None = None,
-                 shadow_taps: int | None = None, mesh: Mesh | None = None, lighting: Lighting | None = None, ground_extent: float = 60.0) -> None:
+                 shadow_taps: int | None = None, mesh: Mesh | None = None, lighting: Lighting | None = None, ground_extent: float = 60.0,
+                 vertex_lighting: bool | None = None, inverse_bind: np.ndarray | None = None) -> None:
         self.ctx = ctx
         soft = is_software(ctx)
         self.lighting = lighting or Lighting()
-        self.mesh = mesh or build_mannequin()
+        self.mesh = mesh or build_mannequin(params=SOFTWARE_MESH if soft else MannequinParams())
         self.shadow_mesh = build_mannequin(params=SHADOW_MESH) if mesh is None else mesh
-        self.inverse_bind = inverse_bind_matrices()
-        self.shadow_size = shadow_size or (1024 if soft else 2048)
+        self.inverse_bind = inverse_bind_matrices() if inverse_bind is None else np.asarray(inverse_bind, float)  # a glTF character's binding
+        self.shadow_size = shadow_size or (512 if soft else 2048)
         self.shadow_taps = shadow_taps or (1 if soft else 4)
+        self.vertex_lighting = soft if vertex_lighting is None else vertex_lighting
         defines = {"SHADOW_TAPS": self.shadow_taps}
-        self.p_fighter = shaders.program(ctx, "skinned.vert", "fighter.frag", defines=defines)
+        fighter_defines = {**defines, "VERTEX_LIGHTING": 1} if self.vertex_lighting else defines
+        self.p_fighter = shaders.program(ctx, "skinned.vert", "fighter.frag", defines=fighter_defines)
         self.p_shadow = shaders.program(ctx, "shadow.vert", "shadow.frag")
-        self.p_ground = shaders.program(ctx, "ground.vert", "ground.frag")
+        self.p_ground = shaders.program(ctx, "ground.vert", "ground.frag", defines={"FOG": 1})
+        self.p_ground_near = shaders.program(ctx, "ground.vert", "ground.frag")
+        self.ground_extent = ground_extent
+        self.near_ground = NEAR_GROUND
         self.p_receiver = shaders.program(ctx, "ground_shadow.vert", "ground_shadow.frag", defines=defines)
         self.p_lines = shaders.program(ctx, "lines.vert", "lines.frag")
         self.vao_fighter = self._skinned_vao(self.p_fighter, self.mesh, normals=True)
         self.vao_shadow = self._skinned_vao(self.p_shadow, self.shadow_mesh, normals=False)
-        verts, idx = ground_grid(ground_extent)
-        self.vao_ground = ctx.vertex_array(self.p_ground, [(ctx.buffer(verts.tobytes()), "3f", "in_position")],
-                                           index_buffer=ctx.buffer(idx.tobytes()), index_element_size=4)
+        self._ground_buf = ctx.buffer(reserve=16 * 3 * 4, dynamic=True)
+        _, near_idx, far_idx = ground_split(np.zeros(3), ground_extent, NEAR_GROUND)
+        self.vao_ground = ctx.vertex_array(self.p_ground, [(self._ground_buf, "3f", "in_position")],
+                                           index_buffer=ctx.buffer(far_idx.tobytes()), index_element_size=4)
+        self.vao_ground_near = ctx.vertex_array(self.p_ground_near, [(self._ground_buf, "3f", "in_position")],
+                                                index_buffer=ctx.buffer(near_idx.tobytes()), index_element_size=4)
         self._patch_buf = ctx.buffer(reserve=4 * 3 * 4, dynamic=True)
         self.vao_receiver = ctx.vertex_array(self.p_receiver, [(self._patch_buf, "3f", "in_position")])
         self.shadow_map = ctx.depth_texture((self.shadow_size, self.shadow_size))
@@ -221,30 +269,38 @@ class Renderer:
         fbo.use()
         ctx.viewport = (0, 0, *self.size)
         fbo.clear(*L.sky_color, 1.0, depth=1.0)
-        self.shadow_map.use(location=0)
         ctx.cull_face = "back"
 
         light = np.array(srgb_to_linear(L.light_color)) * L.light_intensity
-        up_ndl = max(float(L.direction()[1]), 0.0)
-        _set(self.p_ground, u_view_proj=view_proj, u_eye=eye, u_fog_distance=L.fog_distance, u_albedo=srgb_to_linear(L.ground_albedo),
-             u_line_color=srgb_to_linear(L.grid_color), u_fog_color=srgb_to_linear(L.sky_color), u_lit=np.array(srgb_to_linear(L.ambient_sky)) + light * up_ndl)
+        lit_up = np.array(srgb_to_linear(L.ambient_sky)) + light * max(float(L.direction()[1]), 0.0)
+        ground = dict(u_view_proj=view_proj, u_eye=eye, u_inv_fog2=1.0 / L.fog_distance ** 2, u_fog_color=L.sky_color,
+                      u_base=to_display(np.array(srgb_to_linear(L.ground_albedo)) * lit_up), u_line=to_display(np.array(srgb_to_linear(L.grid_color)) * lit_up))
+        _set(self.p_ground, **ground)
+        _set(self.p_ground_near, **ground)
+        self._ground_buf.write(ground_split(eye, self.ground_extent, self.near_ground)[0].tobytes())
+        self.vao_ground_near.render(moderngl.TRIANGLES)
         self.vao_ground.render(moderngl.TRIANGLES)
 
-        if shadows:  # ground shadows: multiply the lit ground over the map's footprint only
-            self._patch_buf.write(fit.ground_patch.astype("f4").tobytes())
-            _set(self.p_receiver, u_view_proj=view_proj, **lit)
-            ctx.disable(moderngl.DEPTH_TEST | moderngl.CULL_FACE)
-            ctx.enable(moderngl.BLEND)
-            ctx.blend_func = moderngl.DST_COLOR, moderngl.ZERO
-            self.vao_receiver.render(moderngl.TRIANGLE_FAN)
-            ctx.disable(moderngl.BLEND)
-            ctx.enable(moderngl.DEPTH_TEST | moderngl.CULL_FACE)
-
+        self.shadow_map.use(location=0)
         _set(self.p_fighter, u_view_proj=view_proj, **lit)
         for f, b in zip(fighters, bones, strict=True):
             self.p_fighter["u_bones"].write(b)
             _set(self.p_fighter, u_color=srgb_to_linear(f.color))
             self.vao_fighter.render(moderngl.TRIANGLES)
+
+        if shadows:  # ground shadows: multiply the lit ground over the patch where shadows fall; depth-tested (offset) so fighters stay untouched
+            self._patch_buf.write(fit.ground_patch.astype("f4").tobytes())
+            _set(self.p_receiver, u_view_proj=view_proj, **lit)
+            ctx.disable(moderngl.CULL_FACE)
+            ctx.depth_func = "<="
+            ctx.polygon_offset = -1.0, -4.0
+            ctx.enable(moderngl.BLEND)
+            ctx.blend_func = moderngl.DST_COLOR, moderngl.ZERO
+            self.vao_receiver.render(moderngl.TRIANGLE_FAN)
+            ctx.disable(moderngl.BLEND)
+            ctx.polygon_offset = 0.0, 0.0
+            ctx.depth_func = "<"
+            ctx.enable(moderngl.CULL_FACE)
 
         if debug is not None:
             self._draw_debug(debug, view_proj)

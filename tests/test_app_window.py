@@ -1,0 +1,120 @@
+"""``fightdemo play`` without a display: one clear line and exit code 3, no traceback; with Xvfb, a short windowed run."""
+
+import os
+import shutil
+import subprocess
+import sys
+
+import pytest
+
+from fightdemo.app.play import EXIT_NO_DISPLAY, merge_commands, play
+from fightdemo.app.window import NoDisplay, display_available, open_window
+from fightdemo.input.command import Command
+
+
+def test_play_without_display_prints_one_line(monkeypatch, capsys):
+    monkeypatch.delenv("DISPLAY", raising=False)
+    monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
+    assert play() == EXIT_NO_DISPLAY
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "cannot open a window" in err[0] and "fightdemo record" in err[0]
+
+
+def test_cli_play_with_unreachable_display_exits_cleanly():
+    env = {**os.environ, "DISPLAY": ":987"}
+    env.pop("WAYLAND_DISPLAY", None)
+    p = subprocess.run([sys.executable, "-m", "fightdemo.cli", "play"], env=env, capture_output=True, text=True, timeout=60)
+    assert p.returncode == EXIT_NO_DISPLAY
+    assert "Traceback" not in p.stderr and "cannot open a window" in p.stderr and ":987" in p.stderr
+
+
+def test_open_window_reports_glfw_reason():
+    class FakeGlfw:
+        def set_error_callback(self, cb):
+            self.cb = cb
+
+        def init(self):
+            self.cb(65550, b"X11: The DISPLAY environment variable is missing")
+            return False
+
+    with pytest.raises(NoDisplay, match="DISPLAY environment variable is missing"):
+        open_window((640, 480), "t", glfw=FakeGlfw())
+    assert display_available({}, "linux") and display_available({"DISPLAY": ":0"}, "linux") is None and display_available({}, "win32") is None
+
+
+def test_merge_commands_prefers_pads():
+    class Pads:
+        def assignment(self):
+            return {1: None, 2: 0}
+
+        def command(self, k):
+            return Command(move=(0.0, -1.0))
+
+    class Keys:
+        def command(self, k):
+            return Command(move=(1.0, 0.0))
+
+    a, b = merge_commands(2, Keys(), Pads())
+    assert a.move == (1.0, 0.0) and b.move == (0.0, -1.0)
+    a, b = merge_commands(2, Keys(), Pads(), keyboard_enabled=False)
+    assert a == Command.idle() and b.move == (0.0, -1.0)
+
+
+@pytest.mark.skipif(shutil.which("xvfb-run") is None, reason="needs Xvfb (apt install xvfb) for a real glfw window")
+def test_play_window_under_xvfb(tmp_path):
+    from tests.test_render_gl import blue_mask, red_mask
+
+    shot = tmp_path / "play.png"
+    cmd = ["xvfb-run", "-a", "-s", "-screen 0 960x540x24", sys.executable, "-m", "fightdemo.cli", "play", "--size", "960x540", "--frames", "12",
+           "--no-vsync", "--screenshot", str(shot)]
+    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    env = {**os.environ, "PYTHONPATH": root + os.pathsep + os.environ.get("PYTHONPATH", "")}
+    p = subprocess.run(cmd, capture_output=True, text=True, timeout=240, cwd=tmp_path, env=env)
+    assert p.returncode == 0, p.stderr[-2000:]
+    assert not (tmp_path / "imgui.ini").exists()  # the window leaves no imgui settings file behind
+    assert "Traceback" not in p.stderr and "played 12 frames" in p.stdout
+    img = _read_png(shot)
+    assert img.shape == (540, 960, 3)
+    assert red_mask(img).sum() + blue_mask(img).sum() > 2000  # fighters drawn
+    panel = img[30:300, 20:300].astype(int)
+    assert (panel.max(axis=2) < 60).mean() > 0.3  # the dark designer panel is on top, left
+
+
+def _read_png(path):
+    import struct
+    import zlib
+
+    import numpy as np
+
+    data = path.read_bytes()
+    i, idat, w, h = 8, b"", 0, 0
+    while i < len(data):
+        n, tag = struct.unpack(">I", data[i:i + 4])[0], data[i + 4:i + 8]
+        if tag == b"IHDR":
+            w, h = struct.unpack(">II", data[i + 8:i + 16])
+        elif tag == b"IDAT":
+            idat += data[i + 8:i + 8 + n]
+        i += 12 + n
+    raw = np.frombuffer(zlib.decompress(idat), np.uint8).reshape(h, -1)
+    assert (raw[:, 0] == 0).all()  # encode_png writes filter type 0 only
+    return raw[:, 1:].reshape(h, w, 3)
+
+
+def test_pause_toggles_on_press_edges():
+    from fightdemo.app.play import toggle_pause
+
+    idle, down = [Command.idle(), Command.idle()], [Command.idle(), Command(pause=True)]
+    assert toggle_pause(False, idle, down) is True
+    assert toggle_pause(True, down, down) is True  # held: no second toggle
+    assert toggle_pause(True, down, idle) is True and toggle_pause(True, idle, down) is False
+
+
+def test_pad_camera_buttons():
+    from fightdemo.app.play import pad_camera
+    from fightdemo.input.gamepad import GamepadState
+
+    held = [0] * 15
+    held[5] = held[11] = 1  # right bumper, d-pad up
+    d_yaw, zoom = pad_camera([GamepadState(buttons=tuple(held)), None], dt=0.5)
+    assert d_yaw == 0.75 and zoom == 0.5 ** 0.5
+    assert pad_camera([GamepadState()], dt=0.5) == (0.0, 1.0)
