@@ -59,6 +59,16 @@ def test_merge_commands_prefers_pads():
     a, b = merge_commands(2, Keys(), Pads(), keyboard_enabled=False)
     assert a == Command.idle() and b.move == (0.0, -1.0)
 
+    class NoPads:
+        def assignment(self):
+            return {1: None, 2: None}
+
+    a, b = merge_commands(2, Keys(), NoPads(), players=1)  # one person: fighter 2 is the opponent AI
+    assert a.move == (1.0, 0.0) and not a.ai and b.ai
+    a, b = merge_commands(2, Keys(), Pads(), players=1)  # until a second pad is plugged in
+    assert b.move == (0.0, -1.0) and not b.ai
+    assert all(c.ai for c in merge_commands(2, Keys(), NoPads(), players=0))
+
 
 @pytest.mark.skipif(shutil.which("xvfb-run") is None, reason="needs Xvfb (apt install xvfb) for a real glfw window")
 def test_play_window_under_xvfb(tmp_path):

@@ -57,7 +57,7 @@ def _cmd_play(args: argparse.Namespace) -> int:
 
     return play(models_dir=args.models, layers=args.layers, size=args.size, script=args.script, fullscreen=args.fullscreen, vsync=not args.no_vsync,
                 frames=args.frames, screenshot=args.screenshot, character=_character(args),
-                overlays=Overlays.from_names(args.debug.split(",") if args.debug else []))
+                overlays=Overlays.from_names(args.debug.split(",") if args.debug else []), players=args.players)
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -70,6 +70,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     play.add_argument("--layers", default=None, help="layer mask config to edit (default: assets/layers.toml)")
     play.add_argument("--size", type=_size, default=(1280, 720), help="window size WIDTHxHEIGHT (default 1280x720)")
     play.add_argument("--script", help="drive the fighters from an input script instead of keyboard/gamepads")
+    play.add_argument("--players", type=int, choices=(0, 1, 2), default=1,
+                      help="human players (default 1: fighter 2 is the opponent AI until a second gamepad is plugged in; 0: AI vs AI)")
     play.add_argument("--fullscreen", action="store_true", help="fullscreen on the primary monitor")
     play.add_argument("--no-vsync", action="store_true", help="render as fast as possible (shows the renderer's fps)")
     play.add_argument("--debug", help="overlays switched on at start: series, contacts, colliders, hits, redirected, gating, or all (the panel toggles them)")

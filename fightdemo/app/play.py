@@ -21,12 +21,15 @@ TITLE = "fightdemo: neural animation layering"
 EXIT_NO_DISPLAY = 3
 
 
-def merge_commands(n: int, keyboard: Any | None, pads: Any | None, keyboard_enabled: bool = True) -> list[Command]:
-    """Per fighter: its gamepad when one is assigned, else its keys (idle while the UI has the keyboard)."""
+def merge_commands(n: int, keyboard: Any | None, pads: Any | None, keyboard_enabled: bool = True, players: int = 2) -> list[Command]:
+    """Per fighter: its gamepad when one is assigned, else its keys (idle while the UI has the keyboard); fighters
+    beyond ``players`` without a gamepad go to the opponent AI."""
     assigned = pads.assignment() if pads is not None else {}
     out = []
     for k in range(1, n + 1):
-        if assigned.get(k) is not None:
+        if k > players and assigned.get(k) is None:
+            out.append(Command(ai=True))
+        elif assigned.get(k) is not None:
             out.append(pads.command(k))
         elif keyboard is not None and keyboard_enabled:
             out.append(keyboard.command(k))
@@ -63,7 +66,7 @@ def no_display_message(reason: str) -> str:
 
 def play(models_dir: str | None = None, layers: str | None = None, size: tuple[int, int] = (1280, 720), script: str | None = None,
          fullscreen: bool = False, vsync: bool = True, frames: int | None = None, screenshot: str | None = None, character: Any = None,
-         overlays: Any = None) -> int:
+         overlays: Any = None, players: int = 1) -> int:
     """Open the window and run the game until it is closed (or for ``frames`` display frames, then save the window's
     last image, panel and HUD included, to ``screenshot``); exit code 3 with a one-line message where no window can open."""
     reason = display_available()
@@ -78,13 +81,13 @@ def play(models_dir: str | None = None, layers: str | None = None, size: tuple[i
     import glfw
 
     try:
-        return _run(window, models_dir, layers, script, frames, screenshot, character, overlays)
+        return _run(window, models_dir, layers, script, frames, screenshot, character, overlays, players)
     finally:
         glfw.terminate()
 
 
 def _run(window: Any, models_dir: str | None, layers: str | None, script: str | None, frames: int | None, screenshot: str | None,
-         character: Any, overlays: Any) -> int:
+         character: Any, overlays: Any, players: int = 1) -> int:
     import glfw
     import moderngl
     from imgui_bundle import imgui
@@ -151,7 +154,7 @@ def _run(window: Any, models_dir: str | None, layers: str | None, script: str | 
         else:
             keyboard.poll()
             pads.poll()
-            commands = merge_commands(2, keyboard, pads, keyboard_enabled=not io.want_capture_keyboard)
+            commands = merge_commands(2, keyboard, pads, keyboard_enabled=not io.want_capture_keyboard, players=players)
         input_ms = (time.perf_counter() - t0) * 1e3
         paused = toggle_pause(paused, last_commands, commands)  # Start / Esc / Numpad Enter, on the press edge
         last_commands = commands
