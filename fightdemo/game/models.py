@@ -30,12 +30,12 @@ class Models:
     reactions: ReactionDB | None = None  # hit reactions (stumbles, falls, get-ups)
 
 
-def load_models(folder: str | Path | None = None, layers: str | Path | None = None, threads: int = 1) -> Models:
+def load_models(folder: str | Path | None = None, layers: str | Path | None = None, threads: int = 2) -> Models:
     """Load the shipped set (or another folder with the same file names); errors name the file and the reason.
 
-    ``threads``: onnxruntime intra-op threads per network. One: a batch of one or two fighters is bound by
-    memory, not arithmetic (int8 generator at batch 1: 0.59 ms on 1 thread, 0.66 on 2, measured on 2 cores),
-    and a second thread only waits when another process holds the other core.
+    ``threads``: onnxruntime intra-op threads of the generator (the small locomotion network runs on one). Two
+    measured faster on this 2-core machine when it is otherwise idle (int8 generator, batch 1: 0.58 against
+    1.05 ms, the one-fighter step 3.4 against 3.9 ms in the same run).
     """
     folder = Path(folder) if folder else MODELS
     missing = [n for n in FILES.values() if not (folder / n).is_file()]

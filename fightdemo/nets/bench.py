@@ -198,7 +198,7 @@ def run_bench(args: argparse.Namespace) -> int:
         from fightdemo.game.bench import bench_sim, format_sim
         from fightdemo.game.models import load_models
 
-        models = load_models(args.models)  # as the game runs them (one thread per network), not --threads
+        models = load_models(args.models)  # as the game runs them, whatever --threads says
         r["simulation"] = [bench_sim(models, fighters=n) for n in (1, 2)]
         print(format_sim(r["simulation"]))
     if args.render or args.only == "render":
