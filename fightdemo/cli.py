@@ -1,4 +1,4 @@
-"""The ``fightdemo`` command line: data import/build/stats, training, evaluation, export, benchmarks."""
+"""The ``fightdemo`` command line: play, run headless, record; data import/build/stats, training, evaluation, export, benchmarks."""
 
 from __future__ import annotations
 
@@ -8,13 +8,18 @@ import sys
 from fightdemo import __version__
 
 EPILOG = """\
-typical workflow:
+play:
+  fightdemo play                                            # the game window (fighter 2 is the AI; --players 2)
+  fightdemo run --script assets/scripts/showcase.toml       # the same game headless: JSON lines, --export-bvh
+  fightdemo record --script assets/scripts/showcase.toml --out fight.mp4
+train your own:
   fightdemo data import ../shared/data --out data/clips     # BVH -> canonical skeleton, 30 Hz
   fightdemo data build --clips data/clips --out data/dataset  # features for the generator (+ mirrored)
   fightdemo data stats data/dataset
   fightdemo train generator --data data/dataset --out runs/moe
-  fightdemo export --checkpoint runs/moe/best.pt --out models/generator.onnx
-  fightdemo bench
+  fightdemo export --checkpoint runs/moe/best.pt --out models/generator.onnx --int8
+measure:
+  fightdemo eval behaviours | eval layering --clips data/clips | soak | bench
 """
 
 
