@@ -292,8 +292,8 @@ def update_many(states: Sequence[CharacterState], y: np.ndarray, dt: float = 1.0
 
 
 def _stack(arrays: list[np.ndarray]) -> np.ndarray:
-    """np.stack, without the copy for a single array (one fighter: a view with a leading axis)."""
-    return arrays[0][None] if len(arrays) == 1 else np.stack(arrays)
+    """np.stack along a new first axis, without the copy for a single array (one fighter: a view with a leading axis)."""
+    return arrays[0][None] if len(arrays) == 1 else np.array(arrays)
 
 
 def fk_matrices(m: np.ndarray, root_pos: np.ndarray) -> np.ndarray:

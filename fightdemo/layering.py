@@ -13,12 +13,13 @@ import math
 import os
 import tomllib
 from collections.abc import Iterable, Mapping
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
 from fightdemo import quat, rotmat
+from fightdemo.evolve import evolve
 from fightdemo.layout import FPS, FUTURE_SAMPLES, FWD, GENERATOR_INPUT, POS, PRESENT, UP, VEL, WINDOW_SAMPLES
 from fightdemo.skeleton import KEY_JOINTS
 
@@ -75,9 +76,9 @@ class Series:
 
 def orthonormalize(fwd: np.ndarray, up: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Gram-Schmidt: unit forward, and up made orthogonal to it and unit."""
-    f = fwd / np.maximum(np.linalg.norm(fwd, axis=-1, keepdims=True), 1e-12)
+    f = fwd / np.maximum(np.sqrt((fwd * fwd).sum(axis=-1, keepdims=True)), 1e-12)
     u = up - f * (up * f).sum(axis=-1, keepdims=True)
-    return f, u / np.maximum(np.linalg.norm(u, axis=-1, keepdims=True), 1e-12)
+    return f, u / np.maximum(np.sqrt((u * u).sum(axis=-1, keepdims=True)), 1e-12)
 
 
 def _axes_quat(fwd: np.ndarray, up: np.ndarray) -> np.ndarray:
@@ -157,8 +158,8 @@ def mix(layers: list[Layer], base: Series | None = None) -> Series:
     if base is None and not owned_any.all():
         raise ValueError(f"channels {[c for c, o in zip(CHANNELS, owned_any, strict=True) if not o]} are owned by no layer and no base series is given")
     if owners:
-        roots = np.stack([ly.series.root for ly in owners])  # (L, 7, 8)
-        keys = np.stack([ly.series.keys for ly in owners])  # (L, 7, 11, 12)
+        roots = np.array([ly.series.root for ly in owners])  # (L, 7, 8)
+        keys = np.array([ly.series.keys for ly in owners])  # (L, 7, 11, 12)
         weights = np.clip(np.array([ly.weight for ly in owners], dtype=float), 0.0, 1.0)
         ch = np.arange(len(KEY_JOINTS))
         if base is None and owned_any.all() and np.all(weights >= 1.0):  # nothing ramping: each channel from its top owner
@@ -361,7 +362,7 @@ def step_blend(state: BlendState, active: Iterable[str], dt: float, config: Laye
         w = 1.0 if w >= 1.0 - 1e-9 else 0.0 if w <= 1e-9 else w
         if w > 0.0:
             out[name] = w
-    return replace(state, weights=out, active=active)
+    return evolve(state, weights=out, active=active)
 
 
 def make_layer(config: LayerConfig, name: str, series: Series, weight: float = 1.0, offset: np.ndarray | None = None) -> Layer:

@@ -33,7 +33,9 @@ def axes_matrix(fwd: np.ndarray, up: np.ndarray) -> np.ndarray:
     f = fwd / np.maximum(np.sqrt((fwd * fwd).sum(axis=-1, keepdims=True)), 1e-12)
     u = up - f * (up * f).sum(axis=-1, keepdims=True)
     u = u / np.maximum(np.sqrt((u * u).sum(axis=-1, keepdims=True)), 1e-12)
-    return np.stack([cross(u, f), u, f], axis=-1)
+    m = np.empty(f.shape + (3,))
+    m[..., 0], m[..., 1], m[..., 2] = cross(u, f), u, f
+    return m
 
 
 def swing(a: np.ndarray, b: np.ndarray, weight: float | np.ndarray = 1.0) -> np.ndarray:

@@ -9,13 +9,14 @@ motion phases, and returns the future control series and the phase update.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 
 import numpy as np
 
 from fightdemo.character import CharacterState
 from fightdemo.control.phases import advance
 from fightdemo.control.spring import DEFAULT_SPEEDS, Speeds, angle_spring, stick_speed, velocity_spring
+from fightdemo.evolve import evolve
 from fightdemo.layering import Series, history_in_root_space
 from fightdemo.layout import FPS, FUTURE_SAMPLES, LOCOMOTION_INPUT, LOCOMOTION_OUTPUT, PRESENT, WINDOW_STEP
 from fightdemo.skeleton import KEY_JOINTS
@@ -112,7 +113,7 @@ def stick_goal(state: LocomotionState, move: tuple[float, float], sprint: bool, 
     dx, dz = s * y - c * x, c * y + s * x  # forward (sin, 0, cos) * y + right (-cos, 0, sin) * x
     norm = math.hypot(dx, dz)
     velocity = np.array([dx, 0.0, dz]) * (speed / norm) if norm > 1e-9 and speed > 0 else np.zeros(3)
-    return velocity, replace(state, facing_goal=goal, stick_angle=angle)
+    return velocity, evolve(state, facing_goal=goal, stick_angle=angle)
 
 
 def spring_trajectory(char: CharacterState, state: LocomotionState, goal_velocity: np.ndarray
@@ -127,7 +128,7 @@ def spring_trajectory(char: CharacterState, state: LocomotionState, goal_velocit
     root, _ = history_in_root_space(pos[PICK], yaw[PICK], vel[PICK], length_now + steps[PICK], None, char.root_pos, char.root_yaw, length_now)
     step = 1  # SUB_TIMES[1] is one frame ahead
     drive, integral = govern(goal_velocity, h.root_vel[-1], state.drive_integral)
-    return root, replace(state, facing_rate=float(rate[step]), velocity=vel[step], accel=acc[step], drive=drive, drive_integral=integral)
+    return root, evolve(state, facing_rate=float(rate[step]), velocity=vel[step], accel=acc[step], drive=drive, drive_integral=integral)
 
 
 def govern(goal: np.ndarray, actual: np.ndarray, integral: np.ndarray, dt: float = 1.0 / FPS) -> tuple[np.ndarray, np.ndarray]:
@@ -191,7 +192,7 @@ def apply_output(y: np.ndarray, state: LocomotionState, future_root: np.ndarray)
     slow = delta[0] < floor  # the trajectory asks for steps the phases do not make: integrate the cadence alone
     present = advance(state.phase_history[-1], np.where(slow, floor, delta[0]), predicted[0], np.where(slow, 0.0, PHASE_TRUST))
     history = np.concatenate([state.phase_history[1:], present[None]])
-    return Series(root, keys), replace(state, phase_history=history, phase_future=predicted[1:])
+    return Series(root, keys), evolve(state, phase_history=history, phase_future=predicted[1:])
 
 
 _OUT_ROOT, _OUT_KEYS, _OUT_PHASES, _OUT_DELTA = (LOCOMOTION_OUTPUT.part(n).slice for n in ("control_root", "control_keys", "phases", "phase_delta"))

@@ -74,4 +74,6 @@ def advance(vectors: np.ndarray, delta: np.ndarray, predicted: np.ndarray, trust
     diff = (ang_pred - ang_now + np.pi) % (2 * np.pi) - np.pi
     ang = ang_now + trust * diff
     amp = np.sqrt((predicted * predicted).sum(axis=-1))
-    return amp[..., None] * np.stack([np.sin(ang), np.cos(ang)], axis=-1)
+    out = np.empty(ang.shape + (2,))
+    out[..., 0], out[..., 1] = amp * np.sin(ang), amp * np.cos(ang)
+    return out

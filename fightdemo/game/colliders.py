@@ -52,7 +52,9 @@ def capsules(rotations: np.ndarray, positions: np.ndarray) -> np.ndarray:
     """Segment end points (16, 2, 3) of a pose's capsules from global rotations (21, 4) and positions (21, 3)."""
     a = positions[_A]
     b = positions[_B_JOINT] + np.where(_B_END[:, None], quat.rotate(rotations[_B_JOINT], _END), 0.0)
-    return np.stack([a, b], axis=1)
+    out = np.empty((len(a), 2, 3))
+    out[:, 0], out[:, 1] = a, b
+    return out
 
 
 def segment_distances(s: np.ndarray, t: np.ndarray) -> np.ndarray:
@@ -84,7 +86,8 @@ def segment_distances(s: np.ndarray, t: np.ndarray) -> np.ndarray:
     sn = np.where(point_s, 0.0, sn)
     c1 = p1 + sn[..., None] * d1
     c2 = p2 + tn[..., None] * d2
-    return np.linalg.norm(c1 - c2, axis=-1)
+    d = c1 - c2
+    return np.sqrt((d * d).sum(axis=-1))
 
 
 def penetration(a: np.ndarray, b: np.ndarray, rows: np.ndarray | None = None, cols: np.ndarray | None = None) -> np.ndarray:

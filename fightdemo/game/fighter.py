@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field, replace
 
 import numpy as np
@@ -9,6 +10,7 @@ import numpy as np
 from fightdemo.character import CharacterState, initial_state
 from fightdemo.control.attacks import Attack, attack_series, pick
 from fightdemo.control.locomotion import LocomotionState, spring_trajectory, stick_goal
+from fightdemo.evolve import evolve
 from fightdemo.game import avoidance, reactions, targeting
 from fightdemo.game.ai import AIState
 from fightdemo.game.matching import Play
@@ -104,7 +106,7 @@ def idle_series(models: Models, idle: Idle, rng: np.random.Generator) -> tuple[S
         t = 1.0 - idle.fade / IDLE_SWITCH_FRAMES
         proot, pkeys = db.future(*idle.previous)
         root, keys = blend_root(proot, root, t), blend_keys(pkeys, keys, t)
-    nxt = replace(idle, frame=idle.frame + 1, fade=max(idle.fade - 1, 0),
+    nxt = evolve(idle, frame=idle.frame + 1, fade=max(idle.fade - 1, 0),
                   previous=None if idle.previous is None or idle.fade <= 1 else (idle.previous[0], idle.previous[1] + 1))
     if nxt.frame >= db.clips[idle.clip]["frames"] - 31:
         choices = [k for k in db.find(label="idle") if k != idle.clip] or [idle.clip]
@@ -191,7 +193,7 @@ def plan(f: Fighter, cmd: Command, models: Models, camera_yaw: float = 0.0, oppo
     facing = 0.0
     if opponent is not None and f.lock_on and not stunned:
         facing = targeting.bearing(c.root_pos, c.root_yaw, opponent.root_pos)
-        loco_in = replace(loco_in, facing_goal=c.root_yaw + facing)
+        loco_in = evolve(loco_in, facing_goal=c.root_yaw + facing)
         idle = targeting.rotate_samples(idle, targeting.turn_angles(facing))
     series["idle"] = idle
     if avoid is not None:
@@ -200,22 +202,23 @@ def plan(f: Fighter, cmd: Command, models: Models, camera_yaw: float = 0.0, oppo
         series["hit_reaction"] = reaction.series(db)
     goal, loco = stick_goal(loco_in, move, sprint, camera_yaw)
     if opponent is not None and f.lock_on and not stunned:
-        loco = replace(loco, facing_goal=c.root_yaw + facing)
+        loco = evolve(loco, facing_goal=c.root_yaw + facing)
     future_root, loco = spring_trajectory(c, loco, goal)
     aim = np.array([-cmd.aim[0], cmd.aim[1], 0.0]) * AIM_REACH
     offsets = {name: aim for name in attacks}
     since = f.since_hit + 1
     if reaction is not None:
         offsets["hit_reaction"] = reactions.push_offset(f.impact, since)
-    return replace(f, locomotion=loco, idle=idle_state, attacks=attacks, command=cmd, goal_velocity=goal, engaged=engaged,
+    return evolve(f, locomotion=loco, idle=idle_state, attacks=attacks, command=cmd, goal_velocity=goal, engaged=engaged,
                    finished=tuple(finished), avoid=avoid, reaction=reaction, pending=pending, since_hit=since), series, offsets, future_root
 
 
 def active_behaviours(f: Fighter) -> list[str]:
     """Idle always (the lowest layer); locomotion while the stick moves or turns the fighter or it still moves; attacks until
     their strike ends (then they blend out)."""
-    speed = float(np.linalg.norm(f.character.history.root_vel[-1]))
+    v = f.character.history.root_vel[-1]
+    speed = math.hypot(float(v[0]), float(v[1]), float(v[2]))
     turning = abs(np.angle(np.exp(1j * (f.locomotion.facing_goal - f.character.root_yaw)))) > 0.1
-    moving = np.linalg.norm(f.goal_velocity) > 0 or speed > MOVING_SPEED or turning
+    moving = bool(f.goal_velocity.any()) or speed > MOVING_SPEED or turning
     return (["idle"] + (["locomotion"] if moving else []) + [name for name, a in f.attacks.items() if not a.done]
             + (["avoid"] if f.avoid is not None else []) + (["hit_reaction"] if f.reaction is not None else []))

@@ -18,6 +18,7 @@ import numpy as np
 
 from fightdemo.character import CharacterState, generator_inputs, to_bvh, update_many
 from fightdemo.control.locomotion import apply_output, locomotion_input
+from fightdemo.evolve import evolve
 from fightdemo.game import colliders, combat, reactions
 from fightdemo.game.ai import ai_command
 from fightdemo.game.fighter import Fighter, active_behaviours, new_fighter, opponent_view, plan
@@ -54,7 +55,7 @@ def _logic(fighters: list[Fighter], commands: list[Command], models: Models, tar
         if cmd.ai and cmd.connected and opp is not None:
             busy = bool(f.attacks) or f.avoid is not None or f.reaction is not None
             cmd, ai = ai_command(f.ai, f.character.root_pos, opp.root_pos, opp.strikes, busy, f.rng)
-            f = replace(f, ai=ai)
+            f = evolve(f, ai=ai)
         p = plan(f, cmd, models, opponent=opp, targeting_on=targeting)
         nf = p[0]
         for name, e in nf.engaged.items():
@@ -106,7 +107,7 @@ def step(fighters: list[Fighter], commands: list[Command], models: Models, targe
     tl = time.perf_counter()
     planned, events = _logic(fighters, commands, models, targeting)
     t0 = time.perf_counter()
-    x_loc = np.stack([locomotion_input(f.character, f.locomotion, fr) for f, _, _, fr in planned])
+    x_loc = np.array([locomotion_input(f.character, f.locomotion, fr) for f, _, _, fr in planned])
     y_loc, _ = models.locomotion.run(x_loc)
     t1 = time.perf_counter()
     futures, staged, modules = [], [], []
@@ -116,13 +117,13 @@ def step(fighters: list[Fighter], commands: list[Command], models: Models, targe
         blend = step_blend(f.blend, active_behaviours(f), DT, models.layers)
         futures.append(mix(layers_from_state(blend, series, models.layers, offsets)))
         modules.append({name: (series[name], w) for name, w in blend.weights.items() if name in series})
-        staged.append(replace(f, locomotion=loco_state, blend=blend))
+        staged.append(evolve(f, locomotion=loco_state, blend=blend))
     x_gen = generator_inputs([f.character for f in staged], futures)
     t2 = time.perf_counter()
     y_gen, gating = models.generator.run(x_gen)
     t3 = time.perf_counter()
     chars = update_many([f.character for f in staged], y_gen)
-    out = [replace(f, character=c) for f, c in zip(staged, chars, strict=True)]
+    out = [evolve(f, character=c) for f, c in zip(staged, chars, strict=True)]
     t4 = time.perf_counter()
     pen = None
     if len(out) == 2:
