@@ -124,21 +124,6 @@ def pose_from_vector(pose: np.ndarray, root_pos: np.ndarray, root_yaw: float) ->
     return rot, pos, ik.rotate(heading, pose[:, VEL]), heading
 
 
-def solve_legs(rotations: np.ndarray, positions: np.ndarray, targets: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Two-bone IK of both legs to foot targets (2, 3), each raised first so the ankle and toe stay above the floor.
-
-    Returns the new global rotations and FK positions; feet keep their global rotations.
-    """
-    rot = rotations.copy()
-    toe_rel = ik.rotate(rot[FOOT], OFFSETS[TOES])
-    t = np.array(targets, dtype=float)
-    t[:, 1] = np.maximum(t[:, 1], np.maximum(ANKLE_HEIGHT, TOE_HEIGHT - toe_rel[:, 1]))
-    qa, qb, _, _ = ik.two_bone_rotations(rot[UPPER], rot[LOWER], positions[UPPER], positions[LOWER], positions[FOOT], t,
-                                         hint=ik.rotate(rot[LOWER], Z))
-    rot[UPPER], rot[LOWER] = qa, qb
-    return rot, ik.fk_global(PARENTS, OFFSETS, rot, positions[0])
-
-
 def foot_targets(lock: FootLock, free: np.ndarray, contact: np.ndarray, *, enabled: bool = True, drift: float = 0.15,
                  release_step: float = 0.25) -> tuple[FootLock, np.ndarray]:
     """Advance the foot locks; returns the new locks and the IK targets (2, 3) for the free foot positions ``free``.
@@ -273,7 +258,7 @@ def update_many(states: Sequence[CharacterState], y: np.ndarray, dt: float = 1.0
     locks, m[:, FOOT] = hold_feet(old, locks, m[:, FOOT])
     moved = (targets - _stack([s.positions[FOOT] for s in states])) / dt  # where the feet are asked to go (releases included)
     lift = swing_lift(np.maximum(np.abs(world[:, FOOT, 3]), np.abs(moved)), locks.weight)
-    m, pos = solve_legs_matrices(m, pos, targets, lift)
+    m, pos = solve_legs(m, pos, targets, lift)
     rot = quat.from_matrix(m)
 
     out = []
@@ -305,8 +290,8 @@ def fk_matrices(m: np.ndarray, root_pos: np.ndarray) -> np.ndarray:
     return root_pos[..., None, :] + _ANCESTRY @ bones
 
 
-def solve_legs_matrices(m: np.ndarray, pos: np.ndarray, targets: np.ndarray, lift: np.ndarray | float = 0.0) -> tuple[np.ndarray, np.ndarray]:
-    """:func:`solve_legs` on rotation matrices (..., 21, 3, 3): two-bone IK of both legs, feet keep their global rotations.
+def solve_legs(m: np.ndarray, pos: np.ndarray, targets: np.ndarray, lift: np.ndarray | float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+    """Two-bone IK of both legs to foot targets (..., 2, 3) on rotation matrices (..., 21, 3, 3); feet keep their global rotations.
 
     Ankles and toes stay ``lift`` (..., 2) above their floor heights.
     """

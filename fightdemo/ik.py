@@ -64,28 +64,6 @@ def _apply(m: np.ndarray, v: np.ndarray) -> np.ndarray:
     return np.einsum("...ij,...j->...i", m, v)
 
 
-def swing_matrix(a: np.ndarray, b: np.ndarray, weight: float | np.ndarray = 1.0) -> np.ndarray:
-    """Rotation matrices (..., 3, 3) turning direction a ``weight`` of the way (by angle) onto direction b.
-
-    Identity where either is zero-length; a half turn (scaled by weight) about an axis orthogonal to a where they are opposite.
-    """
-    a, _ = _unit(a)
-    b, _ = _unit(b)
-    axis = cross(a, b)
-    k, s = _unit(axis)
-    c = (a * b).sum(axis=-1)
-    opposite = (s < 1e-9) & (c < 0)
-    if np.any(opposite):
-        other = np.where(np.abs(a[..., :1]) < 0.9, np.array([1.0, 0.0, 0.0]), np.array([0.0, 1.0, 0.0]))
-        k = np.where(opposite[..., None], _unit(cross(a, other))[0], k)
-    theta = np.arctan2(s, c) * weight
-    cos, sin = np.cos(theta)[..., None, None], np.sin(theta)[..., None, None]
-    kx, ky, kz = k[..., 0], k[..., 1], k[..., 2]
-    zero = np.zeros_like(kx)
-    skew = np.stack([np.stack([zero, -kz, ky], -1), np.stack([kz, zero, -kx], -1), np.stack([-ky, kx, zero], -1)], -2)
-    return cos * np.eye(3) + sin * skew + (1.0 - cos) * (k[..., :, None] * k[..., None, :])
-
-
 def fk_global(parents: tuple[int, ...], offsets: np.ndarray, grot: np.ndarray, root_pos: np.ndarray) -> np.ndarray:
     """Positions (..., J, 3) of joints with global rotations ``grot`` (..., J, 4), joint 0 at ``root_pos``."""
     levels, _ = _structure(tuple(parents))
@@ -97,38 +75,6 @@ def fk_global(parents: tuple[int, ...], offsets: np.ndarray, grot: np.ndarray, r
         p = par[lev]
         pos[..., lev, :] = pos[..., p, :] + _apply(m[..., p, :, :], offsets[lev])
     return pos
-
-
-def swing_towards(parents: tuple[int, ...], offsets: np.ndarray, grot: np.ndarray, root_pos: np.ndarray,
-                  targets: np.ndarray, weight: float = 0.5) -> tuple[np.ndarray, np.ndarray]:
-    """Swing each single-child joint's global rotation so its bone points ``weight`` of the way (by angle) to the child's target.
-
-    Goes root to leaves, each bone from its parent's corrected position: returns the new global rotations
-    and the FK positions (exact bone lengths). Joints with several children (Hips, Chest) and leaves keep
-    their rotations. ``weight`` 0 is plain FK, 1 points every single-child bone exactly at its target.
-    """
-    levels, only = _structure(tuple(parents))
-    par = np.asarray(parents)
-    m = quat.to_matrix(grot)
-    pos = np.empty(grot.shape[:-1] + (3,))
-    pos[..., 0, :] = root_pos
-    swung = []
-    for d, lev in enumerate(levels):
-        js = lev[only[lev] >= 0]
-        if weight != 0.0 and len(js):
-            kids = only[js]
-            cur = _apply(m[..., js, :, :], offsets[kids])
-            m[..., js, :, :] = swing_matrix(cur, targets[..., kids, :] - pos[..., js, :], weight) @ m[..., js, :, :]
-            swung.append(js)
-        if d + 1 < len(levels):
-            nxt = levels[d + 1]
-            p = par[nxt]
-            pos[..., nxt, :] = pos[..., p, :] + _apply(m[..., p, :, :], offsets[nxt])
-    out = np.array(grot, dtype=float)
-    if swung:
-        js = np.concatenate(swung)
-        out[..., js, :] = quat.from_matrix(m[..., js, :, :])
-    return out, pos
 
 
 def _norm(v: np.ndarray) -> np.ndarray:

@@ -20,7 +20,7 @@ import numpy as np
 
 from fightdemo import quat, rotmat
 from fightdemo.evolve import evolve
-from fightdemo.layout import FPS, FUTURE_SAMPLES, FWD, GENERATOR_INPUT, POS, PRESENT, UP, VEL, WINDOW_SAMPLES
+from fightdemo.layout import FPS, FUTURE_SAMPLES, FWD, GENERATOR_INPUT, POS, PRESENT, UP, VEL
 from fightdemo.skeleton import KEY_JOINTS
 
 DEFAULT_PATH = Path(__file__).resolve().parents[1] / "assets" / "layers.toml"
@@ -82,11 +82,8 @@ def orthonormalize(fwd: np.ndarray, up: np.ndarray) -> tuple[np.ndarray, np.ndar
 
 
 def _axes_quat(fwd: np.ndarray, up: np.ndarray) -> np.ndarray:
-    """Rotation taking +Z onto fwd and +Y onto up (Gram-Schmidt first): quat.from_frame(fwd, up, Z, Y), cheaper."""
-    f, u = orthonormalize(fwd, up)
-    fx, fy, fz, ux, uy, uz = f[..., 0], f[..., 1], f[..., 2], u[..., 0], u[..., 1], u[..., 2]
-    x = np.stack([uy * fz - uz * fy, uz * fx - ux * fz, ux * fy - uy * fx], axis=-1)  # up x fwd = the rotated +X
-    return quat.from_matrix(np.stack([x, u, f], axis=-1))
+    """Rotation taking +Z onto fwd and +Y onto up (Gram-Schmidt first)."""
+    return quat.from_matrix(rotmat.axes_matrix(fwd, up))
 
 
 def _lerp(a: np.ndarray, b: np.ndarray, t: np.ndarray) -> np.ndarray:
@@ -407,13 +404,3 @@ def history_in_root_space(root_pos: np.ndarray, root_yaw: np.ndarray, root_vel: 
     k = np.array(keys, dtype=float).reshape(keys.shape[:-1] + (4, 3))
     k[..., 0, :] -= origin[..., None, :]
     return root, (k @ to_root[..., None, None, :, :]).reshape(keys.shape)
-
-
-def assemble_series(history_root: np.ndarray, history_keys: np.ndarray, future: Series) -> tuple[np.ndarray, np.ndarray]:
-    """The generator's 13-sample control series: past 6 samples (in the current root space) then present + future."""
-    if np.shape(history_root)[0] != PRESENT or np.shape(history_keys)[0] != PRESENT:
-        raise ValueError(f"history needs {PRESENT} past samples, got {np.shape(history_root)} and {np.shape(history_keys)}")
-    root = np.concatenate([history_root, future.root], axis=0)
-    keys = np.concatenate([history_keys, future.keys], axis=0)
-    assert root.shape[0] == WINDOW_SAMPLES
-    return root, keys

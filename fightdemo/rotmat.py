@@ -6,21 +6,13 @@ Vectors are rows: ``v @ m.T`` rotates ``v`` by ``m`` (the same rotation as ``qua
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
 from fightdemo.quat import cross
 
 
-def yaw_matrix(yaw: float) -> np.ndarray:
-    """(3, 3) rotation about +Y by ``yaw`` radians: +Z goes to (sin yaw, 0, cos yaw)."""
-    c, s = math.cos(yaw), math.sin(yaw)
-    return np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
-
-
 def yaw_matrices(yaw: np.ndarray) -> np.ndarray:
-    """:func:`yaw_matrix` of every angle in ``yaw`` (...,): (..., 3, 3)."""
+    """Rotations (..., 3, 3) about +Y by the angles ``yaw`` (...,) in radians: +Z goes to (sin yaw, 0, cos yaw)."""
     yaw = np.asarray(yaw, dtype=float)
     c, s = np.cos(yaw), np.sin(yaw)
     m = np.zeros(yaw.shape + (3, 3))

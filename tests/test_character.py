@@ -2,7 +2,7 @@ import numpy as np
 import pytest
 
 from fightdemo import character as ch
-from fightdemo import ik, quat
+from fightdemo import ik, quat, rotmat
 from fightdemo.features import pose as pose_features
 from fightdemo.features import world_frames
 from fightdemo.layering import R_POS, Series
@@ -104,30 +104,14 @@ def test_full_swing_aligns_arm_bones_with_the_predicted_positions():
         assert np.allclose(got / np.linalg.norm(got), want / np.linalg.norm(want), atol=1e-9)
 
 
-def test_swing_towards_with_full_weight_points_single_child_bones_at_their_targets():
-    rng = np.random.default_rng(2)
-    grot = quat.normalize(rng.normal(size=(3, 21, 4)))
-    targets = rng.normal(size=(3, 21, 3))
-    rot, pos = ik.swing_towards(CANONICAL.parents, CANONICAL.offsets, grot, targets[:, 0], targets, 1.0)
-    _, only = ik._structure(CANONICAL.parents)
-    for j in np.flatnonzero(only >= 0):
-        c = only[j]
-        d = pos[:, c] - pos[:, j]
-        t = targets[:, c] - pos[:, j]
-        assert np.allclose(np.sum(d * t, axis=-1) / np.linalg.norm(d, axis=-1) / np.linalg.norm(t, axis=-1), 1)
-    assert np.allclose(bone_lengths(pos), CANONICAL.bone_lengths[1:])
-    r0, p0 = ik.swing_towards(CANONICAL.parents, CANONICAL.offsets, grot, targets[:, 0], targets, 0.0)
-    assert np.array_equal(r0, grot) and np.allclose(p0, ik.fk_global(CANONICAL.parents, CANONICAL.offsets, grot, targets[:, 0]))
-
-
 def test_swing_between_and_swing_matrix():
     rng = np.random.default_rng(3)
     a, b = rng.normal(size=(50, 3)), rng.normal(size=(50, 3))
     a[0], b[0] = [1.0, 0, 0], [-2.0, 0, 0]  # opposite
     ua, ub = a / np.linalg.norm(a, axis=-1, keepdims=True), b / np.linalg.norm(b, axis=-1, keepdims=True)
     assert np.allclose(quat.rotate(ik.swing_between(a, b), ua), ub)
-    assert np.allclose(np.einsum("nij,nj->ni", ik.swing_matrix(a, b), ua), ub)
-    half = np.einsum("nij,nj->ni", ik.swing_matrix(a, b, 0.5), ua)
+    assert np.allclose(np.einsum("nij,nj->ni", rotmat.swing(a, b), ua), ub)
+    half = np.einsum("nij,nj->ni", rotmat.swing(a, b, 0.5), ua)
     assert np.allclose(np.sum(half * ua, -1), np.sum(half * ub, -1))
     assert np.allclose(ik.cross(a, b), np.cross(a, b))  # the fast cross product equals numpy's
 

@@ -16,7 +16,6 @@ from fightdemo.layering import (
     Layer,
     LayerConfigError,
     Series,
-    assemble_series,
     deviation,
     history_in_root_space,
     layers_from_state,
@@ -27,7 +26,7 @@ from fightdemo.layering import (
     reload_if_changed,
     step_blend,
 )
-from fightdemo.layout import FUTURE_SAMPLES, FWD, POS, PRESENT, UP, VEL
+from fightdemo.layout import FUTURE_SAMPLES, FWD, GENERATOR_INPUT, POS, PRESENT, UP, VEL
 from fightdemo.skeleton import KEY_JOINTS
 
 RNG = np.random.default_rng(0)
@@ -241,18 +240,19 @@ def test_hot_reload_picks_up_a_changed_file(tmp_path):
     assert reload_if_changed(new) is new
 
 
-def test_assemble_series_puts_history_first_then_the_mix():
+def test_generator_input_puts_history_first_then_the_mix():
+    from fightdemo.character import generator_inputs, initial_state, past_control
+
     fut = series(4)
-    hist_root = np.arange(PRESENT * 8, dtype=float).reshape(PRESENT, 8)
-    hist_keys = np.arange(PRESENT * 11 * 12, dtype=float).reshape(PRESENT, 11, 12)
-    root, keys = assemble_series(hist_root, hist_keys, fut)
-    assert root.shape == (13, 8) and keys.shape == (13, 11, 12)
-    assert np.array_equal(root[:PRESENT], hist_root) and np.array_equal(keys[:PRESENT], hist_keys)
-    assert np.array_equal(root[PRESENT:], fut.root) and np.array_equal(keys[PRESENT:], fut.keys)
-    back = Series.from_control(root, keys)
-    assert np.array_equal(back.root, fut.root) and np.array_equal(back.keys, fut.keys)
-    with pytest.raises(ValueError, match="past samples"):
-        assemble_series(hist_root[:5], hist_keys[:5], fut)
+    states = [initial_state(root_yaw=0.3), initial_state(root_pos=np.array([1.0, 0.0, 2.0]))]
+    x = generator_inputs(states, [fut, fut])
+    root, keys = GENERATOR_INPUT.get(x, "control_root"), GENERATOR_INPUT.get(x, "control_keys")
+    assert root.shape == (2, 13, 8) and keys.shape == (2, 13, 11, 12)
+    for k, st in enumerate(states):
+        past_root, past_keys = past_control(st)
+        assert np.allclose(root[k, :PRESENT], past_root, atol=1e-6) and np.allclose(keys[k, :PRESENT], past_keys, atol=1e-6)
+        back = Series.from_control(root[k], keys[k])
+        assert np.allclose(back.root, fut.root, atol=1e-6) and np.allclose(back.keys, fut.keys, atol=1e-6)
 
 
 def test_history_into_the_current_root_space():

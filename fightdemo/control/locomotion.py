@@ -59,7 +59,7 @@ def kickstart_phases(phases: np.ndarray, speed: float) -> np.ndarray:
 
 DRIVE_P, DRIVE_I = 0.5, 0.3  # governor gains: per (m/s) of velocity error, and per (m/s * s) of its integral
 DRIVE_MAX = 1.5  # m/s: the most the governor adds to the goal velocity
-DRIVE_MIN_SPEED = 0.3  # m/s of goal speed below which the governor rests (standing, turning on the spot)
+DRIVE_MIN_SPEED = 0.3  # m/s of goal speed below which the governor only brakes (stopping, turning on the spot)
 PHASE_TRUST = 0.5  # how far each step pulls the integrated phases onto the network's predicted ones
 # Phase advance per frame (cycles) of the locomotion data at root speeds (m/s): medians of 60,000 sampled rows.
 CADENCE_SPEEDS = (0.2, 0.4, 0.75, 1.1, 1.55, 2.1, 3.0)

@@ -45,8 +45,8 @@ def angle_spring(angle: float, rate: float, goal: float, halflife: float, t: np.
 @dataclass(frozen=True)
 class Speeds:
     """Root speeds (m/s) measured on the locomotion dataset (80,000 sampled rows): walk the 75th percentile of the
-    rows labelled walk (1.34; their median 1.07 is where the shipped networks shuffle with gliding feet: 92 cm/s of
-    foot skating against 12 at 1.3), run the median of the run rows (2.58), sprint their 90th percentile (3.32).
+    rows labelled walk (1.34; at their median 1.07 the governor held 1.09 m/s but the feet glided, 92 cm/s of foot
+    skating against 12 at 1.3, measured before the swing lift), run the median of the run rows (2.58), sprint their 90th percentile (3.32).
     The speeds between walk and run (1.8-2.3 m/s) are the rarest in the data (a trough between the two modes):
     asking for them makes the networks glide."""
 

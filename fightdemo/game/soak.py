@@ -6,6 +6,7 @@ set size is sampled every simulated minute after a warm-up minute, and its growt
 
 from __future__ import annotations
 
+import os
 import time
 from pathlib import Path
 
@@ -27,8 +28,6 @@ def rss_mb() -> float:
         pages = int(Path("/proc/self/statm").read_text().split()[1])
     except (OSError, ValueError, IndexError):
         return float("nan")
-    import os
-
     return pages * os.sysconf("SC_PAGE_SIZE") / 2**20
 
 
