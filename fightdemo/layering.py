@@ -44,6 +44,9 @@ R_POS = np.array([_RF["px"], _RF["pz"]])
 R_DIR = np.array([_RF["dx"], _RF["dz"]])
 R_VEL = np.array([_RF["vx"], _RF["vz"]])
 R_LEN, R_ANG = _RF["length"], _RF["angle"]
+assert all(np.array_equal(a, [a[0], a[0] + 1]) for a in (R_POS, R_DIR, R_VEL))
+_POS_S, _VEL_S = slice(int(R_POS[0]), int(R_POS[0]) + 2), slice(int(R_VEL[0]), int(R_VEL[0]) + 2)  # basic slices: no fancy-index copies
+_DX, _DZ = int(R_DIR[0]), int(R_DIR[1])
 _Z, _Y = np.array([0.0, 0.0, 1.0]), np.array([0.0, 1.0, 0.0])
 
 
@@ -140,6 +143,32 @@ class Layer:
     delta: Series | None = None
 
 
+def _plan(pri: np.ndarray) -> tuple[np.ndarray, np.ndarray, tuple[tuple[int, np.ndarray | slice], ...]]:
+    """What :func:`mix` derives from the owners' priorities (L, 12), cached by their values (the masks change only on reload).
+
+    Returns the channels owned by any layer (12,), the stacking order per channel (L, 12), and for the
+    nothing-ramping case the key-joint channels each layer tops, as (layer, channels) pairs.
+    """
+    key = (pri.shape, pri.tobytes())
+    hit = _PLANS.get(key)
+    if hit is not None:
+        return hit
+    owned_any = np.any(np.isfinite(pri), axis=0) if len(pri) else np.zeros(N_CHANNELS, bool)
+    order = np.argsort(np.where(np.isfinite(pri), pri, -np.inf), axis=0, kind="stable")  # (L, 12)
+    top = len(pri) - 1 - np.argmax(pri[::-1], axis=0) if len(pri) else np.zeros(N_CHANNELS, int)  # ties go to the later layer
+    groups = []
+    for layer in dict.fromkeys(top[1:].tolist()):
+        ch = np.flatnonzero(top[1:] == layer)
+        groups.append((layer, slice(int(ch[0]), int(ch[-1]) + 1) if ch[-1] - ch[0] + 1 == len(ch) else ch))
+    if len(_PLANS) > 256:
+        _PLANS.clear()
+    _PLANS[key] = hit = (owned_any, order, (int(top[0]) if len(pri) else 0, tuple(groups)))
+    return hit
+
+
+_PLANS: dict = {}
+
+
 def mix(layers: list[Layer], base: Series | None = None) -> Series:
     """Combine layers into one series (pure).
 
@@ -150,27 +179,28 @@ def mix(layers: list[Layer], base: Series | None = None) -> Series:
     positions of channel c, and ``weight * gains[c] * delta`` to its values (axes re-orthonormalised).
     """
     owners = [ly for ly in layers if ly.series is not None]
-    pri = np.array([np.asarray(ly.priorities, dtype=float) for ly in owners]).reshape(len(owners), N_CHANNELS)
-    owned_any = np.any(np.isfinite(pri), axis=0) if owners else np.zeros(N_CHANNELS, bool)
+    pri = np.array([ly.priorities for ly in owners], dtype=float).reshape(len(owners), N_CHANNELS)
+    owned_any, order, (top_root, top_keys) = _plan(pri)
     if base is None and not owned_any.all():
         raise ValueError(f"channels {[c for c, o in zip(CHANNELS, owned_any, strict=True) if not o]} are owned by no layer and no base series is given")
     if owners:
+        weights = [min(max(float(ly.weight), 0.0), 1.0) for ly in owners]
+        if base is None and min(weights) >= 1.0:  # nothing ramping: each channel from its top owner
+            acc_keys = np.empty((FUTURE_SAMPLES, len(KEY_JOINTS), 12))
+            for layer, ch in top_keys:
+                acc_keys[:, ch] = owners[layer].series.keys[:, ch]
+            return _add_offsets(layers, Series(owners[top_root].series.root.copy(), acc_keys))
+        weights = np.array(weights)
         roots = np.array([ly.series.root for ly in owners])  # (L, 7, 8)
         keys = np.array([ly.series.keys for ly in owners])  # (L, 7, 11, 12)
-        weights = np.clip(np.array([ly.weight for ly in owners], dtype=float), 0.0, 1.0)
         ch = np.arange(len(KEY_JOINTS))
-        if base is None and owned_any.all() and np.all(weights >= 1.0):  # nothing ramping: each channel from its top owner
-            top = len(owners) - 1 - np.argmax(pri[::-1], axis=0)  # the highest priority; ties go to the later layer
-            acc_root, acc_keys = roots[top[0]].copy(), np.swapaxes(keys[top[1:], :, ch], 0, 1).copy()
-            return _add_offsets(layers, Series(acc_root, acc_keys))
-        order = np.argsort(np.where(np.isfinite(pri), pri, -np.inf), axis=0, kind="stable")  # (L, 12)
         if base is None:  # channel-first keys (11, 7, 12) while mixing
             acc_root, acc_keys, have = roots[order[0, 0]].copy(), keys[order[0, 1:], :, ch].copy(), np.zeros(N_CHANNELS, bool)
         else:
             acc_root, acc_keys, have = base.root.copy(), np.swapaxes(base.keys, 0, 1).copy(), np.ones(N_CHANNELS, bool)
         for r in range(len(owners)):
             idx = order[r]
-            owned = np.isfinite(pri[idx, np.arange(N_CHANNELS)])
+            owned = np.isfinite(pri[idx, _ALL_CHANNELS])
             w = np.where(owned, np.where(have, weights[idx], 1.0), 0.0)
             have |= owned
             if w[0] >= 1.0:
@@ -190,15 +220,22 @@ def mix(layers: list[Layer], base: Series | None = None) -> Series:
     return _add_offsets(layers, out)
 
 
+_ALL_CHANNELS = np.arange(N_CHANNELS)
+
+
 def _add_offsets(layers: list[Layer], out: Series) -> Series:
     """The additive part of :func:`mix`: offsets on positions and delta series, scaled by weight and gains (in place)."""
     for ly in layers:
+        if (ly.offset is None or not ly.offset.any()) and ly.delta is None:  # a zero offset adds nothing
+            continue
         g = ly.weight * np.asarray(ly.gains, dtype=float)
-        if ly.offset is not None and np.any(g):
+        if not g.any():
+            continue
+        if ly.offset is not None:
             off = np.asarray(ly.offset, dtype=float)
             out.root[:, R_POS] += g[0] * off[[0, 2]]
             out.keys[..., POS] += g[None, 1:, None] * off
-        if ly.delta is not None and np.any(g):
+        if ly.delta is not None:
             if g[0]:
                 out.root += g[0] * ly.delta.root
                 d = np.hypot(out.root[:, R_DIR[0]], out.root[:, R_DIR[1]])[:, None]
@@ -362,12 +399,16 @@ def step_blend(state: BlendState, active: Iterable[str], dt: float, config: Laye
     return evolve(state, weights=out, active=active)
 
 
+_UNOWNED = np.full(N_CHANNELS, -np.inf)
+_UNOWNED.flags.writeable = False
+
+
 def make_layer(config: LayerConfig, name: str, series: Series, weight: float = 1.0, offset: np.ndarray | None = None) -> Layer:
     """A :class:`Layer` with the behaviour's mask from the config; additive-mode behaviours add ``series`` as a delta."""
     b = config.behaviour(name)
     if b.mode == "additive":
-        return Layer(name, None, weight, np.full(N_CHANNELS, -np.inf), offset, b.gains.copy(), series)
-    return Layer(name, series, weight, b.priorities.copy(), offset, b.gains.copy())
+        return Layer(name, None, weight, _UNOWNED, offset, b.gains, series)
+    return Layer(name, series, weight, b.priorities, offset, b.gains)
 
 
 def layers_from_state(state: BlendState, series: Mapping[str, Series], config: LayerConfig,
@@ -390,14 +431,14 @@ def history_in_root_space(root_pos: np.ndarray, root_yaw: np.ndarray, root_vel: 
     yaw = np.asarray(yaw, dtype=float)
     to_root = rotmat.yaw_matrices(yaw)  # rows @ R = rows rotated by -yaw
     origin = np.asarray(origin, dtype=float)[..., None, :]
-    rel = (np.asarray(root_pos, dtype=float) - origin) @ to_root
-    vel = np.asarray(root_vel, dtype=float) @ to_root
-    ang = np.asarray(root_yaw, dtype=float) - yaw[..., None]
+    rel = (root_pos - origin) @ to_root
+    vel = root_vel @ to_root
+    ang = root_yaw - yaw[..., None]
     root = np.empty(rel.shape[:-1] + (len(_ROOT_FIELDS),))
-    root[..., R_POS] = rel[..., 0::2]
-    root[..., R_DIR[0]], root[..., R_DIR[1]] = np.sin(ang), np.cos(ang)
-    root[..., R_VEL] = vel[..., 0::2]
-    root[..., R_LEN] = np.asarray(length, dtype=float) - np.asarray(length_now, dtype=float)[..., None]
+    root[..., _POS_S] = rel[..., 0::2]
+    root[..., _DX], root[..., _DZ] = np.sin(ang), np.cos(ang)
+    root[..., _VEL_S] = vel[..., 0::2]
+    root[..., R_LEN] = length - np.asarray(length_now, dtype=float)[..., None]
     root[..., R_ANG] = ang
     if keys is None:
         return root, None

@@ -31,24 +31,25 @@ class Part:
     shape: tuple[int, ...]
     fields: tuple[str, ...]
     start: int = 0
+    size: int = field(init=False, repr=False, compare=False)  # derived once: the runtime reads them every step
+    stop: int = field(init=False, repr=False, compare=False)
+    slice: slice = field(init=False, repr=False, compare=False)
 
-    @property
-    def size(self) -> int:
-        return math.prod(self.shape)
-
-    @property
-    def stop(self) -> int:
-        return self.start + self.size
-
-    @property
-    def slice(self) -> slice:
-        return slice(self.start, self.stop)
+    def __post_init__(self):
+        size = math.prod(self.shape)
+        object.__setattr__(self, "size", size)
+        object.__setattr__(self, "stop", self.start + size)
+        object.__setattr__(self, "slice", slice(self.start, self.start + size))
 
 
 @dataclass(frozen=True)
 class Layout:
     name: str
     parts: tuple[Part, ...] = field(default_factory=tuple)
+    by_name: dict[str, Part] = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self):
+        object.__setattr__(self, "by_name", {p.name: p for p in self.parts})
 
     @staticmethod
     def of(name: str, *parts: tuple[str, tuple[int, ...], tuple[str, ...]]) -> Layout:
@@ -66,9 +67,9 @@ class Layout:
         return self.parts[-1].stop if self.parts else 0
 
     def part(self, name: str) -> Part:
-        for p in self.parts:
-            if p.name == name:
-                return p
+        p = self.by_name.get(name)
+        if p is not None:
+            return p
         raise KeyError(f"layout {self.name!r} has no part {name!r} (has {[p.name for p in self.parts]})")
 
     def get(self, vec: np.ndarray, name: str) -> np.ndarray:

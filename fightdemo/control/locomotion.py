@@ -9,6 +9,7 @@ motion phases, and returns the future control series and the phase update.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -31,30 +32,35 @@ TRAJECTORY_TRUST = 0.5  # how much the output root channel is pulled onto the sp
 SUB_TIMES = np.arange(FUTURE_SAMPLES * WINDOW_STEP - WINDOW_STEP + 1) / FPS  # every frame of the next second
 PICK = np.arange(FUTURE_SAMPLES) * WINDOW_STEP  # the samples of the series among SUB_TIMES
 NOW_ROWS = np.append(PAST_ROWS, HISTORY - 1)  # past samples then the present frame
+NOW_SLICE = slice(0, HISTORY, WINDOW_STEP)  # the same rows as a view
+PAST_SLICE = slice(0, HISTORY - 1, WINDOW_STEP)
+assert np.array_equal(np.arange(HISTORY)[NOW_SLICE], NOW_ROWS) and np.array_equal(np.arange(HISTORY)[PAST_SLICE], PAST_ROWS)
 
 
 PHASE_AMPLITUDE_PER_SPEED = 1.1  # the feet's phase amplitude per m/s of root speed in the locomotion data (1.23 at 0.9-1.3 m/s)
 KICKSTART = 0.8  # fraction of that amplitude the phases are raised to when the trajectory asks for motion the feet do not show
 
 
-def kickstart_phases(phases: np.ndarray, speed: float) -> np.ndarray:
-    """Phase vectors (S, 2, 2) raised to the amplitude of walking at ``speed`` where they are weaker (a start from standstill).
+def kickstart_phases(phases: np.ndarray, speed: float | np.ndarray) -> np.ndarray:
+    """Phase vectors (..., S, 2, 2) raised to the amplitude of walking at ``speed`` (one per leading index) where weaker.
 
     The locomotion data holds almost no starts from standing still (38 of 60,000 sampled rows have a
     standing past and a walking future), so a network shown standing feet and a walking trajectory
     keeps standing. Raising the input phases to the amplitude the data has at the goal speed (feet
     half a cycle apart when they were still) starts the stepping; once the feet move, the network's own
-    phases exceed the floor and take over.
+    phases exceed the floor and take over. Rows already above the floor come back untouched.
     """
-    floor = KICKSTART * PHASE_AMPLITUDE_PER_SPEED * speed
+    floor = KICKSTART * PHASE_AMPLITUDE_PER_SPEED * np.asarray(speed, dtype=float)[..., None, None]
     amp = np.sqrt((phases * phases).sum(axis=-1))
-    if floor <= 0.0 or np.all(amp >= floor):
+    raise_ = (floor > 0.0) & (amp < floor).any(axis=(-2, -1), keepdims=True)
+    if not raise_.any():
         return phases
     ang = np.arctan2(phases[..., 0], phases[..., 1])
     still = amp < 0.25 * floor
     ang[..., 1] = np.where(still[..., 0] & still[..., 1], ang[..., 0] + np.pi, ang[..., 1])
     a = np.maximum(amp, floor)
-    return np.stack([a * np.sin(ang), a * np.cos(ang)], axis=-1)
+    raised = np.stack([a * np.sin(ang), a * np.cos(ang)], axis=-1)
+    return np.where(raise_[..., None], raised, phases)
 
 
 DRIVE_P, DRIVE_I = 0.5, 0.3  # governor gains: per (m/s) of velocity error, and per (m/s * s) of its integral
@@ -152,48 +158,71 @@ def govern(goal: np.ndarray, actual: np.ndarray, integral: np.ndarray, dt: float
 
 
 def driven(future_root: np.ndarray, drive_root: np.ndarray) -> np.ndarray:
-    """The future root samples (7, 8) with a constant extra velocity (2,: x, z in root space) added."""
-    if not drive_root.any():
+    """Future root samples (..., 7, 8) with a constant extra velocity (..., 2: x, z in root space) added; rows without drive as given."""
+    moving = drive_root.any(axis=-1)
+    if not moving.any():
         return future_root
     out = future_root.copy()
-    out[:, 0:2] += drive_root * FUTURE_TIMES[:, None]
-    out[:, 4:6] += drive_root
-    d = out[1:, 0:2] - out[:-1, 0:2]
-    out[:, 6] = np.concatenate([[0.0], np.cumsum(np.sqrt((d * d).sum(axis=-1)))])
-    return out
+    out[..., 0:2] += drive_root[..., None, :] * FUTURE_TIMES[:, None]
+    out[..., 4:6] += drive_root[..., None, :]
+    d = out[..., 1:, 0:2] - out[..., :-1, 0:2]
+    out[..., 1:, 6] = np.cumsum(np.sqrt((d * d).sum(axis=-1)), axis=-1)
+    out[..., 0, 6] = 0.0
+    return np.where(moving[..., None, None], out, future_root)
 
 
 def locomotion_input(char: CharacterState, state: LocomotionState, future_root: np.ndarray) -> np.ndarray:
     """The locomotion network's input (float32): trajectory (past from history, future from the springs), key state, phases."""
-    h, r = char.history, NOW_ROWS
-    past, keys = history_in_root_space(h.root_pos[r], h.root_yaw[r], h.root_vel[r], h.length[r], h.keys[-1:],
-                                       char.root_pos, char.root_yaw, float(h.length[-1]))
-    c, s = math.cos(char.root_yaw), math.sin(char.root_yaw)
-    drive = np.array([c * state.drive[0] - s * state.drive[2], s * state.drive[0] + c * state.drive[2]])  # world -> root space (x, z)
-    x = LOCOMOTION_INPUT.empty()
-    LOCOMOTION_INPUT.set(x, "trajectory", np.concatenate([past[:-1], driven(future_root, drive)]))
-    LOCOMOTION_INPUT.set(x, "state", keys[0])
-    phases = np.concatenate([state.phase_history[PAST_ROWS], state.phase_history[-1:], state.phase_future])
-    LOCOMOTION_INPUT.set(x, "phases", kickstart_phases(phases, math.hypot(future_root[-1, 4], future_root[-1, 5])))
+    return locomotion_inputs([char], [state], [future_root])[0]
+
+
+def locomotion_inputs(chars: Sequence[CharacterState], states: Sequence[LocomotionState], future_roots: Sequence[np.ndarray]) -> np.ndarray:
+    """The locomotion network's input rows (B, input size) of several fighters at once (:func:`locomotion_input`)."""
+    r, hs = NOW_SLICE, [c.history for c in chars]
+    past, keys = history_in_root_space(np.array([h.root_pos[r] for h in hs]), np.array([h.root_yaw[r] for h in hs]),
+                                       np.array([h.root_vel[r] for h in hs]), np.array([h.length[r] for h in hs]),
+                                       np.array([h.keys[-1:] for h in hs]), np.array([c.root_pos for c in chars]),
+                                       np.array([c.root_yaw for c in chars]), np.array([h.length[-1] for h in hs]))
+    drive = np.empty((len(chars), 2))
+    for k, (c, st) in enumerate(zip(chars, states, strict=True)):  # world -> root space (x, z)
+        co, si = math.cos(c.root_yaw), math.sin(c.root_yaw)
+        drive[k] = co * st.drive[0] - si * st.drive[2], si * st.drive[0] + co * st.drive[2]
+    fr = np.array(future_roots)
+    x = LOCOMOTION_INPUT.empty((len(chars),))
+    LOCOMOTION_INPUT.set(x, "trajectory", np.concatenate([past[:, :-1], driven(fr, drive)], axis=1))
+    LOCOMOTION_INPUT.set(x, "state", keys[:, 0])
+    ph = np.array([st.phase_history for st in states])
+    phases = np.concatenate([ph[:, PAST_SLICE], ph[:, -1:], np.array([st.phase_future for st in states])], axis=1)
+    LOCOMOTION_INPUT.set(x, "phases", kickstart_phases(phases, np.array([math.hypot(f[-1, 4], f[-1, 5]) for f in future_roots])))
     return x
 
 
 def apply_output(y: np.ndarray, state: LocomotionState, future_root: np.ndarray) -> tuple[Series, LocomotionState]:
     """The module's future control series from the network output, and the state with the phases advanced."""
+    return apply_outputs(np.asarray(y)[None], [state], [future_root])[0]
+
+
+def apply_outputs(y: np.ndarray, states: Sequence[LocomotionState], future_roots: Sequence[np.ndarray]) -> list[tuple[Series, LocomotionState]]:
+    """:func:`apply_output` for the network's output rows (B, output size) of several fighters at once."""
     y = np.asarray(y, dtype=float)
-    root = y[_OUT_ROOT].reshape(LOCOMOTION_OUTPUT.part("control_root").shape)
-    keys = y[_OUT_KEYS].reshape(LOCOMOTION_OUTPUT.part("control_keys").shape)
-    root[:, :6] = (1 - TRAJECTORY_TRUST) * root[:, :6] + TRAJECTORY_TRUST * future_root[:, :6]
-    d = root[:, 2:4]
-    root[:, 2:4] = d / np.maximum(np.sqrt((d * d).sum(axis=-1, keepdims=True)), 1e-9)
-    predicted = y[_OUT_PHASES].reshape(LOCOMOTION_OUTPUT.part("phases").shape)
-    delta = y[_OUT_DELTA].reshape(LOCOMOTION_OUTPUT.part("phase_delta").shape)
-    floor = cadence(math.hypot(future_root[-1, 4], future_root[-1, 5]))
-    slow = delta[0] < floor  # the trajectory asks for steps the phases do not make: integrate the cadence alone
-    present = advance(state.phase_history[-1], np.where(slow, floor, delta[0]), predicted[0], np.where(slow, 0.0, PHASE_TRUST))
-    history = np.concatenate([state.phase_history[1:], present[None]])
-    return Series(root, keys), evolve(state, phase_history=history, phase_future=predicted[1:])
+    b = len(states)
+    root = y[:, _OUT_ROOT].reshape((b,) + _ROOT_SHAPE)
+    keys = y[:, _OUT_KEYS].reshape((b,) + _KEYS_SHAPE)
+    fr = np.array(future_roots)
+    root[..., :6] = (1 - TRAJECTORY_TRUST) * root[..., :6] + TRAJECTORY_TRUST * fr[..., :6]
+    d = root[..., 2:4]
+    root[..., 2:4] = d / np.maximum(np.sqrt((d * d).sum(axis=-1, keepdims=True)), 1e-9)
+    predicted = y[:, _OUT_PHASES].reshape((b,) + _PHASES_SHAPE)
+    delta = y[:, _OUT_DELTA].reshape((b,) + _DELTA_SHAPE)
+    floor = np.array([[cadence(math.hypot(f[-1, 4], f[-1, 5]))] for f in future_roots])
+    slow = delta[:, 0] < floor  # the trajectory asks for steps the phases do not make: integrate the cadence alone
+    present = advance(np.array([st.phase_history[-1] for st in states]), np.where(slow, floor, delta[:, 0]), predicted[:, 0],
+                      np.where(slow, 0.0, PHASE_TRUST))
+    return [(Series(root[k], keys[k]), evolve(st, phase_history=np.concatenate([st.phase_history[1:], present[k:k + 1]]),
+                                               phase_future=predicted[k, 1:]))
+            for k, st in enumerate(states)]
 
 
 _OUT_ROOT, _OUT_KEYS, _OUT_PHASES, _OUT_DELTA = (LOCOMOTION_OUTPUT.part(n).slice for n in ("control_root", "control_keys", "phases", "phase_delta"))
+_ROOT_SHAPE, _KEYS_SHAPE, _PHASES_SHAPE, _DELTA_SHAPE = (LOCOMOTION_OUTPUT.part(n).shape for n in ("control_root", "control_keys", "phases", "phase_delta"))
 assert len(KEY_JOINTS) == LOCOMOTION_INPUT.part("state").shape[0]

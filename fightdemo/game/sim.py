@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from fightdemo.character import CharacterState, generator_inputs, to_bvh, update_many
-from fightdemo.control.locomotion import apply_output, locomotion_input
+from fightdemo.control.locomotion import apply_outputs, locomotion_inputs
 from fightdemo.evolve import evolve
 from fightdemo.game import colliders, combat, reactions
 from fightdemo.game.ai import ai_command
@@ -107,12 +107,12 @@ def step(fighters: list[Fighter], commands: list[Command], models: Models, targe
     tl = time.perf_counter()
     planned, events = _logic(fighters, commands, models, targeting)
     t0 = time.perf_counter()
-    x_loc = np.array([locomotion_input(f.character, f.locomotion, fr) for f, _, _, fr in planned])
-    y_loc, _ = models.locomotion.run(x_loc)
+    y_loc, _ = models.locomotion.run(locomotion_inputs([p[0].character for p in planned], [p[0].locomotion for p in planned],
+                                                        [p[3] for p in planned]))
     t1 = time.perf_counter()
     futures, staged, modules = [], [], []
-    for (f, series, offsets, future_root), y in zip(planned, y_loc, strict=True):
-        loco_series, loco_state = apply_output(y, f.locomotion, future_root)
+    loco = apply_outputs(y_loc, [p[0].locomotion for p in planned], [p[3] for p in planned])
+    for (f, series, offsets, _), (loco_series, loco_state) in zip(planned, loco, strict=True):
         series = {**series, "locomotion": loco_series}
         blend = step_blend(f.blend, active_behaviours(f), DT, models.layers)
         futures.append(mix(layers_from_state(blend, series, models.layers, offsets)))
