@@ -100,7 +100,9 @@ def blend_keys(a: np.ndarray, b: np.ndarray, t: np.ndarray | float) -> np.ndarra
     tt = t[..., None]
     out[..., POS] = _lerp(a[..., POS], b[..., POS], tt)
     out[..., VEL] = _lerp(a[..., VEL], b[..., VEL], tt)
-    q = quat.slerp(_axes_quat(a[..., FWD], a[..., UP]), _axes_quat(b[..., FWD], b[..., UP]), t)
+    ab = np.array(np.broadcast_arrays(a, b))  # both frames in one conversion
+    qab = _axes_quat(ab[..., FWD], ab[..., UP])
+    q = quat.slerp(qab[0], qab[1], t)
     m = quat.to_matrix(q)
     out[..., FWD], out[..., UP] = m[..., :, 2], m[..., :, 1]
     return np.where(tt >= 1.0, b, np.where(tt <= 0.0, a, out))

@@ -30,7 +30,7 @@ VELOCITY_HALFLIFE = 0.25  # s
 FACING_HALFLIFE = 0.2  # s
 TRAJECTORY_TRUST = 0.5  # how much the output root channel is pulled onto the spring trajectory
 SUB_TIMES = np.arange(FUTURE_SAMPLES * WINDOW_STEP - WINDOW_STEP + 1) / FPS  # every frame of the next second
-PICK = np.arange(FUTURE_SAMPLES) * WINDOW_STEP  # the samples of the series among SUB_TIMES
+PICK = slice(0, FUTURE_SAMPLES * WINDOW_STEP - WINDOW_STEP + 1, WINDOW_STEP)  # the samples of the series among SUB_TIMES
 NOW_ROWS = np.append(PAST_ROWS, HISTORY - 1)  # past samples then the present frame
 NOW_SLICE = slice(0, HISTORY, WINDOW_STEP)  # the same rows as a view
 PAST_SLICE = slice(0, HISTORY - 1, WINDOW_STEP)
@@ -143,18 +143,20 @@ def govern(goal: np.ndarray, actual: np.ndarray, integral: np.ndarray, dt: float
     The locomotion network has almost no starts from standstill in its data and settles at its own
     speeds (walking from a stand it shuffles at 0.2 m/s; running it overshoots 2.0 m/s by a quarter);
     asking it for goal + P * error + I * integral of error makes the character's root reach the goal.
+    Scalar arithmetic: three components, called every step.
     """
-    err = goal - actual
-    err[1] = 0.0
+    ex, ez = float(goal[0]) - float(actual[0]), float(goal[2]) - float(actual[2])  # horizontal error; y is never driven
+    ix, iy, iz = float(integral[0]), float(integral[1]), float(integral[2])
     if float(np.hypot(goal[0], goal[2])) < DRIVE_MIN_SPEED:  # stopping: brake the remaining speed, forget the integral
-        return DRIVE_P * err, integral * 0.8
-    integral = integral + err * dt
-    drive = DRIVE_P * err + DRIVE_I * integral
-    n = float(np.hypot(drive[0], drive[2]))
+        return np.array([DRIVE_P * ex, 0.0, DRIVE_P * ez]), np.array([ix * 0.8, iy * 0.8, iz * 0.8])
+    jx, jy, jz = ix + ex * dt, iy + 0.0 * dt, iz + ez * dt
+    dx, dy, dz = DRIVE_P * ex + DRIVE_I * jx, DRIVE_P * 0.0 + DRIVE_I * jy, DRIVE_P * ez + DRIVE_I * jz
+    n = float(np.hypot(dx, dz))
     if n > DRIVE_MAX:  # clamp, and stop the integral winding up beyond it
-        drive *= DRIVE_MAX / n
-        integral = integral - err * dt
-    return drive, integral
+        k = DRIVE_MAX / n
+        dx, dy, dz = dx * k, dy * k, dz * k
+        jx, jy, jz = jx - ex * dt, jy - 0.0 * dt, jz - ez * dt
+    return np.array([dx, dy, dz]), np.array([jx, jy, jz])
 
 
 def driven(future_root: np.ndarray, drive_root: np.ndarray) -> np.ndarray:

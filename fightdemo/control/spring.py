@@ -14,6 +14,21 @@ def halflife_to_damping(halflife: float) -> float:
     return (4.0 * LN2) / (halflife + 1e-5)
 
 
+def _decay(y: float, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``t`` as floats and exp(-y t), remembered for the few (damping, times) pairs the runtime asks for every step."""
+    t = np.asarray(t, float)
+    key = (y, t.tobytes())
+    hit = _DECAY.get(key)
+    if hit is None:
+        if len(_DECAY) > 64:
+            _DECAY.clear()
+        hit = _DECAY[key] = (t.copy(), np.exp(-y * t))
+    return hit
+
+
+_DECAY: dict = {}
+
+
 def velocity_spring(x: np.ndarray, v: np.ndarray, a: np.ndarray, v_goal: np.ndarray, halflife: float, t: np.ndarray
                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Position, velocity, acceleration at times ``t`` (N,) of a point whose velocity springs towards ``v_goal``.
@@ -23,8 +38,8 @@ def velocity_spring(x: np.ndarray, v: np.ndarray, a: np.ndarray, v_goal: np.ndar
     y = halflife_to_damping(halflife) / 2.0
     j0 = v - v_goal
     j1 = a + j0 * y
-    t = np.asarray(t, float)[:, None]
-    e = np.exp(-y * t)
+    t, e = _decay(y, t)
+    t, e = t[:, None], e[:, None]
     pos = e * ((-j1) / (y * y) + (-j0 - j1 * t) / y) + j1 / (y * y) + j0 / y + v_goal * t + x
     vel = e * (j0 + j1 * t) + v_goal
     acc = e * (a - j1 * y * t)
@@ -37,8 +52,7 @@ def angle_spring(angle: float, rate: float, goal: float, halflife: float, t: np.
     y = halflife_to_damping(halflife) / 2.0
     j0 = angle - goal
     j1 = rate + j0 * y
-    t = np.asarray(t, float)
-    e = np.exp(-y * t)
+    t, e = _decay(y, t)
     return e * (j0 + j1 * t) + goal, e * (rate - j1 * y * t)
 
 
