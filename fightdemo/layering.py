@@ -390,11 +390,13 @@ def step_blend(state: BlendState, active: Iterable[str], dt: float, config: Laye
     for name in active:
         weights.setdefault(name, 0.0)
     out = {}
+    known = config.behaviours
     for name, w in weights.items():
-        b = config.behaviour(name)
-        frames = b.blend_in if name in active else b.blend_out
+        b = known.get(name) or config.behaviour(name)  # the lookup that raises names the unknown behaviour
+        on = name in active
+        frames = b.blend_in if on else b.blend_out
         step = math.inf if frames <= 0 else dt * FPS / frames
-        w = w + step if name in active else w - step
+        w = w + step if on else w - step
         w = 1.0 if w >= 1.0 - 1e-9 else 0.0 if w <= 1e-9 else w
         if w > 0.0:
             out[name] = w
