@@ -49,6 +49,15 @@ for _j in range(1, N_JOINTS):
         _b = PARENTS[_b]
 _POSE, _CONTACTS, _ROOT_UPDATE = (GENERATOR_OUTPUT.part(n).slice for n in ("pose", "contacts", "root_update"))
 PAST_SAMPLES = np.arange(PRESENT) * WINDOW_STEP + 1
+_PAST = slice(1, PRESENT * WINDOW_STEP + 1, WINDOW_STEP)  # PAST_SAMPLES as a slice: history rows gathered as views
+# The legs are joints 13..20 as (side L/R, bone upper/lower/foot/toes): one view of both legs' chains.
+LEGS = slice(int(UPPER[0]), int(TOES[-1]) + 1)
+assert np.array_equal(np.stack([UPPER, LOWER, FOOT, TOES], axis=1).ravel(), np.arange(LEGS.start, LEGS.stop))
+_FEET = slice(int(FOOT[0]), int(FOOT[-1]) + 1, int(FOOT[1] - FOOT[0]))  # FOOT as a slice: views, not copies
+_FOOT_CONTACT_COLUMNS = np.arange(GENERATOR_OUTPUT.size)[_CONTACTS][FOOT_CONTACTS]
+_SWUNG_OFFSETS, _TOE_OFFSETS = OFFSETS[SWUNG_CHILD], OFFSETS[TOES]
+_BONE_PARENTS, _BONE_OFFSETS = PARENTS_ARR[1:], OFFSETS[1:]
+_INPUT_SLICES = {n: GENERATOR_INPUT.part(n).slice for n in ("control_root", "control_keys", "pose", "gating")}
 
 
 @dataclass
@@ -73,9 +82,9 @@ class History:
     keys: np.ndarray  # (H, 11, 12) world POS / FWD / UP / VEL of the key joints
 
     def push(self, root_pos: np.ndarray, root_yaw: float, root_vel: np.ndarray, length: float, keys: np.ndarray) -> History:
-        return History(np.concatenate([self.root_pos[1:], root_pos[None]]), np.append(self.root_yaw[1:], root_yaw),
-                       np.concatenate([self.root_vel[1:], root_vel[None]]), np.append(self.length[1:], length),
-                       np.concatenate([self.keys[1:], keys[None]]))
+        return History(np.concatenate((self.root_pos[1:], root_pos[None])), np.concatenate((self.root_yaw[1:], (root_yaw,))),
+                       np.concatenate((self.root_vel[1:], root_vel[None])), np.concatenate((self.length[1:], (length,))),
+                       np.concatenate((self.keys[1:], keys[None])))
 
 
 @dataclass
@@ -133,18 +142,16 @@ def foot_targets(lock: FootLock, free: np.ndarray, contact: np.ndarray, *, enabl
     contact when the fade is over is held again where it stands (a planted foot that shifted).
     """
     contact = np.asarray(contact, dtype=bool)
-    shown = free + lock.weight[..., None] * (lock.target - free)
-    target, weight, locked = lock.target.copy(), lock.weight.copy(), lock.locked.copy()
     if enabled:
-        onset = contact & ~locked & (weight <= 0.0)
-        target[onset] = shown[onset]
-        locked |= onset
-        drifted = np.linalg.norm(free - target, axis=-1) > drift
-        locked &= contact & ~drifted
-        weight = np.where(locked, 1.0, np.maximum(0.0, weight - release_step))
+        shown = free + lock.weight[..., None] * (lock.target - free)
+        onset = contact & ~lock.locked & (lock.weight <= 0.0)
+        target = np.where(onset[..., None], shown, lock.target)
+        drift_vec = free - target
+        drifted = np.sqrt(np.add.reduce(drift_vec * drift_vec, axis=-1)) > drift
+        locked = (lock.locked | onset) & contact & ~drifted
+        weight = np.where(locked, 1.0, np.maximum(0.0, lock.weight - release_step))
     else:
-        locked[:] = False
-        weight[:] = 0.0
+        target, weight, locked = lock.target.copy(), np.zeros_like(lock.weight), np.zeros_like(lock.locked)
     new = FootLock(target, weight, locked, contact, lock.rotation)
     return new, free + weight[..., None] * (target - free)
 
@@ -161,7 +168,7 @@ def swing_lift(velocity: np.ndarray, weight: np.ndarray) -> np.ndarray:
     ground without touching a planted one.
     """
     speed = np.sqrt(velocity[..., 0] ** 2 + velocity[..., 2] ** 2)
-    return SWING_CLEARANCE * np.clip(speed / SWING_SPEED, 0.0, 1.0) * (1.0 - weight)
+    return SWING_CLEARANCE * np.minimum(np.maximum(speed / SWING_SPEED, 0.0), 1.0) * (1.0 - weight)  # np.clip, without its wrapper
 
 
 def hold_feet(old: FootLock, new: FootLock, m_feet: np.ndarray) -> tuple[FootLock, np.ndarray]:
@@ -173,7 +180,7 @@ def hold_feet(old: FootLock, new: FootLock, m_feet: np.ndarray) -> tuple[FootLoc
     held = np.where(onset[..., None, None], m_feet, old.rotation)
     w = new.weight[..., None]
     lock = FootLock(new.target, new.weight, new.locked, new.contact, held)
-    if np.all((new.weight == 0.0) | (new.weight == 1.0)):  # no hold fading in or out: held or free as they are
+    if ((new.weight == 0.0) | (new.weight == 1.0)).all():  # no hold fading in or out: held or free as they are
         return lock, np.where((w > 0)[..., None], held, m_feet)
     out = rotmat.axes_matrix(w * held[..., 2] + (1 - w) * m_feet[..., 2], w * held[..., 1] + (1 - w) * m_feet[..., 1])
     return lock, np.where((w > 0)[..., None], out, m_feet)
@@ -232,32 +239,35 @@ def update_many(states: Sequence[CharacterState], y: np.ndarray, dt: float = 1.0
     b = len(states)
     y = np.asarray(y, dtype=float).reshape(b, -1)
     pred = y[:, _POSE].reshape(b, N_JOINTS, 12)
-    contact = y[:, _CONTACTS][:, FOOT_CONTACTS] > contact_threshold
-    ru = y[:, _ROOT_UPDATE].tolist()
-    root_pos, root_yaw, to_world = np.empty((b, 3)), np.empty(b), np.zeros((b, 3, 3))
-    for k, s in enumerate(states):  # the root update in plain floats: a few numbers per fighter
+    contact = y[:, _FOOT_CONTACT_COLUMNS] > contact_threshold
+    root_pos, root_yaw, to_world = [], [], []
+    for s, ru in zip(states, y[:, _ROOT_UPDATE].tolist(), strict=True):  # the root update in plain floats: a few numbers per fighter
         c, sn = math.cos(s.root_yaw), math.sin(s.root_yaw)
-        dx, dz = ru[k][DX], ru[k][DZ]
-        root_pos[k] = (s.root_pos[0] + c * dx + sn * dz, 0.0, s.root_pos[2] - sn * dx + c * dz)
-        root_yaw[k] = yaw = s.root_yaw + ru[k][DYAW]
+        dx, dz = ru[DX], ru[DZ]
+        root_pos.append((s.root_pos[0] + c * dx + sn * dz, 0.0, s.root_pos[2] - sn * dx + c * dz))
+        yaw = s.root_yaw + ru[DYAW]
+        root_yaw.append(yaw)
         c, sn = math.cos(yaw), math.sin(yaw)
-        to_world[k] = ((c, 0.0, -sn), (0.0, 1.0, 0.0), (sn, 0.0, c))  # transposed yaw matrix: rows @ it rotate by yaw
+        to_world.append(((c, 0.0, -sn), (0.0, 1.0, 0.0), (sn, 0.0, c)))  # transposed yaw matrix: rows @ it rotate by yaw
+    root_pos, to_world = np.array(root_pos), np.array(to_world)
 
     world = pred.reshape(b, N_JOINTS, 4, 3) @ to_world[:, None]  # POS (root-relative), FWD, UP, VEL in world axes
     wpos = world[:, :, 0] + root_pos[:, None]
     m = rotmat.axes_matrix(world[:, :, 1], world[:, :, 2])
-    mk = m[:, KEY_INDEX]
-    predicted_keys = np.concatenate([wpos[:, KEY_INDEX], mk[..., 2], mk[..., 1], world[:, KEY_INDEX, 3]], axis=-1)
+    if feedback == "predicted":
+        mk = m[:, KEY_INDEX]
+        predicted_keys = np.concatenate([wpos[:, KEY_INDEX], mk[..., 2], mk[..., 1], world[:, KEY_INDEX, 3]], axis=-1)
     if swing:
-        bone = np.einsum("...jab,jb->...ja", m[:, SWUNG], OFFSETS[SWUNG_CHILD])
-        m[:, SWUNG] = rotmat.swing(bone, wpos[:, SWUNG_CHILD] - wpos[:, SWUNG], swing) @ m[:, SWUNG]
+        ms = m[:, SWUNG]
+        bone = np.einsum("...jab,jb->...ja", ms, _SWUNG_OFFSETS)
+        m[:, SWUNG] = rotmat.swing(bone, wpos[:, SWUNG_CHILD] - wpos[:, SWUNG], swing) @ ms
     pos = fk_matrices(m, wpos[:, 0])
     old = FootLock(*(_stack([getattr(s.feet, f) for s in states]) for f in ("target", "weight", "locked", "contact", "rotation")))
-    locks, targets = foot_targets(old, pos[:, FOOT], contact, enabled=foot_lock, drift=drift,
+    locks, targets = foot_targets(old, pos[:, _FEET], contact, enabled=foot_lock, drift=drift,
                                   release_step=dt * FPS / max(release_frames, 1e-9))
-    locks, m[:, FOOT] = hold_feet(old, locks, m[:, FOOT])
-    moved = (targets - _stack([s.positions[FOOT] for s in states])) / dt  # where the feet are asked to go (releases included)
-    lift = swing_lift(np.maximum(np.abs(world[:, FOOT, 3]), np.abs(moved)), locks.weight)
+    locks, m[:, _FEET] = hold_feet(old, locks, m[:, _FEET])
+    moved = (targets - _stack([s.positions[_FEET] for s in states])) / dt  # where the feet are asked to go (releases included)
+    lift = swing_lift(np.maximum(np.abs(world[:, _FEET, 3]), np.abs(moved)), locks.weight)
     m, pos = solve_legs(m, pos, targets, lift)
     rot = quat.from_matrix(m)
 
@@ -269,10 +279,10 @@ def update_many(states: Sequence[CharacterState], y: np.ndarray, dt: float = 1.0
             keys, pose = predicted_keys[k], np.array(pred[k])
         else:
             vel = (pos[k] - s.positions) / dt
-            keys, pose = world_keys(rot[k], pos[k], vel), pose_vector(rot[k], pos[k], vel, root_pos[k], float(root_yaw[k]))
+            keys, pose = world_keys(rot[k], pos[k], vel), pose_vector(rot[k], pos[k], vel, root_pos[k], root_yaw[k])
         feet = FootLock(locks.target[k], locks.weight[k], locks.locked[k], locks.contact[k], locks.rotation[k])
-        history = s.history.push(root_pos[k], float(root_yaw[k]), step / dt, length, keys)
-        out.append(CharacterState(root_pos[k], float(root_yaw[k]), rot[k], pos[k], pose, feet, history, s.frame + 1))
+        history = s.history.push(root_pos[k], root_yaw[k], step / dt, length, keys)
+        out.append(CharacterState(root_pos[k], root_yaw[k], rot[k], pos[k], pose, feet, history, s.frame + 1))
     return out
 
 
@@ -286,7 +296,7 @@ def fk_matrices(m: np.ndarray, root_pos: np.ndarray) -> np.ndarray:
 
     Every joint is the root plus the bones of its ancestors: one product with the (21, 20) ancestry matrix.
     """
-    bones = np.einsum("...jab,jb->...ja", m[..., PARENTS_ARR[1:], :, :], OFFSETS[1:])
+    bones = np.einsum("...jab,jb->...ja", m[..., _BONE_PARENTS, :, :], _BONE_OFFSETS)
     return root_pos[..., None, :] + _ANCESTRY @ bones
 
 
@@ -295,17 +305,16 @@ def solve_legs(m: np.ndarray, pos: np.ndarray, targets: np.ndarray, lift: np.nda
 
     Ankles and toes stay ``lift`` (..., 2) above their floor heights.
     """
-    toe_rel = np.einsum("...jab,jb->...ja", m[..., FOOT, :, :], OFFSETS[TOES])
+    m, pos = m.copy(), pos.copy()
+    shape = m.shape[:-3] + (2, 4)
+    m_legs, legs = m[..., LEGS, :, :].reshape(shape + (3, 3)), pos[..., LEGS, :].reshape(shape + (3,))  # views (side, bone)
+    toe_rel = np.einsum("...jab,jb->...ja", m_legs[..., 2, :, :], _TOE_OFFSETS)
     t = np.array(targets, dtype=float)
     t[..., 1] = np.maximum(t[..., 1], np.maximum(ANKLE_HEIGHT, TOE_HEIGHT - toe_rel[..., 1]) + lift)
-    a, b, c = pos[..., UPPER, :], pos[..., LOWER, :], pos[..., FOOT, :]
-    b_new, c_new = ik.two_bone(a, b, c, t, hint=m[..., LOWER, :, :][..., 2])
-    turn = rotmat.swing(np.concatenate([b - a, c - b], axis=-2), np.concatenate([b_new - a, c_new - b_new], axis=-2))
-    m = m.copy()
-    m[..., UPPER, :, :] = turn[..., :2, :, :] @ m[..., UPPER, :, :]
-    m[..., LOWER, :, :] = turn[..., 2:, :, :] @ m[..., LOWER, :, :]
-    pos = pos.copy()
-    pos[..., LOWER, :], pos[..., FOOT, :], pos[..., TOES, :] = b_new, c_new, c_new + toe_rel
+    bones = legs[..., 1:3, :] - legs[..., 0:2, :]  # (..., side, upper/lower, 3): b - a, c - b
+    b_new, c_new = ik.two_bone(legs[..., 0, :], legs[..., 1, :], legs[..., 2, :], t, hint=m_legs[..., 1, :, 2])
+    legs[..., 1, :], legs[..., 2, :], legs[..., 3, :] = b_new, c_new, c_new + toe_rel
+    m_legs[..., :2, :, :] = rotmat.swing(bones, legs[..., 1:3, :] - legs[..., 0:2, :]) @ m_legs[..., :2, :, :]
     return m, pos
 
 

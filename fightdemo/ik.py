@@ -16,7 +16,7 @@ cross, rotate = quat.cross, quat.rotate
 
 
 def _unit(v: np.ndarray, eps: float = 1e-12) -> tuple[np.ndarray, np.ndarray]:
-    n = np.linalg.norm(v, axis=-1, keepdims=True)
+    n = np.sqrt(np.add.reduce(v * v, axis=-1, keepdims=True))  # np.linalg.norm's arithmetic, without its wrapper
     return v / np.maximum(n, eps), n[..., 0]
 
 
@@ -78,7 +78,7 @@ def fk_global(parents: tuple[int, ...], offsets: np.ndarray, grot: np.ndarray, r
 
 
 def _norm(v: np.ndarray) -> np.ndarray:
-    return np.sqrt((v * v).sum(axis=-1))
+    return np.sqrt(np.add.reduce(v * v, axis=-1))
 
 
 def two_bone(a: np.ndarray, b: np.ndarray, c: np.ndarray, target: np.ndarray, pole: np.ndarray | None = None,
@@ -94,25 +94,25 @@ def two_bone(a: np.ndarray, b: np.ndarray, c: np.ndarray, target: np.ndarray, po
     u = target - a
     d0 = _norm(u)
     u = u / np.maximum(d0, 1e-12)[..., None]
-    if np.any(d0 < 1e-9):
+    if (d0 < 1e-9).any():
         u = np.where((d0 < 1e-9)[..., None], _unit(c - a)[0], u)
-    d = np.clip(d0, np.abs(l1 - l2), l1 + l2)
+    d = np.minimum(np.maximum(d0, np.abs(l1 - l2)), l1 + l2)  # np.clip, without its wrapper
     pole = b - a if pole is None else pole
 
     def perp(v):
-        return _unit(v - u * (v * u).sum(axis=-1, keepdims=True))
+        return _unit(v - u * np.add.reduce(v * u, axis=-1, keepdims=True))
 
     v, nv = perp(pole)
     degenerate = nv < 1e-6
-    if np.any(degenerate) and hint is not None:  # the chain is straight along the target line: bend towards the hint
+    if hint is not None and degenerate.any():  # the chain is straight along the target line: bend towards the hint
         vh, nh = perp(hint)
         v = np.where(degenerate[..., None], vh, v)
         nv = np.where(degenerate, nh, nv)
         degenerate = nv < 1e-6
-    if np.any(degenerate):
+    if degenerate.any():
         any_perp, _ = perp(np.where(np.abs(u[..., :1]) < 0.9, np.array([1.0, 0.0, 0.0]), np.array([0.0, 1.0, 0.0])))
         v = np.where(degenerate[..., None], any_perp, v)
-    cos_a = np.clip((l1**2 + d**2 - l2**2) / np.maximum(2 * l1 * d, 1e-12), -1.0, 1.0)
+    cos_a = np.minimum(np.maximum((l1**2 + d**2 - l2**2) / np.maximum(2 * l1 * d, 1e-12), -1.0), 1.0)
     sin_a = np.sqrt(1.0 - cos_a**2)
     b_new = a + l1[..., None] * (cos_a[..., None] * u + sin_a[..., None] * v)
     c_new = a + d[..., None] * u

@@ -40,12 +40,13 @@ def inv(q: np.ndarray) -> np.ndarray:
     return q * np.array([1.0, -1.0, -1.0, -1.0])
 
 
-_C1, _C2 = np.array([1, 2, 0]), np.array([2, 0, 1])
-
-
 def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Cross product over the last axis (np.cross's axis handling costs more than the product on small arrays)."""
-    return a[..., _C1] * b[..., _C2] - a[..., _C2] * b[..., _C1]
+    """Cross product over the last axis (np.cross's axis handling costs more than the product on small arrays).
+
+    The components are rotated by slicing a doubled copy: (a1, a2, a0) is ``aa[1:4]``, cheaper than fancy indexing.
+    """
+    aa, bb = np.concatenate((a, a), axis=-1), np.concatenate((b, b), axis=-1)
+    return aa[..., 1:4] * bb[..., 2:5] - aa[..., 2:5] * bb[..., 1:4]
 
 
 def rotate(q: np.ndarray, v: np.ndarray) -> np.ndarray:
@@ -141,7 +142,7 @@ def from_matrix(m: np.ndarray) -> np.ndarray:
     flat = m.reshape(-1, 9)
     cands = (flat @ _CANDS + _CANDS0).reshape(-1, 4, 4)
     q = cands[np.arange(len(flat)), np.argmax(flat @ _DIAG, axis=-1)]
-    q *= np.copysign(1.0 / np.maximum(np.sqrt(np.sum(q * q, axis=-1)), 1e-12), q[:, 0])[:, None]
+    q *= np.copysign(1.0 / np.maximum(np.sqrt(np.add.reduce(q * q, axis=-1)), 1e-12), q[:, 0])[:, None]
     return q.reshape(m.shape[:-2] + (4,))
 
 

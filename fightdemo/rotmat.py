@@ -22,9 +22,9 @@ def yaw_matrices(yaw: np.ndarray) -> np.ndarray:
 
 def axes_matrix(fwd: np.ndarray, up: np.ndarray) -> np.ndarray:
     """Rotations (..., 3, 3) taking +Z onto ``fwd`` and +Y onto ``up`` (made orthogonal to fwd first, Gram-Schmidt)."""
-    f = fwd / np.maximum(np.sqrt((fwd * fwd).sum(axis=-1, keepdims=True)), 1e-12)
-    u = up - f * (up * f).sum(axis=-1, keepdims=True)
-    u = u / np.maximum(np.sqrt((u * u).sum(axis=-1, keepdims=True)), 1e-12)
+    f = fwd / np.maximum(np.sqrt(_dot(fwd, fwd)), 1e-12)
+    u = up - f * _dot(up, f)
+    u = u / np.maximum(np.sqrt(_dot(u, u)), 1e-12)
     m = np.empty(f.shape + (3,))
     m[..., 0], m[..., 1], m[..., 2] = cross(u, f), u, f
     return m
@@ -36,22 +36,31 @@ def swing(a: np.ndarray, b: np.ndarray, weight: float | np.ndarray = 1.0) -> np.
     Identity where either is zero-length or they are parallel; opposite directions turn about an axis
     orthogonal to ``a``.
     """
-    a = a / np.maximum(np.sqrt((a * a).sum(axis=-1, keepdims=True)), 1e-12)
-    b = b / np.maximum(np.sqrt((b * b).sum(axis=-1, keepdims=True)), 1e-12)
+    a = a / np.maximum(np.sqrt(_dot(a, a)), 1e-12)
+    b = b / np.maximum(np.sqrt(_dot(b, b)), 1e-12)
     axis = cross(a, b)
-    s = np.sqrt((axis * axis).sum(axis=-1))
-    c = (a * b).sum(axis=-1)
+    s = np.sqrt(np.add.reduce(axis * axis, axis=-1))
+    c = np.add.reduce(a * b, axis=-1)
     opposite = (s < 1e-9) & (c < 0)
     if opposite.any():
         other = np.where(np.abs(a[..., :1]) < 0.9, np.array([1.0, 0.0, 0.0]), np.array([0.0, 1.0, 0.0]))
         alt = cross(a, other)
         axis = np.where(opposite[..., None], alt, axis)
         s = np.where(opposite, np.sqrt((alt * alt).sum(axis=-1)), s)
+        theta = np.arctan2(np.where(opposite, 0.0, s), c) * weight
+    else:
+        theta = np.arctan2(s, c) * weight
     k = axis / np.maximum(s, 1e-300)[..., None]
-    theta = np.arctan2(np.where(opposite, 0.0, s), c) * weight
     sin, one_cos = np.sin(theta)[..., None, None], (1.0 - np.cos(theta))[..., None, None]
-    kx, ky, kz = k[..., 0], k[..., 1], k[..., 2]
-    skew = np.zeros(k.shape[:-1] + (3, 3))
-    skew[..., 0, 1], skew[..., 0, 2], skew[..., 1, 2] = -kz, ky, -kx
-    skew[..., 1, 0], skew[..., 2, 0], skew[..., 2, 1] = kz, -ky, kx
-    return np.eye(3) + sin * skew + one_cos * (skew @ skew)
+    skew = k[..., _SKEW_INDEX] * _SKEW_SIGN  # [[0, -kz, ky], [kz, 0, -kx], [-ky, kx, 0]]
+    return _EYE3 + sin * skew + one_cos * (skew @ skew)
+
+
+_SKEW_INDEX = np.array([[0, 2, 1], [2, 0, 0], [1, 0, 0]])
+_SKEW_SIGN = np.array([[0.0, -1.0, 1.0], [1.0, 0.0, -1.0], [-1.0, 1.0, 0.0]])
+_EYE3 = np.eye(3)
+
+
+def _dot(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Dot products over the last axis, kept (..., 1) for broadcasting (a ufunc reduce: no ndarray.sum wrapper)."""
+    return np.add.reduce(a * b, axis=-1, keepdims=True)
