@@ -178,12 +178,12 @@ def hold_feet(old: FootLock, new: FootLock, m_feet: np.ndarray) -> tuple[FootLoc
     """
     onset = new.locked & ~old.locked
     held = np.where(onset[..., None, None], m_feet, old.rotation)
-    w = new.weight[..., None]
+    w = new.weight[..., None, None]
     lock = FootLock(new.target, new.weight, new.locked, new.contact, held)
     if ((new.weight == 0.0) | (new.weight == 1.0)).all():  # no hold fading in or out: held or free as they are
-        return lock, np.where((w > 0)[..., None], held, m_feet)
-    out = rotmat.axes_matrix(w * held[..., 2] + (1 - w) * m_feet[..., 2], w * held[..., 1] + (1 - w) * m_feet[..., 1])
-    return lock, np.where((w > 0)[..., None], out, m_feet)
+        return lock, np.where(w > 0, held, m_feet)
+    up_fwd = w * held[..., 1:] + (1 - w) * m_feet[..., 1:]  # the blended up and forward columns
+    return lock, np.where(w > 0, rotmat.axes_matrix(up_fwd[..., 1], up_fwd[..., 0]), m_feet)
 
 
 # ---------------------------------------------------------------------------------------------- state
@@ -312,7 +312,9 @@ def solve_legs(m: np.ndarray, pos: np.ndarray, targets: np.ndarray, lift: np.nda
     t = np.array(targets, dtype=float)
     t[..., 1] = np.maximum(t[..., 1], np.maximum(ANKLE_HEIGHT, TOE_HEIGHT - toe_rel[..., 1]) + lift)
     bones = legs[..., 1:3, :] - legs[..., 0:2, :]  # (..., side, upper/lower, 3): b - a, c - b
-    b_new, c_new = ik.two_bone(legs[..., 0, :], legs[..., 1, :], legs[..., 2, :], t, hint=m_legs[..., 1, :, 2])
+    lengths = np.sqrt(np.add.reduce(bones * bones, axis=-1))
+    b_new, c_new = ik.two_bone_lengths(legs[..., 0, :], legs[..., 2, :], lengths[..., 0], lengths[..., 1], t, bones[..., 0, :],
+                                       hint=m_legs[..., 1, :, 2])  # ik.two_bone without recomputing the bones
     legs[..., 1, :], legs[..., 2, :], legs[..., 3, :] = b_new, c_new, c_new + toe_rel
     m_legs[..., :2, :, :] = rotmat.swing(bones, legs[..., 1:3, :] - legs[..., 0:2, :]) @ m_legs[..., :2, :, :]
     return m, pos
@@ -335,18 +337,18 @@ def generator_input(state: CharacterState, future: Series) -> np.ndarray:
 
 def generator_inputs(states: Sequence[CharacterState], futures: Sequence[Series]) -> np.ndarray:
     """The generator's input rows (B, input size) of several characters at once (:func:`generator_input`)."""
-    hs, s = [st.history for st in states], PAST_SAMPLES
+    hs, s = [st.history for st in states], _PAST
     past_root, past_keys = history_in_root_space(
         _stack([h.root_pos[s] for h in hs]), _stack([h.root_yaw[s] for h in hs]), _stack([h.root_vel[s] for h in hs]),
         _stack([h.length[s] for h in hs]), _stack([h.keys[s] for h in hs]), _stack([st.root_pos for st in states]),
         np.array([st.root_yaw for st in states]), np.array([h.length[-1] for h in hs]))
-    root = np.concatenate([past_root, _stack([f.root for f in futures])], axis=1)
+    b = len(states)
     keys = np.concatenate([past_keys, _stack([f.keys for f in futures])], axis=1)
-    x = GENERATOR_INPUT.empty((len(states),))
-    GENERATOR_INPUT.set(x, "control_root", root)
-    GENERATOR_INPUT.set(x, "control_keys", keys)
-    GENERATOR_INPUT.set(x, "pose", _stack([st.pose for st in states]))
-    GENERATOR_INPUT.set(x, "gating", gating(keys))
+    x = GENERATOR_INPUT.empty((b,))
+    x[:, _INPUT_SLICES["control_root"]] = np.concatenate([past_root, _stack([f.root for f in futures])], axis=1).reshape(b, -1)
+    x[:, _INPUT_SLICES["control_keys"]] = keys.reshape(b, -1)
+    x[:, _INPUT_SLICES["pose"]] = _stack([st.pose for st in states]).reshape(b, -1)
+    x[:, _INPUT_SLICES["gating"]] = gating(keys).reshape(b, -1)
     return x
 
 

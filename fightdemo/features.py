@@ -188,7 +188,8 @@ def pose(f: Frames, at: np.ndarray) -> np.ndarray:
 
 def gating(keys: np.ndarray) -> np.ndarray:
     """Velocity magnitudes (N, 7, 11) of the key joints over the future samples of a control series."""
-    return np.linalg.norm(keys[..., PRESENT:PRESENT + FUTURE_SAMPLES, :, VEL], axis=-1)
+    v = keys[..., PRESENT:PRESENT + FUTURE_SAMPLES, :, VEL]
+    return np.sqrt(np.add.reduce(v * v, axis=-1))  # np.linalg.norm's arithmetic, without its wrapper
 
 
 def root_update(f: Frames, at: np.ndarray) -> np.ndarray:

@@ -89,15 +89,19 @@ def two_bone(a: np.ndarray, b: np.ndarray, c: np.ndarray, target: np.ndarray, po
     towards them (or fold it when too close). The bend plane contains the pole direction (default: the
     middle joint's current offset b - a); where that is parallel to the target line, ``hint`` is used.
     """
-    l1 = _norm(b - a)
-    l2 = _norm(c - b)
+    ab = b - a
+    return two_bone_lengths(a, c, _norm(ab), _norm(c - b), target, ab if pole is None else pole, hint)
+
+
+def two_bone_lengths(a: np.ndarray, c: np.ndarray, l1: np.ndarray, l2: np.ndarray, target: np.ndarray, pole: np.ndarray,
+                     hint: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`two_bone` of the chain a-b-c given its bone lengths |b-a|, |c-b| and the pole (for a caller that has them)."""
     u = target - a
     d0 = _norm(u)
     u = u / np.maximum(d0, 1e-12)[..., None]
     if (d0 < 1e-9).any():
         u = np.where((d0 < 1e-9)[..., None], _unit(c - a)[0], u)
     d = np.minimum(np.maximum(d0, np.abs(l1 - l2)), l1 + l2)  # np.clip, without its wrapper
-    pole = b - a if pole is None else pole
 
     def perp(v):
         return _unit(v - u * np.add.reduce(v * u, axis=-1, keepdims=True))
