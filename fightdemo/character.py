@@ -54,7 +54,8 @@ _PAST = slice(1, PRESENT * WINDOW_STEP + 1, WINDOW_STEP)  # PAST_SAMPLES as a sl
 LEGS = slice(int(UPPER[0]), int(TOES[-1]) + 1)
 assert np.array_equal(np.stack([UPPER, LOWER, FOOT, TOES], axis=1).ravel(), np.arange(LEGS.start, LEGS.stop))
 _FEET = slice(int(FOOT[0]), int(FOOT[-1]) + 1, int(FOOT[1] - FOOT[0]))  # FOOT as a slice: views, not copies
-_FOOT_CONTACT_COLUMNS = np.arange(GENERATOR_OUTPUT.size)[_CONTACTS][FOOT_CONTACTS]
+assert np.array_equal(FOOT_CONTACTS, np.arange(FOOT_CONTACTS[0], FOOT_CONTACTS[-1] + 1))
+_FOOT_CONTACT_COLUMNS = slice(_CONTACTS.start + int(FOOT_CONTACTS[0]), _CONTACTS.start + int(FOOT_CONTACTS[-1]) + 1)
 _SWUNG_OFFSETS, _TOE_OFFSETS = OFFSETS[SWUNG_CHILD], OFFSETS[TOES]
 _BONE_PARENTS, _BONE_OFFSETS = PARENTS_ARR[1:], OFFSETS[1:]
 _INPUT_SLICES = {n: GENERATOR_INPUT.part(n).slice for n in ("control_root", "control_keys", "pose", "gating")}
@@ -262,7 +263,9 @@ def update_many(states: Sequence[CharacterState], y: np.ndarray, dt: float = 1.0
         bone = np.einsum("...jab,jb->...ja", ms, _SWUNG_OFFSETS)
         m[:, SWUNG] = rotmat.swing(bone, wpos[:, SWUNG_CHILD] - wpos[:, SWUNG], swing) @ ms
     pos = fk_matrices(m, wpos[:, 0])
-    old = FootLock(*(_stack([getattr(s.feet, f) for s in states]) for f in ("target", "weight", "locked", "contact", "rotation")))
+    held = [s.feet for s in states]
+    old = FootLock(_stack([f.target for f in held]), _stack([f.weight for f in held]), _stack([f.locked for f in held]),
+                   _stack([f.contact for f in held]), _stack([f.rotation for f in held]))
     locks, targets = foot_targets(old, pos[:, _FEET], contact, enabled=foot_lock, drift=drift,
                                   release_step=dt * FPS / max(release_frames, 1e-9))
     locks, m[:, _FEET] = hold_feet(old, locks, m[:, _FEET])
