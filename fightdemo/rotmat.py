@@ -41,8 +41,9 @@ def swing(a: np.ndarray, b: np.ndarray, weight: float | np.ndarray = 1.0) -> np.
     axis = cross(a, b)
     s = np.sqrt(np.add.reduce(axis * axis, axis=-1))
     c = np.add.reduce(a * b, axis=-1)
-    opposite = (s < 1e-9) & (c < 0)
-    if opposite.any():
+    parallel = s < 1e-9
+    opposite = parallel & (c < 0) if parallel.any() else None
+    if opposite is not None and opposite.any():
         other = np.where(np.abs(a[..., :1]) < 0.9, np.array([1.0, 0.0, 0.0]), np.array([0.0, 1.0, 0.0]))
         alt = cross(a, other)
         axis = np.where(opposite[..., None], alt, axis)
