@@ -130,8 +130,9 @@ def step(fighters: list[Fighter], commands: list[Command], models: Models, targe
         out, hits, pen = _contacts(fighters, out, models)
         events += hits
     t5 = time.perf_counter()
-    times = dict(zip(STAGES, np.diff([tl, t0, t1, t2, t3, t4, t5]) * 1e3, strict=True))
-    return out, StepInfo({k: float(v) for k, v in times.items()}, [dict(f.blend.weights) for f in out], gating, events, pen, modules, futures)
+    marks = (tl, t0, t1, t2, t3, t4, t5)
+    times = {s: (b - a) * 1e3 for s, a, b in zip(STAGES, marks, marks[1:], strict=False)}
+    return out, StepInfo(times, [dict(f.blend.weights) for f in out], gating, events, pen, modules, futures)
 
 
 def frame_metrics(frame: int, fighters: list[Fighter], info: StepInfo) -> dict:
