@@ -30,6 +30,7 @@ class ClipDB:
     start_poses: np.ndarray  # (clips, 21, 12) each clip's first full pose in its root space, to start a fighter from
     _frames: dict[int, Frames] = field(default_factory=dict, repr=False)  # float64 views of clips already played
     _futures: dict[int, tuple[np.ndarray, np.ndarray]] = field(default_factory=dict, repr=False)  # every frame's future series
+    memo: dict = field(default_factory=dict, repr=False)  # values derived from the (immutable) clips by their users, e.g. strike peaks
 
     def find(self, label: str | None = None, name: str | None = None) -> list[int]:
         """Indices of clips with this label and/or whose name contains ``name`` (case-insensitive)."""

@@ -13,6 +13,8 @@ Two pieces, both applied to control series in the fighter's root space:
 
 from __future__ import annotations
 
+import functools
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -36,6 +38,14 @@ _K = {n: i for i, n in enumerate(KEY_JOINTS)}
 LIMB_CHAIN = {"Hand_L": ("Hand_L", "LowerArm_L"), "Hand_R": ("Hand_R", "LowerArm_R"),
               "Foot_L": ("Foot_L", "LowerLeg_L"), "Foot_R": ("Foot_R", "LowerLeg_R")}
 TARGETS = ("Head", "Chest", "Hips")  # opponent joints a strike may aim at (the one nearest the clip's peak height)
+_TARGET_JOINTS = np.array([CANONICAL.index(n) for n in TARGETS])
+_TURN_LIMIT = TURN_RATE * SAMPLE_TIMES  # the default rate's largest turn at each sample
+_KEY_X, _KEY_Z = slice(0, 12, 3), slice(2, 12, 3)  # x and z of a key sample's position, forward, up and velocity
+assert (POS, FWD, UP, VEL) == (slice(0, 3), slice(3, 6), slice(6, 9), slice(9, 12))  # the four vectors _KEY_X/_KEY_Z step over
+_ROOT_X, _ROOT_Z = slice(0, 6, 2), slice(1, 6, 2)  # x and z of a root sample's position, direction and velocity
+# the key joints a redirect shifts, and by what share of the limb's shift: the limb, its forearm/shin by half, the body
+_FOLLOW = {limb: (np.array([_K[hand], _K[fore]] + [_K[j] for j in BODY_FOLLOW]), np.array([1.0, 0.5, *BODY_FOLLOW.values()]))
+           for limb, (hand, fore) in LIMB_CHAIN.items()}
 
 
 def wrap(a: float | np.ndarray) -> float | np.ndarray:
@@ -52,36 +62,47 @@ def _rotate_y(v: np.ndarray, angle: np.ndarray) -> np.ndarray:
 
 
 def rotate_samples(series: Series, angle: np.ndarray, keys_only: bool = False) -> Series:
-    """Each future sample j rotated about the current root's vertical axis by ``angle[j]`` (7,)."""
+    """Each future sample j rotated about the current root's vertical axis by ``angle[j]`` (7,).
+
+    One strided product rotates the x, z of all four vectors (position, forward, up, velocity) of every key joint,
+    one more the root's position, direction and velocity."""
     a = np.asarray(angle, dtype=float)
+    c, s = np.cos(a), np.sin(a)
     keys = series.keys.copy()
-    ak = a[:, None]
-    for sl in (POS, FWD, UP, VEL):
-        keys[..., sl] = _rotate_y(keys[..., sl], ak)
+    x, z = series.keys[..., _KEY_X], series.keys[..., _KEY_Z]
+    ck, sk = c[:, None, None], s[:, None, None]
+    keys[..., _KEY_X], keys[..., _KEY_Z] = ck * x + sk * z, -sk * x + ck * z
     root = series.root.copy()
     if not keys_only:
-        c, s = np.cos(a), np.sin(a)
-        for i in (0, 2, 4):  # (px, pz), (dx, dz), (vx, vz)
-            x, z = root[:, i].copy(), root[:, i + 1].copy()
-            root[:, i], root[:, i + 1] = c * x + s * z, -s * x + c * z
+        x, z = series.root[:, _ROOT_X], series.root[:, _ROOT_Z]
+        cr, sr = c[:, None], s[:, None]
+        root[:, _ROOT_X], root[:, _ROOT_Z] = cr * x + sr * z, -sr * x + cr * z
         root[:, 7] += a
     return Series(root, keys)
 
 
 def bearing(root_pos: np.ndarray, root_yaw: float, point: np.ndarray) -> float:
     """Yaw (rad) to turn by so the root faces ``point`` (world), wrapped to [-pi, pi)."""
-    d = point - root_pos
-    return float(wrap(np.arctan2(d[0], d[2]) - root_yaw))
+    dx, _, dz = (point - root_pos).tolist()
+    return (float(np.arctan2(dx, dz)) - root_yaw + math.pi) % (2 * math.pi) - math.pi
 
 
 def turn_angles(error: float, rate: float = TURN_RATE) -> np.ndarray:
     """Per-sample yaw (7,) that turns by ``error`` at most at ``rate`` rad/s."""
-    return np.sign(error) * np.minimum(abs(error), rate * SAMPLE_TIMES)
+    return np.sign(error) * np.minimum(abs(error), _TURN_LIMIT if rate == TURN_RATE else rate * SAMPLE_TIMES)
 
 
 def to_local(root_pos: np.ndarray, root_yaw: float, p: np.ndarray) -> np.ndarray:
     """World points (..., 3) in the root space (root_pos, root_yaw)."""
-    return quat.rotate(quat.inv(quat.from_yaw(np.asarray(root_yaw, dtype=float))), p - root_pos)
+    v = p - root_pos
+    if v.shape != (3,):
+        return quat.rotate(quat.inv(quat.from_yaw(np.asarray(root_yaw, dtype=float))), v)
+    # one point: the same quaternion arithmetic as quat.rotate(quat.inv(quat.from_yaw(yaw)), v), on Python floats
+    vx, vy, vz = v.tolist()
+    sn = math.sin(root_yaw / 2)
+    w, ux, uy, uz = math.cos(root_yaw / 2), -(0.0 * sn), -sn, -(0.0 * sn)
+    tx, ty, tz = 2.0 * (uy * vz - uz * vy), 2.0 * (uz * vx - ux * vz), 2.0 * (ux * vy - uy * vx)
+    return np.array([vx + w * tx + (uy * tz - uz * ty), vy + w * ty + (uz * tx - ux * tz), vz + w * tz + (ux * ty - uy * tx)])
 
 
 @dataclass(frozen=True)
@@ -96,24 +117,46 @@ class Aim:
     shift: np.ndarray  # (3,) limb translation after the swing, clamped to MAX_REACH
 
 
+def _peaks_at(db: ClipDB, strike: Strike, limb: str, frames: np.ndarray) -> np.ndarray:
+    """The limb's position at the strike's peak in the root space of each of the strike's ``frames`` (N,) -> (N, 3)."""
+    f = db.frames_of(strike.clip)
+    now = np.minimum(strike.start + frames, f.frames - 1)
+    return quat.rotate(quat.inv(f.root.rot[now]), f.pos[strike.peak, _K[limb]] - f.root.pos[now])
+
+
+def _peak(db: ClipDB, attack: Attack, limb: str) -> tuple[np.ndarray, list[float], float]:
+    """:func:`peak_in_root_space` (read-only), its coordinates and its heading (rad about +Y from +Z). Computed for all
+    the strike's frames at once when it first plays, and kept (the clips do not change)."""
+    s = attack.strike
+    key = ("peaks", s.clip, s.start, s.peak, s.end, limb)
+    if key not in db.memo:
+        p = _peaks_at(db, s, limb, np.arange(max(s.end - s.start, 0) + 1))
+        p.flags.writeable = False
+        db.memo[key] = (p, p.tolist(), np.arctan2(p[:, 0], p[:, 2]).tolist())
+    p, coords, heading = db.memo[key]
+    if 0 <= attack.frame < len(p):
+        return p[attack.frame], coords[attack.frame], heading[attack.frame]
+    q = _peaks_at(db, s, limb, np.array([attack.frame]))[0]  # past the strike's end (it plays on while blending out)
+    return q, q.tolist(), float(np.arctan2(q[0], q[2]))
+
+
 def peak_in_root_space(db: ClipDB, attack: Attack, limb: str) -> np.ndarray:
-    """The striking limb's position at the strike's peak, in the root space of the strike's current frame."""
-    f = db.frames_of(attack.strike.clip)
-    now = min(attack.strike.start + attack.frame, f.frames - 1)
-    j = _K[limb]
-    inv = quat.inv(f.root.rot[now])
-    return quat.rotate(inv, f.pos[attack.strike.peak, j] - f.root.pos[now])
+    """The striking limb's position (read-only) at the strike's peak, in the root space of the strike's current frame."""
+    return _peak(db, attack, limb)[0]
 
 
 def striking_limb(db: ClipDB, attack: Attack) -> str:
     """The strike's limb; for a whole-body signature move, the hand or foot that reaches furthest at its peak."""
     if attack.strike.limb != "all":
         return attack.strike.limb
-    f = db.frames_of(attack.strike.clip)
-    p = attack.strike.peak
-    cand = list(LIMB_CHAIN)
-    reach = [np.linalg.norm((f.pos[p, _K[c]] - f.root.pos[p])[[0, 2]]) for c in cand]
-    return cand[int(np.argmax(reach))]
+    key = ("limb", attack.strike.clip, attack.strike.peak)
+    if key not in db.memo:
+        f = db.frames_of(attack.strike.clip)
+        p = attack.strike.peak
+        cand = list(LIMB_CHAIN)
+        reach = [np.linalg.norm((f.pos[p, _K[c]] - f.root.pos[p])[[0, 2]]) for c in cand]
+        db.memo[key] = cand[int(np.argmax(reach))]
+    return db.memo[key]
 
 
 def strikes_at_an_opponent(db: ClipDB, strikes: list[Strike]) -> list[Strike]:
@@ -135,45 +178,54 @@ def strikes_at_an_opponent(db: ClipDB, strikes: list[Strike]) -> list[Strike]:
 
 def aim(db: ClipDB, attack: Attack, limb: str, target_local: np.ndarray) -> Aim:
     """Swing and shift that bring the clip's peak onto ``target_local`` (root space), each bounded."""
-    peak = peak_in_root_space(db, attack, limb)
-    flat = np.array([target_local[0], 0.0, target_local[2]])
-    target_local = target_local + flat / max(float(np.linalg.norm(flat)), 1e-6) * OVERSHOOT
-    swing = float(np.clip(wrap(np.arctan2(target_local[0], target_local[2]) - np.arctan2(peak[0], peak[2])), -MAX_SWING, MAX_SWING))
-    shift = target_local - _rotate_y(peak, np.array(swing))
-    n = float(np.linalg.norm(shift))
+    peak, (px, py, pz), peak_heading = _peak(db, attack, limb)
+    # on Python floats; norms as np.linalg.norm takes them (sqrt of the dot product), so the result is the same
+    tx, ty, tz = (float(v) for v in target_local)
+    flat = np.array([tx, 0.0, tz])
+    n = max(math.sqrt(flat.dot(flat)), 1e-6)
+    tx, tz = tx + tx / n * OVERSHOOT, tz + tz / n * OVERSHOOT  # aimed past the target, horizontally
+    swing = (float(np.arctan2(tx, tz)) - peak_heading + math.pi) % (2 * math.pi) - math.pi
+    swing = min(max(swing, -MAX_SWING), MAX_SWING)
+    c, s = math.cos(swing), math.sin(swing)
+    shift = np.array([tx - (c * px + s * pz), ty - py, tz - (-s * px + c * pz)])  # target minus the swung peak
+    n = math.sqrt(shift.dot(shift))
     if n > MAX_REACH:
         shift = shift * (MAX_REACH / n)
     to_peak = attack.strike.peak - (attack.strike.start + attack.frame)
-    return Aim(limb, peak, np.asarray(target_local, dtype=float), int(to_peak), swing, shift)
+    return Aim(limb, peak, np.array([tx, ty, tz]), int(to_peak), swing, shift)
 
 
 def strike_weights(attack: Attack) -> np.ndarray:
     """Blend weight (7,) of the redirect at each future sample: smooth 0 -> 1 over the wind-up, 1 for :data:`HOLD` frames,
-    1 -> 0 over the rest of the recovery."""
+    1 -> 0 over the rest of the recovery. Read-only (shared)."""
     s = attack.strike
-    frames = s.start + attack.frame + 1 + SAMPLE_FRAMES
-    up = np.clip((frames - s.start) / max(s.peak - s.start, 1), 0.0, 1.0)
-    hold = s.peak + HOLD
-    down = np.clip((s.end - frames) / max(s.end - hold, 1), 0.0, 1.0)
-    w = np.where(frames <= s.peak, up, np.where(frames <= hold, 1.0, down))
-    return w * w * (3 - 2 * w)
+    return _strike_weights(s.start, s.peak, s.end, s.start + attack.frame)
+
+
+@functools.cache
+def _strike_weights(start: int, peak: int, end: int, now: int) -> np.ndarray:
+    """:func:`strike_weights` of a strike's timing at frame ``now``, once per strike frame."""
+    frames = now + 1 + SAMPLE_FRAMES
+    up = np.clip((frames - start) / max(peak - start, 1), 0.0, 1.0)
+    hold = peak + HOLD
+    down = np.clip((end - frames) / max(end - hold, 1), 0.0, 1.0)
+    w = np.where(frames <= peak, up, np.where(frames <= hold, 1.0, down))
+    w = w * w * (3 - 2 * w)
+    w.flags.writeable = False
+    return w
 
 
 def redirect_attack(series: Series, attack: Attack, a: Aim) -> Series:
     """The strike's series swung by ``a.swing`` and its limb shifted by ``a.shift``, both weighted over the strike."""
     w = strike_weights(attack)
     out = rotate_samples(series, w * a.swing, keys_only=True)
-    hand, fore = LIMB_CHAIN[a.limb]
-    out.keys[:, _K[hand], POS] += w[:, None] * a.shift
-    out.keys[:, _K[fore], POS] += 0.5 * w[:, None] * a.shift
-    for joint, share in BODY_FOLLOW.items():
-        out.keys[:, _K[joint], POS] += share * w[:, None] * a.shift
+    joints, share = _FOLLOW[a.limb]  # limb, forearm/shin and body joints, each by its share of the shift
+    out.keys[:, joints, POS] += (w[:, None] * share)[..., None] * a.shift
     return out
 
 
 def target_point(opponent_positions: np.ndarray, opponent_velocity: np.ndarray, frames_ahead: int, peak_height: float) -> np.ndarray:
     """World target: the opponent's head, chest or hips (the one nearest the strike's peak height), led by its velocity."""
-    joints = np.array([CANONICAL.index(n) for n in TARGETS])
-    heights = opponent_positions[joints, 1]
-    p = opponent_positions[joints[int(np.argmin(np.abs(heights - peak_height)))]]
+    heights = opponent_positions[_TARGET_JOINTS, 1]
+    p = opponent_positions[_TARGET_JOINTS[int(np.argmin(np.abs(heights - peak_height)))]]
     return p + opponent_velocity * max(frames_ahead, 0) / FPS
