@@ -39,6 +39,21 @@ def test_segment_distances_match_brute_force():
     assert d[1, 1] == pytest.approx(0.3)
 
 
+def test_apart_only_when_no_capsule_pair_touches():
+    rng = np.random.default_rng(3)
+    said_apart = 0
+    for _ in range(300):
+        a, b = rng.normal(scale=0.4, size=(16, 2, 3)), rng.normal(scale=0.4, size=(16, 2, 3)) + rng.normal(scale=1.0, size=3)
+        rows = colliders.STRIKING_INDEX["Hand_R"]
+        if colliders.apart(a, b, rows):
+            said_apart += 1
+            assert colliders.penetration(a, b, rows).max() < 0.0
+    assert 0 < said_apart < 300
+    c = initial_state()
+    caps = colliders.capsules(c.rotations, c.positions)
+    assert not colliders.apart(caps, caps)
+
+
 def test_sixteen_capsules_on_the_rest_pose():
     c = initial_state()
     caps = colliders.capsules(c.rotations, c.positions)

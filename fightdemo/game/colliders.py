@@ -41,6 +41,8 @@ _A = np.array([_J(c[1]) for c in CAPSULES])
 _B_JOINT = np.array([_J(c[2].rstrip(">")) for c in CAPSULES])
 _B_END = np.array([c[2].endswith(">") for c in CAPSULES])
 _END = np.array([END_OFFSETS[c[2].rstrip(">")] if c[2].endswith(">") else np.zeros(3) for c in CAPSULES])
+_ENDS = np.flatnonzero(_B_END)  # the capsules that end at an end site (head top, hands, toes)
+_ENDS_JOINT, _ENDS_OFFSET = _B_JOINT[_ENDS], _END[_ENDS]
 # the capsules a strike connects with: forearm + hand for a punch, shin + foot for a kick
 STRIKING = {"Hand_L": ("forearm_l", "hand_l"), "Hand_R": ("forearm_r", "hand_r"),
             "Foot_L": ("shin_l", "foot_l"), "Foot_R": ("shin_r", "foot_r")}
@@ -50,11 +52,15 @@ STRIKING_INDEX = {k: np.array([NAMES.index(n) for n in v]) for k, v in STRIKING.
 
 def capsules(rotations: np.ndarray, positions: np.ndarray) -> np.ndarray:
     """Segment end points (16, 2, 3) of a pose's capsules from global rotations (21, 4) and positions (21, 3)."""
-    a = positions[_A]
-    b = positions[_B_JOINT] + np.where(_B_END[:, None], quat.rotate(rotations[_B_JOINT], _END), 0.0)
-    out = np.empty((len(a), 2, 3))
-    out[:, 0], out[:, 1] = a, b
+    out = np.empty((len(CAPSULES), 2, 3))
+    out[:, 0], out[:, 1] = positions[_A], positions[_B_JOINT]
+    out[_ENDS, 1] += quat.rotate(rotations[_ENDS_JOINT], _ENDS_OFFSET)  # end sites: the joint's offset, rotated
     return out
+
+
+def _clip01(x: np.ndarray) -> np.ndarray:
+    """``np.clip(x, 0, 1)`` without its wrapper's overhead (the same values; a zero may keep its sign)."""
+    return np.minimum(np.maximum(x, 0.0), 1.0)
 
 
 def segment_distances(s: np.ndarray, t: np.ndarray) -> np.ndarray:
@@ -65,33 +71,41 @@ def segment_distances(s: np.ndarray, t: np.ndarray) -> np.ndarray:
     p1, q1 = s[:, None, 0], s[:, None, 1]
     p2, q2 = t[None, :, 0], t[None, :, 1]
     d1, d2, r = q1 - p1, q2 - p2, p1 - p2
-    a = np.sum(d1 * d1, -1)
-    e = np.sum(d2 * d2, -1)
-    f = np.sum(d2 * r, -1)
-    c = np.sum(d1 * r, -1)
-    b = np.sum(d1 * d2, -1)
+    a = (d1 * d1).sum(-1)
+    e = (d2 * d2).sum(-1)
+    f = (d2 * r).sum(-1)
+    c = (d1 * r).sum(-1)
+    b = (d1 * d2).sum(-1)
     eps = 1e-12
     sa, se = np.maximum(a, eps), np.maximum(e, eps)
     denom = a * e - b * b
-    sn = np.where(denom > eps, np.clip((b * f - c * e) / np.maximum(denom, eps), 0.0, 1.0), 0.0)
+    sn = np.where(denom > eps, _clip01((b * f - c * e) / np.maximum(denom, eps)), 0.0)
     tn = (b * sn + f) / se
     # t outside [0, 1]: clamp it and recompute s for the clamped t
-    sn = np.where(tn < 0.0, np.clip(-c / sa, 0.0, 1.0), np.where(tn > 1.0, np.clip((b - c) / sa, 0.0, 1.0), sn))
-    tn = np.clip(tn, 0.0, 1.0)
-    # degenerate segments (points)
+    sn = np.where(tn < 0.0, _clip01(-c / sa), np.where(tn > 1.0, _clip01((b - c) / sa), sn))
+    tn = _clip01(tn)
     point_t, point_s = e <= eps, a <= eps
-    sn = np.where(point_t, np.clip(-c / sa, 0.0, 1.0), sn)
-    tn = np.where(point_t, 0.0, tn)
-    tn = np.where(point_s, np.clip(f / se, 0.0, 1.0), tn)
-    sn = np.where(point_s, 0.0, sn)
-    c1 = p1 + sn[..., None] * d1
-    c2 = p2 + tn[..., None] * d2
-    d = c1 - c2
-    return np.sqrt((d * d).sum(axis=-1))
+    if point_t.any() or point_s.any():  # degenerate segments (points)
+        sn = np.where(point_t, _clip01(-c / sa), sn)
+        tn = np.where(point_t, 0.0, tn)
+        tn = np.where(point_s, _clip01(f / se), tn)
+        sn = np.where(point_s, 0.0, sn)
+    d = (p1 + sn[..., None] * d1) - (p2 + tn[..., None] * d2)
+    return np.sqrt((d * d).sum(-1))
 
 
 def penetration(a: np.ndarray, b: np.ndarray, rows: np.ndarray | None = None, cols: np.ndarray | None = None) -> np.ndarray:
     """Penetration depth (N, M) in metres (negative: the gap) between capsules of two fighters (16, 2, 3) each."""
-    rows = np.arange(len(a)) if rows is None else rows
-    cols = np.arange(len(b)) if cols is None else cols
-    return RADII[rows, None] + RADII[None, cols] - segment_distances(a[rows], b[cols])
+    ra, a = (RADII[:len(a)], a) if rows is None else (RADII[rows], a[rows])
+    rb, b = (RADII[:len(b)], b) if cols is None else (RADII[cols], b[cols])
+    return ra[:, None] + rb[None, :] - segment_distances(a, b)
+
+
+def apart(a: np.ndarray, b: np.ndarray, rows: np.ndarray | None = None, cols: np.ndarray | None = None, margin: float = 1e-6) -> bool:
+    """Whether capsules ``a[rows]`` and ``b[cols]`` are certainly apart (every :func:`penetration` below 0): their
+    bounding boxes, each grown by its largest radius, are more than ``margin`` apart along some axis. A cheap test
+    before the exact one."""
+    ra, a = (RADII[:len(a)], a) if rows is None else (RADII[rows], a[rows])
+    rb, b = (RADII[:len(b)], b) if cols is None else (RADII[cols], b[cols])
+    grow = ra.max() + rb.max() + margin
+    return bool(((a.min(axis=(0, 1)) - b.max(axis=(0, 1)) > grow) | (b.min(axis=(0, 1)) - a.max(axis=(0, 1)) > grow)).any())

@@ -50,15 +50,24 @@ def shift_character(c: CharacterState, delta: np.ndarray) -> CharacterState:
                    feet=replace(c.feet, target=c.feet.target + d))
 
 
+_TORSO_RADII = colliders.RADII[colliders.TORSO, None] + colliders.RADII[None, colliders.TORSO]  # (3, 3) sums of the pairs' radii
+
+
+def _torso_overlap(ta: np.ndarray, tb: np.ndarray) -> float:
+    """:func:`torso_penetration` of the torso capsules alone (3, 2, 3) each."""
+    return float((_TORSO_RADII - colliders.segment_distances(ta, tb)).max())
+
+
 def torso_penetration(a: np.ndarray, b: np.ndarray) -> float:
     """Deepest overlap (m, negative: the gap) between two fighters' torso capsules (16, 2, 3) each."""
-    return float(colliders.penetration(a, b, colliders.TORSO, colliders.TORSO).max())
+    return _torso_overlap(a[colliders.TORSO], b[colliders.TORSO])
 
 
 def push_apart(fa: Fighter, fb: Fighter, caps_a: np.ndarray, caps_b: np.ndarray
                ) -> tuple[Fighter, Fighter, float, float, np.ndarray]:
     """Resolve torso overlap; returns both fighters, the overlap before and after (m), and fighter b's shift (a moved by minus it)."""
-    before = torso_penetration(caps_a, caps_b)
+    ta, tb = caps_a[colliders.TORSO], caps_b[colliders.TORSO]
+    before = _torso_overlap(ta, tb)
     if before <= 0.0:
         return fa, fb, before, before, np.zeros(3)
     d = fb.character.root_pos - fa.character.root_pos
@@ -68,7 +77,7 @@ def push_apart(fa: Fighter, fb: Fighter, caps_a: np.ndarray, caps_b: np.ndarray
     total, after = 0.0, before
     for i in range(PUSH_ITERATIONS):  # the deepest pair need not lie along the roots' line: push until clear
         total += (after + PUSH_MARGIN) / (2 if i == 0 else 1)
-        after = torso_penetration(caps_a - u * total, caps_b + u * total)
+        after = _torso_overlap(ta - u * total, tb + u * total)
         if after <= 0.0:
             break
     fa = replace(fa, character=shift_character(fa.character, -u * total))
@@ -99,6 +108,8 @@ def strike_contacts(k: int, attacker: Fighter, defender: Fighter, caps_a: np.nda
             continue
         limb = a.strike.limb if a.strike.limb != "all" else "all"
         rows = colliders.STRIKING_INDEX[limb]
+        if colliders.apart(caps_a, caps_d, rows):  # the same answer as the exact test below, cheaper
+            continue
         pen = colliders.penetration(caps_a, caps_d, rows)
         if pen.max() <= 0.0:
             continue

@@ -199,20 +199,25 @@ def strike_weights(attack: Attack) -> np.ndarray:
     """Blend weight (7,) of the redirect at each future sample: smooth 0 -> 1 over the wind-up, 1 for :data:`HOLD` frames,
     1 -> 0 over the rest of the recovery. Read-only (shared)."""
     s = attack.strike
-    return _strike_weights(s.start, s.peak, s.end, s.start + attack.frame)
+    table = _strike_weights(s.start, s.peak, s.end)
+    return table[attack.frame] if 0 <= attack.frame < len(table) else _weights(s.start, s.peak, s.end, s.start + attack.frame)
 
 
 @functools.cache
-def _strike_weights(start: int, peak: int, end: int, now: int) -> np.ndarray:
-    """:func:`strike_weights` of a strike's timing at frame ``now``, once per strike frame."""
+def _strike_weights(start: int, peak: int, end: int) -> np.ndarray:
+    """:func:`strike_weights` at every frame of a strike with this timing (frames, 7), computed once."""
+    w = _weights(start, peak, end, np.arange(start, max(end, start) + 1)[:, None])
+    w.flags.writeable = False
+    return w
+
+
+def _weights(start: int, peak: int, end: int, now: int | np.ndarray) -> np.ndarray:
     frames = now + 1 + SAMPLE_FRAMES
     up = np.clip((frames - start) / max(peak - start, 1), 0.0, 1.0)
     hold = peak + HOLD
     down = np.clip((end - frames) / max(end - hold, 1), 0.0, 1.0)
     w = np.where(frames <= peak, up, np.where(frames <= hold, 1.0, down))
-    w = w * w * (3 - 2 * w)
-    w.flags.writeable = False
-    return w
+    return w * w * (3 - 2 * w)
 
 
 def redirect_attack(series: Series, attack: Attack, a: Aim) -> Series:
