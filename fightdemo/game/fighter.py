@@ -175,7 +175,7 @@ def plan(f: Fighter, cmd: Command, models: Models, camera_yaw: float = 0.0, oppo
             else:
                 goal = targeting.target_point(opponent.positions, opponent.velocity, lead, peak[1])
                 if e is not None:
-                    engaged[name] = replace(e, target=goal)
+                    engaged[name] = evolve(e, target=goal)
             s = targeting.redirect_attack(s, a, targeting.aim(db, a, limb, targeting.to_local(c.root_pos, c.root_yaw, goal)))
         series[name] = s
     if edges.avoid and avoid is None and not stunned and models.avoidance is not None:

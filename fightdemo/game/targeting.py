@@ -43,9 +43,12 @@ _TURN_LIMIT = TURN_RATE * SAMPLE_TIMES  # the default rate's largest turn at eac
 _KEY_X, _KEY_Z = slice(0, 12, 3), slice(2, 12, 3)  # x and z of a key sample's position, forward, up and velocity
 assert (POS, FWD, UP, VEL) == (slice(0, 3), slice(3, 6), slice(6, 9), slice(9, 12))  # the four vectors _KEY_X/_KEY_Z step over
 _ROOT_X, _ROOT_Z = slice(0, 6, 2), slice(1, 6, 2)  # x and z of a root sample's position, direction and velocity
-# the key joints a redirect shifts, and by what share of the limb's shift: the limb, its forearm/shin by half, the body
-_FOLLOW = {limb: (np.array([_K[hand], _K[fore]] + [_K[j] for j in BODY_FOLLOW]), np.array([1.0, 0.5, *BODY_FOLLOW.values()]))
-           for limb, (hand, fore) in LIMB_CHAIN.items()}
+# The key joints a redirect shifts, and by what share of the limb's shift: the limb, its forearm/shin by half, the body.
+# As columns of a sample's flat keys (11 * 12,): each joint's x, y, z position; with each column's share and axis.
+_FOLLOW_SHARES = (1.0, 0.5, *BODY_FOLLOW.values())
+_FOLLOW = {limb: np.array([12 * _K[j] + k for j in (hand, fore, *BODY_FOLLOW) for k in range(3)]) for limb, (hand, fore) in LIMB_CHAIN.items()}
+_FOLLOW_SHARE = np.repeat(_FOLLOW_SHARES, 3)
+_FOLLOW_AXIS = np.tile(np.arange(3), len(_FOLLOW_SHARES))
 
 
 def wrap(a: float | np.ndarray) -> float | np.ndarray:
@@ -180,7 +183,7 @@ def aim(db: ClipDB, attack: Attack, limb: str, target_local: np.ndarray) -> Aim:
     """Swing and shift that bring the clip's peak onto ``target_local`` (root space), each bounded."""
     peak, (px, py, pz), peak_heading = _peak(db, attack, limb)
     # on Python floats; norms as np.linalg.norm takes them (sqrt of the dot product), so the result is the same
-    tx, ty, tz = (float(v) for v in target_local)
+    tx, ty, tz = np.asarray(target_local, dtype=float).tolist()
     flat = np.array([tx, 0.0, tz])
     n = max(math.sqrt(flat.dot(flat)), 1e-6)
     tx, tz = tx + tx / n * OVERSHOOT, tz + tz / n * OVERSHOOT  # aimed past the target, horizontally
@@ -224,13 +227,16 @@ def redirect_attack(series: Series, attack: Attack, a: Aim) -> Series:
     """The strike's series swung by ``a.swing`` and its limb shifted by ``a.shift``, both weighted over the strike."""
     w = strike_weights(attack)
     out = rotate_samples(series, w * a.swing, keys_only=True)
-    joints, share = _FOLLOW[a.limb]  # limb, forearm/shin and body joints, each by its share of the shift
-    out.keys[:, joints, POS] += (w[:, None] * share)[..., None] * a.shift
+    # the limb's, forearm's/shin's and body joints' positions, each by its share of the shift; flat is a view of
+    # out.keys (rotate_samples made it C-contiguous)
+    flat = out.keys.reshape(len(w), -1)
+    flat[:, _FOLLOW[a.limb]] += (w[:, None] * _FOLLOW_SHARE) * a.shift[_FOLLOW_AXIS]
     return out
 
 
 def target_point(opponent_positions: np.ndarray, opponent_velocity: np.ndarray, frames_ahead: int, peak_height: float) -> np.ndarray:
     """World target: the opponent's head, chest or hips (the one nearest the strike's peak height), led by its velocity."""
-    heights = opponent_positions[_TARGET_JOINTS, 1]
-    p = opponent_positions[_TARGET_JOINTS[int(np.argmin(np.abs(heights - peak_height)))]]
-    return p + opponent_velocity * max(frames_ahead, 0) / FPS
+    heights = opponent_positions[_TARGET_JOINTS, 1].tolist()
+    nearest = min(range(len(TARGETS)), key=lambda i: abs(heights[i] - peak_height))  # the first of equals, as argmin
+    ahead = max(frames_ahead, 0)
+    return np.array([p + v * ahead / FPS for p, v in zip(opponent_positions[_TARGET_JOINTS[nearest]].tolist(), opponent_velocity.tolist(), strict=True)])
