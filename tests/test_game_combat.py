@@ -39,6 +39,17 @@ def test_segment_distances_match_brute_force():
     assert d[1, 1] == pytest.approx(0.3)
 
 
+def test_segment_distance_is_segment_distances_to_the_bit():
+    rng = np.random.default_rng(1)
+    s, t = rng.normal(size=(60, 2, 3)), rng.normal(size=(40, 2, 3))
+    t[0, 1] = t[0, 0]  # points
+    s[2, 1] = s[2, 0]
+    s[1, 1] = s[1, 0] + np.array([1.0, 0, 0])
+    t[1] = s[1] + np.array([0, 0.3, 0])  # parallel
+    one = [[colliders.segment_distance(p1, q1, p2, q2) for p2, q2 in t.tolist()] for p1, q1 in s.tolist()]
+    assert np.array_equal(np.array(one), colliders.segment_distances(s, t))
+
+
 def test_apart_only_when_no_capsule_pair_touches():
     rng = np.random.default_rng(3)
     said_apart = 0

@@ -7,6 +7,8 @@ site) and a radius; radii are typical half-widths of a 1.75 m adult's body parts
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from fightdemo import quat
@@ -92,6 +94,39 @@ def segment_distances(s: np.ndarray, t: np.ndarray) -> np.ndarray:
         sn = np.where(point_s, 0.0, sn)
     d = (p1 + sn[..., None] * d1) - (p2 + tn[..., None] * d2)
     return np.sqrt((d * d).sum(-1))
+
+
+def segment_distance(p1: list[float], q1: list[float], p2: list[float], q2: list[float]) -> float:
+    """Closest distance between the segments p1-q1 and p2-q2 ((x, y, z) floats each): :func:`segment_distances` for one
+    pair, the same arithmetic in the same order on Python floats (so the same result to the bit), cheaper than numpy for
+    a handful of pairs."""
+    x1, y1, z1 = p1
+    x2, y2, z2 = p2
+    ux, uy, uz = q1[0] - x1, q1[1] - y1, q1[2] - z1
+    vx, vy, vz = q2[0] - x2, q2[1] - y2, q2[2] - z2
+    rx, ry, rz = x1 - x2, y1 - y2, z1 - z2
+    a = ux * ux + uy * uy + uz * uz
+    e = vx * vx + vy * vy + vz * vz
+    f = vx * rx + vy * ry + vz * rz
+    c = ux * rx + uy * ry + uz * rz
+    b = ux * vx + uy * vy + uz * vz
+    eps = 1e-12
+    sa, se = max(a, eps), max(e, eps)
+    denom = a * e - b * b
+    s = min(max((b * f - c * e) / max(denom, eps), 0.0), 1.0) if denom > eps else 0.0
+    t = (b * s + f) / se
+    if t < 0.0:  # t outside [0, 1]: clamp it and recompute s for the clamped t
+        s, t = min(max(-c / sa, 0.0), 1.0), 0.0
+    elif t > 1.0:
+        s, t = min(max((b - c) / sa, 0.0), 1.0), 1.0
+    if e <= eps:  # degenerate segments (points)
+        s, t = min(max(-c / sa, 0.0), 1.0), 0.0
+    if a <= eps:
+        s, t = 0.0, min(max(f / se, 0.0), 1.0)
+    dx = (x1 + s * ux) - (x2 + t * vx)
+    dy = (y1 + s * uy) - (y2 + t * vy)
+    dz = (z1 + s * uz) - (z2 + t * vz)
+    return math.sqrt(dx * dx + dy * dy + dz * dz)
 
 
 def penetration(a: np.ndarray, b: np.ndarray, rows: np.ndarray | None = None, cols: np.ndarray | None = None) -> np.ndarray:

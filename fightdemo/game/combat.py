@@ -50,12 +50,14 @@ def shift_character(c: CharacterState, delta: np.ndarray) -> CharacterState:
                    feet=replace(c.feet, target=c.feet.target + d))
 
 
-_TORSO_RADII = colliders.RADII[colliders.TORSO, None] + colliders.RADII[None, colliders.TORSO]  # (3, 3) sums of the pairs' radii
+_TORSO_RADII = (colliders.RADII[colliders.TORSO, None] + colliders.RADII[None, colliders.TORSO]).tolist()  # (3, 3) radius sums
 
 
 def _torso_overlap(ta: np.ndarray, tb: np.ndarray) -> float:
-    """:func:`torso_penetration` of the torso capsules alone (3, 2, 3) each."""
-    return float((_TORSO_RADII - colliders.segment_distances(ta, tb)).max())
+    """:func:`torso_penetration` of the torso capsules alone (3, 2, 3) each; nine pairs, on Python floats."""
+    b = tb.tolist()
+    return max(r - colliders.segment_distance(p1, q1, p2, q2)
+               for (p1, q1), radii in zip(ta.tolist(), _TORSO_RADII, strict=True) for (p2, q2), r in zip(b, radii, strict=True))
 
 
 def torso_penetration(a: np.ndarray, b: np.ndarray) -> float:
