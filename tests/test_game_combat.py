@@ -3,6 +3,7 @@
 import numpy as np
 import pytest
 
+from fightdemo import quat
 from fightdemo.character import initial_state
 from fightdemo.control.attacks import Attack
 from fightdemo.game import colliders, combat, targeting
@@ -48,6 +49,15 @@ def test_segment_distance_is_segment_distances_to_the_bit():
     t[1] = s[1] + np.array([0, 0.3, 0])  # parallel
     one = [[colliders.segment_distance(p1, q1, p2, q2) for p2, q2 in t.tolist()] for p1, q1 in s.tolist()]
     assert np.array_equal(np.array(one), colliders.segment_distances(s, t))
+
+
+def test_capsules_end_sites_are_the_rotated_offsets():
+    rng = np.random.default_rng(2)
+    rot = quat.normalize(rng.normal(size=(len(CANONICAL.names), 4)))
+    pos = rng.normal(size=(len(CANONICAL.names), 3))
+    caps = colliders.capsules(rot, pos)
+    ends = pos[colliders._B_JOINT] + np.where(colliders._B_END[:, None], quat.rotate(rot[colliders._B_JOINT], colliders._END), 0.0)
+    assert np.array_equal(caps[:, 0], pos[colliders._A]) and np.array_equal(caps[:, 1], ends)
 
 
 def test_apart_only_when_no_capsule_pair_touches():

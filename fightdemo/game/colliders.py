@@ -11,7 +11,6 @@ import math
 
 import numpy as np
 
-from fightdemo import quat
 from fightdemo.skeleton import CANONICAL, END_OFFSETS
 
 REGIONS = ("head", "torso", "arms", "legs")
@@ -43,8 +42,9 @@ _A = np.array([_J(c[1]) for c in CAPSULES])
 _B_JOINT = np.array([_J(c[2].rstrip(">")) for c in CAPSULES])
 _B_END = np.array([c[2].endswith(">") for c in CAPSULES])
 _END = np.array([END_OFFSETS[c[2].rstrip(">")] if c[2].endswith(">") else np.zeros(3) for c in CAPSULES])
-_ENDS = np.flatnonzero(_B_END)  # the capsules that end at an end site (head top, hands, toes)
-_ENDS_JOINT, _ENDS_OFFSET = _B_JOINT[_ENDS], _END[_ENDS]
+_AB = np.stack([_A, _B_JOINT], axis=1)  # (16, 2) the joints at each capsule's ends
+_ENDS = np.flatnonzero(_B_END)  # the capsules that end at an end site (head top, hands, toes), past their joint by
+_ENDS_JOINT, _ENDS_OFFSET = _B_JOINT[_ENDS], _END[_ENDS].tolist()  # its offset in the joint's frame
 # the capsules a strike connects with: forearm + hand for a punch, shin + foot for a kick
 STRIKING = {"Hand_L": ("forearm_l", "hand_l"), "Hand_R": ("forearm_r", "hand_r"),
             "Foot_L": ("shin_l", "foot_l"), "Foot_R": ("shin_r", "foot_r")}
@@ -54,10 +54,18 @@ STRIKING_INDEX = {k: np.array([NAMES.index(n) for n in v]) for k, v in STRIKING.
 
 def capsules(rotations: np.ndarray, positions: np.ndarray) -> np.ndarray:
     """Segment end points (16, 2, 3) of a pose's capsules from global rotations (21, 4) and positions (21, 3)."""
-    out = np.empty((len(CAPSULES), 2, 3))
-    out[:, 0], out[:, 1] = positions[_A], positions[_B_JOINT]
-    out[_ENDS, 1] += quat.rotate(rotations[_ENDS_JOINT], _ENDS_OFFSET)  # end sites: the joint's offset, rotated
+    out = positions[_AB]
+    out[_ENDS, 1] += [_rotate(q, v) for q, v in zip(rotations[_ENDS_JOINT].tolist(), _ENDS_OFFSET, strict=True)]
     return out
+
+
+def _rotate(q: list[float], v: list[float]) -> list[float]:
+    """``quat.rotate`` of one vector by one quaternion (w, x, y, z): the same arithmetic on Python floats (five of them
+    cost less than one numpy call each)."""
+    w, ux, uy, uz = q
+    vx, vy, vz = v
+    tx, ty, tz = 2.0 * (uy * vz - uz * vy), 2.0 * (uz * vx - ux * vz), 2.0 * (ux * vy - uy * vx)
+    return [vx + w * tx + (uy * tz - uz * ty), vy + w * ty + (uz * tx - ux * tz), vz + w * tz + (ux * ty - uy * tx)]
 
 
 def _clip01(x: np.ndarray) -> np.ndarray:
