@@ -30,7 +30,8 @@ def _stick(direction: np.ndarray, mag: float) -> tuple[float, float]:
     n = float(np.hypot(direction[0], direction[2]))
     if n < 1e-9 or mag <= 0:
         return (0.0, 0.0)
-    return (float(np.clip(-direction[0] / n * mag, -1, 1)), float(np.clip(direction[2] / n * mag, -1, 1)))
+    x, z = float(direction[0]), float(direction[2])
+    return (min(max(-x / n * mag, -1.0), 1.0), min(max(z / n * mag, -1.0), 1.0))
 
 
 def ai_command(state: AIState, me_pos: np.ndarray, opp_pos: np.ndarray, opp_strikes: dict[str, int], busy: bool,

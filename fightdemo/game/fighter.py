@@ -216,9 +216,8 @@ def plan(f: Fighter, cmd: Command, models: Models, camera_yaw: float = 0.0, oppo
 def active_behaviours(f: Fighter) -> list[str]:
     """Idle always (the lowest layer); locomotion while the stick moves or turns the fighter or it still moves; attacks until
     their strike ends (then they blend out)."""
-    v = f.character.history.root_vel[-1]
-    speed = math.hypot(float(v[0]), float(v[1]), float(v[2]))
-    turning = abs(np.angle(np.exp(1j * (f.locomotion.facing_goal - f.character.root_yaw)))) > 0.1
+    speed = math.hypot(*f.character.history.root_vel[-1].tolist())
+    turning = abs((f.locomotion.facing_goal - f.character.root_yaw + math.pi) % (2 * math.pi) - math.pi) > 0.1
     moving = bool(f.goal_velocity.any()) or speed > MOVING_SPEED or turning
     return (["idle"] + (["locomotion"] if moving else []) + [name for name, a in f.attacks.items() if not a.done]
             + (["avoid"] if f.avoid is not None else []) + (["hit_reaction"] if f.reaction is not None else []))
