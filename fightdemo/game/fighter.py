@@ -204,7 +204,7 @@ def plan(f: Fighter, cmd: Command, models: Models, camera_yaw: float = 0.0, oppo
     if opponent is not None and f.lock_on and not stunned:
         loco = evolve(loco, facing_goal=c.root_yaw + facing)
     future_root, loco = spring_trajectory(c, loco, goal)
-    aim = np.array([-cmd.aim[0], cmd.aim[1], 0.0]) * AIM_REACH
+    aim = np.array([-cmd.aim[0], cmd.aim[1], 0.0]) * AIM_REACH if attacks else None  # the right stick offsets the strikes
     offsets = {name: aim for name in attacks}
     since = f.since_hit + 1
     if reaction is not None:
