@@ -122,6 +122,17 @@ def test_strike_weights_ramp_over_the_strike(models):
     assert late[-1] == 0.0
 
 
+def test_strike_tables_match_the_per_frame_formulas(models):
+    s = _punch(models)
+    f = models.clips.frames_of(s.clip)
+    for frame in range(-1, s.end - s.start + 4):  # before, through and past the strike (it plays on while blending out)
+        a = Attack(s, frame)
+        now = min(s.start + frame, f.frames - 1)
+        direct = quat.rotate(quat.inv(f.root.rot[now]), f.pos[s.peak, KEY_JOINTS.index("Hand_R")] - f.root.pos[now])
+        assert np.array_equal(targeting.peak_in_root_space(models.clips, a, "Hand_R"), direct)
+        assert np.array_equal(targeting.strike_weights(a), targeting._weights(s.start, s.peak, s.end, s.start + frame))
+
+
 def test_redirect_brings_the_limb_onto_the_target(models):
     from fightdemo.control.attacks import attack_series
     from fightdemo.layering import Series
