@@ -3,6 +3,7 @@
 import numpy as np
 import pytest
 
+from fightdemo import quat
 from fightdemo.character import initial_state
 from fightdemo.control.attacks import Attack
 from fightdemo.game import colliders, combat, targeting
@@ -37,6 +38,41 @@ def test_segment_distances_match_brute_force():
     assert d.shape == (30, 20)
     assert np.all(d <= bf + 1e-9) and np.abs(d - bf).max() < 5e-3
     assert d[1, 1] == pytest.approx(0.3)
+
+
+def test_segment_distance_is_segment_distances_to_the_bit():
+    rng = np.random.default_rng(1)
+    s, t = rng.normal(size=(60, 2, 3)), rng.normal(size=(40, 2, 3))
+    t[0, 1] = t[0, 0]  # points
+    s[2, 1] = s[2, 0]
+    s[1, 1] = s[1, 0] + np.array([1.0, 0, 0])
+    t[1] = s[1] + np.array([0, 0.3, 0])  # parallel
+    one = [[colliders.segment_distance(p1, q1, p2, q2) for p2, q2 in t.tolist()] for p1, q1 in s.tolist()]
+    assert np.array_equal(np.array(one), colliders.segment_distances(s, t))
+
+
+def test_capsules_end_sites_are_the_rotated_offsets():
+    rng = np.random.default_rng(2)
+    rot = quat.normalize(rng.normal(size=(len(CANONICAL.names), 4)))
+    pos = rng.normal(size=(len(CANONICAL.names), 3))
+    caps = colliders.capsules(rot, pos)
+    ends = pos[colliders._B_JOINT] + np.where(colliders._B_END[:, None], quat.rotate(rot[colliders._B_JOINT], colliders._END), 0.0)
+    assert np.array_equal(caps[:, 0], pos[colliders._A]) and np.array_equal(caps[:, 1], ends)
+
+
+def test_apart_only_when_no_capsule_pair_touches():
+    rng = np.random.default_rng(3)
+    said_apart = 0
+    for _ in range(300):
+        a, b = rng.normal(scale=0.4, size=(16, 2, 3)), rng.normal(scale=0.4, size=(16, 2, 3)) + rng.normal(scale=1.0, size=3)
+        rows = colliders.STRIKING_INDEX["Hand_R"]
+        if colliders.apart(a, b, rows):
+            said_apart += 1
+            assert colliders.penetration(a, b, rows).max() < 0.0
+    assert 0 < said_apart < 300
+    c = initial_state()
+    caps = colliders.capsules(c.rotations, c.positions)
+    assert not colliders.apart(caps, caps)
 
 
 def test_sixteen_capsules_on_the_rest_pose():
@@ -84,6 +120,17 @@ def test_strike_weights_ramp_over_the_strike(models):
     assert 0.0 <= w0[0] < 0.2 and w0.max() == pytest.approx(1.0)
     late = targeting.strike_weights(Attack(s, s.end - s.start))
     assert late[-1] == 0.0
+
+
+def test_strike_tables_match_the_per_frame_formulas(models):
+    s = _punch(models)
+    f = models.clips.frames_of(s.clip)
+    for frame in range(-1, s.end - s.start + 4):  # before, through and past the strike (it plays on while blending out)
+        a = Attack(s, frame)
+        now = min(s.start + frame, f.frames - 1)
+        direct = quat.rotate(quat.inv(f.root.rot[now]), f.pos[s.peak, KEY_JOINTS.index("Hand_R")] - f.root.pos[now])
+        assert np.array_equal(targeting.peak_in_root_space(models.clips, a, "Hand_R"), direct)
+        assert np.array_equal(targeting.strike_weights(a), targeting._weights(s.start, s.peak, s.end, s.start + frame))
 
 
 def test_redirect_brings_the_limb_onto_the_target(models):

@@ -175,7 +175,7 @@ def plan(f: Fighter, cmd: Command, models: Models, camera_yaw: float = 0.0, oppo
             else:
                 goal = targeting.target_point(opponent.positions, opponent.velocity, lead, peak[1])
                 if e is not None:
-                    engaged[name] = replace(e, target=goal)
+                    engaged[name] = evolve(e, target=goal)
             s = targeting.redirect_attack(s, a, targeting.aim(db, a, limb, targeting.to_local(c.root_pos, c.root_yaw, goal)))
         series[name] = s
     if edges.avoid and avoid is None and not stunned and models.avoidance is not None:
@@ -204,7 +204,7 @@ def plan(f: Fighter, cmd: Command, models: Models, camera_yaw: float = 0.0, oppo
     if opponent is not None and f.lock_on and not stunned:
         loco = evolve(loco, facing_goal=c.root_yaw + facing)
     future_root, loco = spring_trajectory(c, loco, goal)
-    aim = np.array([-cmd.aim[0], cmd.aim[1], 0.0]) * AIM_REACH
+    aim = np.array([-cmd.aim[0], cmd.aim[1], 0.0]) * AIM_REACH if attacks else None  # the right stick offsets the strikes
     offsets = {name: aim for name in attacks}
     since = f.since_hit + 1
     if reaction is not None:
@@ -216,9 +216,8 @@ def plan(f: Fighter, cmd: Command, models: Models, camera_yaw: float = 0.0, oppo
 def active_behaviours(f: Fighter) -> list[str]:
     """Idle always (the lowest layer); locomotion while the stick moves or turns the fighter or it still moves; attacks until
     their strike ends (then they blend out)."""
-    v = f.character.history.root_vel[-1]
-    speed = math.hypot(float(v[0]), float(v[1]), float(v[2]))
-    turning = abs(np.angle(np.exp(1j * (f.locomotion.facing_goal - f.character.root_yaw)))) > 0.1
+    speed = math.hypot(*f.character.history.root_vel[-1].tolist())
+    turning = abs((f.locomotion.facing_goal - f.character.root_yaw + math.pi) % (2 * math.pi) - math.pi) > 0.1
     moving = bool(f.goal_velocity.any()) or speed > MOVING_SPEED or turning
     return (["idle"] + (["locomotion"] if moving else []) + [name for name, a in f.attacks.items() if not a.done]
             + (["avoid"] if f.avoid is not None else []) + (["hit_reaction"] if f.reaction is not None else []))
