@@ -125,16 +125,30 @@ def stick_goal(state: LocomotionState, move: tuple[float, float], sprint: bool, 
 def spring_trajectory(char: CharacterState, state: LocomotionState, goal_velocity: np.ndarray
                       ) -> tuple[np.ndarray, LocomotionState]:
     """Future root samples (7, 8) at now .. +1 s in the current root space, and the state with both springs stepped."""
-    h = char.history
-    pos, vel, acc = velocity_spring(char.root_pos, state.velocity, state.accel, goal_velocity, VELOCITY_HALFLIFE, SUB_TIMES)
-    yaw, rate = angle_spring(char.root_yaw, state.facing_rate, state.facing_goal, FACING_HALFLIFE, SUB_TIMES)
-    d = pos[1:] - pos[:-1]
-    steps = np.concatenate([[0.0], np.cumsum(np.sqrt((d * d).sum(axis=-1)))])
-    length_now = float(h.length[-1])
-    root, _ = history_in_root_space(pos[PICK], yaw[PICK], vel[PICK], length_now + steps[PICK], None, char.root_pos, char.root_yaw, length_now)
+    roots, states = spring_trajectories([char], [state], [goal_velocity])
+    return roots[0], states[0]
+
+
+def spring_trajectories(chars: Sequence[CharacterState], states: Sequence[LocomotionState], goals: Sequence[np.ndarray]
+                        ) -> tuple[np.ndarray, list[LocomotionState]]:
+    """:func:`spring_trajectory` of several fighters at once: future roots (B, 7, 8) and the stepped states."""
+    root_pos, root_yaw = np.array([c.root_pos for c in chars]), np.array([c.root_yaw for c in chars])
+    pos, vel, acc = velocity_spring(root_pos, np.array([s.velocity for s in states]), np.array([s.accel for s in states]),
+                                    np.array(goals), VELOCITY_HALFLIFE, SUB_TIMES)
+    yaw, rate = angle_spring(root_yaw, np.array([s.facing_rate for s in states]), np.array([s.facing_goal for s in states]),
+                             FACING_HALFLIFE, SUB_TIMES)
+    d = pos[:, 1:] - pos[:, :-1]
+    steps = np.zeros(pos.shape[:2])
+    steps[:, 1:] = np.cumsum(np.sqrt((d * d).sum(axis=-1)), axis=-1)
+    length_now = np.array([c.history.length[-1] for c in chars])
+    roots, _ = history_in_root_space(pos[:, PICK], yaw[:, PICK], vel[:, PICK], length_now[:, None] + steps[:, PICK], None,
+                                     root_pos, root_yaw, length_now)
     step = 1  # SUB_TIMES[1] is one frame ahead
-    drive, integral = govern(goal_velocity, h.root_vel[-1], state.drive_integral)
-    return root, evolve(state, facing_rate=float(rate[step]), velocity=vel[step], accel=acc[step], drive=drive, drive_integral=integral)
+    out = []
+    for k, (c, s, goal) in enumerate(zip(chars, states, goals, strict=True)):
+        drive, integral = govern(goal, c.history.root_vel[-1], s.drive_integral)
+        out.append(evolve(s, facing_rate=float(rate[k, step]), velocity=vel[k, step], accel=acc[k, step], drive=drive, drive_integral=integral))
+    return roots, out
 
 
 def govern(goal: np.ndarray, actual: np.ndarray, integral: np.ndarray, dt: float = 1.0 / FPS) -> tuple[np.ndarray, np.ndarray]:

@@ -33,9 +33,10 @@ def velocity_spring(x: np.ndarray, v: np.ndarray, a: np.ndarray, v_goal: np.ndar
                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Position, velocity, acceleration at times ``t`` (N,) of a point whose velocity springs towards ``v_goal``.
 
-    x, v, a, v_goal: (3,); returns arrays (N, 3). Exact solution, so any time step is stable.
+    x, v, a, v_goal: (..., 3); returns arrays (..., N, 3). Exact solution, so any time step is stable.
     """
     y = halflife_to_damping(halflife) / 2.0
+    x, v, a, v_goal = (np.asarray(q, dtype=float)[..., None, :] for q in (x, v, a, v_goal))
     j0 = v - v_goal
     j1 = a + j0 * y
     t, e = _decay(y, t)
@@ -46,8 +47,10 @@ def velocity_spring(x: np.ndarray, v: np.ndarray, a: np.ndarray, v_goal: np.ndar
     return pos, vel, acc
 
 
-def angle_spring(angle: float, rate: float, goal: float, halflife: float, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Angle and angular rate at times ``t`` of an angle springing towards ``goal`` (the shortest way round)."""
+def angle_spring(angle: float | np.ndarray, rate: float | np.ndarray, goal: float | np.ndarray, halflife: float, t: np.ndarray
+                 ) -> tuple[np.ndarray, np.ndarray]:
+    """Angle and angular rate (..., N) at times ``t`` (N,) of an angle springing towards ``goal`` (the shortest way round)."""
+    angle, rate, goal = (np.asarray(q, dtype=float)[..., None] for q in (angle, rate, goal))
     goal = angle + (goal - angle + math.pi) % (2 * math.pi) - math.pi
     y = halflife_to_damping(halflife) / 2.0
     j0 = angle - goal

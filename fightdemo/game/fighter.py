@@ -9,7 +9,7 @@ import numpy as np
 
 from fightdemo.character import CharacterState, initial_state
 from fightdemo.control.attacks import Attack, attack_series, pick
-from fightdemo.control.locomotion import LocomotionState, spring_trajectory, stick_goal
+from fightdemo.control.locomotion import LocomotionState, stick_goal
 from fightdemo.evolve import evolve
 from fightdemo.game import avoidance, reactions, targeting
 from fightdemo.game.ai import AIState
@@ -140,10 +140,10 @@ def _advance_plays(f: Fighter, db) -> tuple[Play | None, Play | None, Play | Non
 
 
 def plan(f: Fighter, cmd: Command, models: Models, camera_yaw: float = 0.0, opponent: Opponent | None = None, targeting_on: bool = True
-         ) -> tuple[Fighter, dict[str, Series], dict[str, np.ndarray], np.ndarray]:
+         ) -> tuple[Fighter, dict[str, Series], dict[str, np.ndarray]]:
     """Read the command: start/advance attacks, avoidance and hit reactions, aim strikes at the opponent, integrate the
-    stick; returns the fighter, the clip-based modules' series, the additive offsets per behaviour, and the springs'
-    future root trajectory (7, 8)."""
+    stick; returns the fighter (its ``goal_velocity`` and facing goal set for the springs, which the step runs for all
+    fighters at once), the clip-based modules' series and the additive offsets per behaviour."""
     if not cmd.connected:  # an unplugged pad freezes this fighter's input
         cmd = Command.idle(connected=False)
     db, c = models.clips, f.character
@@ -203,14 +203,13 @@ def plan(f: Fighter, cmd: Command, models: Models, camera_yaw: float = 0.0, oppo
     goal, loco = stick_goal(loco_in, move, sprint, camera_yaw)
     if opponent is not None and f.lock_on and not stunned:
         loco = evolve(loco, facing_goal=c.root_yaw + facing)
-    future_root, loco = spring_trajectory(c, loco, goal)
     aim = np.array([-cmd.aim[0], cmd.aim[1], 0.0]) * AIM_REACH if attacks else None  # the right stick offsets the strikes
     offsets = {name: aim for name in attacks}
     since = f.since_hit + 1
     if reaction is not None:
         offsets["hit_reaction"] = reactions.push_offset(f.impact, since)
     return evolve(f, locomotion=loco, idle=idle_state, attacks=attacks, command=cmd, goal_velocity=goal, engaged=engaged,
-                   finished=tuple(finished), avoid=avoid, reaction=reaction, pending=pending, since_hit=since), series, offsets, future_root
+                   finished=tuple(finished), avoid=avoid, reaction=reaction, pending=pending, since_hit=since), series, offsets
 
 
 def active_behaviours(f: Fighter) -> list[str]:

@@ -1,7 +1,7 @@
 """The fixed-step (30 Hz) simulation, top to bottom, and the headless run driven by an input script.
 
-Per step: input -> behaviour logic -> control modules (locomotion network batched over fighters,
-clips) -> control interface (blend ramps, override, additive) -> generator (one call for all
+Per step: input -> behaviour logic -> control modules (root springs and locomotion network batched over
+fighters, clips) -> control interface (blend ramps, override, additive) -> generator (one call for all
 fighters) -> character update (root, FK, foot locks, IK). The same ``step`` serves windowed play.
 """
 
@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from fightdemo.character import CharacterState, generator_inputs, to_bvh, update_many
-from fightdemo.control.locomotion import apply_outputs, locomotion_inputs
+from fightdemo.control.locomotion import apply_outputs, locomotion_inputs, spring_trajectories
 from fightdemo.evolve import evolve
 from fightdemo.game import colliders, combat, reactions
 from fightdemo.game.ai import ai_command
@@ -107,12 +107,13 @@ def step(fighters: list[Fighter], commands: list[Command], models: Models, targe
     tl = time.perf_counter()
     planned, events = _logic(fighters, commands, models, targeting)
     t0 = time.perf_counter()
-    y_loc, _ = models.locomotion.run(locomotion_inputs([p[0].character for p in planned], [p[0].locomotion for p in planned],
-                                                        [p[3] for p in planned]))
+    chars = [p[0].character for p in planned]
+    future_roots, springs = spring_trajectories(chars, [p[0].locomotion for p in planned], [p[0].goal_velocity for p in planned])
+    y_loc, _ = models.locomotion.run(locomotion_inputs(chars, springs, future_roots))
     t1 = time.perf_counter()
     futures, staged, modules = [], [], []
-    loco = apply_outputs(y_loc, [p[0].locomotion for p in planned], [p[3] for p in planned])
-    for (f, series, offsets, _), (loco_series, loco_state) in zip(planned, loco, strict=True):
+    loco = apply_outputs(y_loc, springs, future_roots)
+    for (f, series, offsets), (loco_series, loco_state) in zip(planned, loco, strict=True):
         series = {**series, "locomotion": loco_series}
         blend = step_blend(f.blend, active_behaviours(f), DT, models.layers)
         futures.append(mix(layers_from_state(blend, series, models.layers, offsets)))
