@@ -189,7 +189,8 @@ def pose(f: Frames, at: np.ndarray) -> np.ndarray:
 def gating(keys: np.ndarray) -> np.ndarray:
     """Velocity magnitudes (N, 7, 11) of the key joints over the future samples of a control series."""
     v = keys[..., PRESENT:PRESENT + FUTURE_SAMPLES, :, VEL]
-    return np.sqrt(np.add.reduce(v * v, axis=-1))  # np.linalg.norm's arithmetic, without its wrapper
+    vx, vy, vz = v[..., 0], v[..., 1], v[..., 2]
+    return np.sqrt(vx * vx + vy * vy + vz * vz)  # np.linalg.norm's arithmetic (left to right), without its wrapper or a reduction
 
 
 def root_update(f: Frames, at: np.ndarray) -> np.ndarray:

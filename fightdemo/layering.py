@@ -448,4 +448,5 @@ def history_in_root_space(root_pos: np.ndarray, root_yaw: np.ndarray, root_vel: 
         return root, None
     k = np.array(keys, dtype=float).reshape(keys.shape[:-1] + (4, 3))
     k[..., 0, :] -= origin[..., None, :]
-    return root, (k @ to_root[..., None, None, :, :]).reshape(keys.shape)
+    rows = k.reshape(yaw.shape + (-1, 3))  # one product per root space
+    return root, (rows @ to_root).reshape(keys.shape)

@@ -51,15 +51,18 @@ def kickstart_phases(phases: np.ndarray, speed: float | np.ndarray) -> np.ndarra
     phases exceed the floor and take over. Rows already above the floor come back untouched.
     """
     floor = KICKSTART * PHASE_AMPLITUDE_PER_SPEED * np.asarray(speed, dtype=float)[..., None, None]
-    amp = np.sqrt((phases * phases).sum(axis=-1))
-    raise_ = (floor > 0.0) & (amp < floor).any(axis=(-2, -1), keepdims=True)
+    s, c = phases[..., 0], phases[..., 1]
+    amp = np.sqrt(s * s + c * c)
+    weak = amp < floor
+    raise_ = (floor > 0.0) & weak.reshape(weak.shape[:-2] + (-1,)).any(axis=-1)[..., None, None]
     if not raise_.any():
         return phases
-    ang = np.arctan2(phases[..., 0], phases[..., 1])
+    ang = np.arctan2(s, c)
     still = amp < 0.25 * floor
     ang[..., 1] = np.where(still[..., 0] & still[..., 1], ang[..., 0] + np.pi, ang[..., 1])
     a = np.maximum(amp, floor)
-    raised = np.stack([a * np.sin(ang), a * np.cos(ang)], axis=-1)
+    raised = np.empty(phases.shape)
+    raised[..., 0], raised[..., 1] = a * np.sin(ang), a * np.cos(ang)
     return np.where(raise_[..., None], raised, phases)
 
 
@@ -72,9 +75,13 @@ CADENCE_SPEEDS = (0.2, 0.4, 0.75, 1.1, 1.55, 2.1, 3.0)
 CADENCE_DELTAS = (0.0, 0.0286, 0.0303, 0.0303, 0.0323, 0.0417, 0.0417)
 
 
-def cadence(speed: float) -> float:
+def cadence(speed: float | np.ndarray) -> float | np.ndarray:
     """The data's median phase advance per frame at root speed ``speed`` (0 below 0.2 m/s): the floor of a moving fighter's phases."""
-    return float(np.interp(speed, CADENCE_SPEEDS, CADENCE_DELTAS))
+    c = np.interp(speed, _CADENCE_SPEEDS, _CADENCE_DELTAS)
+    return float(c) if np.ndim(c) == 0 else c
+
+
+_CADENCE_SPEEDS, _CADENCE_DELTAS = np.array(CADENCE_SPEEDS), np.array(CADENCE_DELTAS)
 
 
 def wrap_angle(a: float) -> float:
@@ -138,8 +145,9 @@ def spring_trajectories(chars: Sequence[CharacterState], states: Sequence[Locomo
     yaw, rate = angle_spring(root_yaw, np.array([s.facing_rate for s in states]), np.array([s.facing_goal for s in states]),
                              FACING_HALFLIFE, SUB_TIMES)
     d = pos[:, 1:] - pos[:, :-1]
+    dx, dy, dz = d[..., 0], d[..., 1], d[..., 2]
     steps = np.zeros(pos.shape[:2])
-    steps[:, 1:] = np.cumsum(np.sqrt((d * d).sum(axis=-1)), axis=-1)
+    steps[:, 1:] = np.add.accumulate(np.sqrt(dx * dx + dy * dy + dz * dz), axis=-1)
     length_now = np.array([c.history.length[-1] for c in chars])
     roots, _ = history_in_root_space(pos[:, PICK], yaw[:, PICK], vel[:, PICK], length_now[:, None] + steps[:, PICK], None,
                                      root_pos, root_yaw, length_now)
@@ -182,7 +190,8 @@ def driven(future_root: np.ndarray, drive_root: np.ndarray) -> np.ndarray:
     out[..., 0:2] += drive_root[..., None, :] * FUTURE_TIMES[:, None]
     out[..., 4:6] += drive_root[..., None, :]
     d = out[..., 1:, 0:2] - out[..., :-1, 0:2]
-    out[..., 1:, 6] = np.cumsum(np.sqrt((d * d).sum(axis=-1)), axis=-1)
+    dx, dz = d[..., 0], d[..., 1]
+    out[..., 1:, 6] = np.add.accumulate(np.sqrt(dx * dx + dz * dz), axis=-1)
     out[..., 0, 6] = 0.0
     return np.where(moving[..., None, None], out, future_root)
 
@@ -226,11 +235,11 @@ def apply_outputs(y: np.ndarray, states: Sequence[LocomotionState], future_roots
     keys = y[:, _OUT_KEYS].reshape((b,) + _KEYS_SHAPE)
     fr = np.array(future_roots)
     root[..., :6] = (1 - TRAJECTORY_TRUST) * root[..., :6] + TRAJECTORY_TRUST * fr[..., :6]
-    d = root[..., 2:4]
-    root[..., 2:4] = d / np.maximum(np.sqrt((d * d).sum(axis=-1, keepdims=True)), 1e-9)
+    dx, dz = root[..., 2:3], root[..., 3:4]
+    root[..., 2:4] = root[..., 2:4] / np.maximum(np.sqrt(dx * dx + dz * dz), 1e-9)
     predicted = y[:, _OUT_PHASES].reshape((b,) + _PHASES_SHAPE)
     delta = y[:, _OUT_DELTA].reshape((b,) + _DELTA_SHAPE)
-    floor = np.array([[cadence(math.hypot(f[-1, 4], f[-1, 5]))] for f in future_roots])
+    floor = cadence(np.array([math.hypot(f[-1, 4], f[-1, 5]) for f in future_roots]))[:, None]
     slow = delta[:, 0] < floor  # the trajectory asks for steps the phases do not make: integrate the cadence alone
     present = advance(np.array([st.phase_history[-1] for st in states]), np.where(slow, floor, delta[:, 0]), predicted[:, 0],
                       np.where(slow, 0.0, PHASE_TRUST))

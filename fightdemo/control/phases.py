@@ -73,7 +73,8 @@ def advance(vectors: np.ndarray, delta: np.ndarray, predicted: np.ndarray, trust
     ang_pred = np.arctan2(predicted[..., 0], predicted[..., 1])
     diff = (ang_pred - ang_now + np.pi) % (2 * np.pi) - np.pi
     ang = ang_now + trust * diff
-    amp = np.sqrt((predicted * predicted).sum(axis=-1))
+    ps, pc = predicted[..., 0], predicted[..., 1]
+    amp = np.sqrt(ps * ps + pc * pc)
     out = np.empty(ang.shape + (2,))
     out[..., 0], out[..., 1] = amp * np.sin(ang), amp * np.cos(ang)
     return out
