@@ -426,14 +426,18 @@ def layers_from_state(state: BlendState, series: Mapping[str, Series], config: L
 
 
 def history_in_root_space(root_pos: np.ndarray, root_yaw: np.ndarray, root_vel: np.ndarray, length: np.ndarray, keys: np.ndarray | None,
-                          origin: np.ndarray, yaw: float | np.ndarray, length_now: float | np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:
+                          origin: np.ndarray, yaw: float | np.ndarray, length_now: float | np.ndarray, to_root: np.ndarray | None = None
+                          ) -> tuple[np.ndarray, np.ndarray | None]:
     """World-space samples (N, ...) into the root space (origin, yaw): root (N, 8) and keys (N, 11, 12) (None without keys).
 
     ``root_yaw`` unwrapped radians, ``length`` the path length travelled so far; ``keys`` world POS/FWD/UP/VEL.
     With a leading batch axis on every argument (origin (B, 3), yaw and length_now (B,)), B fighters at once.
+    ``to_root``: ``rotmat.yaw_matrices(yaw)`` when the caller has it already (the step converts several sample sets
+    into the same root spaces).
     """
     yaw = np.asarray(yaw, dtype=float)
-    to_root = rotmat.yaw_matrices(yaw)  # rows @ R = rows rotated by -yaw
+    if to_root is None:
+        to_root = rotmat.yaw_matrices(yaw)  # rows @ R = rows rotated by -yaw
     origin = np.asarray(origin, dtype=float)[..., None, :]
     rel = (root_pos - origin) @ to_root
     vel = root_vel @ to_root

@@ -136,9 +136,12 @@ def spring_trajectory(char: CharacterState, state: LocomotionState, goal_velocit
     return roots[0], states[0]
 
 
-def spring_trajectories(chars: Sequence[CharacterState], states: Sequence[LocomotionState], goals: Sequence[np.ndarray]
-                        ) -> tuple[np.ndarray, list[LocomotionState]]:
-    """:func:`spring_trajectory` of several fighters at once: future roots (B, 7, 8) and the stepped states."""
+def spring_trajectories(chars: Sequence[CharacterState], states: Sequence[LocomotionState], goals: Sequence[np.ndarray],
+                        to_root: np.ndarray | None = None) -> tuple[np.ndarray, list[LocomotionState]]:
+    """:func:`spring_trajectory` of several fighters at once: future roots (B, 7, 8) and the stepped states.
+
+    ``to_root``: the fighters' ``rotmat.yaw_matrices(root_yaw)`` if the caller has them.
+    """
     root_pos, root_yaw = np.array([c.root_pos for c in chars]), np.array([c.root_yaw for c in chars])
     pos, vel, acc = velocity_spring(root_pos, np.array([s.velocity for s in states]), np.array([s.accel for s in states]),
                                     np.array(goals), VELOCITY_HALFLIFE, SUB_TIMES)
@@ -150,7 +153,7 @@ def spring_trajectories(chars: Sequence[CharacterState], states: Sequence[Locomo
     steps[:, 1:] = np.add.accumulate(np.sqrt(dx * dx + dy * dy + dz * dz), axis=-1)
     length_now = np.array([c.history.length[-1] for c in chars])
     roots, _ = history_in_root_space(pos[:, PICK], yaw[:, PICK], vel[:, PICK], length_now[:, None] + steps[:, PICK], None,
-                                     root_pos, root_yaw, length_now)
+                                     root_pos, root_yaw, length_now, to_root)
     step = 1  # SUB_TIMES[1] is one frame ahead
     out = []
     for k, (c, s, goal) in enumerate(zip(chars, states, goals, strict=True)):
@@ -201,13 +204,17 @@ def locomotion_input(char: CharacterState, state: LocomotionState, future_root: 
     return locomotion_inputs([char], [state], [future_root])[0]
 
 
-def locomotion_inputs(chars: Sequence[CharacterState], states: Sequence[LocomotionState], future_roots: Sequence[np.ndarray]) -> np.ndarray:
-    """The locomotion network's input rows (B, input size) of several fighters at once (:func:`locomotion_input`)."""
+def locomotion_inputs(chars: Sequence[CharacterState], states: Sequence[LocomotionState], future_roots: Sequence[np.ndarray],
+                      to_root: np.ndarray | None = None) -> np.ndarray:
+    """The locomotion network's input rows (B, input size) of several fighters at once (:func:`locomotion_input`).
+
+    ``to_root``: the fighters' ``rotmat.yaw_matrices(root_yaw)`` if the caller has them.
+    """
     r, hs = NOW_SLICE, [c.history for c in chars]
     past, keys = history_in_root_space(np.array([h.root_pos[r] for h in hs]), np.array([h.root_yaw[r] for h in hs]),
                                        np.array([h.root_vel[r] for h in hs]), np.array([h.length[r] for h in hs]),
                                        np.array([h.keys[-1:] for h in hs]), np.array([c.root_pos for c in chars]),
-                                       np.array([c.root_yaw for c in chars]), np.array([h.length[-1] for h in hs]))
+                                       np.array([c.root_yaw for c in chars]), np.array([h.length[-1] for h in hs]), to_root)
     drive = np.empty((len(chars), 2))
     for k, (c, st) in enumerate(zip(chars, states, strict=True)):  # world -> root space (x, z)
         co, si = math.cos(c.root_yaw), math.sin(c.root_yaw)

@@ -16,6 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
+from fightdemo import rotmat
 from fightdemo.character import CharacterState, generator_inputs, to_bvh, update_many
 from fightdemo.control.locomotion import apply_outputs, locomotion_inputs, spring_trajectories
 from fightdemo.evolve import evolve
@@ -108,8 +109,9 @@ def step(fighters: list[Fighter], commands: list[Command], models: Models, targe
     planned, events = _logic(fighters, commands, models, targeting)
     t0 = time.perf_counter()
     chars = [p[0].character for p in planned]
-    future_roots, springs = spring_trajectories(chars, [p[0].locomotion for p in planned], [p[0].goal_velocity for p in planned])
-    y_loc, _ = models.locomotion.run(locomotion_inputs(chars, springs, future_roots))
+    to_root = rotmat.yaw_matrices(np.array([c.root_yaw for c in chars]))  # every fighter's root space, shared by the inputs below
+    future_roots, springs = spring_trajectories(chars, [p[0].locomotion for p in planned], [p[0].goal_velocity for p in planned], to_root)
+    y_loc, _ = models.locomotion.run(locomotion_inputs(chars, springs, future_roots, to_root))
     t1 = time.perf_counter()
     futures, staged, modules = [], [], []
     loco = apply_outputs(y_loc, springs, future_roots)
