@@ -15,7 +15,7 @@ from fightdemo.game import avoidance, reactions, targeting
 from fightdemo.game.ai import AIState
 from fightdemo.game.matching import Play
 from fightdemo.game.models import Models
-from fightdemo.input.command import Command, Pressed, pressed
+from fightdemo.input.command import NOTHING_PRESSED, Command, pressed
 from fightdemo.layering import BlendState, Series, blend_keys, blend_root
 
 MOVING_SPEED = 0.15  # m/s of the root below which a fighter without stick input counts as standing
@@ -100,18 +100,26 @@ def new_fighter(models: Models, root_pos: np.ndarray | None = None, yaw: float =
 
 def idle_series(models: Models, idle: Idle, rng: np.random.Generator) -> tuple[Series, Idle]:
     """The idle stance clip's series; at its end a random other idle clip takes over with a crossfade."""
+    root, keys, nxt = _idle_arrays(models, idle, rng)
+    return Series(root, keys), nxt
+
+
+def _idle_arrays(models: Models, idle: Idle, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray, Idle]:
+    """:func:`idle_series` as its arrays (the clip's read-only float32 future outside a crossfade), so that the lock-on
+    rotation can convert and rotate them in one copy."""
     db = models.clips
     root, keys = db.future(idle.clip, idle.frame + 1)
     if idle.previous is not None and idle.fade > 0:
         t = 1.0 - idle.fade / IDLE_SWITCH_FRAMES
         proot, pkeys = db.future(*idle.previous)
         root, keys = blend_root(proot, root, t), blend_keys(pkeys, keys, t)
-    nxt = evolve(idle, frame=idle.frame + 1, fade=max(idle.fade - 1, 0),
-                  previous=None if idle.previous is None or idle.fade <= 1 else (idle.previous[0], idle.previous[1] + 1))
-    if nxt.frame >= db.clips[idle.clip]["frames"] - 31:
+    frame = idle.frame + 1
+    previous = None if idle.previous is None or idle.fade <= 1 else (idle.previous[0], idle.previous[1] + 1)
+    nxt = Idle(idle.clip, frame, previous, max(idle.fade - 1, 0))
+    if frame >= db.clips[idle.clip]["frames"] - 31:
         choices = [k for k in db.find(label="idle") if k != idle.clip] or [idle.clip]
-        nxt = Idle(int(rng.choice(choices)), 0, (idle.clip, nxt.frame), IDLE_SWITCH_FRAMES)
-    return Series(root, keys), nxt
+        nxt = Idle(int(rng.choice(choices)), 0, (idle.clip, frame), IDLE_SWITCH_FRAMES)
+    return root, keys, nxt
 
 
 ATTACK_BUTTONS = {"punch": "punch", "kick": "kick", "signature": "signature"}
@@ -149,7 +157,7 @@ def plan(f: Fighter, cmd: Command, models: Models, camera_yaw: float = 0.0, oppo
     db, c = models.clips, f.character
     avoid, reaction, pending = _advance_plays(f, db)
     stunned = reaction is not None
-    edges = Pressed() if stunned else pressed(f.command, cmd)
+    edges = NOTHING_PRESSED if stunned else pressed(f.command, cmd)
     move, sprint = ((0.0, 0.0), False) if stunned or avoid is not None else (cmd.move, cmd.sprint)
     # A finished strike keeps playing on into its clip while its layer blends out; it leaves when its weight is 0.
     # A hit reaction cuts every strike off.
@@ -164,7 +172,7 @@ def plan(f: Fighter, cmd: Command, models: Models, camera_yaw: float = 0.0, oppo
             engaged[behaviour] = Engagement(behaviour, c.frame, _in_range(behaviour, c, opponent), targeting_on and opponent is not None)
     series = {}
     for name, a in attacks.items():
-        s = Series(*attack_series(db, a))
+        root, keys = attack_series(db, a)
         if targeting_on and opponent is not None and not a.done:
             limb = targeting.striking_limb(db, a)
             peak = targeting.peak_in_root_space(db, a, limb)
@@ -176,8 +184,9 @@ def plan(f: Fighter, cmd: Command, models: Models, camera_yaw: float = 0.0, oppo
                 goal = targeting.target_point(opponent.positions, opponent.velocity, lead, peak[1])
                 if e is not None:
                     engaged[name] = evolve(e, target=goal)
-            s = targeting.redirect_attack(s, a, targeting.aim(db, a, limb, targeting.to_local(c.root_pos, c.root_yaw, goal)))
-        series[name] = s
+            series[name] = targeting.redirect_arrays(root, keys, a, targeting.aim(db, a, limb, targeting.to_local(c.root_pos, c.root_yaw, goal)))
+        else:
+            series[name] = Series(root, keys)
     if edges.avoid and avoid is None and not stunned and models.avoidance is not None:
         at = targeting.to_local(c.root_pos, c.root_yaw, opponent.root_pos) if opponent is not None else np.array([0.0, 0.0, 1.0])
         height = 1.2
@@ -188,14 +197,14 @@ def plan(f: Fighter, cmd: Command, models: Models, camera_yaw: float = 0.0, oppo
         finished += [replace(e, interrupted=not e.hit) for e in engaged.values()]
         engaged, attacks = {}, {}
         series = {}
-    idle, idle_state = idle_series(models, f.idle, f.rng)
+    idle_root, idle_keys, idle_state = _idle_arrays(models, f.idle, f.rng)
     loco_in = f.locomotion
     facing = 0.0
     if opponent is not None and f.lock_on and not stunned:
         facing = targeting.bearing(c.root_pos, c.root_yaw, opponent.root_pos)
         loco_in = evolve(loco_in, facing_goal=c.root_yaw + facing)
-        idle = targeting.rotate_samples(idle, targeting.turn_angles(facing))
-    series["idle"] = idle
+        idle_root, idle_keys = targeting.rotate_arrays(idle_root, idle_keys, targeting.turn_angles(facing))
+    series["idle"] = Series(idle_root, idle_keys)
     if avoid is not None:
         series["avoid"] = avoid.series(db)
     if reaction is not None:
@@ -203,7 +212,8 @@ def plan(f: Fighter, cmd: Command, models: Models, camera_yaw: float = 0.0, oppo
     goal, loco = stick_goal(loco_in, move, sprint, camera_yaw)
     if opponent is not None and f.lock_on and not stunned:
         loco = evolve(loco, facing_goal=c.root_yaw + facing)
-    aim = np.array([-cmd.aim[0], cmd.aim[1], 0.0]) * AIM_REACH if attacks else None  # the right stick offsets the strikes
+    # the right stick offsets the strikes (scaled on floats: the same products as the array times AIM_REACH)
+    aim = np.array([-cmd.aim[0] * AIM_REACH, cmd.aim[1] * AIM_REACH, 0.0 * AIM_REACH]) if attacks else None
     offsets = {name: aim for name in attacks}
     since = f.since_hit + 1
     if reaction is not None:

@@ -69,19 +69,26 @@ def rotate_samples(series: Series, angle: np.ndarray, keys_only: bool = False) -
 
     One strided product rotates the x, z of all four vectors (position, forward, up, velocity) of every key joint,
     one more the root's position, direction and velocity."""
+    return Series(*rotate_arrays(series.root, series.keys, angle, keys_only))
+
+
+def rotate_arrays(root: np.ndarray, keys: np.ndarray, angle: np.ndarray, keys_only: bool = False) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`rotate_samples` of a series' arrays root (7, 8) and keys (7, 11, 12), float32 or float64 (e.g. a clip's
+    read-only future): new float64 arrays, so a clip's series is converted and rotated in one copy."""
     a = np.asarray(angle, dtype=float)
-    c, s = np.cos(a), np.sin(a)
-    keys = series.keys.copy()
-    x, z = series.keys[..., _KEY_X], series.keys[..., _KEY_Z]
-    ck, sk = c[:, None, None], s[:, None, None]
-    keys[..., _KEY_X], keys[..., _KEY_Z] = ck * x + sk * z, -sk * x + ck * z
-    root = series.root.copy()
+    a3 = a[:, None, None]
+    c, s = np.cos(a3), np.sin(a3)
+    out_keys = keys.astype(float, order="C")
+    x, z = out_keys[..., _KEY_X], out_keys[..., _KEY_Z]
+    # c * z - s * x is -s * x + c * z to the bit (negation and subtraction are exact, addition commutes)
+    out_keys[..., _KEY_X], out_keys[..., _KEY_Z] = c * x + s * z, c * z - s * x
+    out_root = root.astype(float, order="C")
     if not keys_only:
-        x, z = series.root[:, _ROOT_X], series.root[:, _ROOT_Z]
-        cr, sr = c[:, None], s[:, None]
-        root[:, _ROOT_X], root[:, _ROOT_Z] = cr * x + sr * z, -sr * x + cr * z
-        root[:, 7] += a
-    return Series(root, keys)
+        c, s = c[:, 0], s[:, 0]
+        x, z = out_root[:, _ROOT_X], out_root[:, _ROOT_Z]
+        out_root[:, _ROOT_X], out_root[:, _ROOT_Z] = c * x + s * z, c * z - s * x
+        out_root[:, 7] += a
+    return out_root, out_keys
 
 
 def bearing(root_pos: np.ndarray, root_yaw: float, point: np.ndarray) -> float:
@@ -92,7 +99,12 @@ def bearing(root_pos: np.ndarray, root_yaw: float, point: np.ndarray) -> float:
 
 def turn_angles(error: float, rate: float = TURN_RATE) -> np.ndarray:
     """Per-sample yaw (7,) that turns by ``error`` at most at ``rate`` rad/s."""
-    return np.sign(error) * np.minimum(abs(error), _TURN_LIMIT if rate == TURN_RATE else rate * SAMPLE_TIMES)
+    return _sign(error) * np.minimum(abs(error), _TURN_LIMIT if rate == TURN_RATE else rate * SAMPLE_TIMES)
+
+
+def _sign(x: float) -> float:
+    """``np.sign`` of one number as a Python float (+0.0 for either zero; nan stays nan)."""
+    return 1.0 if x > 0.0 else -1.0 if x < 0.0 else 0.0 if x == 0.0 else float(x)
 
 
 def to_local(root_pos: np.ndarray, root_yaw: float, p: np.ndarray) -> np.ndarray:
@@ -225,13 +237,18 @@ def _weights(start: int, peak: int, end: int, now: int | np.ndarray) -> np.ndarr
 
 def redirect_attack(series: Series, attack: Attack, a: Aim) -> Series:
     """The strike's series swung by ``a.swing`` and its limb shifted by ``a.shift``, both weighted over the strike."""
+    return redirect_arrays(series.root, series.keys, attack, a)
+
+
+def redirect_arrays(root: np.ndarray, keys: np.ndarray, attack: Attack, a: Aim) -> Series:
+    """:func:`redirect_attack` of a series' arrays (float32 or float64, e.g. the strike clip's read-only future)."""
     w = strike_weights(attack)
-    out = rotate_samples(series, w * a.swing, keys_only=True)
+    root, keys = rotate_arrays(root, keys, w * a.swing, keys_only=True)
     # the limb's, forearm's/shin's and body joints' positions, each by its share of the shift; flat is a view of
-    # out.keys (rotate_samples made it C-contiguous)
-    flat = out.keys.reshape(len(w), -1)
+    # keys (rotate_arrays made it C-contiguous)
+    flat = keys.reshape(len(w), -1)
     flat[:, _FOLLOW[a.limb]] += (w[:, None] * _FOLLOW_SHARE) * a.shift[_FOLLOW_AXIS]
-    return out
+    return Series(root, keys)
 
 
 def target_point(opponent_positions: np.ndarray, opponent_velocity: np.ndarray, frames_ahead: int, peak_height: float) -> np.ndarray:

@@ -12,13 +12,16 @@ and the current :class:`Command` into those edges.
 from __future__ import annotations
 
 import math
+import operator
 from dataclasses import dataclass, fields
+from itertools import compress
 
 STICK_DEADZONE = 0.15  # radial, as a fraction of full tilt; worn Sony/Xbox sticks rest within ~0.1
 TRIGGER_THRESHOLD = 0.5  # analog trigger value past which the advanced attack counts as pressed
 
 # The on/off inputs of a Command, in a fixed order (scripts and edge detection use these names).
 BUTTONS = ("punch", "kick", "signature", "avoid", "advanced_l", "advanced_r", "sprint", "pause")
+_BUTTON_STATES = operator.attrgetter(*BUTTONS)  # a Command's (or Pressed's) on/off inputs as a tuple, in BUTTONS order
 
 
 def _check_axis(name: str, value: tuple[float, float]) -> None:
@@ -64,7 +67,7 @@ class Command:
 
     def buttons(self) -> frozenset[str]:
         """Names (from :data:`BUTTONS`) of the on/off inputs that are down."""
-        return frozenset(b for b in BUTTONS if getattr(self, b))
+        return frozenset(compress(BUTTONS, _BUTTON_STATES(self)))
 
 
 @dataclass(frozen=True)
@@ -95,8 +98,16 @@ def pressed(previous: Command | None, current: Command) -> Pressed:
     """
     if not current.connected:
         return Pressed()
-    before = previous.buttons() if previous is not None and previous.connected else frozenset()
-    return Pressed(**{b: True for b in current.buttons() - before})
+    now = _BUTTON_STATES(current)
+    if not any(now):  # the usual step: nothing down, nothing pressed (one shared, immutable Pressed)
+        return NOTHING_PRESSED
+    if previous is None or not previous.connected:
+        return Pressed(*(bool(n) for n in now))
+    return Pressed(*(bool(n) and not b for n, b in zip(now, _BUTTON_STATES(previous), strict=True)))
+
+
+NOTHING_PRESSED = Pressed()
+assert tuple(f.name for f in fields(Pressed)) == BUTTONS  # pressed() fills Pressed positionally
 
 
 def apply_deadzone(x: float, y: float, deadzone: float = STICK_DEADZONE) -> tuple[float, float]:
