@@ -54,8 +54,8 @@ STRIKING_INDEX = {k: np.array([NAMES.index(n) for n in v]) for k, v in STRIKING.
 
 def capsules(rotations: np.ndarray, positions: np.ndarray) -> np.ndarray:
     """Segment end points (16, 2, 3) of a pose's capsules from global rotations (21, 4) and positions (21, 3)."""
-    out = positions[_AB]
-    out[_ENDS, 1] += [_rotate(q, v) for q, v in zip(rotations[_ENDS_JOINT].tolist(), _ENDS_OFFSET, strict=True)]
+    out = positions.take(_AB, axis=0)  # take: the same rows as positions[_AB], without fancy indexing's overhead
+    out[_ENDS, 1] += [_rotate(q, v) for q, v in zip(rotations.take(_ENDS_JOINT, axis=0).tolist(), _ENDS_OFFSET, strict=True)]
     return out
 
 
@@ -135,6 +135,43 @@ def segment_distance(p1: list[float], q1: list[float], p2: list[float], q2: list
     dy = (y1 + s * uy) - (y2 + t * vy)
     dz = (z1 + s * uz) - (z2 + t * vz)
     return math.sqrt(dx * dx + dy * dy + dz * dz)
+
+
+def deepest_overlap(a: list, b: list, radius_sums: list) -> float:
+    """``max(radius_sums[i][j] - segment_distance(*a[i], *b[j]))`` over all pairs of segments ``a`` and ``b``
+    ([[p, q], ...] of (x, y, z) floats each): the same arithmetic as :func:`segment_distance` (so the same result to the
+    bit), with each segment's direction and squared length computed once instead of once per pair."""
+    eps = 1e-12
+    sb = [(x2, y2, z2, vx, vy, vz, vx * vx + vy * vy + vz * vz)
+          for (x2, y2, z2), (vx, vy, vz) in (((p[0], p[1], p[2]), (q[0] - p[0], q[1] - p[1], q[2] - p[2])) for p, q in b)]
+    out = []
+    for (p1, q1), radii in zip(a, radius_sums, strict=True):
+        x1, y1, z1 = p1
+        ux, uy, uz = q1[0] - x1, q1[1] - y1, q1[2] - z1
+        a1 = ux * ux + uy * uy + uz * uz
+        sa = max(a1, eps)
+        for (x2, y2, z2, vx, vy, vz, e), r in zip(sb, radii, strict=True):
+            rx, ry, rz = x1 - x2, y1 - y2, z1 - z2
+            f = vx * rx + vy * ry + vz * rz
+            c = ux * rx + uy * ry + uz * rz
+            bb = ux * vx + uy * vy + uz * vz
+            se = max(e, eps)
+            denom = a1 * e - bb * bb
+            s = min(max((bb * f - c * e) / max(denom, eps), 0.0), 1.0) if denom > eps else 0.0
+            t = (bb * s + f) / se
+            if t < 0.0:
+                s, t = min(max(-c / sa, 0.0), 1.0), 0.0
+            elif t > 1.0:
+                s, t = min(max((bb - c) / sa, 0.0), 1.0), 1.0
+            if e <= eps:
+                s, t = min(max(-c / sa, 0.0), 1.0), 0.0
+            if a1 <= eps:
+                s, t = 0.0, min(max(f / se, 0.0), 1.0)
+            dx = (x1 + s * ux) - (x2 + t * vx)
+            dy = (y1 + s * uy) - (y2 + t * vy)
+            dz = (z1 + s * uz) - (z2 + t * vz)
+            out.append(r - math.sqrt(dx * dx + dy * dy + dz * dz))
+    return max(out)
 
 
 def penetration(a: np.ndarray, b: np.ndarray, rows: np.ndarray | None = None, cols: np.ndarray | None = None) -> np.ndarray:

@@ -51,24 +51,24 @@ def shift_character(c: CharacterState, delta: np.ndarray) -> CharacterState:
 
 
 _TORSO_RADII = (colliders.RADII[colliders.TORSO, None] + colliders.RADII[None, colliders.TORSO]).tolist()  # (3, 3) radius sums
+_TORSO = slice(int(colliders.TORSO[0]), int(colliders.TORSO[-1]) + 1)  # the torso capsules as a slice (a view, no gather)
+assert (np.arange(len(colliders.NAMES))[_TORSO] == colliders.TORSO).all()
 
 
 def _torso_overlap(ta: np.ndarray, tb: np.ndarray) -> float:
     """:func:`torso_penetration` of the torso capsules alone (3, 2, 3) each; nine pairs, on Python floats."""
-    b = tb.tolist()
-    return max(r - colliders.segment_distance(p1, q1, p2, q2)
-               for (p1, q1), radii in zip(ta.tolist(), _TORSO_RADII, strict=True) for (p2, q2), r in zip(b, radii, strict=True))
+    return colliders.deepest_overlap(ta.tolist(), tb.tolist(), _TORSO_RADII)
 
 
 def torso_penetration(a: np.ndarray, b: np.ndarray) -> float:
     """Deepest overlap (m, negative: the gap) between two fighters' torso capsules (16, 2, 3) each."""
-    return _torso_overlap(a[colliders.TORSO], b[colliders.TORSO])
+    return _torso_overlap(a[_TORSO], b[_TORSO])
 
 
 def push_apart(fa: Fighter, fb: Fighter, caps_a: np.ndarray, caps_b: np.ndarray
                ) -> tuple[Fighter, Fighter, float, float, np.ndarray]:
     """Resolve torso overlap; returns both fighters, the overlap before and after (m), and fighter b's shift (a moved by minus it)."""
-    ta, tb = caps_a[colliders.TORSO], caps_b[colliders.TORSO]
+    ta, tb = caps_a[_TORSO], caps_b[_TORSO]
     before = _torso_overlap(ta, tb)
     if before <= 0.0:
         return fa, fb, before, before, np.zeros(3)
