@@ -127,8 +127,8 @@ ATTACK_BUTTONS = {"punch": "punch", "kick": "kick", "signature": "signature"}
 
 def opponent_view(f: Fighter) -> Opponent:
     c = f.character
-    return Opponent(c.root_pos, c.root_yaw, c.positions, c.history.root_vel[-1],
-                    {n: e.frame for n, e in f.engaged.items() if n in f.attacks and not f.attacks[n].done}, f.reaction is not None)
+    strikes = {n: e.frame for n, e in f.engaged.items() if n in f.attacks and not f.attacks[n].done} if f.engaged else {}
+    return Opponent(c.root_pos, c.root_yaw, c.positions, c.history.root_vel[-1], strikes, f.reaction is not None)
 
 
 def _in_range(kind: str, me: CharacterState, opp: Opponent | None) -> bool:
@@ -162,12 +162,11 @@ def plan(f: Fighter, cmd: Command, models: Models, camera_yaw: float = 0.0, oppo
     # A finished strike keeps playing on into its clip while its layer blends out; it leaves when its weight is 0.
     # A hit reaction cuts every strike off.
     attacks = {} if stunned else {name: a.advance() for name, a in f.attacks.items() if not a.done or f.blend.weights.get(name, 0.0) > 0.0}
-    engaged = dict(f.engaged)
     finished = [replace(e, interrupted=not e.hit and stunned and n in f.attacks and not f.attacks[n].done)
-                for n, e in engaged.items() if n not in attacks or attacks[n].done]
-    engaged = {n: e for n, e in engaged.items() if n in attacks and not attacks[n].done}
-    for button, behaviour in ATTACK_BUTTONS.items():
-        if avoid is None and getattr(edges, button) and (behaviour not in attacks or attacks[behaviour].done):
+                for n, e in f.engaged.items() if n not in attacks or attacks[n].done] if f.engaged else []
+    engaged = {n: e for n, e in f.engaged.items() if n in attacks and not attacks[n].done}
+    for button, behaviour in ATTACK_BUTTONS.items() if avoid is None and (edges.punch or edges.kick or edges.signature) else ():
+        if getattr(edges, button) and (behaviour not in attacks or attacks[behaviour].done):
             attacks[behaviour] = Attack(pick(models.strikes, behaviour, f.rng))
             engaged[behaviour] = Engagement(behaviour, c.frame, _in_range(behaviour, c, opponent), targeting_on and opponent is not None)
     series = {}
@@ -227,6 +226,6 @@ def active_behaviours(f: Fighter) -> list[str]:
     their strike ends (then they blend out)."""
     speed = math.hypot(*f.character.history.root_vel[-1].tolist())
     turning = abs((f.locomotion.facing_goal - f.character.root_yaw + math.pi) % (2 * math.pi) - math.pi) > 0.1
-    moving = bool(f.goal_velocity.any()) or speed > MOVING_SPEED or turning
+    moving = any(f.goal_velocity.tolist()) or speed > MOVING_SPEED or turning  # any() of the floats: ndarray.any's truth
     return (["idle"] + (["locomotion"] if moving else []) + [name for name, a in f.attacks.items() if not a.done]
             + (["avoid"] if f.avoid is not None else []) + (["hit_reaction"] if f.reaction is not None else []))

@@ -23,7 +23,7 @@ from fightdemo import quat
 from fightdemo.control.attacks import Attack, Strike
 from fightdemo.control.clipdb import ClipDB
 from fightdemo.layering import Series
-from fightdemo.layout import FPS, FUTURE_SAMPLES, FWD, POS, UP, VEL, WINDOW_STEP
+from fightdemo.layout import FPS, FUTURE_SAMPLES, FWD, GENERATOR_INPUT, POS, UP, VEL, WINDOW_STEP
 from fightdemo.skeleton import CANONICAL, KEY_JOINTS
 
 TURN_RATE = 5.0  # rad/s the lock-on facing may turn the series by
@@ -42,7 +42,11 @@ _TARGET_JOINTS = np.array([CANONICAL.index(n) for n in TARGETS])
 _TURN_LIMIT = TURN_RATE * SAMPLE_TIMES  # the default rate's largest turn at each sample
 _KEY_X, _KEY_Z = slice(0, 12, 3), slice(2, 12, 3)  # x and z of a key sample's position, forward, up and velocity
 assert (POS, FWD, UP, VEL) == (slice(0, 3), slice(3, 6), slice(6, 9), slice(9, 12))  # the four vectors _KEY_X/_KEY_Z step over
-_ROOT_X, _ROOT_Z = slice(0, 6, 2), slice(1, 6, 2)  # x and z of a root sample's position, direction and velocity
+# a root sample's fields, in the order rotate_arrays unpacks them (x and z of position, direction, velocity; length; yaw)
+assert GENERATOR_INPUT.part("control_root").fields == ("px", "pz", "dx", "dz", "vx", "vz", "length", "angle")
+_KEY_FLAT = np.arange(FUTURE_SAMPLES * len(KEY_JOINTS) * 12).reshape(FUTURE_SAMPLES, len(KEY_JOINTS), 12)
+_KEY_X_AT, _KEY_Z_AT = _KEY_FLAT[..., _KEY_X].copy(), _KEY_FLAT[..., _KEY_Z].copy()  # flat indices of the keys' x, z (7, 11, 4)
+_SAMPLE_OF_KEY = np.broadcast_to(np.arange(FUTURE_SAMPLES)[:, None, None], _KEY_X_AT.shape).copy()  # each one's sample
 # The key joints a redirect shifts, and by what share of the limb's shift: the limb, its forearm/shin by half, the body.
 # As columns of a sample's flat keys (11 * 12,): each joint's x, y, z position; with each column's share and axis.
 _FOLLOW_SHARES = (1.0, 0.5, *BODY_FOLLOW.values())
@@ -74,21 +78,26 @@ def rotate_samples(series: Series, angle: np.ndarray, keys_only: bool = False) -
 
 def rotate_arrays(root: np.ndarray, keys: np.ndarray, angle: np.ndarray, keys_only: bool = False) -> tuple[np.ndarray, np.ndarray]:
     """:func:`rotate_samples` of a series' arrays root (7, 8) and keys (7, 11, 12), float32 or float64 (e.g. a clip's
-    read-only future): new float64 arrays, so a clip's series is converted and rotated in one copy."""
+    read-only future): new float64 arrays, so a clip's series is converted and rotated in one copy.
+
+    The keys' x, z and each sample's cos, sin are taken into contiguous arrays first (elementwise products of
+    contiguous, equal-shaped operands cost a third of the strided, broadcast ones); the root's seven samples are
+    rotated on Python floats. ``c * z - s * x`` is ``-s * x + c * z`` to the bit (negation and subtraction are exact,
+    addition commutes), so the results equal the strided formulation's."""
     a = np.asarray(angle, dtype=float)
-    a3 = a[:, None, None]
-    c, s = np.cos(a3), np.sin(a3)
+    c, s = np.cos(a), np.sin(a)
+    ck, sk = c.take(_SAMPLE_OF_KEY), s.take(_SAMPLE_OF_KEY)
     out_keys = keys.astype(float, order="C")
-    x, z = out_keys[..., _KEY_X], out_keys[..., _KEY_Z]
-    # c * z - s * x is -s * x + c * z to the bit (negation and subtraction are exact, addition commutes)
-    out_keys[..., _KEY_X], out_keys[..., _KEY_Z] = c * x + s * z, c * z - s * x
-    out_root = root.astype(float, order="C")
-    if not keys_only:
-        c, s = c[:, 0], s[:, 0]
-        x, z = out_root[:, _ROOT_X], out_root[:, _ROOT_Z]
-        out_root[:, _ROOT_X], out_root[:, _ROOT_Z] = c * x + s * z, c * z - s * x
-        out_root[:, 7] += a
-    return out_root, out_keys
+    x, z = out_keys.take(_KEY_X_AT), out_keys.take(_KEY_Z_AT)
+    out_keys[..., _KEY_X] = ck * x + sk * z
+    out_keys[..., _KEY_Z] = ck * z - sk * x
+    if keys_only:
+        return root.astype(float, order="C"), out_keys
+    flat = []
+    for cj, sj, aj, (px, pz, dx, dz, vx, vz, length, ang) in zip(c.tolist(), s.tolist(), a.tolist(), root.tolist(), strict=True):
+        flat += (cj * px + sj * pz, cj * pz - sj * px, cj * dx + sj * dz, cj * dz - sj * dx, cj * vx + sj * vz, cj * vz - sj * vx,
+                 length, ang + aj)
+    return np.array(flat).reshape(root.shape), out_keys
 
 
 def bearing(root_pos: np.ndarray, root_yaw: float, point: np.ndarray) -> float:
