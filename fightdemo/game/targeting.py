@@ -23,7 +23,7 @@ from fightdemo import quat
 from fightdemo.control.attacks import Attack, Strike
 from fightdemo.control.clipdb import ClipDB
 from fightdemo.layering import Series
-from fightdemo.layout import FPS, FUTURE_SAMPLES, FWD, POS, UP, VEL, WINDOW_STEP
+from fightdemo.layout import FPS, FUTURE_SAMPLES, FWD, GENERATOR_INPUT, POS, UP, VEL, WINDOW_STEP
 from fightdemo.skeleton import CANONICAL, KEY_JOINTS
 
 TURN_RATE = 5.0  # rad/s the lock-on facing may turn the series by
@@ -42,7 +42,11 @@ _TARGET_JOINTS = np.array([CANONICAL.index(n) for n in TARGETS])
 _TURN_LIMIT = TURN_RATE * SAMPLE_TIMES  # the default rate's largest turn at each sample
 _KEY_X, _KEY_Z = slice(0, 12, 3), slice(2, 12, 3)  # x and z of a key sample's position, forward, up and velocity
 assert (POS, FWD, UP, VEL) == (slice(0, 3), slice(3, 6), slice(6, 9), slice(9, 12))  # the four vectors _KEY_X/_KEY_Z step over
-_ROOT_X, _ROOT_Z = slice(0, 6, 2), slice(1, 6, 2)  # x and z of a root sample's position, direction and velocity
+# a root sample's fields, in the order rotate_arrays unpacks them (x and z of position, direction, velocity; length; yaw)
+assert GENERATOR_INPUT.part("control_root").fields == ("px", "pz", "dx", "dz", "vx", "vz", "length", "angle")
+_KEY_FLAT = np.arange(FUTURE_SAMPLES * len(KEY_JOINTS) * 12).reshape(FUTURE_SAMPLES, len(KEY_JOINTS), 12)
+_KEY_X_AT, _KEY_Z_AT = _KEY_FLAT[..., _KEY_X].copy(), _KEY_FLAT[..., _KEY_Z].copy()  # flat indices of the keys' x, z (7, 11, 4)
+_SAMPLE_OF_KEY = np.broadcast_to(np.arange(FUTURE_SAMPLES)[:, None, None], _KEY_X_AT.shape).copy()  # each one's sample
 # The key joints a redirect shifts, and by what share of the limb's shift: the limb, its forearm/shin by half, the body.
 # As columns of a sample's flat keys (11 * 12,): each joint's x, y, z position; with each column's share and axis.
 _FOLLOW_SHARES = (1.0, 0.5, *BODY_FOLLOW.values())
@@ -69,19 +73,31 @@ def rotate_samples(series: Series, angle: np.ndarray, keys_only: bool = False) -
 
     One strided product rotates the x, z of all four vectors (position, forward, up, velocity) of every key joint,
     one more the root's position, direction and velocity."""
+    return Series(*rotate_arrays(series.root, series.keys, angle, keys_only))
+
+
+def rotate_arrays(root: np.ndarray, keys: np.ndarray, angle: np.ndarray, keys_only: bool = False) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`rotate_samples` of a series' arrays root (7, 8) and keys (7, 11, 12), float32 or float64 (e.g. a clip's
+    read-only future): new float64 arrays, so a clip's series is converted and rotated in one copy.
+
+    The keys' x, z and each sample's cos, sin are taken into contiguous arrays first (elementwise products of
+    contiguous, equal-shaped operands cost a third of the strided, broadcast ones); the root's seven samples are
+    rotated on Python floats. ``c * z - s * x`` is ``-s * x + c * z`` to the bit (negation and subtraction are exact,
+    addition commutes), so the results equal the strided formulation's."""
     a = np.asarray(angle, dtype=float)
     c, s = np.cos(a), np.sin(a)
-    keys = series.keys.copy()
-    x, z = series.keys[..., _KEY_X], series.keys[..., _KEY_Z]
-    ck, sk = c[:, None, None], s[:, None, None]
-    keys[..., _KEY_X], keys[..., _KEY_Z] = ck * x + sk * z, -sk * x + ck * z
-    root = series.root.copy()
-    if not keys_only:
-        x, z = series.root[:, _ROOT_X], series.root[:, _ROOT_Z]
-        cr, sr = c[:, None], s[:, None]
-        root[:, _ROOT_X], root[:, _ROOT_Z] = cr * x + sr * z, -sr * x + cr * z
-        root[:, 7] += a
-    return Series(root, keys)
+    ck, sk = c.take(_SAMPLE_OF_KEY), s.take(_SAMPLE_OF_KEY)
+    out_keys = keys.astype(float, order="C")
+    x, z = out_keys.take(_KEY_X_AT), out_keys.take(_KEY_Z_AT)
+    out_keys[..., _KEY_X] = ck * x + sk * z
+    out_keys[..., _KEY_Z] = ck * z - sk * x
+    if keys_only:
+        return root.astype(float, order="C"), out_keys
+    flat = []
+    for cj, sj, aj, (px, pz, dx, dz, vx, vz, length, ang) in zip(c.tolist(), s.tolist(), a.tolist(), root.tolist(), strict=True):
+        flat += (cj * px + sj * pz, cj * pz - sj * px, cj * dx + sj * dz, cj * dz - sj * dx, cj * vx + sj * vz, cj * vz - sj * vx,
+                 length, ang + aj)
+    return np.array(flat).reshape(root.shape), out_keys
 
 
 def bearing(root_pos: np.ndarray, root_yaw: float, point: np.ndarray) -> float:
@@ -92,7 +108,12 @@ def bearing(root_pos: np.ndarray, root_yaw: float, point: np.ndarray) -> float:
 
 def turn_angles(error: float, rate: float = TURN_RATE) -> np.ndarray:
     """Per-sample yaw (7,) that turns by ``error`` at most at ``rate`` rad/s."""
-    return np.sign(error) * np.minimum(abs(error), _TURN_LIMIT if rate == TURN_RATE else rate * SAMPLE_TIMES)
+    return _sign(error) * np.minimum(abs(error), _TURN_LIMIT if rate == TURN_RATE else rate * SAMPLE_TIMES)
+
+
+def _sign(x: float) -> float:
+    """``np.sign`` of one number as a Python float (+0.0 for either zero; nan stays nan)."""
+    return 1.0 if x > 0.0 else -1.0 if x < 0.0 else 0.0 if x == 0.0 else float(x)
 
 
 def to_local(root_pos: np.ndarray, root_yaw: float, p: np.ndarray) -> np.ndarray:
@@ -225,13 +246,18 @@ def _weights(start: int, peak: int, end: int, now: int | np.ndarray) -> np.ndarr
 
 def redirect_attack(series: Series, attack: Attack, a: Aim) -> Series:
     """The strike's series swung by ``a.swing`` and its limb shifted by ``a.shift``, both weighted over the strike."""
+    return redirect_arrays(series.root, series.keys, attack, a)
+
+
+def redirect_arrays(root: np.ndarray, keys: np.ndarray, attack: Attack, a: Aim) -> Series:
+    """:func:`redirect_attack` of a series' arrays (float32 or float64, e.g. the strike clip's read-only future)."""
     w = strike_weights(attack)
-    out = rotate_samples(series, w * a.swing, keys_only=True)
+    root, keys = rotate_arrays(root, keys, w * a.swing, keys_only=True)
     # the limb's, forearm's/shin's and body joints' positions, each by its share of the shift; flat is a view of
-    # out.keys (rotate_samples made it C-contiguous)
-    flat = out.keys.reshape(len(w), -1)
+    # keys (rotate_arrays made it C-contiguous)
+    flat = keys.reshape(len(w), -1)
     flat[:, _FOLLOW[a.limb]] += (w[:, None] * _FOLLOW_SHARE) * a.shift[_FOLLOW_AXIS]
-    return out
+    return Series(root, keys)
 
 
 def target_point(opponent_positions: np.ndarray, opponent_velocity: np.ndarray, frames_ahead: int, peak_height: float) -> np.ndarray:
