@@ -16,9 +16,8 @@ T = TypeVar("T")
 def evolve(obj: T, **changes: Any) -> T:
     """A copy of the dataclass instance ``obj`` with ``changes`` applied (fields only; no ``__post_init__`` re-run)."""
     fields = obj.__dataclass_fields__  # type: ignore[attr-defined]
-    for name in changes:
-        if name not in fields:
-            raise TypeError(f"{type(obj).__name__} has no field {name!r}")
+    if not changes.keys() <= fields.keys():
+        raise TypeError(f"{type(obj).__name__} has no field {sorted(changes.keys() - fields.keys())[0]!r}")
     new = object.__new__(type(obj))
     new.__dict__.update(obj.__dict__)
     new.__dict__.update(changes)

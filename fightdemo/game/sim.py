@@ -49,7 +49,7 @@ class StepInfo:
 def _logic(fighters: list[Fighter], commands: list[Command], models: Models, targeting: bool) -> tuple[list, list[dict]]:
     """Opponent AI, behaviour logic and strike bookkeeping of every fighter; returns the planned fighters and events."""
     n = len(fighters)
-    views = [opponent_view(f) for f in fighters]
+    views = [opponent_view(f) for f in fighters] if n == 2 else []
     planned, events = [], []
     for k, (f, cmd) in enumerate(zip(fighters, commands, strict=True)):
         opp = views[1 - k] if n == 2 else None
@@ -83,7 +83,8 @@ def _contacts(before: list[Fighter], fighters: list[Fighter], models: Models) ->
     caps = [colliders.capsules(f.character.rotations, f.character.positions) for f in fighters]
     fa, fb, pen0, pen1, shift = combat.push_apart(fighters[0], fighters[1], caps[0], caps[1])
     fs = [fa, fb]
-    caps = [caps[0] - shift, caps[1] + shift]
+    if pen0 > 0.0:  # the push moved them: move their capsules with them
+        caps = [caps[0] - shift, caps[1] + shift]
     events = []
     for k in range(2):
         for ct in combat.strike_contacts(k, fs[k], fs[1 - k], caps[k], caps[1 - k], before[k].character.positions, models.clips):
