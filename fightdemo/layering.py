@@ -48,6 +48,8 @@ assert all(np.array_equal(a, [a[0], a[0] + 1]) for a in (R_POS, R_DIR, R_VEL))
 _POS_S, _VEL_S = slice(int(R_POS[0]), int(R_POS[0]) + 2), slice(int(R_VEL[0]), int(R_VEL[0]) + 2)  # basic slices: no fancy-index copies
 _DX, _DZ = int(R_DIR[0]), int(R_DIR[1])
 _Z, _Y = np.array([0.0, 0.0, 1.0]), np.array([0.0, 1.0, 0.0])
+_F64 = np.dtype(np.float64)
+_SERIES_ROOT, _SERIES_KEYS = (FUTURE_SAMPLES, len(_ROOT_FIELDS)), (FUTURE_SAMPLES, len(KEY_JOINTS), 12)
 
 
 # ---------------------------------------------------------------------------------------------- series
@@ -61,9 +63,11 @@ class Series:
     keys: np.ndarray
 
     def __post_init__(self):
-        self.root = np.asarray(self.root, dtype=float)
-        self.keys = np.asarray(self.keys, dtype=float)
-        if self.root.shape != (FUTURE_SAMPLES, len(_ROOT_FIELDS)) or self.keys.shape != (FUTURE_SAMPLES, len(KEY_JOINTS), 12):
+        if type(self.root) is not np.ndarray or self.root.dtype is not _F64:  # float64 arrays (the usual case) pass as they are
+            self.root = np.asarray(self.root, dtype=float)
+        if type(self.keys) is not np.ndarray or self.keys.dtype is not _F64:
+            self.keys = np.asarray(self.keys, dtype=float)
+        if self.root.shape != _SERIES_ROOT or self.keys.shape != _SERIES_KEYS:
             raise ValueError(f"Series needs root {(FUTURE_SAMPLES, len(_ROOT_FIELDS))} and keys {(FUTURE_SAMPLES, len(KEY_JOINTS), 12)}, "
                              f"got {self.root.shape} and {self.keys.shape}")
 
