@@ -134,57 +134,84 @@ def pose_from_vector(pose: np.ndarray, root_pos: np.ndarray, root_yaw: float) ->
     return rot, pos, ik.rotate(heading, pose[:, VEL]), heading
 
 
-def foot_targets(lock: FootLock, free: np.ndarray, contact: np.ndarray, *, enabled: bool = True, drift: float = 0.15,
-                 release_step: float = 0.25) -> tuple[FootLock, np.ndarray]:
-    """Advance the foot locks; returns the new locks and the IK targets (2, 3) for the free foot positions ``free``.
-
-    A contact onset holds the foot where it is shown now; the hold ends when the contact ends or the free
-    foot drifts more than ``drift`` from it, then fades by ``release_step`` per frame; a foot still in
-    contact when the fade is over is held again where it stands (a planted foot that shifted).
-    """
-    contact = np.asarray(contact, dtype=bool)
-    if enabled:
-        shown = free + lock.weight[..., None] * (lock.target - free)
-        onset = contact & ~lock.locked & (lock.weight <= 0.0)
-        target = np.where(onset[..., None], shown, lock.target)
-        drift_vec = free - target
-        drifted = np.sqrt(np.add.reduce(drift_vec * drift_vec, axis=-1)) > drift
-        locked = (lock.locked | onset) & contact & ~drifted
-        weight = np.where(locked, 1.0, np.maximum(0.0, lock.weight - release_step))
-    else:
-        target, weight, locked = lock.target.copy(), np.zeros_like(lock.weight), np.zeros_like(lock.locked)
-    new = FootLock(target, weight, locked, contact, lock.rotation)
-    return new, free + weight[..., None] * (target - free)
-
-
 SWING_CLEARANCE = 0.06  # m the ankle rises above its standing height when a free foot sweeps at SWING_SPEED or faster
 SWING_SPEED = 2.0  # m/s
 
 
-def swing_lift(velocity: np.ndarray, weight: np.ndarray) -> np.ndarray:
-    """How far (..., 2) (m) free feet are raised with their horizontal speed: a foot sweeping over the floor is a step.
+def _advance_lock(free: list[float], target: list[float], weight: float, locked: bool, contact: bool, *, enabled: bool, drift: float,
+                  release_step: float) -> tuple[list[float], float, bool]:
+    """One foot's lock advanced one frame, in plain floats: the new (target, weight, locked).
+
+    A contact onset holds the foot where it is shown now (``free`` blended towards ``target`` by ``weight``);
+    the hold ends when the contact ends or the free foot drifts more than ``drift`` from it, then fades by
+    ``release_step`` per frame; a foot still in contact when the fade is over is held again where it stands
+    (a planted foot that shifted). Disabled: nothing held.
+    """
+    if not enabled:
+        return target, 0.0, False
+    onset = contact and not locked and weight <= 0.0
+    if onset:
+        target = [f + weight * (t - f) for f, t in zip(free, target, strict=True)]
+    dx, dy, dz = free[0] - target[0], free[1] - target[1], free[2] - target[2]
+    now = (locked or onset) and contact and not math.sqrt(dx * dx + dy * dy + dz * dz) > drift
+    return target, 1.0 if now else max(0.0, weight - release_step), now
+
+
+def _swing_lift(velocity: list[float], moved: list[float], weight: float) -> float:
+    """How far (m) a free foot is raised with its horizontal speed (the larger of ``velocity`` and ``moved`` per axis).
 
     The generator's swing feet sometimes skim the floor; lifting the ankle and toes by up to
     :data:`SWING_CLEARANCE` in proportion to the speed (none for a held foot) keeps a moving foot off the
     ground without touching a planted one.
     """
-    speed = np.sqrt(velocity[..., 0] ** 2 + velocity[..., 2] ** 2)
-    return SWING_CLEARANCE * np.minimum(np.maximum(speed / SWING_SPEED, 0.0), 1.0) * (1.0 - weight)  # np.clip, without its wrapper
+    vx, vz = max(abs(velocity[0]), abs(moved[0])), max(abs(velocity[2]), abs(moved[2]))
+    return SWING_CLEARANCE * min(max(math.sqrt(vx * vx + vz * vz) / SWING_SPEED, 0.0), 1.0) * (1.0 - weight)
 
 
-def hold_feet(old: FootLock, new: FootLock, m_feet: np.ndarray) -> tuple[FootLock, np.ndarray]:
-    """Feet rotations (..., 2, 3, 3) held while locked: captured at the lock's onset, blended out with its weight.
+def _feet_step(states: Sequence[CharacterState], m: np.ndarray, free: np.ndarray, velocity: np.ndarray, contact: np.ndarray, dt: float,
+               **lock_options) -> tuple[list[FootLock], np.ndarray, np.ndarray]:
+    """The foot locks of every character advanced one frame: the new locks, IK targets (B, 2, 3) and swing lifts (B, 2).
 
-    A locked foot that kept turning with the network's prediction would swing its toes across the floor.
+    ``m`` (B, 21, 3, 3) is updated in place: a locked foot keeps the rotation captured at its lock's onset,
+    blended out with the lock's weight (a locked foot that kept turning with the network's prediction would
+    swing its toes across the floor). ``free`` (B, 2, 3) are the feet before IK, ``velocity`` (B, 2, 3) their
+    predicted velocities, ``contact`` (B, 2) the predicted contacts. Four feet at most: plain Python floats
+    (the same IEEE arithmetic as numpy's elementwise operations).
     """
-    onset = new.locked & ~old.locked
-    held = np.where(onset[..., None, None], m_feet, old.rotation)
-    w = new.weight[..., None, None]
-    lock = FootLock(new.target, new.weight, new.locked, new.contact, held)
-    if ((new.weight == 0.0) | (new.weight == 1.0)).all():  # no hold fading in or out: held or free as they are
-        return lock, np.where(w > 0, held, m_feet)
-    up_fwd = w * held[..., 1:] + (1 - w) * m_feet[..., 1:]  # the blended up and forward columns
-    return lock, np.where(w > 0, rotmat.axes_matrix(up_fwd[..., 1], up_fwd[..., 0]), m_feet)
+    free_l, vel_l, contact_l = free.tolist(), velocity.tolist(), contact.tolist()
+    locks, targets, lifts, held = [], [], [], []  # held: (character, side, rotation) of every foot with weight > 0
+    fading = False
+    for k, s in enumerate(states):
+        old = s.feet
+        old_target, old_weight, old_locked, shown = old.target.tolist(), old.weight.tolist(), old.locked.tolist(), s.positions[_FEET].tolist()
+        new_target, new_weight, new_locked, rotation = [], [], [], old.rotation
+        for j in range(2):
+            f = free_l[k][j]
+            t, w, now = _advance_lock(f, old_target[j], old_weight[j], old_locked[j], contact_l[k][j], **lock_options)
+            goal = [fi + w * (ti - fi) for fi, ti in zip(f, t, strict=True)]
+            if now and not old_locked[j]:  # a new hold: capture the foot's rotation
+                if rotation is old.rotation:
+                    rotation = old.rotation.copy()
+                rotation[j] = m[k, FOOT[j]]
+            if w > 0.0:
+                held.append((k, j, rotation[j]))
+                fading = fading or w != 1.0
+            lifts.append(_swing_lift(vel_l[k][j], [(g - p) / dt for g, p in zip(goal, shown[j], strict=True)], w))
+            new_target.append(t)
+            new_weight.append(w)
+            new_locked.append(now)
+            targets.append(goal)
+        locks.append(FootLock(np.array(new_target), np.array(new_weight), np.array(new_locked), np.array(contact_l[k]), rotation))
+    if held and not fading:  # held or free as they are
+        for k, j, r in held:
+            m[k, FOOT[j]] = r
+    elif held:  # some hold fading in or out: every held foot's up and forward axes blended with the prediction
+        ks, feet = [h[0] for h in held], FOOT[[h[1] for h in held]]
+        w = np.array([[[locks[k].weight[j]]] for k, j, _ in held])
+        up_fwd = w * np.array([h[2] for h in held])[..., 1:] + (1 - w) * m[ks, feet][..., 1:]
+        m[ks, feet] = rotmat.axes_matrix(up_fwd[..., 1], up_fwd[..., 0])
+    b = len(states)
+    return locks, np.array(targets).reshape(b, 2, 3), np.array(lifts).reshape(b, 2)
 
 
 # ---------------------------------------------------------------------------------------------- state
@@ -263,14 +290,8 @@ def update_many(states: Sequence[CharacterState], y: np.ndarray, dt: float = 1.0
         bone = np.einsum("...jab,jb->...ja", ms, _SWUNG_OFFSETS)
         m[:, SWUNG] = rotmat.swing(bone, wpos[:, SWUNG_CHILD] - wpos[:, SWUNG], swing) @ ms
     pos = fk_matrices(m, wpos[:, 0])
-    held = [s.feet for s in states]
-    old = FootLock(_stack([f.target for f in held]), _stack([f.weight for f in held]), _stack([f.locked for f in held]),
-                   _stack([f.contact for f in held]), _stack([f.rotation for f in held]))
-    locks, targets = foot_targets(old, pos[:, _FEET], contact, enabled=foot_lock, drift=drift,
-                                  release_step=dt * FPS / max(release_frames, 1e-9))
-    locks, m[:, _FEET] = hold_feet(old, locks, m[:, _FEET])
-    moved = (targets - _stack([s.positions[_FEET] for s in states])) / dt  # where the feet are asked to go (releases included)
-    lift = swing_lift(np.maximum(np.abs(world[:, _FEET, 3]), np.abs(moved)), locks.weight)
+    feet, targets, lift = _feet_step(states, m, pos[:, _FEET], world[:, _FEET, 3], contact, dt, enabled=foot_lock, drift=drift,
+                                     release_step=dt * FPS / max(release_frames, 1e-9))
     m, pos = solve_legs(m, pos, targets, lift)
     rot = quat.from_matrix(m)
 
@@ -283,9 +304,8 @@ def update_many(states: Sequence[CharacterState], y: np.ndarray, dt: float = 1.0
         else:
             vel = (pos[k] - s.positions) / dt
             keys, pose = world_keys(rot[k], pos[k], vel), pose_vector(rot[k], pos[k], vel, root_pos[k], root_yaw[k])
-        feet = FootLock(locks.target[k], locks.weight[k], locks.locked[k], locks.contact[k], locks.rotation[k])
         history = s.history.push(root_pos[k], root_yaw[k], step / dt, length, keys)
-        out.append(CharacterState(root_pos[k], root_yaw[k], rot[k], pos[k], pose, feet, history, s.frame + 1))
+        out.append(CharacterState(root_pos[k], root_yaw[k], rot[k], pos[k], pose, feet[k], history, s.frame + 1))
     return out
 
 
