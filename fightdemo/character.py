@@ -292,7 +292,7 @@ def update_many(states: Sequence[CharacterState], y: np.ndarray, dt: float = 1.0
     pos = fk_matrices(m, wpos[:, 0])
     feet, targets, lift = _feet_step(states, m, pos[:, _FEET], world[:, _FEET, 3], contact, dt, enabled=foot_lock, drift=drift,
                                      release_step=dt * FPS / max(release_frames, 1e-9))
-    m, pos = solve_legs(m, pos, targets, lift)
+    _solve_legs(m, pos, targets, lift)
     rot = quat.from_matrix(m)
 
     out = []
@@ -326,21 +326,33 @@ def fk_matrices(m: np.ndarray, root_pos: np.ndarray) -> np.ndarray:
 def solve_legs(m: np.ndarray, pos: np.ndarray, targets: np.ndarray, lift: np.ndarray | float = 0.0) -> tuple[np.ndarray, np.ndarray]:
     """Two-bone IK of both legs to foot targets (..., 2, 3) on rotation matrices (..., 21, 3, 3); feet keep their global rotations.
 
-    Ankles and toes stay ``lift`` (..., 2) above their floor heights.
+    Ankles and toes stay ``lift`` (..., 2) above their floor heights. Returns new arrays (:func:`_solve_legs` works in place).
     """
     m, pos = m.copy(), pos.copy()
+    _solve_legs(m, pos, targets, lift)
+    return m, pos
+
+
+def _solve_legs(m: np.ndarray, pos: np.ndarray, targets: np.ndarray, lift: np.ndarray | float) -> None:
+    """:func:`solve_legs` in place. A handful of legs per step: each chain's IK runs in plain floats (:func:`ik.two_bone_floats`)."""
     shape = m.shape[:-3] + (2, 4)
     m_legs, legs = m[..., LEGS, :, :].reshape(shape + (3, 3)), pos[..., LEGS, :].reshape(shape + (3,))  # views (side, bone)
     toe_rel = np.einsum("...jab,jb->...ja", m_legs[..., 2, :, :], _TOE_OFFSETS)
-    t = np.array(targets, dtype=float)
-    t[..., 1] = np.maximum(t[..., 1], np.maximum(ANKLE_HEIGHT, TOE_HEIGHT - toe_rel[..., 1]) + lift)
-    bones = legs[..., 1:3, :] - legs[..., 0:2, :]  # (..., side, upper/lower, 3): b - a, c - b
-    lengths = np.sqrt(np.add.reduce(bones * bones, axis=-1))
-    b_new, c_new = ik.two_bone_lengths(legs[..., 0, :], legs[..., 2, :], lengths[..., 0], lengths[..., 1], t, bones[..., 0, :],
-                                       hint=m_legs[..., 1, :, 2])  # ik.two_bone without recomputing the bones
-    legs[..., 1, :], legs[..., 2, :], legs[..., 3, :] = b_new, c_new, c_new + toe_rel
-    m_legs[..., :2, :, :] = rotmat.swing(bones, legs[..., 1:3, :] - legs[..., 0:2, :]) @ m_legs[..., :2, :, :]
-    return m, pos
+    n = toe_rel.size // 3
+    chains, new, old_bones, new_bones = legs.reshape(n, 4, 3).tolist(), [], [], []
+    for (a, b, c, _), toe, t, up, hint in zip(chains, toe_rel.reshape(n, 3).tolist(), np.reshape(targets, (n, 3)).tolist(),
+                                             np.broadcast_to(lift, toe_rel.shape[:-1]).reshape(n).tolist(),
+                                             m_legs[..., 1, :, 2].reshape(n, 3).tolist(), strict=True):
+        t = [t[0], max(t[1], max(ANKLE_HEIGHT, TOE_HEIGHT - toe[1]) + up), t[2]]
+        ab, bc = [b[i] - a[i] for i in range(3)], [c[i] - b[i] for i in range(3)]
+        l1 = math.sqrt(ab[0] * ab[0] + ab[1] * ab[1] + ab[2] * ab[2])
+        l2 = math.sqrt(bc[0] * bc[0] + bc[1] * bc[1] + bc[2] * bc[2])
+        b_new, c_new = ik.two_bone_floats(a, c, l1, l2, t, ab, hint)
+        new.append((a, b_new, c_new, [c_new[i] + toe[i] for i in range(3)]))
+        old_bones += (ab, bc)
+        new_bones += ([b_new[i] - a[i] for i in range(3)], [c_new[i] - b_new[i] for i in range(3)])
+    legs[...] = np.reshape(new, legs.shape)
+    m_legs[..., :2, :, :] = rotmat.swing_floats(old_bones, new_bones).reshape(m_legs.shape[:-3] + (2, 3, 3)) @ m_legs[..., :2, :, :]
 
 
 # ---------------------------------------------------------------------------------------------- generator input

@@ -6,6 +6,7 @@ Arrays carry any leading batch shape (..., J, 4|3).
 
 from __future__ import annotations
 
+import math
 from functools import lru_cache
 
 import numpy as np
@@ -130,3 +131,41 @@ def two_bone_rotations(qa: np.ndarray, qb: np.ndarray, a: np.ndarray, b: np.ndar
     qa_new = quat.normalize(quat.mul(swing_between(b - a, b_new - a), qa))
     qb_new = quat.normalize(quat.mul(swing_between(c - b, c_new - b_new), qb))
     return qa_new, qb_new, b_new, c_new
+
+
+def _unit3(v: list[float], eps: float = 1e-12) -> tuple[list[float], float]:
+    """:func:`_unit` of one 3-vector in plain floats: the unit vector and the length."""
+    n = math.sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2])
+    d = max(n, eps)
+    return [v[0] / d, v[1] / d, v[2] / d], n
+
+
+def two_bone_floats(a: list[float], c: list[float], l1: float, l2: float, target: list[float], pole: list[float],
+                    hint: list[float] | None = None) -> tuple[list[float], list[float]]:
+    """:func:`two_bone_lengths` of one chain in plain Python floats (a few chains per step: no numpy call overhead).
+
+    The same IEEE arithmetic in the same order as the vectorised version, so the same results.
+    """
+    u = [target[0] - a[0], target[1] - a[1], target[2] - a[2]]
+    d0 = math.sqrt(u[0] * u[0] + u[1] * u[1] + u[2] * u[2])
+    if d0 < 1e-9:
+        u = _unit3([c[0] - a[0], c[1] - a[1], c[2] - a[2]])[0]
+    else:
+        s = max(d0, 1e-12)
+        u = [u[0] / s, u[1] / s, u[2] / s]
+    d = min(max(d0, abs(l1 - l2)), l1 + l2)
+
+    def perp(v: list[float]) -> tuple[list[float], float]:
+        p = v[0] * u[0] + v[1] * u[1] + v[2] * u[2]
+        return _unit3([v[0] - u[0] * p, v[1] - u[1] * p, v[2] - u[2] * p])
+
+    v, nv = perp(pole)
+    if nv < 1e-6 and hint is not None:  # the chain is straight along the target line: bend towards the hint
+        v, nv = perp(hint)
+    if nv < 1e-6:
+        v = perp([1.0, 0.0, 0.0] if abs(u[0]) < 0.9 else [0.0, 1.0, 0.0])[0]
+    cos_a = min(max((l1 * l1 + d * d - l2 * l2) / max(2 * l1 * d, 1e-12), -1.0), 1.0)
+    sin_a = math.sqrt(1.0 - cos_a * cos_a)
+    b_new = [a[i] + l1 * (cos_a * u[i] + sin_a * v[i]) for i in range(3)]
+    c_new = [a[i] + d * u[i] for i in range(3)]
+    return b_new, c_new

@@ -6,6 +6,8 @@ Vectors are rows: ``v @ m.T`` rotates ``v`` by ``m`` (the same rotation as ``qua
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from fightdemo.quat import cross
@@ -51,10 +53,7 @@ def swing(a: np.ndarray, b: np.ndarray, weight: float | np.ndarray = 1.0) -> np.
         theta = np.arctan2(np.where(opposite, 0.0, s), c) * weight
     else:
         theta = np.arctan2(s, c) * weight
-    k = axis / np.maximum(s, 1e-300)[..., None]
-    sin, one_cos = np.sin(theta)[..., None, None], (1.0 - np.cos(theta))[..., None, None]
-    skew = k[..., _SKEW_INDEX] * _SKEW_SIGN  # [[0, -kz, ky], [kz, 0, -kx], [-ky, kx, 0]]
-    return _EYE3 + sin * skew + one_cos * (skew @ skew)
+    return _rodrigues(axis / np.maximum(s, 1e-300)[..., None], theta)
 
 
 _SKEW_INDEX = np.array([[0, 2, 1], [2, 0, 0], [1, 0, 0]])
@@ -65,3 +64,34 @@ _EYE3 = np.eye(3)
 def _dot(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Dot products over the last axis, kept (..., 1) for broadcasting (a ufunc reduce: no ndarray.sum wrapper)."""
     return np.add.reduce(a * b, axis=-1, keepdims=True)
+
+
+def swing_floats(a: list[list[float]], b: list[list[float]], weight: float = 1.0) -> np.ndarray:
+    """:func:`swing` of a few direction pairs given as lists of 3 floats: the (N, 3, 3) rotations, equal to :func:`swing`'s.
+
+    The normalisations and cross products run in plain floats (the same IEEE arithmetic in the same order); the
+    angle, its sine and cosine and the matrix products stay in numpy. Opposite directions go to :func:`swing`.
+    """
+    axes, sines, cosines = [], [], []
+    for p, q in zip(a, b, strict=True):
+        n = max(math.sqrt(p[0] * p[0] + p[1] * p[1] + p[2] * p[2]), 1e-12)
+        p0, p1, p2 = p[0] / n, p[1] / n, p[2] / n
+        n = max(math.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2]), 1e-12)
+        q0, q1, q2 = q[0] / n, q[1] / n, q[2] / n
+        x, y, z = p1 * q2 - p2 * q1, p2 * q0 - p0 * q2, p0 * q1 - p1 * q0
+        s, c = math.sqrt(x * x + y * y + z * z), p0 * q0 + p1 * q1 + p2 * q2
+        if s < 1e-9 and c < 0:
+            return swing(np.array(a), np.array(b), weight)
+        k = max(s, 1e-300)
+        axes.append((x / k, y / k, z / k))
+        sines.append(s)
+        cosines.append(c)
+    theta = np.arctan2(sines, cosines) * weight
+    return _rodrigues(np.array(axes), theta)
+
+
+def _rodrigues(k: np.ndarray, theta: np.ndarray) -> np.ndarray:
+    """Rotations (..., 3, 3) by ``theta`` (...,) about the unit axes ``k`` (..., 3)."""
+    sin, one_cos = np.sin(theta)[..., None, None], (1.0 - np.cos(theta))[..., None, None]
+    skew = k[..., _SKEW_INDEX] * _SKEW_SIGN  # [[0, -kz, ky], [kz, 0, -kx], [-ky, kx, 0]]
+    return _EYE3 + sin * skew + one_cos * (skew @ skew)
