@@ -169,17 +169,18 @@ def _swing_lift(velocity: list[float], moved: list[float], weight: float) -> flo
 
 
 def _feet_step(states: Sequence[CharacterState], m: np.ndarray, free: np.ndarray, velocity: np.ndarray, contact: np.ndarray, dt: float,
-               **lock_options) -> tuple[list[FootLock], np.ndarray, np.ndarray]:
-    """The foot locks of every character advanced one frame: the new locks, IK targets (B, 2, 3) and swing lifts (B, 2).
+               **lock_options) -> tuple[list[FootLock], list[list[float]], list[float]]:
+    """The foot locks of every character advanced one frame: the new locks, IK targets (B * 2 lists of 3) and swing lifts (B * 2).
 
     ``m`` (B, 21, 3, 3) is updated in place: a locked foot keeps the rotation captured at its lock's onset,
     blended out with the lock's weight (a locked foot that kept turning with the network's prediction would
     swing its toes across the floor). ``free`` (B, 2, 3) are the feet before IK, ``velocity`` (B, 2, 3) their
     predicted velocities, ``contact`` (B, 2) the predicted contacts. Four feet at most: plain Python floats
-    (the same IEEE arithmetic as numpy's elementwise operations).
+    (the same IEEE arithmetic as numpy's elementwise operations). A lock's arrays that did not change are
+    shared with the previous state (none of them is ever modified in place).
     """
     free_l, vel_l, contact_l = free.tolist(), velocity.tolist(), contact.tolist()
-    locks, targets, lifts, held = [], [], [], []  # held: (character, side, rotation) of every foot with weight > 0
+    locks, targets, lifts, held = [], [], [], []  # held: (character, side, rotation, weight) of every foot with weight > 0
     fading = False
     for k, s in enumerate(states):
         old = s.feet
@@ -188,30 +189,33 @@ def _feet_step(states: Sequence[CharacterState], m: np.ndarray, free: np.ndarray
         for j in range(2):
             f = free_l[k][j]
             t, w, now = _advance_lock(f, old_target[j], old_weight[j], old_locked[j], contact_l[k][j], **lock_options)
-            goal = [fi + w * (ti - fi) for fi, ti in zip(f, t, strict=True)]
+            goal = [f[0] + w * (t[0] - f[0]), f[1] + w * (t[1] - f[1]), f[2] + w * (t[2] - f[2])]
             if now and not old_locked[j]:  # a new hold: capture the foot's rotation
                 if rotation is old.rotation:
                     rotation = old.rotation.copy()
                 rotation[j] = m[k, FOOT[j]]
             if w > 0.0:
-                held.append((k, j, rotation[j]))
+                held.append((k, j, rotation[j], w))
                 fading = fading or w != 1.0
-            lifts.append(_swing_lift(vel_l[k][j], [(g - p) / dt for g, p in zip(goal, shown[j], strict=True)], w))
+            p = shown[j]
+            lifts.append(_swing_lift(vel_l[k][j], [(goal[0] - p[0]) / dt, (goal[1] - p[1]) / dt, (goal[2] - p[2]) / dt], w))
             new_target.append(t)
             new_weight.append(w)
             new_locked.append(now)
             targets.append(goal)
-        locks.append(FootLock(np.array(new_target), np.array(new_weight), np.array(new_locked), np.array(contact_l[k]), rotation))
-    if held and not fading:  # held or free as they are
-        for k, j, r in held:
+        locks.append(FootLock(old.target if new_target == old_target else np.array(new_target),
+                              old.weight if new_weight == old_weight and old.weight.dtype == np.float64 else np.array(new_weight),
+                              old.locked if new_locked == old_locked and old.locked.dtype == bool else np.array(new_locked),
+                              contact[k], rotation))
+    for k, j, r, w in held:
+        if not fading:  # no hold fading in or out: held or free as they are
             m[k, FOOT[j]] = r
-    elif held:  # some hold fading in or out: every held foot's up and forward axes blended with the prediction
-        ks, feet = [h[0] for h in held], FOOT[[h[1] for h in held]]
-        w = np.array([[[locks[k].weight[j]]] for k, j, _ in held])
-        up_fwd = w * np.array([h[2] for h in held])[..., 1:] + (1 - w) * m[ks, feet][..., 1:]
-        m[ks, feet] = rotmat.axes_matrix(up_fwd[..., 1], up_fwd[..., 0])
-    b = len(states)
-    return locks, np.array(targets).reshape(b, 2, 3), np.array(lifts).reshape(b, 2)
+        else:  # every held foot's up and forward axes blended with the prediction
+            r, mf, v = r.tolist(), m[k, FOOT[j]].tolist(), 1 - w
+            up = [w * r[i][1] + v * mf[i][1] for i in range(3)]
+            fwd = [w * r[i][2] + v * mf[i][2] for i in range(3)]
+            m[k, FOOT[j]] = rotmat.axes_matrix_floats(fwd, up)
+    return locks, targets, lifts
 
 
 # ---------------------------------------------------------------------------------------------- state
@@ -329,29 +333,32 @@ def solve_legs(m: np.ndarray, pos: np.ndarray, targets: np.ndarray, lift: np.nda
     Ankles and toes stay ``lift`` (..., 2) above their floor heights. Returns new arrays (:func:`_solve_legs` works in place).
     """
     m, pos = m.copy(), pos.copy()
-    _solve_legs(m, pos, targets, lift)
+    n = math.prod(m.shape[:-3]) * 2
+    _solve_legs(m, pos, np.reshape(targets, (n, 3)).tolist(), np.broadcast_to(lift, m.shape[:-3] + (2,)).reshape(n).tolist())
     return m, pos
 
 
-def _solve_legs(m: np.ndarray, pos: np.ndarray, targets: np.ndarray, lift: np.ndarray | float) -> None:
-    """:func:`solve_legs` in place. A handful of legs per step: each chain's IK runs in plain floats (:func:`ik.two_bone_floats`)."""
+def _solve_legs(m: np.ndarray, pos: np.ndarray, targets: list[list[float]], lift: list[float]) -> None:
+    """:func:`solve_legs` in place, targets and lifts listed leg by leg (character, side).
+
+    A handful of legs per step: each chain's IK runs in plain floats (:func:`ik.two_bone_floats`).
+    """
     shape = m.shape[:-3] + (2, 4)
     m_legs, legs = m[..., LEGS, :, :].reshape(shape + (3, 3)), pos[..., LEGS, :].reshape(shape + (3,))  # views (side, bone)
     toe_rel = np.einsum("...jab,jb->...ja", m_legs[..., 2, :, :], _TOE_OFFSETS)
-    n = toe_rel.size // 3
-    chains, new, old_bones, new_bones = legs.reshape(n, 4, 3).tolist(), [], [], []
-    for (a, b, c, _), toe, t, up, hint in zip(chains, toe_rel.reshape(n, 3).tolist(), np.reshape(targets, (n, 3)).tolist(),
-                                             np.broadcast_to(lift, toe_rel.shape[:-1]).reshape(n).tolist(),
+    n = len(targets)
+    new, old_bones, new_bones = [], [], []
+    for (a, b, c, _), toe, t, up, hint in zip(legs.reshape(n, 4, 3).tolist(), toe_rel.reshape(n, 3).tolist(), targets, lift,
                                              m_legs[..., 1, :, 2].reshape(n, 3).tolist(), strict=True):
         t = [t[0], max(t[1], max(ANKLE_HEIGHT, TOE_HEIGHT - toe[1]) + up), t[2]]
-        ab, bc = [b[i] - a[i] for i in range(3)], [c[i] - b[i] for i in range(3)]
+        ab, bc = [b[0] - a[0], b[1] - a[1], b[2] - a[2]], [c[0] - b[0], c[1] - b[1], c[2] - b[2]]
         l1 = math.sqrt(ab[0] * ab[0] + ab[1] * ab[1] + ab[2] * ab[2])
         l2 = math.sqrt(bc[0] * bc[0] + bc[1] * bc[1] + bc[2] * bc[2])
         b_new, c_new = ik.two_bone_floats(a, c, l1, l2, t, ab, hint)
-        new.append((a, b_new, c_new, [c_new[i] + toe[i] for i in range(3)]))
+        new += (*a, *b_new, *c_new, c_new[0] + toe[0], c_new[1] + toe[1], c_new[2] + toe[2])
         old_bones += (ab, bc)
-        new_bones += ([b_new[i] - a[i] for i in range(3)], [c_new[i] - b_new[i] for i in range(3)])
-    legs[...] = np.reshape(new, legs.shape)
+        new_bones += ([b_new[0] - a[0], b_new[1] - a[1], b_new[2] - a[2]], [c_new[0] - b_new[0], c_new[1] - b_new[1], c_new[2] - b_new[2]])
+    legs[...] = np.array(new).reshape(legs.shape)
     m_legs[..., :2, :, :] = rotmat.swing_floats(old_bones, new_bones).reshape(m_legs.shape[:-3] + (2, 3, 3)) @ m_legs[..., :2, :, :]
 
 

@@ -32,6 +32,17 @@ def axes_matrix(fwd: np.ndarray, up: np.ndarray) -> np.ndarray:
     return m
 
 
+def axes_matrix_floats(fwd: list[float], up: list[float]) -> list[list[float]]:
+    """:func:`axes_matrix` of one frame in plain floats (the same arithmetic in the same order): the rows of the 3x3 matrix."""
+    n = max(math.sqrt(fwd[0] * fwd[0] + fwd[1] * fwd[1] + fwd[2] * fwd[2]), 1e-12)
+    f0, f1, f2 = fwd[0] / n, fwd[1] / n, fwd[2] / n
+    d = up[0] * f0 + up[1] * f1 + up[2] * f2
+    u0, u1, u2 = up[0] - f0 * d, up[1] - f1 * d, up[2] - f2 * d
+    n = max(math.sqrt(u0 * u0 + u1 * u1 + u2 * u2), 1e-12)
+    u0, u1, u2 = u0 / n, u1 / n, u2 / n
+    return [[u1 * f2 - u2 * f1, u0, f0], [u2 * f0 - u0 * f2, u1, f1], [u0 * f1 - u1 * f0, u2, f2]]
+
+
 def swing(a: np.ndarray, b: np.ndarray, weight: float | np.ndarray = 1.0) -> np.ndarray:
     """Rotations (..., 3, 3) turning direction ``a`` ``weight`` of the way (by angle) onto ``b`` (Rodrigues).
 
@@ -69,10 +80,11 @@ def _dot(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 def swing_floats(a: list[list[float]], b: list[list[float]], weight: float = 1.0) -> np.ndarray:
     """:func:`swing` of a few direction pairs given as lists of 3 floats: the (N, 3, 3) rotations, equal to :func:`swing`'s.
 
-    The normalisations and cross products run in plain floats (the same IEEE arithmetic in the same order); the
-    angle, its sine and cosine and the matrix products stay in numpy. Opposite directions go to :func:`swing`.
+    Everything but the angle (np.arctan2: math.atan2 differs in last bits) and the product of the skew matrices
+    (a BLAS product) runs in plain floats, the same IEEE arithmetic in the same order (math.sin and math.cos
+    agree with numpy's). Opposite directions go to :func:`swing`.
     """
-    axes, sines, cosines = [], [], []
+    skews, sines, cosines = [], [], []
     for p, q in zip(a, b, strict=True):
         n = max(math.sqrt(p[0] * p[0] + p[1] * p[1] + p[2] * p[2]), 1e-12)
         p0, p1, p2 = p[0] / n, p[1] / n, p[2] / n
@@ -83,11 +95,20 @@ def swing_floats(a: list[list[float]], b: list[list[float]], weight: float = 1.0
         if s < 1e-9 and c < 0:
             return swing(np.array(a), np.array(b), weight)
         k = max(s, 1e-300)
-        axes.append((x / k, y / k, z / k))
+        x, y, z = x / k, y / k, z / k
+        skews += (x * 0.0, z * -1.0, y * 1.0, z * 1.0, x * 0.0, x * -1.0, y * -1.0, x * 1.0, x * 0.0)  # as _SKEW_INDEX * _SKEW_SIGN
         sines.append(s)
         cosines.append(c)
-    theta = np.arctan2(sines, cosines) * weight
-    return _rodrigues(np.array(axes), theta)
+    theta = (np.arctan2(sines, cosines) * weight).tolist()
+    first, one_cos = [], []  # I + sin(theta) K, elementwise, and 1 - cos(theta)
+    for i, t in enumerate(theta):
+        sn, k = math.sin(t), skews[9 * i:9 * i + 9]
+        first += (1.0 + sn * k[0], 0.0 + sn * k[1], 0.0 + sn * k[2], 0.0 + sn * k[3], 1.0 + sn * k[4], 0.0 + sn * k[5],
+                  0.0 + sn * k[6], 0.0 + sn * k[7], 1.0 + sn * k[8])
+        one_cos.append(1.0 - math.cos(t))
+    n = len(theta)
+    sk = np.array(skews).reshape(n, 3, 3)
+    return np.array(first).reshape(n, 3, 3) + np.array(one_cos).reshape(n, 1, 1) * (sk @ sk)
 
 
 def _rodrigues(k: np.ndarray, theta: np.ndarray) -> np.ndarray:
