@@ -81,11 +81,46 @@ class History:
     root_vel: np.ndarray  # (H, 3)
     length: np.ndarray  # (H,) path length travelled
     keys: np.ndarray  # (H, 11, 12) world POS / FWD / UP / VEL of the key joints
+    _ring: tuple | None = field(default=None, init=False, repr=False, compare=False)  # (ring, the views above) after a push
 
     def push(self, root_pos: np.ndarray, root_yaw: float, root_vel: np.ndarray, length: float, keys: np.ndarray) -> History:
-        return History(np.concatenate((self.root_pos[1:], root_pos[None])), np.concatenate((self.root_yaw[1:], (root_yaw,))),
-                       np.concatenate((self.root_vel[1:], root_vel[None])), np.concatenate((self.length[1:], (length,))),
-                       np.concatenate((self.keys[1:], keys[None])))
+        """The history one frame on: the oldest sample dropped, the given one appended.
+
+        The new arrays are views of a :class:`_Ring` shared along a run: one row written, nothing copied, except
+        when the ring is full or this history was pushed before (a branch) or its arrays were replaced.
+        """
+        r, n = self._ring, len(self.root_yaw)
+        if r is not None and r[1][0] is self.root_pos and r[1][1] is self.root_yaw and r[1][2] is self.root_vel \
+                and r[1][3] is self.length and r[1][4] is self.keys and r[0].end < len(r[0].root_yaw):
+            ring = r[0]
+            end = ring.end
+            if end - n != r[2]:  # pushed before: these rows have a successor already
+                ring = _Ring(self, n)
+                end = n - 1
+        else:
+            ring, end = _Ring(self, n), n - 1
+        ring.root_pos[end], ring.root_yaw[end], ring.root_vel[end], ring.length[end], ring.keys[end] = root_pos, root_yaw, root_vel, length, keys
+        ring.end = end + 1
+        start = end + 1 - n
+        out = History(ring.root_pos[start:end + 1], ring.root_yaw[start:end + 1], ring.root_vel[start:end + 1], ring.length[start:end + 1],
+                      ring.keys[start:end + 1])
+        out._ring = (ring, (out.root_pos, out.root_yaw, out.root_vel, out.length, out.keys), start)
+        return out
+
+
+class _Ring:
+    """Backing rows of successive histories, written once each: :meth:`History.push` slides a window along them."""
+
+    ROWS = 4  # windows of rows held: one copy every (ROWS - 1) * H frames
+
+    def __init__(self, h: History, n: int) -> None:
+        """A ring holding ``h`` less its oldest sample (rows 0 .. n - 2); ``end`` is the next row to write."""
+        size = n * self.ROWS
+        self.root_pos, self.root_yaw, self.root_vel = np.empty((size, 3)), np.empty(size), np.empty((size, 3))
+        self.length, self.keys = np.empty(size), np.empty((size,) + h.keys.shape[1:])
+        self.root_pos[:n - 1], self.root_yaw[:n - 1], self.root_vel[:n - 1] = h.root_pos[1:], h.root_yaw[1:], h.root_vel[1:]
+        self.length[:n - 1], self.keys[:n - 1] = h.length[1:], h.keys[1:]
+        self.end = n - 1
 
 
 @dataclass

@@ -271,3 +271,33 @@ def test_to_bvh_round_trip(tmp_path):
     assert np.abs(gpos - np.stack([st.positions for st in states])).max() < 1e-4
     arrays = ch.to_bvh((np.stack([st.rotations for st in states]), np.stack([st.positions for st in states])), scale=100.0)
     assert np.allclose(arrays.offsets, CANONICAL.offsets * 100)
+
+
+def test_history_push_matches_concatenation_through_ring_wraps_branches_and_replaced_arrays():
+    from dataclasses import replace
+
+    rng = np.random.default_rng(3)
+    h0 = ch.initial_state().history
+    n = len(h0.root_yaw)
+
+    def pushed(h, row):
+        return h.push(row[:3], float(row[3]), row[4:7], float(row[7]), row[8:].reshape(h.keys.shape[1:]))
+
+    def concatenated(h, row):
+        return [np.concatenate((a[1:], b[None])) for a, b in zip(
+            (h.root_pos, h.root_yaw, h.root_vel, h.length, h.keys), (row[:3], row[3], row[4:7], row[7], row[8:].reshape(h.keys.shape[1:])),
+            strict=True)]
+
+    h, rows = h0, rng.standard_normal((5 * n, 8 + h0.keys[0].size))
+    for i, row in enumerate(rows):
+        expected = concatenated(h, row)
+        if i % 17 == 5:  # a branch: the same history pushed twice, the first result kept
+            other = pushed(h, rows[0])
+            h = pushed(h, row)
+            assert not np.array_equal(other.keys, h.keys) and np.array_equal(other.keys[-1], rows[0][8:].reshape(h.keys.shape[1:]))
+        elif i % 23 == 7:  # arrays replaced (as combat.shift_character does)
+            h = pushed(replace(h, root_pos=h.root_pos + 0.0), row)
+        else:
+            h = pushed(h, row)
+        for a, b in zip((h.root_pos, h.root_yaw, h.root_vel, h.length, h.keys), expected, strict=True):
+            assert np.array_equal(a, b)
