@@ -41,6 +41,7 @@ PARENTS_ARR = np.asarray(PARENTS)
 _LEVELS = ik.levels(PARENTS)
 SWUNG = np.array([j for j in range(N_JOINTS) if ik.only_child(PARENTS)[j] >= 0])  # single-child joints: the bone has one direction
 SWUNG_CHILD = ik.only_child(PARENTS)[SWUNG]
+assert np.array_equal(SWUNG_CHILD, SWUNG + 1)
 _ANCESTRY = np.zeros((N_JOINTS, N_JOINTS - 1))  # [j, b - 1] = 1 where bone b (joint b and its parent) lies on the chain to joint j
 for _j in range(1, N_JOINTS):
     _b = _j
@@ -318,7 +319,7 @@ def update_many(states: Sequence[CharacterState], y: np.ndarray, dt: float = 1.0
         to_world.append(((c, 0.0, -sn), (0.0, 1.0, 0.0), (sn, 0.0, c)))  # transposed yaw matrix: rows @ it rotate by yaw
     root_pos, to_world = np.array(root_pos), np.array(to_world)
 
-    world = pred.reshape(b, N_JOINTS, 4, 3) @ to_world[:, None]  # POS (root-relative), FWD, UP, VEL in world axes
+    world = (pred.reshape(b, N_JOINTS * 4, 3) @ to_world).reshape(b, N_JOINTS, 4, 3)  # POS (root-relative), FWD, UP, VEL in world axes
     wpos = world[:, :, 0] + root_pos[:, None]
     m = rotmat.axes_matrix(world[:, :, 1], world[:, :, 2])
     if feedback == "predicted":
@@ -326,8 +327,9 @@ def update_many(states: Sequence[CharacterState], y: np.ndarray, dt: float = 1.0
         predicted_keys = np.concatenate([wpos[:, KEY_INDEX], mk[..., 2], mk[..., 1], world[:, KEY_INDEX, 3]], axis=-1)
     if swing:
         ms = m[:, SWUNG]
-        bone = np.einsum("...jab,jb->...ja", ms, _SWUNG_OFFSETS)
-        m[:, SWUNG] = rotmat.swing(bone, wpos[:, SWUNG_CHILD] - wpos[:, SWUNG], swing) @ ms
+        bone = np.einsum("...jab,jb->...ja", ms, _SWUNG_OFFSETS)[:, :, None]
+        shown = (wpos[:, 1:] - wpos[:, :-1])[:, SWUNG, None]  # the joints' only children follow them: SWUNG_CHILD = SWUNG + 1
+        m[:, SWUNG] = rotmat.swing_pairs(np.concatenate((bone, shown), axis=2), swing) @ ms
     pos = fk_matrices(m, wpos[:, 0])
     feet, targets, lift = _feet_step(states, m, pos[:, _FEET], world[:, _FEET, 3], contact, dt, enabled=foot_lock, drift=drift,
                                      release_step=dt * FPS / max(release_frames, 1e-9))

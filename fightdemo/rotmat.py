@@ -51,7 +51,21 @@ def swing(a: np.ndarray, b: np.ndarray, weight: float | np.ndarray = 1.0) -> np.
     """
     a = a / np.maximum(np.sqrt(_dot(a, a)), 1e-12)
     b = b / np.maximum(np.sqrt(_dot(b, b)), 1e-12)
-    axis = cross(a, b)
+    return _swing_unit(a, b, cross(a, b), weight)
+
+
+def swing_pairs(ab: np.ndarray, weight: float | np.ndarray = 1.0) -> np.ndarray:
+    """:func:`swing` from ``ab[..., 0, :]`` onto ``ab[..., 1, :]`` (..., 2, 3): the same rotations, with fewer numpy calls.
+
+    Both directions are normalised at once and doubled at once for the cross product (:func:`fightdemo.quat.cross`).
+    """
+    ab = ab / np.maximum(np.sqrt(_dot(ab, ab)), 1e-12)
+    d = np.concatenate((ab, ab), axis=-1)
+    return _swing_unit(ab[..., 0, :], ab[..., 1, :], d[..., 0, 1:4] * d[..., 1, 2:5] - d[..., 0, 2:5] * d[..., 1, 1:4], weight)
+
+
+def _swing_unit(a: np.ndarray, b: np.ndarray, axis: np.ndarray, weight: float | np.ndarray) -> np.ndarray:
+    """:func:`swing` of unit directions ``a`` and ``b`` given their cross product ``axis``."""
     s = np.sqrt(np.add.reduce(axis * axis, axis=-1))
     c = np.add.reduce(a * b, axis=-1)
     parallel = s < 1e-9
