@@ -14,9 +14,9 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from fightdemo import ik, quat, rotmat
-from fightdemo.features import KEY_INDEX, gating
+from fightdemo.features import KEY_INDEX
 from fightdemo.layering import Series, history_in_root_space
-from fightdemo.layout import FPS, FWD, GENERATOR_INPUT, GENERATOR_OUTPUT, POS, PRESENT, UP, VEL, WINDOW_STEP
+from fightdemo.layout import FPS, FWD, GENERATOR_INPUT, GENERATOR_OUTPUT, POS, PRESENT, UP, VEL, WINDOW_SAMPLES, WINDOW_STEP
 from fightdemo.mocap.bvh import Bvh, from_transforms
 from fightdemo.skeleton import CANONICAL, END_OFFSETS, TOE_HEIGHT, hip_height, local_from_global
 
@@ -60,6 +60,17 @@ _FOOT_CONTACT_COLUMNS = slice(_CONTACTS.start + int(FOOT_CONTACTS[0]), _CONTACTS
 _SWUNG_OFFSETS, _TOE_OFFSETS = OFFSETS[SWUNG_CHILD], OFFSETS[TOES]
 _BONE_PARENTS, _BONE_OFFSETS = PARENTS_ARR[1:], OFFSETS[1:]
 _INPUT_SLICES = {n: GENERATOR_INPUT.part(n).slice for n in ("control_root", "control_keys", "pose", "gating")}
+# The past rows of one sample turned into the root space: root position, root velocity, then the key joints' 4 rows each
+# (POS, FWD, UP, VEL); positions are taken relative to the root first.
+_KEY_ROWS = len(KEY_INDEX) * 4
+_PAST_ROWS = 2 + _KEY_ROWS
+_ORIGIN_ROWS = np.array([0] + [2 + 4 * k for k in range(len(KEY_INDEX))])
+_ROOT_FIELDS = GENERATOR_INPUT.part("control_root").fields
+_R_POS, _R_VEL = slice(_ROOT_FIELDS.index("px"), _ROOT_FIELDS.index("pz") + 1), slice(_ROOT_FIELDS.index("vx"), _ROOT_FIELDS.index("vz") + 1)
+_R_DX, _R_DZ = _ROOT_FIELDS.index("dx"), _ROOT_FIELDS.index("dz")
+R_LEN, R_ANG = _ROOT_FIELDS.index("length"), _ROOT_FIELDS.index("angle")
+assert _R_POS.stop - _R_POS.start == 2 and _R_VEL.stop - _R_VEL.start == 2
+assert POS == slice(0, 3) and VEL == slice(9, 12)
 
 
 @dataclass
@@ -415,19 +426,37 @@ def generator_input(state: CharacterState, future: Series) -> np.ndarray:
 
 
 def generator_inputs(states: Sequence[CharacterState], futures: Sequence[Series]) -> np.ndarray:
-    """The generator's input rows (B, input size) of several characters at once (:func:`generator_input`)."""
-    hs, s = [st.history for st in states], _PAST
-    past_root, past_keys = history_in_root_space(
-        _stack([h.root_pos[s] for h in hs]), _stack([h.root_yaw[s] for h in hs]), _stack([h.root_vel[s] for h in hs]),
-        _stack([h.length[s] for h in hs]), _stack([h.keys[s] for h in hs]), _stack([st.root_pos for st in states]),
-        np.array([st.root_yaw for st in states]), np.array([h.length[-1] for h in hs]))
-    b = len(states)
-    keys = np.concatenate([past_keys, _stack([f.keys for f in futures])], axis=1)
+    """The generator's input rows (B, input size) of several characters at once (:func:`generator_input`).
+
+    The past samples go into the current root space as :func:`fightdemo.layering.history_in_root_space` does
+    (the same arithmetic), with every past row of a character (root positions, velocities, key rows) turned
+    in one product; each part is written straight into the input rows.
+    """
+    hs, s, b = [st.history for st in states], _PAST, len(states)
+    past = np.concatenate((_stack([h.root_pos[s] for h in hs])[:, :, None], _stack([h.root_vel[s] for h in hs])[:, :, None],
+                           _stack([h.keys[s] for h in hs]).reshape(b, PRESENT, _KEY_ROWS, 3)), axis=2)
+    origin = np.zeros((b, 1, _PAST_ROWS, 3))
+    origin[:, :, _ORIGIN_ROWS] = _stack([st.root_pos for st in states])[:, None, None]
+    yaw, length_now = [st.root_yaw for st in states], [float(h.length[-1]) for h in hs]
+    to_root = np.array([((c, 0.0, sn), (0.0, 1.0, 0.0), (-sn, 0.0, c)) for c, sn in ((math.cos(y), math.sin(y)) for y in yaw)])  # rotmat.yaw_matrices
+    turned = ((past - origin).reshape(b, -1, 3) @ to_root).reshape(b, PRESENT, _PAST_ROWS, 3)
     x = GENERATOR_INPUT.empty((b,))
-    x[:, _INPUT_SLICES["control_root"]] = np.concatenate([past_root, _stack([f.root for f in futures])], axis=1).reshape(b, -1)
-    x[:, _INPUT_SLICES["control_keys"]] = keys.reshape(b, -1)
+    root = x[:, _INPUT_SLICES["control_root"]].reshape(b, WINDOW_SAMPLES, -1)
+    ang = _stack([h.root_yaw[s] for h in hs]) - np.array(yaw)[:, None]
+    root[:, :PRESENT, _R_POS] = turned[:, :, 0, 0::2]
+    root[:, :PRESENT, _R_DX], root[:, :PRESENT, _R_DZ] = np.sin(ang), np.cos(ang)
+    root[:, :PRESENT, _R_VEL] = turned[:, :, 1, 0::2]
+    root[:, :PRESENT, R_LEN] = _stack([h.length[s] for h in hs]) - np.array(length_now)[:, None]
+    root[:, :PRESENT, R_ANG] = ang
+    root[:, PRESENT:] = _stack([f.root for f in futures])
+    keys = x[:, _INPUT_SLICES["control_keys"]].reshape(b, WINDOW_SAMPLES, -1)
+    keys[:, :PRESENT] = turned[:, :, 2:].reshape(b, PRESENT, -1)
+    future = _stack([f.keys for f in futures])
+    keys[:, PRESENT:] = future.reshape(b, WINDOW_SAMPLES - PRESENT, -1)
     x[:, _INPUT_SLICES["pose"]] = _stack([st.pose for st in states]).reshape(b, -1)
-    x[:, _INPUT_SLICES["gating"]] = gating(keys).reshape(b, -1)
+    v = future[..., VEL]  # features.gating: the future samples' key velocity magnitudes, its arithmetic
+    vx, vy, vz = v[..., 0], v[..., 1], v[..., 2]
+    x[:, _INPUT_SLICES["gating"]] = np.sqrt(vx * vx + vy * vy + vz * vz).reshape(b, -1)
     return x
 
 
