@@ -64,7 +64,6 @@ _INPUT_SLICES = {n: GENERATOR_INPUT.part(n).slice for n in ("control_root", "con
 # (POS, FWD, UP, VEL); positions are taken relative to the root first.
 _KEY_ROWS = len(KEY_INDEX) * 4
 _PAST_ROWS = 2 + _KEY_ROWS
-_ORIGIN_ROWS = np.array([0] + [2 + 4 * k for k in range(len(KEY_INDEX))])
 _ROOT_FIELDS = GENERATOR_INPUT.part("control_root").fields
 _R_POS, _R_VEL = slice(_ROOT_FIELDS.index("px"), _ROOT_FIELDS.index("pz") + 1), slice(_ROOT_FIELDS.index("vx"), _ROOT_FIELDS.index("vz") + 1)
 _R_DX, _R_DZ = _ROOT_FIELDS.index("dx"), _ROOT_FIELDS.index("dz")
@@ -433,20 +432,21 @@ def generator_inputs(states: Sequence[CharacterState], futures: Sequence[Series]
     in one product; each part is written straight into the input rows.
     """
     hs, s, b = [st.history for st in states], _PAST, len(states)
-    past = np.concatenate((_stack([h.root_pos[s] for h in hs])[:, :, None], _stack([h.root_vel[s] for h in hs])[:, :, None],
-                           _stack([h.keys[s] for h in hs]).reshape(b, PRESENT, _KEY_ROWS, 3)), axis=2)
-    origin = np.zeros((b, 1, _PAST_ROWS, 3))
-    origin[:, :, _ORIGIN_ROWS] = _stack([st.root_pos for st in states])[:, None, None]
-    yaw, length_now = [st.root_yaw for st in states], [float(h.length[-1]) for h in hs]
-    to_root = np.array([((c, 0.0, sn), (0.0, 1.0, 0.0), (-sn, 0.0, c)) for c, sn in ((math.cos(y), math.sin(y)) for y in yaw)])  # rotmat.yaw_matrices
-    turned = ((past - origin).reshape(b, -1, 3) @ to_root).reshape(b, PRESENT, _PAST_ROWS, 3)
+    origin = _stack([st.root_pos for st in states])[:, None]
+    keys = np.array(_stack([h.keys[s] for h in hs])).reshape(b, PRESENT, _KEY_ROWS, 3)  # a copy: positions made root-relative in place
+    keys[:, :, 0::4] -= origin[:, None]
+    past = np.concatenate(((_stack([h.root_pos[s] for h in hs]) - origin)[:, :, None], _stack([h.root_vel[s] for h in hs])[:, :, None], keys),
+                          axis=2)
+    yaw, length = [st.root_yaw for st in states], _stack([h.length for h in hs])
+    to_root = np.array([v for c, sn in ((math.cos(y), math.sin(y)) for y in yaw) for v in (c, 0.0, sn, 0.0, 1.0, 0.0, -sn, 0.0, c)])
+    turned = (past.reshape(b, -1, 3) @ to_root.reshape(b, 3, 3)).reshape(b, PRESENT, _PAST_ROWS, 3)  # rotmat.yaw_matrices
     x = GENERATOR_INPUT.empty((b,))
     root = x[:, _INPUT_SLICES["control_root"]].reshape(b, WINDOW_SAMPLES, -1)
     ang = _stack([h.root_yaw[s] for h in hs]) - np.array(yaw)[:, None]
     root[:, :PRESENT, _R_POS] = turned[:, :, 0, 0::2]
     root[:, :PRESENT, _R_DX], root[:, :PRESENT, _R_DZ] = np.sin(ang), np.cos(ang)
     root[:, :PRESENT, _R_VEL] = turned[:, :, 1, 0::2]
-    root[:, :PRESENT, R_LEN] = _stack([h.length[s] for h in hs]) - np.array(length_now)[:, None]
+    root[:, :PRESENT, R_LEN] = length[:, s] - length[:, -1:]
     root[:, :PRESENT, R_ANG] = ang
     root[:, PRESENT:] = _stack([f.root for f in futures])
     keys = x[:, _INPUT_SLICES["control_keys"]].reshape(b, WINDOW_SAMPLES, -1)
