@@ -184,7 +184,7 @@ SWING_CLEARANCE = 0.06  # m the ankle rises above its standing height when a fre
 SWING_SPEED = 2.0  # m/s
 
 
-def _advance_lock(free: list[float], target: list[float], weight: float, locked: bool, contact: bool, *, enabled: bool, drift: float,
+def _advance_lock(free: list[float], target: list[float], weight: float, locked: bool, contact: bool, enabled: bool, drift: float,
                   release_step: float) -> tuple[list[float], float, bool]:
     """One foot's lock advanced one frame, in plain floats: the new (target, weight, locked).
 
@@ -203,19 +203,19 @@ def _advance_lock(free: list[float], target: list[float], weight: float, locked:
     return target, 1.0 if now else max(0.0, weight - release_step), now
 
 
-def _swing_lift(velocity: list[float], moved: list[float], weight: float) -> float:
-    """How far (m) a free foot is raised with its horizontal speed (the larger of ``velocity`` and ``moved`` per axis).
+def _swing_lift(vx: float, vz: float, mx: float, mz: float, weight: float) -> float:
+    """How far (m) a free foot is raised with its horizontal speed (the larger of velocity (vx, vz) and move (mx, mz) per axis).
 
     The generator's swing feet sometimes skim the floor; lifting the ankle and toes by up to
     :data:`SWING_CLEARANCE` in proportion to the speed (none for a held foot) keeps a moving foot off the
     ground without touching a planted one.
     """
-    vx, vz = max(abs(velocity[0]), abs(moved[0])), max(abs(velocity[2]), abs(moved[2]))
+    vx, vz = max(abs(vx), abs(mx)), max(abs(vz), abs(mz))
     return SWING_CLEARANCE * min(max(math.sqrt(vx * vx + vz * vz) / SWING_SPEED, 0.0), 1.0) * (1.0 - weight)
 
 
 def _feet_step(states: Sequence[CharacterState], m: np.ndarray, free: np.ndarray, velocity: np.ndarray, contact: np.ndarray, dt: float,
-               **lock_options) -> tuple[list[FootLock], list[list[float]], list[float]]:
+               enabled: bool, drift: float, release_step: float) -> tuple[list[FootLock], list[list[float]], list[float]]:
     """The foot locks of every character advanced one frame: the new locks, IK targets (B * 2 lists of 3) and swing lifts (B * 2).
 
     ``m`` (B, 21, 3, 3) is updated in place: a locked foot keeps the rotation captured at its lock's onset,
@@ -234,7 +234,7 @@ def _feet_step(states: Sequence[CharacterState], m: np.ndarray, free: np.ndarray
         new_target, new_weight, new_locked, rotation = [], [], [], old.rotation
         for j in range(2):
             f = free_l[k][j]
-            t, w, now = _advance_lock(f, old_target[j], old_weight[j], old_locked[j], contact_l[k][j], **lock_options)
+            t, w, now = _advance_lock(f, old_target[j], old_weight[j], old_locked[j], contact_l[k][j], enabled, drift, release_step)
             goal = [f[0] + w * (t[0] - f[0]), f[1] + w * (t[1] - f[1]), f[2] + w * (t[2] - f[2])]
             if now and not old_locked[j]:  # a new hold: capture the foot's rotation
                 if rotation is old.rotation:
@@ -244,7 +244,8 @@ def _feet_step(states: Sequence[CharacterState], m: np.ndarray, free: np.ndarray
                 held.append((k, j, rotation[j], w))
                 fading = fading or w != 1.0
             p = shown[j]
-            lifts.append(_swing_lift(vel_l[k][j], [(goal[0] - p[0]) / dt, (goal[1] - p[1]) / dt, (goal[2] - p[2]) / dt], w))
+            v = vel_l[k][j]
+            lifts.append(_swing_lift(v[0], v[2], (goal[0] - p[0]) / dt, (goal[2] - p[2]) / dt, w))
             new_target.append(t)
             new_weight.append(w)
             new_locked.append(now)
@@ -322,12 +323,13 @@ def update_many(states: Sequence[CharacterState], y: np.ndarray, dt: float = 1.0
     for s, ru in zip(states, y[:, _ROOT_UPDATE].tolist(), strict=True):  # the root update in plain floats: a few numbers per fighter
         c, sn = math.cos(s.root_yaw), math.sin(s.root_yaw)
         dx, dz = ru[DX], ru[DZ]
-        root_pos.append((s.root_pos[0] + c * dx + sn * dz, 0.0, s.root_pos[2] - sn * dx + c * dz))
+        x, _, z = s.root_pos.tolist()
+        root_pos += (x + c * dx + sn * dz, 0.0, z - sn * dx + c * dz)
         yaw = s.root_yaw + ru[DYAW]
         root_yaw.append(yaw)
         c, sn = math.cos(yaw), math.sin(yaw)
-        to_world.append(((c, 0.0, -sn), (0.0, 1.0, 0.0), (sn, 0.0, c)))  # transposed yaw matrix: rows @ it rotate by yaw
-    root_pos, to_world = np.array(root_pos), np.array(to_world)
+        to_world += (c, 0.0, -sn, 0.0, 1.0, 0.0, sn, 0.0, c)  # transposed yaw matrix: rows @ it rotate by yaw
+    root_pos, to_world = np.array(root_pos).reshape(b, 3), np.array(to_world).reshape(b, 3, 3)
 
     world = (pred.reshape(b, N_JOINTS * 4, 3) @ to_world).reshape(b, N_JOINTS, 4, 3)  # POS (root-relative), FWD, UP, VEL in world axes
     wpos = world[:, :, 0] + root_pos[:, None]
@@ -341,17 +343,16 @@ def update_many(states: Sequence[CharacterState], y: np.ndarray, dt: float = 1.0
         shown = (wpos[:, 1:] - wpos[:, :-1])[:, SWUNG, None]  # the joints' only children follow them: SWUNG_CHILD = SWUNG + 1
         m[:, SWUNG] = rotmat.swing_pairs(np.concatenate((bone, shown), axis=2), swing) @ ms
     pos = fk_matrices(m, wpos[:, 0])
-    feet, targets, lift = _feet_step(states, m, pos[:, _FEET], world[:, _FEET, 3], contact, dt, enabled=foot_lock, drift=drift,
-                                     release_step=dt * FPS / max(release_frames, 1e-9))
+    feet, targets, lift = _feet_step(states, m, pos[:, _FEET], world[:, _FEET, 3], contact, dt, foot_lock, drift, dt * FPS / max(release_frames, 1e-9))
     _solve_legs(m, pos, targets, lift)
     rot = quat.from_matrix(m)
 
-    out = []
+    out, poses = [], np.array(pred) if feedback == "predicted" else None  # the fed-back poses: one copy for all characters
     for k, s in enumerate(states):
         step = root_pos[k] - s.root_pos
         length = s.history.length[-1] + math.sqrt(float(step @ step))
         if feedback == "predicted":  # the network's own prediction: the clean, self-consistent trajectories it was trained on
-            keys, pose = predicted_keys[k], np.array(pred[k])
+            keys, pose = predicted_keys[k], poses[k]
         else:
             vel = (pos[k] - s.positions) / dt
             keys, pose = world_keys(rot[k], pos[k], vel), pose_vector(rot[k], pos[k], vel, root_pos[k], root_yaw[k])

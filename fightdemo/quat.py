@@ -6,6 +6,8 @@ applies ``b`` first, then ``a``.
 
 from __future__ import annotations
 
+from functools import lru_cache
+
 import numpy as np
 
 _AXES = {"X": 0, "Y": 1, "Z": 2}
@@ -136,12 +138,20 @@ def to_matrix(q: np.ndarray) -> np.ndarray:
     return (outer @ _TO_MATRIX + _EYE9).reshape(q.shape[:-1] + (3, 3))
 
 
+@lru_cache(maxsize=16)
+def _fours(n: int) -> np.ndarray:
+    """0, 4, 8, .. (n of them): the first candidate row of each matrix in :func:`from_matrix` (read-only, cached)."""
+    a = np.arange(n) * 4
+    a.flags.writeable = False
+    return a
+
+
 def from_matrix(m: np.ndarray) -> np.ndarray:
     """Rotation matrix to unit quaternion (Shepperd's method, vectorised: the candidates are linear in the entries)."""
     m = np.asarray(m, dtype=float)
     flat = m.reshape(-1, 9)
-    cands = (flat @ _CANDS + _CANDS0).reshape(-1, 4, 4)
-    q = cands[np.arange(len(flat)), np.argmax(flat @ _DIAG, axis=-1)]
+    cands = (flat @ _CANDS + _CANDS0).reshape(-1, 4)  # 4 candidates per matrix
+    q = cands[_fours(len(flat)) + (flat @ _DIAG).argmax(axis=-1)]
     q *= np.copysign(1.0 / np.maximum(np.sqrt(np.add.reduce(q * q, axis=-1)), 1e-12), q[:, 0])[:, None]
     return q.reshape(m.shape[:-2] + (4,))
 
