@@ -146,26 +146,33 @@ def two_bone_floats(a: list[float], c: list[float], l1: float, l2: float, target
 
     The same IEEE arithmetic in the same order as the vectorised version, so the same results.
     """
-    u = [target[0] - a[0], target[1] - a[1], target[2] - a[2]]
-    d0 = math.sqrt(u[0] * u[0] + u[1] * u[1] + u[2] * u[2])
+    a0, a1, a2 = a
+    u0, u1, u2 = target[0] - a0, target[1] - a1, target[2] - a2
+    d0 = math.sqrt(u0 * u0 + u1 * u1 + u2 * u2)
     if d0 < 1e-9:
-        u = _unit3([c[0] - a[0], c[1] - a[1], c[2] - a[2]])[0]
+        u0, u1, u2 = _unit3([c[0] - a0, c[1] - a1, c[2] - a2])[0]
     else:
-        s = max(d0, 1e-12)
-        u = [u[0] / s, u[1] / s, u[2] / s]
+        n = max(d0, 1e-12)
+        u0, u1, u2 = u0 / n, u1 / n, u2 / n
     d = min(max(d0, abs(l1 - l2)), l1 + l2)
-
-    def perp(v: list[float]) -> tuple[list[float], float]:
-        p = v[0] * u[0] + v[1] * u[1] + v[2] * u[2]
-        return _unit3([v[0] - u[0] * p, v[1] - u[1] * p, v[2] - u[2] * p])
-
-    v, nv = perp(pole)
-    if nv < 1e-6 and hint is not None:  # the chain is straight along the target line: bend towards the hint
-        v, nv = perp(hint)
-    if nv < 1e-6:
-        v = perp([1.0, 0.0, 0.0] if abs(u[0]) < 0.9 else [0.0, 1.0, 0.0])[0]
+    p0, p1, p2 = pole
+    p = p0 * u0 + p1 * u1 + p2 * u2  # the pole made orthogonal to the target line, then unit
+    v0, v1, v2 = p0 - u0 * p, p1 - u1 * p, p2 - u2 * p
+    nv = math.sqrt(v0 * v0 + v1 * v1 + v2 * v2)
+    if nv < 1e-6:  # the chain is straight along the target line: bend towards the hint, else any perpendicular
+        (v0, v1, v2), nv = _perp3(hint, u0, u1, u2) if hint is not None else ((v0, v1, v2), nv)
+        if nv < 1e-6:
+            (v0, v1, v2), nv = _perp3([1.0, 0.0, 0.0] if abs(u0) < 0.9 else [0.0, 1.0, 0.0], u0, u1, u2)
+    else:
+        n = max(nv, 1e-12)
+        v0, v1, v2 = v0 / n, v1 / n, v2 / n
     cos_a = min(max((l1 * l1 + d * d - l2 * l2) / max(2 * l1 * d, 1e-12), -1.0), 1.0)
     sin_a = math.sqrt(1.0 - cos_a * cos_a)
-    b_new = [a[i] + l1 * (cos_a * u[i] + sin_a * v[i]) for i in range(3)]
-    c_new = [a[i] + d * u[i] for i in range(3)]
-    return b_new, c_new
+    b_new = [a0 + l1 * (cos_a * u0 + sin_a * v0), a1 + l1 * (cos_a * u1 + sin_a * v1), a2 + l1 * (cos_a * u2 + sin_a * v2)]
+    return b_new, [a0 + d * u0, a1 + d * u1, a2 + d * u2]
+
+
+def _perp3(v: list[float], u0: float, u1: float, u2: float) -> tuple[list[float], float]:
+    """``v`` made orthogonal to the unit vector u, then unit (:func:`_unit`): the direction and the length before."""
+    p = v[0] * u0 + v[1] * u1 + v[2] * u2
+    return _unit3([v[0] - u0 * p, v[1] - u1 * p, v[2] - u2 * p])

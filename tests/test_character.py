@@ -301,3 +301,27 @@ def test_history_push_matches_concatenation_through_ring_wraps_branches_and_repl
             h = pushed(h, row)
         for a, b in zip((h.root_pos, h.root_yaw, h.root_vel, h.length, h.keys), expected, strict=True):
             assert np.array_equal(a, b)
+
+
+def test_plain_float_kinematics_equal_the_vectorised_versions():
+    rng = np.random.default_rng(5)
+    a, c, t = rng.standard_normal((3, 64, 3))
+    pole, hint = rng.standard_normal((2, 64, 3))
+    t[:8] = a[:8] + (c[:8] - a[:8]) * 0.7  # straight chains along the target line: the hint, then any perpendicular
+    pole[:8] = c[:8] - a[:8]
+    hint[:4] = pole[:4]
+    t[8] = a[8]  # target at the root
+    l1, l2 = rng.uniform(0.2, 0.6, (2, 64))
+    b_ref, c_ref = ik.two_bone_lengths(a, c, l1, l2, t, pole, hint)
+    for k in range(64):
+        b_new, c_new = ik.two_bone_floats(a[k].tolist(), c[k].tolist(), float(l1[k]), float(l2[k]), t[k].tolist(), pole[k].tolist(),
+                                          hint[k].tolist())
+        assert b_new == b_ref[k].tolist() and c_new == c_ref[k].tolist()
+    u, v = rng.standard_normal((2, 16, 3))
+    v[:3] = u[:3] * 2.0  # parallel
+    assert np.array_equal(rotmat.swing_floats(u.tolist(), v.tolist()), rotmat.swing(u, v))
+    assert np.array_equal(rotmat.swing_pairs(np.stack([u, v], axis=1), 0.5), rotmat.swing(u, v, 0.5))
+    v[5] = -u[5]  # opposite
+    assert np.array_equal(rotmat.swing_floats(u.tolist(), v.tolist()), rotmat.swing(u, v))
+    for k in range(16):
+        assert np.array_equal(rotmat.axes_matrix_floats(u[k].tolist(), v[k].tolist()), rotmat.axes_matrix(u[k], v[k]))
