@@ -221,7 +221,7 @@ def _feet_step(states: Sequence[CharacterState], m: np.ndarray, free: np.ndarray
     ``m`` (B, 21, 3, 3) is updated in place: a locked foot keeps the rotation captured at its lock's onset,
     blended out with the lock's weight (a locked foot that kept turning with the network's prediction would
     swing its toes across the floor). ``free`` (B, 2, 3) are the feet before IK, ``velocity`` (B, 2, 3) their
-    predicted velocities, ``contact`` (B, 2) the predicted contacts. Four feet at most: plain Python floats
+    predicted velocities, ``contact`` (B, 2) the predicted contacts. Two feet per character: plain Python floats
     (the same IEEE arithmetic as numpy's elementwise operations). A lock's arrays that did not change are
     shared with the previous state (none of them is ever modified in place).
     """
@@ -250,7 +250,8 @@ def _feet_step(states: Sequence[CharacterState], m: np.ndarray, free: np.ndarray
             new_weight.append(w)
             new_locked.append(now)
             targets.append(goal)
-        locks.append(FootLock(old.target if new_target == old_target else np.array(new_target),
+        same_target = new_target[0] is old_target[0] and new_target[1] is old_target[1]  # no new hold: the old targets as they were
+        locks.append(FootLock(old.target if same_target else np.array(new_target),
                               old.weight if new_weight == old_weight and old.weight.dtype == np.float64 else np.array(new_weight),
                               old.locked if new_locked == old_locked and old.locked.dtype == bool else np.array(new_locked),
                               contact[k], rotation))
