@@ -14,9 +14,9 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from fightdemo import ik, quat, rotmat
-from fightdemo.features import KEY_INDEX, gating
+from fightdemo.features import KEY_INDEX
 from fightdemo.layering import Series, history_in_root_space
-from fightdemo.layout import FPS, FWD, GENERATOR_INPUT, GENERATOR_OUTPUT, POS, PRESENT, UP, VEL, WINDOW_STEP
+from fightdemo.layout import FPS, FWD, GENERATOR_INPUT, GENERATOR_OUTPUT, POS, PRESENT, UP, VEL, WINDOW_SAMPLES, WINDOW_STEP
 from fightdemo.mocap.bvh import Bvh, from_transforms
 from fightdemo.skeleton import CANONICAL, END_OFFSETS, TOE_HEIGHT, hip_height, local_from_global
 
@@ -41,6 +41,7 @@ PARENTS_ARR = np.asarray(PARENTS)
 _LEVELS = ik.levels(PARENTS)
 SWUNG = np.array([j for j in range(N_JOINTS) if ik.only_child(PARENTS)[j] >= 0])  # single-child joints: the bone has one direction
 SWUNG_CHILD = ik.only_child(PARENTS)[SWUNG]
+assert np.array_equal(SWUNG_CHILD, SWUNG + 1)
 _ANCESTRY = np.zeros((N_JOINTS, N_JOINTS - 1))  # [j, b - 1] = 1 where bone b (joint b and its parent) lies on the chain to joint j
 for _j in range(1, N_JOINTS):
     _b = _j
@@ -59,6 +60,16 @@ _FOOT_CONTACT_COLUMNS = slice(_CONTACTS.start + int(FOOT_CONTACTS[0]), _CONTACTS
 _SWUNG_OFFSETS, _TOE_OFFSETS = OFFSETS[SWUNG_CHILD], OFFSETS[TOES]
 _BONE_PARENTS, _BONE_OFFSETS = PARENTS_ARR[1:], OFFSETS[1:]
 _INPUT_SLICES = {n: GENERATOR_INPUT.part(n).slice for n in ("control_root", "control_keys", "pose", "gating")}
+# The past rows of one sample turned into the root space: root position, root velocity, then the key joints' 4 rows each
+# (POS, FWD, UP, VEL); positions are taken relative to the root first.
+_KEY_ROWS = len(KEY_INDEX) * 4
+_PAST_ROWS = 2 + _KEY_ROWS
+_ROOT_FIELDS = GENERATOR_INPUT.part("control_root").fields
+_R_POS, _R_VEL = slice(_ROOT_FIELDS.index("px"), _ROOT_FIELDS.index("pz") + 1), slice(_ROOT_FIELDS.index("vx"), _ROOT_FIELDS.index("vz") + 1)
+_R_DX, _R_DZ = _ROOT_FIELDS.index("dx"), _ROOT_FIELDS.index("dz")
+R_LEN, R_ANG = _ROOT_FIELDS.index("length"), _ROOT_FIELDS.index("angle")
+assert _R_POS.stop - _R_POS.start == 2 and _R_VEL.stop - _R_VEL.start == 2
+assert POS == slice(0, 3) and VEL == slice(9, 12)
 
 
 @dataclass
@@ -81,11 +92,46 @@ class History:
     root_vel: np.ndarray  # (H, 3)
     length: np.ndarray  # (H,) path length travelled
     keys: np.ndarray  # (H, 11, 12) world POS / FWD / UP / VEL of the key joints
+    _ring: tuple | None = field(default=None, init=False, repr=False, compare=False)  # (ring, the views above) after a push
 
     def push(self, root_pos: np.ndarray, root_yaw: float, root_vel: np.ndarray, length: float, keys: np.ndarray) -> History:
-        return History(np.concatenate((self.root_pos[1:], root_pos[None])), np.concatenate((self.root_yaw[1:], (root_yaw,))),
-                       np.concatenate((self.root_vel[1:], root_vel[None])), np.concatenate((self.length[1:], (length,))),
-                       np.concatenate((self.keys[1:], keys[None])))
+        """The history one frame on: the oldest sample dropped, the given one appended.
+
+        The new arrays are views of a :class:`_Ring` shared along a run: one row written, nothing copied, except
+        when the ring is full or this history was pushed before (a branch) or its arrays were replaced.
+        """
+        r, n = self._ring, len(self.root_yaw)
+        if r is not None and r[1][0] is self.root_pos and r[1][1] is self.root_yaw and r[1][2] is self.root_vel \
+                and r[1][3] is self.length and r[1][4] is self.keys and r[0].end < len(r[0].root_yaw):
+            ring = r[0]
+            end = ring.end
+            if end - n != r[2]:  # pushed before: these rows have a successor already
+                ring = _Ring(self, n)
+                end = n - 1
+        else:
+            ring, end = _Ring(self, n), n - 1
+        ring.root_pos[end], ring.root_yaw[end], ring.root_vel[end], ring.length[end], ring.keys[end] = root_pos, root_yaw, root_vel, length, keys
+        ring.end = end + 1
+        start = end + 1 - n
+        out = History(ring.root_pos[start:end + 1], ring.root_yaw[start:end + 1], ring.root_vel[start:end + 1], ring.length[start:end + 1],
+                      ring.keys[start:end + 1])
+        out._ring = (ring, (out.root_pos, out.root_yaw, out.root_vel, out.length, out.keys), start)
+        return out
+
+
+class _Ring:
+    """Backing rows of successive histories, written once each: :meth:`History.push` slides a window along them."""
+
+    ROWS = 4  # windows of rows held: one copy every (ROWS - 1) * H frames
+
+    def __init__(self, h: History, n: int) -> None:
+        """A ring holding ``h`` less its oldest sample (rows 0 .. n - 2); ``end`` is the next row to write."""
+        size = n * self.ROWS
+        self.root_pos, self.root_yaw, self.root_vel = np.empty((size, 3)), np.empty(size), np.empty((size, 3))
+        self.length, self.keys = np.empty(size), np.empty((size,) + h.keys.shape[1:])
+        self.root_pos[:n - 1], self.root_yaw[:n - 1], self.root_vel[:n - 1] = h.root_pos[1:], h.root_yaw[1:], h.root_vel[1:]
+        self.length[:n - 1], self.keys[:n - 1] = h.length[1:], h.keys[1:]
+        self.end = n - 1
 
 
 @dataclass
@@ -134,57 +180,90 @@ def pose_from_vector(pose: np.ndarray, root_pos: np.ndarray, root_yaw: float) ->
     return rot, pos, ik.rotate(heading, pose[:, VEL]), heading
 
 
-def foot_targets(lock: FootLock, free: np.ndarray, contact: np.ndarray, *, enabled: bool = True, drift: float = 0.15,
-                 release_step: float = 0.25) -> tuple[FootLock, np.ndarray]:
-    """Advance the foot locks; returns the new locks and the IK targets (2, 3) for the free foot positions ``free``.
-
-    A contact onset holds the foot where it is shown now; the hold ends when the contact ends or the free
-    foot drifts more than ``drift`` from it, then fades by ``release_step`` per frame; a foot still in
-    contact when the fade is over is held again where it stands (a planted foot that shifted).
-    """
-    contact = np.asarray(contact, dtype=bool)
-    if enabled:
-        shown = free + lock.weight[..., None] * (lock.target - free)
-        onset = contact & ~lock.locked & (lock.weight <= 0.0)
-        target = np.where(onset[..., None], shown, lock.target)
-        drift_vec = free - target
-        drifted = np.sqrt(np.add.reduce(drift_vec * drift_vec, axis=-1)) > drift
-        locked = (lock.locked | onset) & contact & ~drifted
-        weight = np.where(locked, 1.0, np.maximum(0.0, lock.weight - release_step))
-    else:
-        target, weight, locked = lock.target.copy(), np.zeros_like(lock.weight), np.zeros_like(lock.locked)
-    new = FootLock(target, weight, locked, contact, lock.rotation)
-    return new, free + weight[..., None] * (target - free)
-
-
 SWING_CLEARANCE = 0.06  # m the ankle rises above its standing height when a free foot sweeps at SWING_SPEED or faster
 SWING_SPEED = 2.0  # m/s
 
 
-def swing_lift(velocity: np.ndarray, weight: np.ndarray) -> np.ndarray:
-    """How far (..., 2) (m) free feet are raised with their horizontal speed: a foot sweeping over the floor is a step.
+def _advance_lock(free: list[float], target: list[float], weight: float, locked: bool, contact: bool, enabled: bool, drift: float,
+                  release_step: float) -> tuple[list[float], float, bool]:
+    """One foot's lock advanced one frame, in plain floats: the new (target, weight, locked).
+
+    A contact onset holds the foot where it is shown now (``free`` blended towards ``target`` by ``weight``);
+    the hold ends when the contact ends or the free foot drifts more than ``drift`` from it, then fades by
+    ``release_step`` per frame; a foot still in contact when the fade is over is held again where it stands
+    (a planted foot that shifted). Disabled: nothing held.
+    """
+    if not enabled:
+        return target, 0.0, False
+    onset = contact and not locked and weight <= 0.0
+    if onset:
+        target = [f + weight * (t - f) for f, t in zip(free, target, strict=True)]
+    dx, dy, dz = free[0] - target[0], free[1] - target[1], free[2] - target[2]
+    now = (locked or onset) and contact and not math.sqrt(dx * dx + dy * dy + dz * dz) > drift
+    return target, 1.0 if now else max(0.0, weight - release_step), now
+
+
+def _swing_lift(vx: float, vz: float, mx: float, mz: float, weight: float) -> float:
+    """How far (m) a free foot is raised with its horizontal speed (the larger of velocity (vx, vz) and move (mx, mz) per axis).
 
     The generator's swing feet sometimes skim the floor; lifting the ankle and toes by up to
     :data:`SWING_CLEARANCE` in proportion to the speed (none for a held foot) keeps a moving foot off the
     ground without touching a planted one.
     """
-    speed = np.sqrt(velocity[..., 0] ** 2 + velocity[..., 2] ** 2)
-    return SWING_CLEARANCE * np.minimum(np.maximum(speed / SWING_SPEED, 0.0), 1.0) * (1.0 - weight)  # np.clip, without its wrapper
+    vx, vz = max(abs(vx), abs(mx)), max(abs(vz), abs(mz))
+    return SWING_CLEARANCE * min(max(math.sqrt(vx * vx + vz * vz) / SWING_SPEED, 0.0), 1.0) * (1.0 - weight)
 
 
-def hold_feet(old: FootLock, new: FootLock, m_feet: np.ndarray) -> tuple[FootLock, np.ndarray]:
-    """Feet rotations (..., 2, 3, 3) held while locked: captured at the lock's onset, blended out with its weight.
+def _feet_step(states: Sequence[CharacterState], m: np.ndarray, free: np.ndarray, velocity: np.ndarray, contact: np.ndarray, dt: float,
+               enabled: bool, drift: float, release_step: float) -> tuple[list[FootLock], list[list[float]], list[float]]:
+    """The foot locks of every character advanced one frame: the new locks, IK targets (B * 2 lists of 3) and swing lifts (B * 2).
 
-    A locked foot that kept turning with the network's prediction would swing its toes across the floor.
+    ``m`` (B, 21, 3, 3) is updated in place: a locked foot keeps the rotation captured at its lock's onset,
+    blended out with the lock's weight (a locked foot that kept turning with the network's prediction would
+    swing its toes across the floor). ``free`` (B, 2, 3) are the feet before IK, ``velocity`` (B, 2, 3) their
+    predicted velocities, ``contact`` (B, 2) the predicted contacts. Two feet per character: plain Python floats
+    (the same IEEE arithmetic as numpy's elementwise operations). A lock's arrays that did not change are
+    shared with the previous state (none of them is ever modified in place).
     """
-    onset = new.locked & ~old.locked
-    held = np.where(onset[..., None, None], m_feet, old.rotation)
-    w = new.weight[..., None, None]
-    lock = FootLock(new.target, new.weight, new.locked, new.contact, held)
-    if ((new.weight == 0.0) | (new.weight == 1.0)).all():  # no hold fading in or out: held or free as they are
-        return lock, np.where(w > 0, held, m_feet)
-    up_fwd = w * held[..., 1:] + (1 - w) * m_feet[..., 1:]  # the blended up and forward columns
-    return lock, np.where(w > 0, rotmat.axes_matrix(up_fwd[..., 1], up_fwd[..., 0]), m_feet)
+    free_l, vel_l, contact_l = free.tolist(), velocity.tolist(), contact.tolist()
+    locks, targets, lifts, held = [], [], [], []  # held: (character, side, rotation, weight) of every foot with weight > 0
+    fading = False
+    for k, s in enumerate(states):
+        old = s.feet
+        old_target, old_weight, old_locked, shown = old.target.tolist(), old.weight.tolist(), old.locked.tolist(), s.positions[_FEET].tolist()
+        new_target, new_weight, new_locked, rotation = [], [], [], old.rotation
+        for j in range(2):
+            f = free_l[k][j]
+            t, w, now = _advance_lock(f, old_target[j], old_weight[j], old_locked[j], contact_l[k][j], enabled, drift, release_step)
+            goal = [f[0] + w * (t[0] - f[0]), f[1] + w * (t[1] - f[1]), f[2] + w * (t[2] - f[2])]
+            if now and not old_locked[j]:  # a new hold: capture the foot's rotation
+                if rotation is old.rotation:
+                    rotation = old.rotation.copy()
+                rotation[j] = m[k, FOOT[j]]
+            if w > 0.0:
+                held.append((k, j, rotation[j], w))
+                fading = fading or w != 1.0
+            p = shown[j]
+            v = vel_l[k][j]
+            lifts.append(_swing_lift(v[0], v[2], (goal[0] - p[0]) / dt, (goal[2] - p[2]) / dt, w))
+            new_target.append(t)
+            new_weight.append(w)
+            new_locked.append(now)
+            targets.append(goal)
+        same_target = new_target[0] is old_target[0] and new_target[1] is old_target[1]  # no new hold: the old targets as they were
+        locks.append(FootLock(old.target if same_target else np.array(new_target),
+                              old.weight if new_weight == old_weight and old.weight.dtype == np.float64 else np.array(new_weight),
+                              old.locked if new_locked == old_locked and old.locked.dtype == bool else np.array(new_locked),
+                              contact[k], rotation))
+    for k, j, r, w in held:
+        if not fading:  # no hold fading in or out: held or free as they are
+            m[k, FOOT[j]] = r
+        else:  # every held foot's up and forward axes blended with the prediction
+            r, mf, v = r.tolist(), m[k, FOOT[j]].tolist(), 1 - w
+            up = [w * r[i][1] + v * mf[i][1] for i in range(3)]
+            fwd = [w * r[i][2] + v * mf[i][2] for i in range(3)]
+            m[k, FOOT[j]] = rotmat.axes_matrix_floats(fwd, up)
+    return locks, targets, lifts
 
 
 # ---------------------------------------------------------------------------------------------- state
@@ -245,14 +324,15 @@ def update_many(states: Sequence[CharacterState], y: np.ndarray, dt: float = 1.0
     for s, ru in zip(states, y[:, _ROOT_UPDATE].tolist(), strict=True):  # the root update in plain floats: a few numbers per fighter
         c, sn = math.cos(s.root_yaw), math.sin(s.root_yaw)
         dx, dz = ru[DX], ru[DZ]
-        root_pos.append((s.root_pos[0] + c * dx + sn * dz, 0.0, s.root_pos[2] - sn * dx + c * dz))
+        x, _, z = s.root_pos.tolist()
+        root_pos += (x + c * dx + sn * dz, 0.0, z - sn * dx + c * dz)
         yaw = s.root_yaw + ru[DYAW]
         root_yaw.append(yaw)
         c, sn = math.cos(yaw), math.sin(yaw)
-        to_world.append(((c, 0.0, -sn), (0.0, 1.0, 0.0), (sn, 0.0, c)))  # transposed yaw matrix: rows @ it rotate by yaw
-    root_pos, to_world = np.array(root_pos), np.array(to_world)
+        to_world += (c, 0.0, -sn, 0.0, 1.0, 0.0, sn, 0.0, c)  # transposed yaw matrix: rows @ it rotate by yaw
+    root_pos, to_world = np.array(root_pos).reshape(b, 3), np.array(to_world).reshape(b, 3, 3)
 
-    world = pred.reshape(b, N_JOINTS, 4, 3) @ to_world[:, None]  # POS (root-relative), FWD, UP, VEL in world axes
+    world = (pred.reshape(b, N_JOINTS * 4, 3) @ to_world).reshape(b, N_JOINTS, 4, 3)  # POS (root-relative), FWD, UP, VEL in world axes
     wpos = world[:, :, 0] + root_pos[:, None]
     m = rotmat.axes_matrix(world[:, :, 1], world[:, :, 2])
     if feedback == "predicted":
@@ -260,32 +340,25 @@ def update_many(states: Sequence[CharacterState], y: np.ndarray, dt: float = 1.0
         predicted_keys = np.concatenate([wpos[:, KEY_INDEX], mk[..., 2], mk[..., 1], world[:, KEY_INDEX, 3]], axis=-1)
     if swing:
         ms = m[:, SWUNG]
-        bone = np.einsum("...jab,jb->...ja", ms, _SWUNG_OFFSETS)
-        m[:, SWUNG] = rotmat.swing(bone, wpos[:, SWUNG_CHILD] - wpos[:, SWUNG], swing) @ ms
+        bone = np.einsum("...jab,jb->...ja", ms, _SWUNG_OFFSETS)[:, :, None]
+        shown = (wpos[:, 1:] - wpos[:, :-1])[:, SWUNG, None]  # the joints' only children follow them: SWUNG_CHILD = SWUNG + 1
+        m[:, SWUNG] = rotmat.swing_pairs(np.concatenate((bone, shown), axis=2), swing) @ ms
     pos = fk_matrices(m, wpos[:, 0])
-    held = [s.feet for s in states]
-    old = FootLock(_stack([f.target for f in held]), _stack([f.weight for f in held]), _stack([f.locked for f in held]),
-                   _stack([f.contact for f in held]), _stack([f.rotation for f in held]))
-    locks, targets = foot_targets(old, pos[:, _FEET], contact, enabled=foot_lock, drift=drift,
-                                  release_step=dt * FPS / max(release_frames, 1e-9))
-    locks, m[:, _FEET] = hold_feet(old, locks, m[:, _FEET])
-    moved = (targets - _stack([s.positions[_FEET] for s in states])) / dt  # where the feet are asked to go (releases included)
-    lift = swing_lift(np.maximum(np.abs(world[:, _FEET, 3]), np.abs(moved)), locks.weight)
-    m, pos = solve_legs(m, pos, targets, lift)
+    feet, targets, lift = _feet_step(states, m, pos[:, _FEET], world[:, _FEET, 3], contact, dt, foot_lock, drift, dt * FPS / max(release_frames, 1e-9))
+    _solve_legs(m, pos, targets, lift)
     rot = quat.from_matrix(m)
 
-    out = []
+    out, poses = [], np.array(pred) if feedback == "predicted" else None  # the fed-back poses: one copy for all characters
     for k, s in enumerate(states):
         step = root_pos[k] - s.root_pos
         length = s.history.length[-1] + math.sqrt(float(step @ step))
         if feedback == "predicted":  # the network's own prediction: the clean, self-consistent trajectories it was trained on
-            keys, pose = predicted_keys[k], np.array(pred[k])
+            keys, pose = predicted_keys[k], poses[k]
         else:
             vel = (pos[k] - s.positions) / dt
             keys, pose = world_keys(rot[k], pos[k], vel), pose_vector(rot[k], pos[k], vel, root_pos[k], root_yaw[k])
-        feet = FootLock(locks.target[k], locks.weight[k], locks.locked[k], locks.contact[k], locks.rotation[k])
         history = s.history.push(root_pos[k], root_yaw[k], step / dt, length, keys)
-        out.append(CharacterState(root_pos[k], root_yaw[k], rot[k], pos[k], pose, feet, history, s.frame + 1))
+        out.append(CharacterState(root_pos[k], root_yaw[k], rot[k], pos[k], pose, feet[k], history, s.frame + 1))
     return out
 
 
@@ -306,21 +379,36 @@ def fk_matrices(m: np.ndarray, root_pos: np.ndarray) -> np.ndarray:
 def solve_legs(m: np.ndarray, pos: np.ndarray, targets: np.ndarray, lift: np.ndarray | float = 0.0) -> tuple[np.ndarray, np.ndarray]:
     """Two-bone IK of both legs to foot targets (..., 2, 3) on rotation matrices (..., 21, 3, 3); feet keep their global rotations.
 
-    Ankles and toes stay ``lift`` (..., 2) above their floor heights.
+    Ankles and toes stay ``lift`` (..., 2) above their floor heights. Returns new arrays (:func:`_solve_legs` works in place).
     """
     m, pos = m.copy(), pos.copy()
+    n = math.prod(m.shape[:-3]) * 2
+    _solve_legs(m, pos, np.reshape(targets, (n, 3)).tolist(), np.broadcast_to(lift, m.shape[:-3] + (2,)).reshape(n).tolist())
+    return m, pos
+
+
+def _solve_legs(m: np.ndarray, pos: np.ndarray, targets: list[list[float]], lift: list[float]) -> None:
+    """:func:`solve_legs` in place, targets and lifts listed leg by leg (character, side).
+
+    A handful of legs per step: each chain's IK runs in plain floats (:func:`ik.two_bone_floats`).
+    """
     shape = m.shape[:-3] + (2, 4)
     m_legs, legs = m[..., LEGS, :, :].reshape(shape + (3, 3)), pos[..., LEGS, :].reshape(shape + (3,))  # views (side, bone)
     toe_rel = np.einsum("...jab,jb->...ja", m_legs[..., 2, :, :], _TOE_OFFSETS)
-    t = np.array(targets, dtype=float)
-    t[..., 1] = np.maximum(t[..., 1], np.maximum(ANKLE_HEIGHT, TOE_HEIGHT - toe_rel[..., 1]) + lift)
-    bones = legs[..., 1:3, :] - legs[..., 0:2, :]  # (..., side, upper/lower, 3): b - a, c - b
-    lengths = np.sqrt(np.add.reduce(bones * bones, axis=-1))
-    b_new, c_new = ik.two_bone_lengths(legs[..., 0, :], legs[..., 2, :], lengths[..., 0], lengths[..., 1], t, bones[..., 0, :],
-                                       hint=m_legs[..., 1, :, 2])  # ik.two_bone without recomputing the bones
-    legs[..., 1, :], legs[..., 2, :], legs[..., 3, :] = b_new, c_new, c_new + toe_rel
-    m_legs[..., :2, :, :] = rotmat.swing(bones, legs[..., 1:3, :] - legs[..., 0:2, :]) @ m_legs[..., :2, :, :]
-    return m, pos
+    n = len(targets)
+    new, old_bones, new_bones = [], [], []
+    for (a, b, c, _), toe, t, up, hint in zip(legs.reshape(n, 4, 3).tolist(), toe_rel.reshape(n, 3).tolist(), targets, lift,
+                                             m_legs[..., 1, :, 2].reshape(n, 3).tolist(), strict=True):
+        t = [t[0], max(t[1], max(ANKLE_HEIGHT, TOE_HEIGHT - toe[1]) + up), t[2]]
+        ab, bc = [b[0] - a[0], b[1] - a[1], b[2] - a[2]], [c[0] - b[0], c[1] - b[1], c[2] - b[2]]
+        l1 = math.sqrt(ab[0] * ab[0] + ab[1] * ab[1] + ab[2] * ab[2])
+        l2 = math.sqrt(bc[0] * bc[0] + bc[1] * bc[1] + bc[2] * bc[2])
+        b_new, c_new = ik.two_bone_floats(a, c, l1, l2, t, ab, hint)
+        new += (*a, *b_new, *c_new, c_new[0] + toe[0], c_new[1] + toe[1], c_new[2] + toe[2])
+        old_bones += (ab, bc)
+        new_bones += ([b_new[0] - a[0], b_new[1] - a[1], b_new[2] - a[2]], [c_new[0] - b_new[0], c_new[1] - b_new[1], c_new[2] - b_new[2]])
+    legs[...] = np.array(new).reshape(legs.shape)
+    m_legs[..., :2, :, :] = rotmat.swing_floats(old_bones, new_bones).reshape(m_legs.shape[:-3] + (2, 3, 3)) @ m_legs[..., :2, :, :]
 
 
 # ---------------------------------------------------------------------------------------------- generator input
@@ -339,19 +427,38 @@ def generator_input(state: CharacterState, future: Series) -> np.ndarray:
 
 
 def generator_inputs(states: Sequence[CharacterState], futures: Sequence[Series]) -> np.ndarray:
-    """The generator's input rows (B, input size) of several characters at once (:func:`generator_input`)."""
-    hs, s = [st.history for st in states], _PAST
-    past_root, past_keys = history_in_root_space(
-        _stack([h.root_pos[s] for h in hs]), _stack([h.root_yaw[s] for h in hs]), _stack([h.root_vel[s] for h in hs]),
-        _stack([h.length[s] for h in hs]), _stack([h.keys[s] for h in hs]), _stack([st.root_pos for st in states]),
-        np.array([st.root_yaw for st in states]), np.array([h.length[-1] for h in hs]))
-    b = len(states)
-    keys = np.concatenate([past_keys, _stack([f.keys for f in futures])], axis=1)
+    """The generator's input rows (B, input size) of several characters at once (:func:`generator_input`).
+
+    The past samples go into the current root space as :func:`fightdemo.layering.history_in_root_space` does
+    (the same arithmetic), with every past row of a character (root positions, velocities, key rows) turned
+    in one product; each part is written straight into the input rows.
+    """
+    hs, s, b = [st.history for st in states], _PAST, len(states)
+    origin = _stack([st.root_pos for st in states])[:, None]
+    keys = np.array(_stack([h.keys[s] for h in hs])).reshape(b, PRESENT, _KEY_ROWS, 3)  # a copy: positions made root-relative in place
+    keys[:, :, 0::4] -= origin[:, None]
+    past = np.concatenate(((_stack([h.root_pos[s] for h in hs]) - origin)[:, :, None], _stack([h.root_vel[s] for h in hs])[:, :, None], keys),
+                          axis=2)
+    yaw, length = [st.root_yaw for st in states], _stack([h.length for h in hs])
+    to_root = np.array([v for c, sn in ((math.cos(y), math.sin(y)) for y in yaw) for v in (c, 0.0, sn, 0.0, 1.0, 0.0, -sn, 0.0, c)])
+    turned = (past.reshape(b, -1, 3) @ to_root.reshape(b, 3, 3)).reshape(b, PRESENT, _PAST_ROWS, 3)  # rotmat.yaw_matrices
     x = GENERATOR_INPUT.empty((b,))
-    x[:, _INPUT_SLICES["control_root"]] = np.concatenate([past_root, _stack([f.root for f in futures])], axis=1).reshape(b, -1)
-    x[:, _INPUT_SLICES["control_keys"]] = keys.reshape(b, -1)
+    root = x[:, _INPUT_SLICES["control_root"]].reshape(b, WINDOW_SAMPLES, -1)
+    ang = _stack([h.root_yaw[s] for h in hs]) - np.array(yaw)[:, None]
+    root[:, :PRESENT, _R_POS] = turned[:, :, 0, 0::2]
+    root[:, :PRESENT, _R_DX], root[:, :PRESENT, _R_DZ] = np.sin(ang), np.cos(ang)
+    root[:, :PRESENT, _R_VEL] = turned[:, :, 1, 0::2]
+    root[:, :PRESENT, R_LEN] = length[:, s] - length[:, -1:]
+    root[:, :PRESENT, R_ANG] = ang
+    root[:, PRESENT:] = _stack([f.root for f in futures])
+    keys = x[:, _INPUT_SLICES["control_keys"]].reshape(b, WINDOW_SAMPLES, -1)
+    keys[:, :PRESENT] = turned[:, :, 2:].reshape(b, PRESENT, -1)
+    future = _stack([f.keys for f in futures])
+    keys[:, PRESENT:] = future.reshape(b, WINDOW_SAMPLES - PRESENT, -1)
     x[:, _INPUT_SLICES["pose"]] = _stack([st.pose for st in states]).reshape(b, -1)
-    x[:, _INPUT_SLICES["gating"]] = gating(keys).reshape(b, -1)
+    v = future[..., VEL]  # features.gating: the future samples' key velocity magnitudes, its arithmetic
+    vx, vy, vz = v[..., 0], v[..., 1], v[..., 2]
+    x[:, _INPUT_SLICES["gating"]] = np.sqrt(vx * vx + vy * vy + vz * vz).reshape(b, -1)
     return x
 
 
