@@ -113,8 +113,11 @@ class History:
         ring.root_pos[end], ring.root_yaw[end], ring.root_vel[end], ring.length[end], ring.keys[end] = root_pos, root_yaw, root_vel, length, keys
         ring.end = end + 1
         start = end + 1 - n
-        out = History(ring.root_pos[start:end + 1], ring.root_yaw[start:end + 1], ring.root_vel[start:end + 1], ring.length[start:end + 1],
-                      ring.keys[start:end + 1])
+        views = (ring.root_pos[start:end + 1], ring.root_yaw[start:end + 1], ring.root_vel[start:end + 1], ring.length[start:end + 1],
+                 ring.keys[start:end + 1])
+        for v in views:  # consecutive histories share rows: a write through one would change the others
+            v.flags.writeable = False
+        out = History(*views)
         out._ring = (ring, (out.root_pos, out.root_yaw, out.root_vel, out.length, out.keys), start)
         return out
 
