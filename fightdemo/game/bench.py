@@ -23,35 +23,49 @@ def _commands(frame: int, n: int) -> list[Command]:
 
 def bench_sim(models: Models, fighters: int = 2, frames: int = 300, warmup: int = 30) -> dict:
     """Median/p95 of the full step and of each stage; the generator call alone at the same batch as the baseline."""
-    fs = [new_fighter(models, np.array([0.0, 0.0, 2.5 * k]), np.pi * k, seed=k) for k in range(fighters)]
-    totals, cpu, stages = [], [], {s: [] for s in STAGES}
-    for frame in range(warmup + frames):
-        commands = _commands(frame, fighters)
-        t, c = time.perf_counter(), time.process_time()
-        fs, info = step(fs, commands, models)
-        if frame >= warmup:
-            totals.append((time.perf_counter() - t) * 1e3)
-            cpu.append((time.process_time() - c) * 1e3)
-            for s in STAGES:
-                stages[s].append(info.times_ms[s])
-    x = np.zeros((fighters, models.generator.n_in), np.float32)
-    gen = []
-    for _ in range(warmup + frames):
-        t = time.perf_counter()
-        models.generator.run(x)
-        gen.append((time.perf_counter() - t) * 1e3)
-    gen_ms = float(np.median(gen[warmup:]))
-    step_ms = float(np.median(totals))
-    # CPU time of this process per step: what the step costs when no other process takes the cores (wall time
-    # includes waiting for them on a shared machine; the networks run on one thread, so the two agree when idle).
-    return {"fighters": fighters, "step_median_ms": step_ms, "step_p95_ms": float(np.percentile(totals, 95)),
-            "step_cpu_median_ms": float(np.median(cpu)),
-            "stages_median_ms": {s: float(np.median(v)) for s, v in stages.items()}, "generator_alone_ms": gen_ms,
-            "step_over_generator": step_ms / gen_ms, "budget_ms": BUDGET_MS.get(fighters), "step_over_budget": step_ms / BUDGET_MS.get(fighters, step_ms)}
+    return bench_sims(models, (fighters,), rounds=1, frames=frames, warmup=warmup)[0]
+
+
+def bench_sims(models: Models, counts: tuple[int, ...] = (1, 2), rounds: int = 4, frames: int = 150, warmup: int = 30) -> list[dict]:
+    """:func:`bench_sim` for each fighter count, timed in ``rounds`` alternating blocks of ``frames`` steps.
+
+    This machine's speed moves with what else its host runs, by up to 2x within seconds; alternating the
+    fighter counts and the generator-alone baseline block by block lets every figure see the same spells.
+    """
+    runs = {n: {"fs": [new_fighter(models, np.array([0.0, 0.0, 2.5 * k]), np.pi * k, seed=k) for k in range(n)], "frame": 0,
+                "totals": [], "cpu": [], "stages": {s: [] for s in STAGES}, "gen": []} for n in counts}
+    for rnd in range(rounds):
+        for n, r in runs.items():
+            x = np.zeros((n, models.generator.n_in), np.float32)
+            for i in range(frames + (warmup if rnd == 0 else 0)):
+                commands = _commands(r["frame"], n)
+                t, c = time.perf_counter(), time.process_time()
+                r["fs"], info = step(r["fs"], commands, models)
+                r["frame"] += 1
+                if rnd > 0 or i >= warmup:
+                    r["totals"].append((time.perf_counter() - t) * 1e3)
+                    r["cpu"].append((time.process_time() - c) * 1e3)
+                    for s in STAGES:
+                        r["stages"][s].append(info.times_ms[s])
+            for _ in range(frames // 3):
+                t = time.perf_counter()
+                models.generator.run(x)
+                r["gen"].append((time.perf_counter() - t) * 1e3)
+    out = []
+    for n, r in runs.items():
+        gen_ms, step_ms = float(np.median(r["gen"])), float(np.median(r["totals"]))
+        # CPU time of this process per step: what the step costs when no other process takes the cores (wall time
+        # includes waiting for them on a shared machine; the generator's second thread adds its own CPU time).
+        out.append({"fighters": n, "step_median_ms": step_ms, "step_p95_ms": float(np.percentile(r["totals"], 95)),
+                    "step_cpu_median_ms": float(np.median(r["cpu"])), "steps": len(r["totals"]), "rounds": rounds,
+                    "stages_median_ms": {s: float(np.median(v)) for s, v in r["stages"].items()}, "generator_alone_ms": gen_ms,
+                    "step_over_generator": step_ms / gen_ms, "budget_ms": BUDGET_MS.get(n), "step_over_budget": step_ms / BUDGET_MS.get(n, step_ms)})
+    return out
 
 
 def format_sim(rows: list[dict]) -> str:
-    lines = ["simulation step (shipped models)", f"  {'fighters':>8} {'median ms':>10} {'p95 ms':>8} {'cpu ms':>7} {'generator ms':>13} {'step/gen':>9} "
+    lines = [f"simulation step (shipped models; {rows[0]['steps']} steps per fighter count in {rows[0]['rounds']} alternating rounds)",
+             f"  {'fighters':>8} {'median ms':>10} {'p95 ms':>8} {'cpu ms':>7} {'generator ms':>13} {'step/gen':>9} "
              f"{'budget':>7} {'step/budget':>11}  stages (median ms)"]
     for r in rows:
         st = " ".join(f"{k} {v:.2f}" for k, v in r["stages_median_ms"].items())

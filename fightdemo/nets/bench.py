@@ -34,6 +34,7 @@ def add_bench_args(parser: argparse.ArgumentParser) -> None:
     o.add_argument("--sim", action="store_true", help="also time the whole simulation step for 1 and 2 fighters on the shipped models "
                                                      "(--models), against the generator call alone")
     o.add_argument("--models", help="models folder for --sim (default: models/)")
+    o.add_argument("--sim-rounds", type=int, default=6, help="alternating rounds of 150 steps per fighter count for --sim (default 6)")
     o.add_argument("--render", action="store_true", help="also time rendering two skinned fighters at 1280x720 offscreen (EGL)")
     o.add_argument("--only", choices=["sim", "render"], help="run only this section (skip the generator benchmark)")
 
@@ -195,11 +196,11 @@ def run_bench(args: argparse.Namespace) -> int:
             r["reading"] = bench_reading(args.data, args.train_batch)
         print(format_results(r))
     if args.sim or args.only == "sim":
-        from fightdemo.game.bench import bench_sim, format_sim
+        from fightdemo.game.bench import bench_sims, format_sim
         from fightdemo.game.models import load_models
 
         models = load_models(args.models)  # as the game runs them, whatever --threads says
-        r["simulation"] = [bench_sim(models, fighters=n) for n in (1, 2)]
+        r["simulation"] = bench_sims(models, (1, 2), rounds=args.sim_rounds)
         print(format_sim(r["simulation"]))
     if args.render or args.only == "render":
         from fightdemo.render.bench import bench_render, format_render
