@@ -142,9 +142,9 @@ def spring_trajectories(chars: Sequence[CharacterState], states: Sequence[Locomo
 
     ``to_root``: the fighters' ``rotmat.yaw_matrices(root_yaw)`` if the caller has them.
     """
-    root_pos, root_yaw = np.array([c.root_pos for c in chars]), np.array([c.root_yaw for c in chars])
-    pos, vel, acc = velocity_spring(root_pos, np.array([s.velocity for s in states]), np.array([s.accel for s in states]),
-                                    np.array(goals), VELOCITY_HALFLIFE, SUB_TIMES)
+    root_pos, root_yaw = _batch([c.root_pos for c in chars]), np.array([c.root_yaw for c in chars])
+    pos, vel, acc = velocity_spring(root_pos, _batch([s.velocity for s in states]), _batch([s.accel for s in states]),
+                                    _batch(list(goals)), VELOCITY_HALFLIFE, SUB_TIMES)
     yaw, rate = angle_spring(root_yaw, np.array([s.facing_rate for s in states]), np.array([s.facing_goal for s in states]),
                              FACING_HALFLIFE, SUB_TIMES)
     d = pos[:, 1:] - pos[:, :-1]
@@ -199,6 +199,11 @@ def driven(future_root: np.ndarray, drive_root: np.ndarray) -> np.ndarray:
     return np.where(moving[..., None, None], out, future_root)
 
 
+def _batch(arrays: list) -> np.ndarray:
+    """np.array of same-shaped arrays along a new first axis; one fighter's is a view with a leading axis (no copy)."""
+    return np.asarray(arrays[0])[None] if len(arrays) == 1 else np.array(arrays)
+
+
 def locomotion_input(char: CharacterState, state: LocomotionState, future_root: np.ndarray) -> np.ndarray:
     """The locomotion network's input (float32): trajectory (past from history, future from the springs), key state, phases."""
     return locomotion_inputs([char], [state], [future_root])[0]
@@ -211,9 +216,9 @@ def locomotion_inputs(chars: Sequence[CharacterState], states: Sequence[Locomoti
     ``to_root``: the fighters' ``rotmat.yaw_matrices(root_yaw)`` if the caller has them.
     """
     r, hs = NOW_SLICE, [c.history for c in chars]
-    past, keys = history_in_root_space(np.array([h.root_pos[r] for h in hs]), np.array([h.root_yaw[r] for h in hs]),
-                                       np.array([h.root_vel[r] for h in hs]), np.array([h.length[r] for h in hs]),
-                                       np.array([h.keys[-1:] for h in hs]), np.array([c.root_pos for c in chars]),
+    past, keys = history_in_root_space(_batch([h.root_pos[r] for h in hs]), _batch([h.root_yaw[r] for h in hs]),
+                                       _batch([h.root_vel[r] for h in hs]), _batch([h.length[r] for h in hs]),
+                                       _batch([h.keys[-1:] for h in hs]), _batch([c.root_pos for c in chars]),
                                        np.array([c.root_yaw for c in chars]), np.array([h.length[-1] for h in hs]), to_root)
     drive = np.empty((len(chars), 2))
     for k, (c, st) in enumerate(zip(chars, states, strict=True)):  # world -> root space (x, z)
@@ -223,8 +228,8 @@ def locomotion_inputs(chars: Sequence[CharacterState], states: Sequence[Locomoti
     x = LOCOMOTION_INPUT.empty((len(chars),))
     LOCOMOTION_INPUT.set(x, "trajectory", np.concatenate([past[:, :-1], driven(fr, drive)], axis=1))
     LOCOMOTION_INPUT.set(x, "state", keys[:, 0])
-    ph = np.array([st.phase_history for st in states])
-    phases = np.concatenate([ph[:, PAST_SLICE], ph[:, -1:], np.array([st.phase_future for st in states])], axis=1)
+    ph = _batch([st.phase_history for st in states])
+    phases = np.concatenate([ph[:, PAST_SLICE], ph[:, -1:], _batch([st.phase_future for st in states])], axis=1)
     LOCOMOTION_INPUT.set(x, "phases", kickstart_phases(phases, np.array([math.hypot(f[-1, 4], f[-1, 5]) for f in future_roots])))
     return x
 

@@ -14,6 +14,14 @@ def halflife_to_damping(halflife: float) -> float:
     return (4.0 * LN2) / (halflife + 1e-5)
 
 
+def _rows(q) -> np.ndarray:
+    """``q`` as a float64 array (no call when it is one already: the runtime passes arrays every step)."""
+    return q if type(q) is np.ndarray and q.dtype is _F64 else np.asarray(q, dtype=float)
+
+
+_F64 = np.dtype(np.float64)
+
+
 def _decay(y: float, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """``t`` as floats and exp(-y t), remembered for the few (damping, times) pairs the runtime asks for every step."""
     t = np.asarray(t, float)
@@ -36,7 +44,7 @@ def velocity_spring(x: np.ndarray, v: np.ndarray, a: np.ndarray, v_goal: np.ndar
     x, v, a, v_goal: (..., 3); returns arrays (..., N, 3). Exact solution, so any time step is stable.
     """
     y = halflife_to_damping(halflife) / 2.0
-    x, v, a, v_goal = (np.asarray(q, dtype=float)[..., None, :] for q in (x, v, a, v_goal))
+    x, v, a, v_goal = (_rows(q)[..., None, :] for q in (x, v, a, v_goal))
     j0 = v - v_goal
     j1 = a + j0 * y
     t, e = _decay(y, t)
@@ -50,7 +58,7 @@ def velocity_spring(x: np.ndarray, v: np.ndarray, a: np.ndarray, v_goal: np.ndar
 def angle_spring(angle: float | np.ndarray, rate: float | np.ndarray, goal: float | np.ndarray, halflife: float, t: np.ndarray
                  ) -> tuple[np.ndarray, np.ndarray]:
     """Angle and angular rate (..., N) at times ``t`` (N,) of an angle springing towards ``goal`` (the shortest way round)."""
-    angle, rate, goal = (np.asarray(q, dtype=float)[..., None] for q in (angle, rate, goal))
+    angle, rate, goal = (_rows(q)[..., None] for q in (angle, rate, goal))
     goal = angle + (goal - angle + math.pi) % (2 * math.pi) - math.pi
     y = halflife_to_damping(halflife) / 2.0
     j0 = angle - goal
