@@ -99,3 +99,18 @@ def test_cli_refuses_a_corrupt_model_with_a_message(tmp_path, capsys):
     assert main(["run", "--script", "assets/scripts/walk_punch.toml", "--frames", "2", "--models", str(tmp_path)]) == 2
     err = capsys.readouterr().err
     assert "generator.onnx" in err and "Traceback" not in err
+
+
+def test_sim_bench_alternates_rounds_and_reports_every_stage():
+    from fightdemo.game.bench import bench_sims, format_sim
+    from fightdemo.game.models import load_models
+    from fightdemo.game.sim import STAGES
+
+    rows = bench_sims(load_models(threads=1), (1, 2), rounds=2, frames=6, warmup=2)
+    assert [r["fighters"] for r in rows] == [1, 2]
+    for r in rows:
+        assert r["steps"] == 12 and r["rounds"] == 2  # warm-up steps are not counted
+        assert set(r["stages_median_ms"]) == set(STAGES)
+        assert r["step_median_ms"] > 0 and r["generator_alone_ms"] > 0
+        assert r["step_over_budget"] == r["step_median_ms"] / r["budget_ms"]
+    assert "12 steps per fighter count in 2 alternating rounds" in format_sim(rows)
