@@ -325,3 +325,15 @@ def test_plain_float_kinematics_equal_the_vectorised_versions():
     assert np.array_equal(rotmat.swing_floats(u.tolist(), v.tolist()), rotmat.swing(u, v))
     for k in range(16):
         assert np.array_equal(rotmat.axes_matrix_floats(u[k].tolist(), v[k].tolist()), rotmat.axes_matrix(u[k], v[k]))
+
+
+def test_solve_legs_puts_the_feet_on_reachable_targets_with_exact_bones():
+    s = crouch_state(0.3)
+    m = quat.to_matrix(s.rotations)
+    feet = s.positions[[J["Foot_L"], J["Foot_R"]]]
+    targets = feet + np.array([[0.05, 0.0, 0.04], [-0.03, 0.02, -0.05]])  # a few cm: within the bent legs' reach
+    m2, pos2 = ch.solve_legs(m, s.positions, targets)
+    assert np.allclose(pos2[[J["Foot_L"], J["Foot_R"]]], targets, atol=1e-9)
+    assert np.allclose(bone_lengths(pos2), bone_lengths(s.positions), atol=1e-12)
+    assert np.array_equal(m2[J["Foot_L"]], m[J["Foot_L"]]) and np.array_equal(pos2[:13], s.positions[:13])  # feet keep their rotation, the body stays
+    assert not np.shares_memory(pos2, s.positions)  # new arrays: the inputs are untouched

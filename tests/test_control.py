@@ -104,3 +104,23 @@ def test_phase_delta_target_advances_into_each_sample():
     _, delta = clip_phases(world_frames(m))
     i = 40
     assert np.allclose(LOCOMOTION_OUTPUT.get(y, "phase_delta")[i, 0], delta[i])  # phase of frame i -> i+1
+
+
+def test_batched_springs_and_locomotion_output_equal_one_fighter_at_a_time():
+    from fightdemo.character import initial_state
+    from fightdemo.control.locomotion import LocomotionState, apply_output, apply_outputs, spring_trajectories, spring_trajectory
+
+    chars = [initial_state(root_pos=np.array([0.0, 0.0, 0.0])), initial_state(root_pos=np.array([1.0, 0.0, 2.0]), root_yaw=2.0)]
+    states = [LocomotionState(facing_goal=0.5, velocity=np.array([0.3, 0.0, 0.1])), LocomotionState(facing_goal=-1.0)]
+    goals = [np.array([0.0, 0.0, 1.3]), np.array([-2.6, 0.0, 0.0])]
+    roots, stepped = spring_trajectories(chars, states, goals)
+    y = np.random.default_rng(0).standard_normal((2, LOCOMOTION_OUTPUT.size)) * 0.3
+    both = apply_outputs(y, stepped, roots)
+    for k in range(2):
+        root, st = spring_trajectory(chars[k], states[k], goals[k])
+        assert np.array_equal(root, roots[k]) and np.array_equal(st.velocity, stepped[k].velocity)
+        assert st.facing_rate == stepped[k].facing_rate and np.array_equal(st.drive, stepped[k].drive)
+        series, loco = apply_output(y[k], stepped[k], roots[k])
+        assert np.array_equal(series.root, both[k][0].root) and np.array_equal(series.keys, both[k][0].keys)
+        assert np.array_equal(loco.phase_history, both[k][1].phase_history)
+    assert not np.array_equal(roots[0], roots[1])
