@@ -14,9 +14,9 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from fightdemo import ik, quat, rotmat
-from fightdemo.features import KEY_INDEX
+from fightdemo.features import KEY_INDEX, gating
 from fightdemo.layering import Series, history_in_root_space
-from fightdemo.layout import FPS, FWD, GENERATOR_INPUT, GENERATOR_OUTPUT, POS, PRESENT, UP, VEL, WINDOW_SAMPLES, WINDOW_STEP
+from fightdemo.layout import FPS, FWD, GENERATOR_INPUT, GENERATOR_OUTPUT, POS, PRESENT, UP, VEL, WINDOW_STEP
 from fightdemo.mocap.bvh import Bvh, from_transforms
 from fightdemo.skeleton import CANONICAL, END_OFFSETS, TOE_HEIGHT, hip_height, local_from_global
 
@@ -60,16 +60,6 @@ _FOOT_CONTACT_COLUMNS = slice(_CONTACTS.start + int(FOOT_CONTACTS[0]), _CONTACTS
 _SWUNG_OFFSETS, _TOE_OFFSETS = OFFSETS[SWUNG_CHILD], OFFSETS[TOES]
 _BONE_PARENTS, _BONE_OFFSETS = PARENTS_ARR[1:], OFFSETS[1:]
 _INPUT_SLICES = {n: GENERATOR_INPUT.part(n).slice for n in ("control_root", "control_keys", "pose", "gating")}
-# The past rows of one sample turned into the root space: root position, root velocity, then the key joints' 4 rows each
-# (POS, FWD, UP, VEL); positions are taken relative to the root first.
-_KEY_ROWS = len(KEY_INDEX) * 4
-_PAST_ROWS = 2 + _KEY_ROWS
-_ROOT_FIELDS = GENERATOR_INPUT.part("control_root").fields
-_R_POS, _R_VEL = slice(_ROOT_FIELDS.index("px"), _ROOT_FIELDS.index("pz") + 1), slice(_ROOT_FIELDS.index("vx"), _ROOT_FIELDS.index("vz") + 1)
-_R_DX, _R_DZ = _ROOT_FIELDS.index("dx"), _ROOT_FIELDS.index("dz")
-R_LEN, R_ANG = _ROOT_FIELDS.index("length"), _ROOT_FIELDS.index("angle")
-assert _R_POS.stop - _R_POS.start == 2 and _R_VEL.stop - _R_VEL.start == 2
-assert POS == slice(0, 3) and VEL == slice(9, 12)
 
 
 @dataclass
@@ -365,9 +355,10 @@ def update_many(states: Sequence[CharacterState], y: np.ndarray, dt: float = 1.0
     return out
 
 
-def _stack(arrays: list[np.ndarray]) -> np.ndarray:
-    """np.stack along a new first axis, without the copy for a single array (one fighter: a view with a leading axis)."""
-    return arrays[0][None] if len(arrays) == 1 else np.array(arrays)
+def batch(arrays: list[np.ndarray]) -> np.ndarray:
+    """np.stack of same-shaped arrays along a new first axis, without the copy for a single array (one fighter: a
+    read-only use of a view with a leading axis). The per-step code gathers the fighters' state with it."""
+    return np.asarray(arrays[0])[None] if len(arrays) == 1 else np.array(arrays)
 
 
 def fk_matrices(m: np.ndarray, root_pos: np.ndarray) -> np.ndarray:
@@ -429,39 +420,22 @@ def generator_input(state: CharacterState, future: Series) -> np.ndarray:
     return generator_inputs([state], [future])[0]
 
 
-def generator_inputs(states: Sequence[CharacterState], futures: Sequence[Series]) -> np.ndarray:
+def generator_inputs(states: Sequence[CharacterState], futures: Sequence[Series], to_root: np.ndarray | None = None) -> np.ndarray:
     """The generator's input rows (B, input size) of several characters at once (:func:`generator_input`).
 
-    The past samples go into the current root space as :func:`fightdemo.layering.history_in_root_space` does
-    (the same arithmetic), with every past row of a character (root positions, velocities, key rows) turned
-    in one product; each part is written straight into the input rows.
+    ``to_root``: the characters' ``rotmat.yaw_matrices(root_yaw)`` when the caller has them (the step shares them).
     """
     hs, s, b = [st.history for st in states], _PAST, len(states)
-    origin = _stack([st.root_pos for st in states])[:, None]
-    keys = np.array(_stack([h.keys[s] for h in hs])).reshape(b, PRESENT, _KEY_ROWS, 3)  # a copy: positions made root-relative in place
-    keys[:, :, 0::4] -= origin[:, None]
-    past = np.concatenate(((_stack([h.root_pos[s] for h in hs]) - origin)[:, :, None], _stack([h.root_vel[s] for h in hs])[:, :, None], keys),
-                          axis=2)
-    yaw, length = [st.root_yaw for st in states], _stack([h.length for h in hs])
-    to_root = np.array([v for c, sn in ((math.cos(y), math.sin(y)) for y in yaw) for v in (c, 0.0, sn, 0.0, 1.0, 0.0, -sn, 0.0, c)])
-    turned = (past.reshape(b, -1, 3) @ to_root.reshape(b, 3, 3)).reshape(b, PRESENT, _PAST_ROWS, 3)  # rotmat.yaw_matrices
+    past_root, past_keys = history_in_root_space(
+        batch([h.root_pos[s] for h in hs]), batch([h.root_yaw[s] for h in hs]), batch([h.root_vel[s] for h in hs]),
+        batch([h.length[s] for h in hs]), batch([h.keys[s] for h in hs]), batch([st.root_pos for st in states]),
+        np.array([st.root_yaw for st in states]), np.array([h.length[-1] for h in hs]), to_root)
+    keys = np.concatenate([past_keys, batch([f.keys for f in futures])], axis=1)
     x = GENERATOR_INPUT.empty((b,))
-    root = x[:, _INPUT_SLICES["control_root"]].reshape(b, WINDOW_SAMPLES, -1)
-    ang = _stack([h.root_yaw[s] for h in hs]) - np.array(yaw)[:, None]
-    root[:, :PRESENT, _R_POS] = turned[:, :, 0, 0::2]
-    root[:, :PRESENT, _R_DX], root[:, :PRESENT, _R_DZ] = np.sin(ang), np.cos(ang)
-    root[:, :PRESENT, _R_VEL] = turned[:, :, 1, 0::2]
-    root[:, :PRESENT, R_LEN] = length[:, s] - length[:, -1:]
-    root[:, :PRESENT, R_ANG] = ang
-    root[:, PRESENT:] = _stack([f.root for f in futures])
-    keys = x[:, _INPUT_SLICES["control_keys"]].reshape(b, WINDOW_SAMPLES, -1)
-    keys[:, :PRESENT] = turned[:, :, 2:].reshape(b, PRESENT, -1)
-    future = _stack([f.keys for f in futures])
-    keys[:, PRESENT:] = future.reshape(b, WINDOW_SAMPLES - PRESENT, -1)
-    x[:, _INPUT_SLICES["pose"]] = _stack([st.pose for st in states]).reshape(b, -1)
-    v = future[..., VEL]  # features.gating: the future samples' key velocity magnitudes, its arithmetic
-    vx, vy, vz = v[..., 0], v[..., 1], v[..., 2]
-    x[:, _INPUT_SLICES["gating"]] = np.sqrt(vx * vx + vy * vy + vz * vz).reshape(b, -1)
+    x[:, _INPUT_SLICES["control_root"]] = np.concatenate([past_root, batch([f.root for f in futures])], axis=1).reshape(b, -1)
+    x[:, _INPUT_SLICES["control_keys"]] = keys.reshape(b, -1)
+    x[:, _INPUT_SLICES["pose"]] = batch([st.pose for st in states]).reshape(b, -1)
+    x[:, _INPUT_SLICES["gating"]] = gating(keys).reshape(b, -1)
     return x
 
 

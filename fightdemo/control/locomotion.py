@@ -14,7 +14,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from fightdemo.character import CharacterState
+from fightdemo.character import CharacterState, batch
 from fightdemo.control.phases import advance
 from fightdemo.control.spring import DEFAULT_SPEEDS, Speeds, angle_spring, stick_speed, velocity_spring
 from fightdemo.evolve import evolve
@@ -23,7 +23,7 @@ from fightdemo.layout import FPS, FUTURE_SAMPLES, LOCOMOTION_INPUT, LOCOMOTION_O
 from fightdemo.skeleton import KEY_JOINTS
 
 HISTORY = PRESENT * WINDOW_STEP + 1  # frames of history kept: i-30 .. i, as the character's
-PAST_ROWS = np.arange(PRESENT) * WINDOW_STEP  # history rows (oldest first) of the past samples i-30, i-25, ..., i-5
+PAST_ROWS = slice(0, HISTORY - 1, WINDOW_STEP)  # history rows (oldest first) of the past samples i-30, i-25, ..., i-5
 FUTURE_TIMES = np.arange(FUTURE_SAMPLES) * WINDOW_STEP / FPS  # 0 .. 1 s
 TURN_ZONE_MIN = 0.2  # stick tilt from which its rotation counts as turning
 VELOCITY_HALFLIFE = 0.25  # s
@@ -31,10 +31,7 @@ FACING_HALFLIFE = 0.2  # s
 TRAJECTORY_TRUST = 0.5  # how much the output root channel is pulled onto the spring trajectory
 SUB_TIMES = np.arange(FUTURE_SAMPLES * WINDOW_STEP - WINDOW_STEP + 1) / FPS  # every frame of the next second
 PICK = slice(0, FUTURE_SAMPLES * WINDOW_STEP - WINDOW_STEP + 1, WINDOW_STEP)  # the samples of the series among SUB_TIMES
-NOW_ROWS = np.append(PAST_ROWS, HISTORY - 1)  # past samples then the present frame
-NOW_SLICE = slice(0, HISTORY, WINDOW_STEP)  # the same rows as a view
-PAST_SLICE = slice(0, HISTORY - 1, WINDOW_STEP)
-assert np.array_equal(np.arange(HISTORY)[NOW_SLICE], NOW_ROWS) and np.array_equal(np.arange(HISTORY)[PAST_SLICE], PAST_ROWS)
+NOW_ROWS = slice(0, HISTORY, WINDOW_STEP)  # past samples then the present frame (slices: the rows are gathered as views)
 
 
 PHASE_AMPLITUDE_PER_SPEED = 1.1  # the feet's phase amplitude per m/s of root speed in the locomotion data (1.23 at 0.9-1.3 m/s)
@@ -142,9 +139,9 @@ def spring_trajectories(chars: Sequence[CharacterState], states: Sequence[Locomo
 
     ``to_root``: the fighters' ``rotmat.yaw_matrices(root_yaw)`` if the caller has them.
     """
-    root_pos, root_yaw = _batch([c.root_pos for c in chars]), np.array([c.root_yaw for c in chars])
-    pos, vel, acc = velocity_spring(root_pos, _batch([s.velocity for s in states]), _batch([s.accel for s in states]),
-                                    _batch(list(goals)), VELOCITY_HALFLIFE, SUB_TIMES)
+    root_pos, root_yaw = batch([c.root_pos for c in chars]), np.array([c.root_yaw for c in chars])
+    pos, vel, acc = velocity_spring(root_pos, batch([s.velocity for s in states]), batch([s.accel for s in states]),
+                                    batch(list(goals)), VELOCITY_HALFLIFE, SUB_TIMES)
     yaw, rate = angle_spring(root_yaw, np.array([s.facing_rate for s in states]), np.array([s.facing_goal for s in states]),
                              FACING_HALFLIFE, SUB_TIMES)
     d = pos[:, 1:] - pos[:, :-1]
@@ -199,11 +196,6 @@ def driven(future_root: np.ndarray, drive_root: np.ndarray) -> np.ndarray:
     return np.where(moving[..., None, None], out, future_root)
 
 
-def _batch(arrays: list) -> np.ndarray:
-    """np.array of same-shaped arrays along a new first axis; one fighter's is a view with a leading axis (no copy)."""
-    return np.asarray(arrays[0])[None] if len(arrays) == 1 else np.array(arrays)
-
-
 def locomotion_input(char: CharacterState, state: LocomotionState, future_root: np.ndarray) -> np.ndarray:
     """The locomotion network's input (float32): trajectory (past from history, future from the springs), key state, phases."""
     return locomotion_inputs([char], [state], [future_root])[0]
@@ -215,10 +207,10 @@ def locomotion_inputs(chars: Sequence[CharacterState], states: Sequence[Locomoti
 
     ``to_root``: the fighters' ``rotmat.yaw_matrices(root_yaw)`` if the caller has them.
     """
-    r, hs = NOW_SLICE, [c.history for c in chars]
-    past, keys = history_in_root_space(_batch([h.root_pos[r] for h in hs]), _batch([h.root_yaw[r] for h in hs]),
-                                       _batch([h.root_vel[r] for h in hs]), _batch([h.length[r] for h in hs]),
-                                       _batch([h.keys[-1:] for h in hs]), _batch([c.root_pos for c in chars]),
+    r, hs = NOW_ROWS, [c.history for c in chars]
+    past, keys = history_in_root_space(batch([h.root_pos[r] for h in hs]), batch([h.root_yaw[r] for h in hs]),
+                                       batch([h.root_vel[r] for h in hs]), batch([h.length[r] for h in hs]),
+                                       batch([h.keys[-1:] for h in hs]), batch([c.root_pos for c in chars]),
                                        np.array([c.root_yaw for c in chars]), np.array([h.length[-1] for h in hs]), to_root)
     drive = np.empty((len(chars), 2))
     for k, (c, st) in enumerate(zip(chars, states, strict=True)):  # world -> root space (x, z)
@@ -228,8 +220,8 @@ def locomotion_inputs(chars: Sequence[CharacterState], states: Sequence[Locomoti
     x = LOCOMOTION_INPUT.empty((len(chars),))
     LOCOMOTION_INPUT.set(x, "trajectory", np.concatenate([past[:, :-1], driven(fr, drive)], axis=1))
     LOCOMOTION_INPUT.set(x, "state", keys[:, 0])
-    ph = _batch([st.phase_history for st in states])
-    phases = np.concatenate([ph[:, PAST_SLICE], ph[:, -1:], _batch([st.phase_future for st in states])], axis=1)
+    ph = batch([st.phase_history for st in states])
+    phases = np.concatenate([ph[:, PAST_ROWS], ph[:, -1:], batch([st.phase_future for st in states])], axis=1)
     LOCOMOTION_INPUT.set(x, "phases", kickstart_phases(phases, np.array([math.hypot(f[-1, 4], f[-1, 5]) for f in future_roots])))
     return x
 

@@ -108,13 +108,33 @@ def segment_distance(p1: list[float], q1: list[float], p2: list[float], q2: list
     """Closest distance between the segments p1-q1 and p2-q2 ((x, y, z) floats each): :func:`segment_distances` for one
     pair, the same arithmetic in the same order on Python floats (so the same result to the bit), cheaper than numpy for
     a handful of pairs."""
+    u, v = (q1[0] - p1[0], q1[1] - p1[1], q1[2] - p1[2]), (q2[0] - p2[0], q2[1] - p2[1], q2[2] - p2[2])
+    return _closest(p1, u, u[0] * u[0] + u[1] * u[1] + u[2] * u[2], p2, v, v[0] * v[0] + v[1] * v[1] + v[2] * v[2])
+
+
+def deepest_overlap(a: list, b: list, radius_sums: list) -> float:
+    """``max(radius_sums[i][j] - segment_distance(*a[i], *b[j]))`` over all pairs of segments ``a`` and ``b``
+    ([[p, q], ...] of (x, y, z) floats each), with each segment's direction and squared length computed once."""
+    def prepared(segs: list) -> list:
+        out = []
+        for p, q in segs:
+            u = (q[0] - p[0], q[1] - p[1], q[2] - p[2])
+            out.append((p, u, u[0] * u[0] + u[1] * u[1] + u[2] * u[2]))
+        return out
+
+    sb = prepared(b)
+    return max(r - _closest(p1, u, a1, p2, v, e) for (p1, u, a1), radii in zip(prepared(a), radius_sums, strict=True)
+               for (p2, v, e), r in zip(sb, radii, strict=True))
+
+
+def _closest(p1, u, a: float, p2, v, e: float) -> float:
+    """Distance between the segments p1 + s u and p2 + t v (s, t in [0, 1]; ``a`` = |u|^2, ``e`` = |v|^2), on floats:
+    :func:`segment_distances`' arithmetic, step for step."""
     x1, y1, z1 = p1
     x2, y2, z2 = p2
-    ux, uy, uz = q1[0] - x1, q1[1] - y1, q1[2] - z1
-    vx, vy, vz = q2[0] - x2, q2[1] - y2, q2[2] - z2
+    ux, uy, uz = u
+    vx, vy, vz = v
     rx, ry, rz = x1 - x2, y1 - y2, z1 - z2
-    a = ux * ux + uy * uy + uz * uz
-    e = vx * vx + vy * vy + vz * vz
     f = vx * rx + vy * ry + vz * rz
     c = ux * rx + uy * ry + uz * rz
     b = ux * vx + uy * vy + uz * vz
@@ -135,43 +155,6 @@ def segment_distance(p1: list[float], q1: list[float], p2: list[float], q2: list
     dy = (y1 + s * uy) - (y2 + t * vy)
     dz = (z1 + s * uz) - (z2 + t * vz)
     return math.sqrt(dx * dx + dy * dy + dz * dz)
-
-
-def deepest_overlap(a: list, b: list, radius_sums: list) -> float:
-    """``max(radius_sums[i][j] - segment_distance(*a[i], *b[j]))`` over all pairs of segments ``a`` and ``b``
-    ([[p, q], ...] of (x, y, z) floats each): the same arithmetic as :func:`segment_distance` (so the same result to the
-    bit), with each segment's direction and squared length computed once instead of once per pair."""
-    eps = 1e-12
-    sb = [(x2, y2, z2, vx, vy, vz, vx * vx + vy * vy + vz * vz)
-          for (x2, y2, z2), (vx, vy, vz) in (((p[0], p[1], p[2]), (q[0] - p[0], q[1] - p[1], q[2] - p[2])) for p, q in b)]
-    out = []
-    for (p1, q1), radii in zip(a, radius_sums, strict=True):
-        x1, y1, z1 = p1
-        ux, uy, uz = q1[0] - x1, q1[1] - y1, q1[2] - z1
-        a1 = ux * ux + uy * uy + uz * uz
-        sa = max(a1, eps)
-        for (x2, y2, z2, vx, vy, vz, e), r in zip(sb, radii, strict=True):
-            rx, ry, rz = x1 - x2, y1 - y2, z1 - z2
-            f = vx * rx + vy * ry + vz * rz
-            c = ux * rx + uy * ry + uz * rz
-            bb = ux * vx + uy * vy + uz * vz
-            se = max(e, eps)
-            denom = a1 * e - bb * bb
-            s = min(max((bb * f - c * e) / max(denom, eps), 0.0), 1.0) if denom > eps else 0.0
-            t = (bb * s + f) / se
-            if t < 0.0:
-                s, t = min(max(-c / sa, 0.0), 1.0), 0.0
-            elif t > 1.0:
-                s, t = min(max((bb - c) / sa, 0.0), 1.0), 1.0
-            if e <= eps:
-                s, t = min(max(-c / sa, 0.0), 1.0), 0.0
-            if a1 <= eps:
-                s, t = 0.0, min(max(f / se, 0.0), 1.0)
-            dx = (x1 + s * ux) - (x2 + t * vx)
-            dy = (y1 + s * uy) - (y2 + t * vy)
-            dz = (z1 + s * uz) - (z2 + t * vz)
-            out.append(r - math.sqrt(dx * dx + dy * dy + dz * dz))
-    return max(out)
 
 
 def penetration(a: np.ndarray, b: np.ndarray, rows: np.ndarray | None = None, cols: np.ndarray | None = None) -> np.ndarray:

@@ -122,7 +122,7 @@ def step(fighters: list[Fighter], commands: list[Command], models: Models, targe
         futures.append(mix(layers_from_state(blend, series, models.layers, offsets)))
         modules.append({name: (series[name], w) for name, w in blend.weights.items() if name in series})
         staged.append(evolve(f, locomotion=loco_state, blend=blend))
-    x_gen = generator_inputs([f.character for f in staged], futures)
+    x_gen = generator_inputs([f.character for f in staged], futures, to_root)
     t2 = time.perf_counter()
     y_gen, gating = models.generator.run(x_gen)
     t3 = time.perf_counter()
