@@ -12,7 +12,7 @@ from __future__ import annotations
 import math
 import os
 import tomllib
-from collections.abc import Iterable, Mapping
+from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -79,6 +79,25 @@ class Series:
 
     def copy(self) -> Series:
         return Series(self.root.copy(), self.keys.copy())
+
+
+class LazySeries(Series):
+    """A :class:`Series` whose arrays are made by ``make()`` (returning root, keys) when first read.
+
+    A module whose series the layering may not read this step hands it over unmade: the idle series turned
+    towards the opponent is overridden on every channel while the fighter walks at full weight, and the mix then
+    never reads it. Reading ``root`` or ``keys`` makes both, once (the same arrays a :class:`Series` would hold).
+    """
+
+    def __init__(self, make: Callable[[], tuple[np.ndarray, np.ndarray]]) -> None:
+        self.__dict__["_make"] = make
+
+    def __getattr__(self, name: str):  # only called while root and keys are not made yet
+        if name not in ("root", "keys") or "_make" not in self.__dict__:
+            raise AttributeError(name)
+        Series.__init__(self, *self.__dict__["_make"]())
+        del self.__dict__["_make"]
+        return self.__dict__[name]
 
 
 def orthonormalize(fwd: np.ndarray, up: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

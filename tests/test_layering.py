@@ -15,6 +15,7 @@ from fightdemo.layering import (
     BlendState,
     Layer,
     LayerConfigError,
+    LazySeries,
     Series,
     deviation,
     history_in_root_space,
@@ -268,3 +269,23 @@ def test_history_into_the_current_root_space():
     assert np.allclose(k[0, 0, POS], [0, 1, 1]) and np.allclose(k[0, 0, FWD], [0, 0, 1]) and np.allclose(k[0, 0, VEL], [0, 0, 0.5])
     assert np.allclose(root[0, R_POS], [0, 1]) and np.allclose(root[0, R_DIR], [np.sin(0.1), np.cos(0.1)])
     assert np.allclose(root[0, R_VEL], [0, 1]) and np.isclose(root[0, R_LEN], -1) and np.isclose(root[0, R_ANG], 0.1)
+
+
+def test_lazy_series_is_made_once_when_read_and_skipped_when_overridden():
+    calls = []
+    a, b = series(1), series(2)
+
+    def make():
+        calls.append(1)
+        return a.root.astype(np.float32), a.keys.astype(np.float32)
+
+    lazy = LazySeries(make)
+    cfg = parse_config({"idle": {"priority": {"all": 0}}, "locomotion": {"priority": {"all": 1}}})
+    out = mix(layers_from_state(BlendState({"idle": 1.0, "locomotion": 1.0}), {"idle": lazy, "locomotion": b}, cfg))
+    assert calls == [] and np.array_equal(out.root, b.root)  # fully overridden: never made
+    out = mix(layers_from_state(BlendState({"idle": 1.0, "locomotion": 0.5}), {"idle": lazy, "locomotion": b}, cfg))
+    assert calls == [1] and lazy.root.dtype == np.float64 and np.array_equal(lazy.keys, a.keys.astype(np.float32).astype(float))
+    lazy.root, lazy.keys  # noqa: B018 (read again: made once)
+    assert calls == [1] and isinstance(lazy, Series)
+    with pytest.raises(AttributeError):
+        lazy.other  # noqa: B018

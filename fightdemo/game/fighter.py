@@ -16,7 +16,7 @@ from fightdemo.game.ai import AIState
 from fightdemo.game.matching import Play
 from fightdemo.game.models import Models
 from fightdemo.input.command import NOTHING_PRESSED, Command, pressed
-from fightdemo.layering import BlendState, Series, blend_keys, blend_root
+from fightdemo.layering import BlendState, LazySeries, Series, blend_keys, blend_root
 
 MOVING_SPEED = 0.15  # m/s of the root below which a fighter without stick input counts as standing
 IDLE_SWITCH_FRAMES = 12  # crossfade between two idle clips
@@ -202,8 +202,9 @@ def plan(f: Fighter, cmd: Command, models: Models, camera_yaw: float = 0.0, oppo
     if opponent is not None and f.lock_on and not stunned:
         facing = targeting.bearing(c.root_pos, c.root_yaw, opponent.root_pos)
         loco_in = evolve(loco_in, facing_goal=c.root_yaw + facing)
-        idle_root, idle_keys = targeting.rotate_arrays(idle_root, idle_keys, targeting.turn_angles(facing))
-    series["idle"] = Series(idle_root, idle_keys)
+        series["idle"] = LazySeries(lambda: targeting.rotate_arrays(idle_root, idle_keys, targeting.turn_angles(facing)))
+    else:
+        series["idle"] = LazySeries(lambda: (idle_root, idle_keys))  # made (converted to float64) only if the mix reads it
     if avoid is not None:
         series["avoid"] = avoid.series(db)
     if reaction is not None:
