@@ -113,4 +113,9 @@ def test_sim_bench_alternates_rounds_and_reports_every_stage():
         assert set(r["stages_median_ms"]) == set(STAGES)
         assert r["step_median_ms"] > 0 and r["generator_alone_ms"] > 0
         assert r["step_over_budget"] == r["step_median_ms"] / r["budget_ms"]
-    assert "12 steps per fighter count in 2 alternating rounds" in format_sim(rows)
+        # the replayed steps follow the same motion, so the split into network calls and the rest is of the same steps
+        assert r["replay_same_motion"] and r["without_networks_ms"] > 0 and r["locomotion_alone_ms"] > 0
+        assert r["networks_in_loop_ms"] == r["step_median_ms"] - r["without_networks_ms"]
+    text = format_sim(rows)
+    assert "12 steps per fighter count in 2 alternating rounds" in text and "WARNING" not in text
+    assert text.count("without the networks") == 2
