@@ -32,7 +32,8 @@ def add_bench_args(parser: argparse.ArgumentParser) -> None:
     g.add_argument("--json", metavar="PATH", help="also write the results as JSON to PATH")
     o = parser.add_argument_group("other sections")
     o.add_argument("--sim", action="store_true", help="also time the whole simulation step for 1 and 2 fighters on the shipped models "
-                                                     "(--models), against the generator call alone")
+                                                     "(--models), against the generator and locomotion calls alone, and again with both "
+                                                     "networks' outputs replayed (the step without its network calls)")
     o.add_argument("--models", help="models folder for --sim (default: models/)")
     o.add_argument("--sim-rounds", type=int, default=6, help="alternating rounds of 150 steps per fighter count for --sim (default 6)")
     o.add_argument("--render", action="store_true", help="also time rendering two skinned fighters at 1280x720 offscreen (EGL)")
