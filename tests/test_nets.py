@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import re
 import shutil
 import subprocess
 import sys
@@ -442,3 +443,17 @@ def test_layered_rollout_takes_the_donors_limbs(dataset, runs):
     others = [j for j in range(ref.shape[1]) if j not in arms]
     assert np.allclose(ref[:, arms], donor[:, arms]) and np.allclose(ref[:, others], base[:, others])
     assert r.pred.shape == r.ref.shape and np.isfinite(r.pred).all() and r.gating.shape == (20, 4)
+
+
+def test_network_commands_help_shows_each_default_once(capsys):
+    from fightdemo.cli import main
+
+    texts = {}
+    for argv in (["bench", "--help"], ["train", "generator", "--help"], ["export", "--help"]):
+        with pytest.raises(SystemExit):
+            main(argv)
+        texts[argv[0]] = text = " ".join(capsys.readouterr().out.split())
+        assert "(default: None)" not in text and "(default: False)" not in text
+        assert not re.search(r"\(default[^)]*\) \(default:", text)  # a help that names its default gets no second one
+    assert "number of experts K (moe) (default: 8)" in texts["train"]  # the others still show theirs
+    assert "--sim (default 6)" in texts["bench"]

@@ -12,7 +12,15 @@ from pathlib import Path
 from fightdemo.layout import NETWORKS
 from fightdemo.nets.bench import add_bench_args, run_bench
 
-_FMT = argparse.ArgumentDefaultsHelpFormatter
+
+class _FMT(argparse.ArgumentDefaultsHelpFormatter):
+    """Every option's default in its help, except where the help states its own or there is none (None, a flag's False)."""
+
+    def _get_help_string(self, action: argparse.Action) -> str:
+        text = action.help or ""
+        if "default" in text or action.default is None or action.default is False:
+            return text
+        return super()._get_help_string(action)
 
 
 def _train(args: argparse.Namespace) -> int:
