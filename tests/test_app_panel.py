@@ -156,10 +156,10 @@ def test_series_view_is_what_the_step_feeds_the_generator(layers_file):
     """control_series (what the next step would mix) must give exactly the generator input sim.step builds (the
     generator is wrapped to capture it), so the overlay and the panel test see the real thing."""
     from fightdemo.character import generator_input
+    from fightdemo.game.fighter import start_fighters
     from fightdemo.game.models import load_models
     from fightdemo.game.sim import step
     from fightdemo.input.command import Command
-    from fightdemo.render.scene import start_fighters
     from fightdemo.render.series_view import control_series
 
     models = load_models(threads=1, layers=layers_file)

@@ -59,7 +59,9 @@ def test_record_rejects_bad_outputs(tmp_path, models):
 
 def test_overlays_draw_what_is_switched_on(models):
     from fightdemo.app.session import Session
+    from fightdemo.game import colliders as game_colliders
     from fightdemo.input.command import Command
+    from fightdemo.render.debug import DebugLines
     from fightdemo.render.overlays import Overlays, build_overlays
 
     with pytest.raises(ValueError, match="unknown debug overlay"):
@@ -75,6 +77,9 @@ def test_overlays_draw_what_is_switched_on(models):
     assert len(gating.segments) == 2 * (info.gating.shape[1] * 4 + 1)
     colliders = build_overlays(Overlays(colliders=True), s.fighters, info, s.views, models)
     assert len(colliders.segments) > 0
+    one = DebugLines()
+    one.capsule(np.zeros(3), np.ones(3), 0.1)
+    assert len(colliders.segments) == 2 * len(game_colliders.NAMES) * len(one.segments)  # the game's 16 capsules per fighter
 
 
 def test_ground_patch_holds_every_shadow():
@@ -95,13 +100,12 @@ def test_hit_positions_from_what_the_game_reports():
     from types import SimpleNamespace
 
     from fightdemo.render.debug import DebugLines
-    from fightdemo.render.overlays import draw_hits, hit_position
+    from fightdemo.render.overlays import draw_hits
 
-    assert np.allclose(hit_position({"position": [1, 2, 3]}), [1, 2, 3])
-    assert np.allclose(hit_position(SimpleNamespace(point=(0, 1, 0))), [0, 1, 0])
-    assert hit_position("no position") is None
     lines = DebugLines()
-    draw_hits(lines, SimpleNamespace(hits=[{"position": [0, 1, 0]}, object(), np.zeros(3)]))
-    assert len(lines.segments) == 6  # a 3-line star per usable hit
-    draw_hits(lines, SimpleNamespace())  # a step info without hits draws nothing
+    events = [{"type": "hit", "position": [0, 1, 0]}, {"type": "block", "position": [1, 1, 0]}, {"type": "launch"}, {"type": "hit"}]
+    draw_hits(lines, SimpleNamespace(events=events))
+    assert len(lines.segments) == 6  # a 3-line star per hit or block with a position
+    draw_hits(lines, SimpleNamespace())  # a step info without events draws nothing
     assert len(lines.segments) == 6
+

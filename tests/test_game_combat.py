@@ -182,7 +182,7 @@ def test_head_hits_fall_and_get_up(models):
     fall = choose_reaction(models.reactions, "head", np.array([0.0, 0.0, -6.0]))
     assert fall.kind == "fall" and models.clips.clips[fall.clip]["name"].startswith("Fall_")
     assert choose_reaction(models.reactions, "legs", np.array([0.0, 0.0, -2.0])).kind == "stumble"
-    up = getup_after(models.clips, fall)
+    up = getup_after(models.reactions, models.clips, fall)
     assert up.kind == "getup" and models.clips.clips[up.clip]["label"] == "getup" and up.frame == 0
 
 
@@ -219,6 +219,11 @@ def test_ai_approaches_retreats_attacks_and_avoids():
 
 def test_hit_joint_names_are_canonical():
     assert all(n in CANONICAL.names for n in ("Hand_L", "Hand_R", "Foot_L", "Foot_R"))
+    # every striking capsule names the joint whose velocity and position a contact reports, the one it belongs to
+    assert set(combat._LIMB_OF) == set(colliders.STRIKING["all"])
+    for limb, caps in colliders.STRIKING.items():
+        if limb != "all":
+            assert {combat._LIMB_OF[c] for c in caps} == {limb}
 
 
 def test_push_offset_follows_the_impact_and_fades():

@@ -1,5 +1,8 @@
 """Two fighters in one game: determinism, a pad unplugged mid-fight, and a short AI-vs-AI fight."""
 
+import json
+import math
+
 import numpy as np
 import pytest
 
@@ -41,11 +44,22 @@ def test_unplugged_pad_freezes_its_fighter_and_the_game_goes_on(models):
     assert "punch" in fs[0].attacks
 
 
-def test_short_ai_versus_ai_fight(models):
+def test_short_ai_versus_ai_fight(models, tmp_path):
     """20 s of AI vs AI: fighters engage, hit and react, never overlap their torsos by 5 cm, no NaN, exact bones."""
-    s = run(ScriptInput(random_script(20, seed=11)), models, ai_both=True, seed=11)
+    s = run(ScriptInput(random_script(20, seed=11)), models, ai_both=True, seed=11, out=tmp_path / "fight.jsonl")
     assert s["fighters"] == 2 and s["finite"]
     assert s["attacks_launched"] > 3 and s["reactions"] > 0
     assert s["max_torso_penetration_m"] < 0.05
     assert s["bone_length_error_max_m"] < 1e-6
     assert s["stumble_direction_checked"] == s["reactions"] or s["stumble_direction_checked"] == s["reactions"] - 1
+    # every hit and block names where it struck: the striking joint, at the defender (the debug overlay draws it there)
+    contacts = 0
+    for line in (tmp_path / "fight.jsonl").read_text().splitlines():
+        row = json.loads(line)
+        for e in row["events"]:
+            if e["type"] in ("hit", "block"):
+                contacts += 1
+                x, y, z = e["position"]
+                dx, dz = row["fighters"][e["defender"] - 1]["root"]
+                assert 0.0 < y < 2.2 and math.hypot(x - dx, z - dz) < 1.2
+    assert contacts >= s["reactions"]

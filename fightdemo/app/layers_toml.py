@@ -58,6 +58,7 @@ def to_toml(config: LayerConfig, template: str = "") -> str:
     behaviour keys replaced; behaviours the template lacks are appended, tables the config lacks are dropped."""
     out: list[str] = []
     seen: set[str] = set()
+    filled: set[str] = set()  # sections whose keys were written
     section: str | None = None
     wrote_keys = False
     for line in template.splitlines():
@@ -71,34 +72,22 @@ def to_toml(config: LayerConfig, template: str = "") -> str:
             out.append(line)
             continue
         if section == "__dropped__":
-            if line.strip().startswith("#") or not line.strip():
-                continue
             continue
         if section in config.behaviours and _KEY.match(line):
             if not wrote_keys:
                 out += behaviour_lines(config.behaviours[section])
                 wrote_keys = True
+                filled.add(section)
             continue
         out.append(line)
     text = "\n".join(out).rstrip() + "\n" if out else ""
     for name, b in config.behaviours.items():
         if name in seen:
-            if not _section_has_keys(text, name):
+            if name not in filled:
                 text = _insert_keys(text, name, behaviour_lines(b))
             continue
         text += ("\n" if text else "") + f"[{name}]\n" + "\n".join(behaviour_lines(b)) + "\n"
     return text
-
-
-def _section_has_keys(text: str, name: str) -> bool:
-    inside = False
-    for line in text.splitlines():
-        m = _HEADER.match(line)
-        if m:
-            inside = m.group(1) == name
-        elif inside and _KEY.match(line):
-            return True
-    return False
 
 
 def _insert_keys(text: str, name: str, keys: list[str]) -> str:

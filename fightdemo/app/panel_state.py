@@ -96,7 +96,7 @@ class PanelState:
     def save(self, path: str | Path | None = None) -> Path:
         """Write the edited config to its file (or ``path``); the new mtime is recorded so the save does not hot-reload itself."""
         path = Path(path or self.config.path)
-        text = self.toml() if path == Path(self.config.path) else to_toml(self.config, path.read_text() if path.is_file() else "")
+        text = to_toml(self.config, path.read_text() if path.is_file() else "")  # the target file's comments and order kept
         tmp = path.with_name(path.name + ".tmp")
         tmp.write_text(text)
         os.replace(tmp, path)

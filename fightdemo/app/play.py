@@ -162,12 +162,13 @@ def _run(window: Any, models_dir: str | None, layers: str | None, script: str | 
         if paused and step_once:
             steps, alpha, step_once = 1, 1.0, False
         for _ in range(steps):
-            timings.add("input", input_ms)
             info = session.advance(commands)
             if source is not None:
                 source.poll()
                 commands = [source.command(k + 1, session.frame) for k in range(2)]
             timings.add_all(info.times_ms)
+        if steps:  # input is read once a frame; the overlays show the last step
+            timings.add("input", input_ms)
             debug = build_overlays(session.overlays, session.fighters, info, session.views, models, cam.yaw) if session.overlays.any() else None
         t0 = time.perf_counter()
         fb = glfw.get_framebuffer_size(window)

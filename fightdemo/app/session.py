@@ -10,13 +10,13 @@ import time
 from dataclasses import dataclass, field
 
 from fightdemo.app.panel_state import PanelState
-from fightdemo.game.fighter import Fighter
+from fightdemo.game.fighter import Fighter, start_fighters
 from fightdemo.game.models import Models
 from fightdemo.game.sim import StepInfo, step
 from fightdemo.input.command import Command
 from fightdemo.render.overlays import Overlays
 from fightdemo.render.pose import FighterPose
-from fightdemo.render.scene import fighter_poses, start_fighters
+from fightdemo.render.scene import fighter_poses
 from fightdemo.render.series_view import SeriesView, step_views
 
 

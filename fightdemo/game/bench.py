@@ -7,7 +7,7 @@ from dataclasses import replace
 
 import numpy as np
 
-from fightdemo.game.fighter import new_fighter
+from fightdemo.game.fighter import start_fighters
 from fightdemo.game.models import Models
 from fightdemo.game.sim import STAGES, step
 from fightdemo.input.command import Command
@@ -20,11 +20,6 @@ def _commands(frame: int, n: int) -> list[Command]:
     phase = frame % 120
     move = (0.0, 0.6) if phase < 60 else (0.5, 0.5)
     return [Command(move=move, punch=phase in (20, 21), kick=phase in (80, 81)) for _ in range(n)]
-
-
-def bench_sim(models: Models, fighters: int = 2, frames: int = 300, warmup: int = 30) -> dict:
-    """Median/p95 of the full step and of each stage; the generator call alone at the same batch as the baseline."""
-    return bench_sims(models, (fighters,), rounds=1, frames=frames, warmup=warmup)[0]
 
 
 class _Recorder:
@@ -50,12 +45,9 @@ class _Replay:
         return self.outputs[self.next - 1]
 
 
-def _fighters(models: Models, n: int) -> list:
-    return [new_fighter(models, np.array([0.0, 0.0, 2.5 * k]), np.pi * k, seed=k) for k in range(n)]
-
-
 def bench_sims(models: Models, counts: tuple[int, ...] = (1, 2), rounds: int = 4, frames: int = 150, warmup: int = 30) -> list[dict]:
-    """:func:`bench_sim` for each fighter count, timed in ``rounds`` alternating blocks of ``frames`` steps.
+    """Median/p95 of the full step and of each stage for each fighter count, timed in ``rounds`` alternating blocks
+    of ``frames`` steps.
 
     This machine's speed moves with what else its host runs, by up to 2x within seconds; alternating the
     fighter counts and the baselines block by block lets every figure see the same spells. The baselines: the
@@ -63,7 +55,7 @@ def bench_sims(models: Models, counts: tuple[int, ...] = (1, 2), rounds: int = 4
     networks' outputs replayed from the timed block instead of computed (the motion is the same: the step is
     deterministic), which splits the step into its network calls as they cost inside the loop and the rest.
     """
-    runs = {n: {"fs": _fighters(models, n), "replay_fs": _fighters(models, n), "frame": 0, "totals": [], "cpu": [],
+    runs = {n: {"fs": start_fighters(models, n), "replay_fs": start_fighters(models, n), "frame": 0, "totals": [], "cpu": [],
                 "stages": {s: [] for s in STAGES}, "gen": [], "loco": [], "replayed": []} for n in counts}
     for rnd in range(rounds):
         for n, r in runs.items():

@@ -157,18 +157,18 @@ def _closest(p1, u, a: float, p2, v, e: float) -> float:
     return math.sqrt(dx * dx + dy * dy + dz * dz)
 
 
-def penetration(a: np.ndarray, b: np.ndarray, rows: np.ndarray | None = None, cols: np.ndarray | None = None) -> np.ndarray:
-    """Penetration depth (N, M) in metres (negative: the gap) between capsules of two fighters (16, 2, 3) each."""
+def penetration(a: np.ndarray, b: np.ndarray, rows: np.ndarray | None = None) -> np.ndarray:
+    """Penetration depth (N, M) in metres (negative: the gap) between capsules ``a[rows]`` and all of ``b`` (16, 2, 3) each."""
     ra, a = (RADII[:len(a)], a) if rows is None else (RADII[rows], a[rows])
-    rb, b = (RADII[:len(b)], b) if cols is None else (RADII[cols], b[cols])
+    rb = RADII[:len(b)]
     return ra[:, None] + rb[None, :] - segment_distances(a, b)
 
 
-def apart(a: np.ndarray, b: np.ndarray, rows: np.ndarray | None = None, cols: np.ndarray | None = None, margin: float = 1e-6) -> bool:
-    """Whether capsules ``a[rows]`` and ``b[cols]`` are certainly apart (every :func:`penetration` below 0): their
+def apart(a: np.ndarray, b: np.ndarray, rows: np.ndarray | None = None, margin: float = 1e-6) -> bool:
+    """Whether capsules ``a[rows]`` and all of ``b`` are certainly apart (every :func:`penetration` below 0): their
     bounding boxes, each grown by its largest radius, are more than ``margin`` apart along some axis. A cheap test
     before the exact one."""
     ra, a = (RADII[:len(a)], a) if rows is None else (RADII[rows], a[rows])
-    rb, b = (RADII[:len(b)], b) if cols is None else (RADII[cols], b[cols])
+    rb = RADII[:len(b)]
     grow = ra.max() + rb.max() + margin
     return bool(((a.min(axis=(0, 1)) - b.max(axis=(0, 1)) > grow) | (b.min(axis=(0, 1)) - a.max(axis=(0, 1)) > grow)).any())

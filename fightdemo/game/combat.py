@@ -37,6 +37,7 @@ class Contact:
     region: str
     velocity: np.ndarray  # (3,) world, of the striking joint
     blocked: bool
+    position: np.ndarray  # (3,) world, of the striking joint
 
 
 def shift_character(c: CharacterState, delta: np.ndarray) -> CharacterState:
@@ -108,7 +109,7 @@ def strike_contacts(k: int, attacker: Fighter, defender: Fighter, caps_a: np.nda
         rel = a.strike.start + a.frame - a.strike.peak
         if not ACTIVE[0] <= rel <= ACTIVE[1]:
             continue
-        limb = a.strike.limb if a.strike.limb != "all" else "all"
+        limb = a.strike.limb
         rows = colliders.STRIKING_INDEX[limb]
         if colliders.apart(caps_a, caps_d, rows):  # the same answer as the exact test below, cheaper
             continue
@@ -122,7 +123,7 @@ def strike_contacts(k: int, attacker: Fighter, defender: Fighter, caps_a: np.nda
             continue
         region = colliders.REGIONS[colliders.REGION[j]]
         blocked = defender.avoid is not None and defender.avoid.kind == "block" and region == "arms"
-        out.append(Contact(k, 1 - k, name, region, vel, blocked))
+        out.append(Contact(k, 1 - k, name, region, vel, blocked, attacker.character.positions[joint].copy()))
     return out
 
 

@@ -98,15 +98,19 @@ def new_fighter(models: Models, root_pos: np.ndarray | None = None, yaw: float =
     return Fighter(character, LocomotionState(facing_goal=yaw), BlendState({"idle": 1.0}, ("idle",)), Idle(clip), rng=rng)
 
 
-def idle_series(models: Models, idle: Idle, rng: np.random.Generator) -> tuple[Series, Idle]:
-    """The idle stance clip's series; at its end a random other idle clip takes over with a crossfade."""
-    root, keys, nxt = _idle_arrays(models, idle, rng)
-    return Series(root, keys), nxt
+START = ((0.0, 0.0, 0.0), (0.0, 0.0, 2.5))  # the line-up of every run: facing each other 2.5 m apart along z
+START_YAW = (0.0, math.pi)
+
+
+def start_fighters(models: Models, n: int = 2, seed: int = 0) -> list[Fighter]:
+    """``n`` fighters at the start positions (fighter 1 at the origin facing +z, fighter 2 facing it; more pairs 5 m on)."""
+    return [new_fighter(models, np.array(START[k % 2]) + np.array([0.0, 0.0, 5.0 * (k // 2)]), START_YAW[k % 2], seed=seed + k) for k in range(n)]
 
 
 def _idle_arrays(models: Models, idle: Idle, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray, Idle]:
-    """:func:`idle_series` as its arrays (the clip's read-only float32 future outside a crossfade), so that the lock-on
-    rotation can convert and rotate them in one copy."""
+    """The idle stance clip's future series as its arrays (the clip's read-only float32 future outside a crossfade, so
+    that the lock-on rotation converts and rotates them in one copy), and the next idle state: at the clip's end a
+    random other idle clip takes over with a crossfade."""
     db = models.clips
     root, keys = db.future(idle.clip, idle.frame + 1)
     if idle.previous is not None and idle.fade > 0:

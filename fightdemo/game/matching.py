@@ -17,7 +17,6 @@ from fightdemo.layering import Series
 from fightdemo.skeleton import KEY_JOINTS
 
 HEAD = KEY_JOINTS.index("Head")
-FEATURES = ("dx", "dz", "head_drop", "head_height")
 
 
 @dataclass(frozen=True)
@@ -48,16 +47,13 @@ class FrameDB:
     features: np.ndarray  # (N, 4)
     kinds: list[str]  # per row
 
-    def query(self, q: np.ndarray, weights: np.ndarray, mask: np.ndarray | None = None) -> int:
-        """Index of the best row for query ``q`` (4,) with per-feature ``weights``; ``mask`` limits the rows."""
-        cost = np.sum(weights * (self.features - q) ** 2, axis=1)
-        if mask is not None:
-            cost = np.where(mask, cost, np.inf)
-        return int(np.argmin(cost))
+    def query(self, q: np.ndarray, weights: np.ndarray) -> int:
+        """Index of the best row for query ``q`` (4,) with per-feature ``weights``."""
+        return int(np.argmin(np.sum(weights * (self.features - q) ** 2, axis=1)))
 
-    def play(self, i: int, kind: str | None = None) -> Play:
+    def play(self, i: int) -> Play:
         c, f, e = (int(v) for v in self.rows[i])
-        return Play(c, f, e, kind or self.kinds[i])
+        return Play(c, f, e, self.kinds[i])
 
 
 def frame_features(db: ClipDB, clip: int, frames: np.ndarray, horizon: int) -> np.ndarray:

@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from fightdemo.control.clipdb import ClipDB
-from fightdemo.game.matching import FrameDB, Play, build_framedb
+from fightdemo.game.matching import HEAD, FrameDB, Play, build_framedb
 from fightdemo.skeleton import KEY_JOINTS
 
 STUMBLE_HORIZON, FALL_HORIZON = 15, 60
@@ -45,7 +45,7 @@ def reaction_db(db: ClipDB) -> ReactionDB:
     stumbles = [(k, np.arange(0, db.clips[k]["frames"] - STUMBLE_HORIZON, 2), STUMBLE_FRAMES, "stumble") for k in db.find(label="dodge")]
     falls = []
     for k in db.find(label="fall"):
-        head = db.frames_of(k).pos[:, KEY_JOINTS.index("Head"), 1]
+        head = db.frames_of(k).pos[:, HEAD, 1]
         landed = int(np.argmax(head < head.min() + 0.05))
         falls.append((k, np.arange(0, 6, 2), landed + 15, "fall"))
     up, down = db.find(label="getup", name="faceup"), db.find(label="getup", name="facedown")
@@ -71,11 +71,10 @@ def choose_reaction(rdb: ReactionDB, region: str, impact_local: np.ndarray) -> P
     return fdb.play(fdb.query(q, WEIGHTS))
 
 
-def getup_after(db: ClipDB, fall: Play) -> Play:
+def getup_after(rdb: ReactionDB, db: ClipDB, fall: Play) -> Play:
     """The get-up that starts from how the fall ended: face up when the chest's forward axis points up."""
     f = db.frames_of(fall.clip)
-    faceup = f.fwd[min(fall.end - 1, f.frames - 1), CHEST, 1] > 0.0
-    clip = db.find(label="getup", name="faceup" if faceup else "facedown")[0]
+    clip = rdb.getup_faceup if f.fwd[min(fall.end - 1, f.frames - 1), CHEST, 1] > 0.0 else rdb.getup_facedown
     return Play(clip, 0, db.clips[clip]["frames"], "getup")
 
 

@@ -22,7 +22,7 @@ from fightdemo.control.locomotion import apply_outputs, locomotion_inputs, sprin
 from fightdemo.evolve import evolve
 from fightdemo.game import colliders, combat, reactions
 from fightdemo.game.ai import ai_command
-from fightdemo.game.fighter import Fighter, active_behaviours, new_fighter, opponent_view, plan
+from fightdemo.game.fighter import Fighter, active_behaviours, opponent_view, plan, start_fighters
 from fightdemo.game.models import Models
 from fightdemo.game.summary import combat_summary, stumble_agreement
 from fightdemo.input.command import Command
@@ -91,11 +91,12 @@ def _contacts(before: list[Fighter], fighters: list[Fighter], models: Models) ->
             a, d = fs[k], fs[1 - k]
             a = replace(a, engaged={**a.engaged, ct.behaviour: replace(a.engaged[ct.behaviour], hit=not ct.blocked, blocked=ct.blocked)})
             row = {"type": "block" if ct.blocked else "hit", "attacker": k + 1, "defender": 2 - k, "kind": a.engaged[ct.behaviour].kind,
-                   "region": ct.region, "velocity": [round(float(v), 3) for v in ct.velocity], "speed": round(float(np.linalg.norm(ct.velocity)), 3)}
+                   "region": ct.region, "velocity": [round(float(v), 3) for v in ct.velocity], "speed": round(float(np.linalg.norm(ct.velocity)), 3),
+                   "position": [round(float(v), 4) for v in ct.position]}
             if not ct.blocked and models.reactions is not None:
                 imp = combat.impact_local(d, ct.velocity)
                 r = reactions.choose_reaction(models.reactions, ct.region, imp)
-                pending = reactions.getup_after(models.clips, r) if r.kind == "fall" else None
+                pending = reactions.getup_after(models.reactions, models.clips, r) if r.kind == "fall" else None
                 d = replace(d, reaction=r, pending=pending, impact=imp, since_hit=0, avoid=None)
                 row["reaction"] = models.clips.clips[r.clip]["name"]
                 row["reaction_kind"] = r.kind
@@ -165,9 +166,7 @@ def run(script, models: Models, frames: int | None = None, out: Path | None = No
     fighters to the opponent AI whatever the script says. Two fighters add the combat summary (:func:`combat_summary`).
     """
     n = fighters or (2 if 2 in script.fighters() or ai_both else 1)
-    start = [np.array([0.0, 0.0, 0.0]), np.array([0.0, 0.0, 2.5])]
-    yaws = [0.0, np.pi]
-    fs = [new_fighter(models, start[k], yaws[k], seed=seed + k) for k in range(n)]
+    fs = start_fighters(models, n, seed)
     frames = frames or script.frames
     motion: list[list[tuple[np.ndarray, np.ndarray]]] = [[] for _ in fs]
     totals, roots, events, pens = [], [], [], []

@@ -36,17 +36,18 @@ def combat_summary(strikes: list[dict], hits: list[dict], avoids: list[dict], ag
     reacted = [s for s in strikes if s["reacted"]]
     clean = [s for s in in_range if not s["reacted"]]
     pen = np.array(penetration) if penetration else np.zeros((1, 2))
+    hits_in_range, reacted_missed = sum(s["hit"] for s in in_range), sum(not s["hit"] for s in reacted)
     return {
         "attacks_launched": len(strikes),
         "attacks_in_range": len(in_range),
         "attacks_interrupted": sum(s["interrupted"] for s in strikes),
         "hits": sum(s["hit"] for s in strikes),
-        "hits_in_range": sum(s["hit"] for s in in_range),
-        "hit_rate_in_range": _rate(sum(s["hit"] for s in in_range), len(in_range)),
+        "hits_in_range": hits_in_range,
+        "hit_rate_in_range": _rate(hits_in_range, len(in_range)),
         "hit_rate_in_range_not_avoided": _rate(sum(s["hit"] for s in clean), len(clean)),
         "attacks_reacted_to": len(reacted),
-        "reacted_missed": sum(not s["hit"] for s in reacted),
-        "avoid_miss_rate": _rate(sum(not s["hit"] for s in reacted), len(reacted)),
+        "reacted_missed": reacted_missed,
+        "avoid_miss_rate": _rate(reacted_missed, len(reacted)),
         "blocked": sum(s["blocked"] for s in strikes),
         "avoidances": len(avoids),
         "reactions": len(hits),

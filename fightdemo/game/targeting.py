@@ -39,7 +39,7 @@ LIMB_CHAIN = {"Hand_L": ("Hand_L", "LowerArm_L"), "Hand_R": ("Hand_R", "LowerArm
               "Foot_L": ("Foot_L", "LowerLeg_L"), "Foot_R": ("Foot_R", "LowerLeg_R")}
 TARGETS = ("Head", "Chest", "Hips")  # opponent joints a strike may aim at (the one nearest the clip's peak height)
 _TARGET_JOINTS = np.array([CANONICAL.index(n) for n in TARGETS])
-_TURN_LIMIT = TURN_RATE * SAMPLE_TIMES  # the default rate's largest turn at each sample
+_TURN_LIMIT = TURN_RATE * SAMPLE_TIMES  # the largest turn at each sample
 _KEY_X, _KEY_Z = slice(0, 12, 3), slice(2, 12, 3)  # x and z of a key sample's position, forward, up and velocity
 assert (POS, FWD, UP, VEL) == (slice(0, 3), slice(3, 6), slice(6, 9), slice(9, 12))  # the four vectors _KEY_X/_KEY_Z step over
 # a root sample's fields, in the order rotate_arrays unpacks them (x and z of position, direction, velocity; length; yaw)
@@ -53,10 +53,6 @@ _FOLLOW_SHARES = (1.0, 0.5, *BODY_FOLLOW.values())
 _FOLLOW = {limb: np.array([12 * _K[j] + k for j in (hand, fore, *BODY_FOLLOW) for k in range(3)]) for limb, (hand, fore) in LIMB_CHAIN.items()}
 _FOLLOW_SHARE = np.repeat(_FOLLOW_SHARES, 3)
 _FOLLOW_AXIS = np.tile(np.arange(3), len(_FOLLOW_SHARES))
-
-
-def wrap(a: float | np.ndarray) -> float | np.ndarray:
-    return (np.asarray(a) + np.pi) % (2 * np.pi) - np.pi
 
 
 def _rotate_y(v: np.ndarray, angle: np.ndarray) -> np.ndarray:
@@ -106,9 +102,9 @@ def bearing(root_pos: np.ndarray, root_yaw: float, point: np.ndarray) -> float:
     return (float(np.arctan2(dx, dz)) - root_yaw + math.pi) % (2 * math.pi) - math.pi
 
 
-def turn_angles(error: float, rate: float = TURN_RATE) -> np.ndarray:
-    """Per-sample yaw (7,) that turns by ``error`` at most at ``rate`` rad/s."""
-    return _sign(error) * np.minimum(abs(error), _TURN_LIMIT if rate == TURN_RATE else rate * SAMPLE_TIMES)
+def turn_angles(error: float) -> np.ndarray:
+    """Per-sample yaw (7,) that turns by ``error`` at most at :data:`TURN_RATE` rad/s."""
+    return _sign(error) * np.minimum(abs(error), _TURN_LIMIT)
 
 
 def _sign(x: float) -> float:

@@ -44,16 +44,21 @@ def load_map(path: str | Path) -> SkeletonMap:
         data = tomllib.loads(path.read_text())
     except (OSError, tomllib.TOMLDecodeError) as e:
         raise ValueError(f"{path}: cannot read skeleton map: {e}") from e
-    joints = data.get("joints")
+    return skeleton_map(path, data.get("joints"), str(data.get("name", path.stem)))
+
+
+def skeleton_map(path: str | Path, joints: object, name: str) -> SkeletonMap:
+    """A :class:`SkeletonMap` of ``joints`` (canonical joint -> source joint or bone name) read from ``path``, checked:
+    only canonical joints, the required ones and Spine or Chest among them; errors name the file."""
     if not isinstance(joints, dict) or not all(isinstance(v, str) for v in joints.values()):
-        raise ValueError(f"{path}: a skeleton map needs a [joints] table of canonical = \"source\" names")
+        raise ValueError(f"{path}: a skeleton map needs a joints table of canonical = \"source\" names")
     unknown = sorted(set(joints) - set(CANONICAL.names))
     if unknown:
         raise ValueError(f"{path}: {unknown} are not canonical joints (canonical: {', '.join(CANONICAL.names)})")
     missing = [j for j in REQUIRED if j not in joints]
     if missing or not ({"Spine", "Chest"} & set(joints)):
-        raise ValueError(f"{path}: the map must give {missing or ['Spine or Chest']}")
-    return SkeletonMap(str(data.get("name", path.stem)), dict(joints), str(path))
+        raise ValueError(f"{path}: the map must give every required joint; missing {missing or ['Spine or Chest']}")
+    return SkeletonMap(name, dict(joints), str(path))
 
 
 @lru_cache(maxsize=1)

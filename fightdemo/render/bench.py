@@ -64,7 +64,8 @@ def bench_render(frames: int = 120, size: tuple[int, int] = (1280, 720), samples
                "vertex_lighting": r.vertex_lighting, **_summary(times["default"], cpu["default"]), "renderer": ctx.info.get("GL_RENDERER", "?")}
         if baseline:
             prev = _summary(times["previous"], cpu["previous"])
-            out["previous"] = {**prev, "triangles_per_fighter": renderers["previous"].n_triangles, "shadow_size": 1024, "vertex_lighting": False}
+            out["previous"] = {**prev, "triangles_per_fighter": renderers["previous"].n_triangles,
+                              "shadow_size": renderers["previous"].shadow_size, "vertex_lighting": renderers["previous"].vertex_lighting}
             out["speedup"] = round(prev["median_ms"] / out["median_ms"], 2)
         return out
     finally:

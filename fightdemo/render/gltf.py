@@ -23,7 +23,7 @@ from pathlib import Path
 import numpy as np
 
 from fightdemo import ik, quat
-from fightdemo.mocap.retarget import REQUIRED, SkeletonMap, load_map
+from fightdemo.mocap.retarget import SkeletonMap, load_map, skeleton_map
 from fightdemo.render.mannequin import MAX_INFLUENCES, Mesh, vertex_normals
 from fightdemo.skeleton import CANONICAL, Skeleton, rest_positions
 
@@ -115,13 +115,7 @@ def load_bone_map(path: str | Path) -> SkeletonMap:
             joints = json.loads(path.read_text())["joints"]
         except (OSError, ValueError, KeyError, TypeError) as e:
             raise ValueError(f"{path}: a bone map needs {{\"joints\": {{canonical: bone}}}}: {e}") from e
-        if not isinstance(joints, dict) or not all(isinstance(v, str) for v in joints.values()):
-            raise ValueError(f"{path}: \"joints\" must map canonical joint names to bone names")
-        unknown = sorted(set(joints) - set(CANONICAL.names))
-        missing = [j for j in REQUIRED if j not in joints]
-        if unknown or missing:
-            raise ValueError(f"{path}: unknown canonical joints {unknown}, missing {missing}")
-        return SkeletonMap(path.stem, dict(joints), str(path))
+        return skeleton_map(path, joints, path.stem)
     return load_map(path)
 
 

@@ -3,9 +3,8 @@
 - series: every active module's future control series as 3D curves in its layer colour (only the channels its mask
   owns), and the mixed result in white with its sample points;
 - contacts: feet held by the contact locks (a ring at the lock target), free feet with a small dot;
-- colliders: a capsule per limb segment of each fighter; hits: a star at every hit point the step reports (read
-  from an optional ``hits`` attribute of the step info: items with ``position``, so the overlay draws whatever
-  the game logic provides and nothing when it provides none);
+- colliders: the 16 capsules the game tests contacts with (:func:`fightdemo.game.colliders.capsules`); hits: a star
+  at the striking joint of every hit and block the step reports (its ``events``);
 - redirected: the opponent-relative frame attacks are redirected in (axes at the opponent's root, facing back,
   and the line between the fighters);
 - gating: the generator's expert weights as bars above each fighter's head, facing the camera.
@@ -19,6 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from fightdemo import quat
+from fightdemo.game import colliders
 from fightdemo.game.fighter import Fighter
 from fightdemo.game.models import Models
 from fightdemo.layering import CHANNELS
@@ -32,12 +32,6 @@ LAYER_COLORS = {
     "targeting": (1.00, 0.30, 0.30), "reaction": (0.80, 0.80, 0.20),
 }  # fmt: skip
 MIXED_COLOR = (1.0, 1.0, 1.0)
-# (joint, child joint, radius m): the limb capsules drawn for colliders
-CAPSULES = (("Hips", "Chest", 0.15), ("Chest", "Neck", 0.14), ("Neck", "Head", 0.06), ("Head", None, 0.11),
-            ("UpperArm_L", "LowerArm_L", 0.055), ("LowerArm_L", "Hand_L", 0.045), ("Hand_L", None, 0.05),
-            ("UpperArm_R", "LowerArm_R", 0.055), ("LowerArm_R", "Hand_R", 0.045), ("Hand_R", None, 0.05),
-            ("UpperLeg_L", "LowerLeg_L", 0.08), ("LowerLeg_L", "Foot_L", 0.06), ("Foot_L", "Toes_L", 0.045),
-            ("UpperLeg_R", "LowerLeg_R", 0.08), ("LowerLeg_R", "Foot_R", 0.06), ("Foot_R", "Toes_R", 0.045))  # fmt: skip
 
 
 @dataclass
@@ -104,39 +98,24 @@ def draw_contacts(lines: DebugLines, fighters: Sequence[Fighter]) -> None:
 
 def draw_colliders(lines: DebugLines, fighters: Sequence[Fighter]) -> None:
     for f in fighters:
-        p = f.character.positions
-        for a, b, r in CAPSULES:
-            pa = p[CANONICAL.index(a)]
-            pb = p[CANONICAL.index(b)] if b else pa + np.array([0.0, 0.12, 0.0])
-            lines.capsule(pa, pb, r, (0.2, 1.0, 0.3, 0.7))
-
-
-def hit_position(hit: object) -> np.ndarray | None:
-    """A hit's world position: a ``position`` or ``point`` attribute or key, or the hit itself as 3 numbers."""
-    for key in ("position", "point"):
-        v = hit.get(key) if isinstance(hit, dict) else getattr(hit, key, None)
-        if v is not None:
-            return np.asarray(v, float).reshape(3)
-    try:
-        return np.asarray(hit, float).reshape(3)
-    except (TypeError, ValueError):
-        return None
+        for (pa, pb), r in zip(colliders.capsules(f.character.rotations, f.character.positions), colliders.RADII, strict=True):
+            lines.capsule(pa, pb, float(r), (0.2, 1.0, 0.3, 0.7))
 
 
 def draw_hits(lines: DebugLines, info: object) -> None:
-    for hit in getattr(info, "hits", None) or ():
-        c = hit_position(hit)
-        if c is None:
-            continue
-        for d in np.eye(3):
-            lines.line(c - 0.12 * d, c + 0.12 * d, (1.0, 0.15, 0.1))
+    """A star at the striking joint of each hit and block of the step (events of ``fightdemo.game.sim.StepInfo``)."""
+    for e in getattr(info, "events", None) or ():
+        if e.get("type") in ("hit", "block") and "position" in e:
+            c = np.asarray(e["position"], float)
+            for d in np.eye(3):
+                lines.line(c - 0.12 * d, c + 0.12 * d, (1.0, 0.15, 0.1))
 
 
 def draw_redirected(lines: DebugLines, fighters: Sequence[Fighter]) -> None:
     if len(fighters) < 2:
         return
     for k, f in enumerate(fighters):
-        other = fighters[1 - k] if len(fighters) == 2 else fighters[(k + 1) % len(fighters)]
+        other = fighters[(k + 1) % len(fighters)]
         o, me = np.array(other.character.root_pos, float), np.array(f.character.root_pos, float)
         fwd = me - o
         fwd[1] = 0.0
@@ -171,7 +150,7 @@ def draw_gating(lines: DebugLines, fighters: Sequence[Fighter], gating: np.ndarr
 
 def build_overlays(flags: Overlays, fighters: Sequence[Fighter], info: object | None, views: Sequence[SeriesView] | None, models: Models,
                    camera_yaw: float = 0.0, lines: DebugLines | None = None) -> DebugLines:
-    """DebugLines with the switched-on overlays for this step (``views`` from :func:`control_series`, needed for ``series``)."""
+    """DebugLines with the switched-on overlays for this step (``views`` from :func:`step_views`, needed for ``series``)."""
     lines = lines or DebugLines(on_top=True, point_size=4.0)
     if flags.series and views:
         draw_series(lines, views, models)

@@ -102,12 +102,6 @@ def ground_patch(points: np.ndarray, light_dir: np.ndarray, pad: float = 0.35) -
     return np.array([[lo[0], 0.0, lo[1]], [lo[0], 0.0, hi[1]], [hi[0], 0.0, hi[1]], [hi[0], 0.0, lo[1]]])
 
 
-def ground_grid(extent: float, n: int = 1) -> tuple[np.ndarray, np.ndarray]:
-    """Vertices (V, 3) and triangle indices of an n x n subdivided square on y = 0 (upward facing)."""
-    xs = np.linspace(-extent, extent, n + 1)
-    return _grid(xs, xs)
-
-
 def _grid(xs: np.ndarray, zs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     gx, gz = np.meshgrid(xs, zs)
     verts = np.stack([gx, np.zeros_like(gx), gz], -1).reshape(-1, 3)
