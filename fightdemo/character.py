@@ -39,10 +39,14 @@ HISTORY_FRAMES = PRESENT * WINDOW_STEP + 1
 N_JOINTS = len(PARENTS)
 PARENTS_ARR = np.asarray(PARENTS)
 _LEVELS = ik.levels(PARENTS)
-SWUNG = np.array([j for j in range(N_JOINTS) if ik.only_child(PARENTS)[j] >= 0])  # single-child joints: the bone has one direction
+SWUNG = np.array(
+    [j for j in range(N_JOINTS) if ik.only_child(PARENTS)[j] >= 0]
+)  # single-child joints: the bone has one direction
 SWUNG_CHILD = ik.only_child(PARENTS)[SWUNG]
 assert np.array_equal(SWUNG_CHILD, SWUNG + 1)
-_ANCESTRY = np.zeros((N_JOINTS, N_JOINTS - 1))  # [j, b - 1] = 1 where bone b (joint b and its parent) lies on the chain to joint j
+_ANCESTRY = np.zeros(
+    (N_JOINTS, N_JOINTS - 1)
+)  # [j, b - 1] = 1 where bone b (joint b and its parent) lies on the chain to joint j
 for _j in range(1, N_JOINTS):
     _b = _j
     while _b > 0:
@@ -64,13 +68,16 @@ _INPUT_SLICES = {n: GENERATOR_INPUT.part(n).slice for n in ("control_root", "con
 
 @dataclass
 class FootLock:
-    """Per foot (L, R): world position it is held at, hold weight (1 held .. 0 free), held now, last predicted contact."""
+    """Per foot (L, R): world position it is held at, hold weight (1 held .. 0 free), held now, last predicted
+    contact."""
 
     target: np.ndarray  # (2, 3)
     weight: np.ndarray  # (2,)
     locked: np.ndarray  # (2,) bool
     contact: np.ndarray  # (2,) bool
-    rotation: np.ndarray = field(default_factory=lambda: np.broadcast_to(np.eye(3), (2, 3, 3)).copy())  # (2, 3, 3) held foot rotations
+    rotation: np.ndarray = field(
+        default_factory=lambda: np.broadcast_to(np.eye(3), (2, 3, 3)).copy()
+    )  # (2, 3, 3) held foot rotations
 
 
 @dataclass
@@ -82,17 +89,28 @@ class History:
     root_vel: np.ndarray  # (H, 3)
     length: np.ndarray  # (H,) path length travelled
     keys: np.ndarray  # (H, 11, 12) world POS / FWD / UP / VEL of the key joints
-    _ring: tuple | None = field(default=None, init=False, repr=False, compare=False)  # (ring, the views above) after a push
+    _ring: tuple | None = field(
+        default=None, init=False, repr=False, compare=False
+    )  # (ring, the views above) after a push
 
-    def push(self, root_pos: np.ndarray, root_yaw: float, root_vel: np.ndarray, length: float, keys: np.ndarray) -> History:
+    def push(
+        self, root_pos: np.ndarray, root_yaw: float, root_vel: np.ndarray, length: float, keys: np.ndarray
+    ) -> History:
         """The history one frame on: the oldest sample dropped, the given one appended.
 
         The new arrays are views of a :class:`_Ring` shared along a run: one row written, nothing copied, except
         when the ring is full or this history was pushed before (a branch) or its arrays were replaced.
         """
         r, n = self._ring, len(self.root_yaw)
-        if r is not None and r[1][0] is self.root_pos and r[1][1] is self.root_yaw and r[1][2] is self.root_vel \
-                and r[1][3] is self.length and r[1][4] is self.keys and r[0].end < len(r[0].root_yaw):
+        if (
+            r is not None
+            and r[1][0] is self.root_pos
+            and r[1][1] is self.root_yaw
+            and r[1][2] is self.root_vel
+            and r[1][3] is self.length
+            and r[1][4] is self.keys
+            and r[0].end < len(r[0].root_yaw)
+        ):
             ring = r[0]
             end = ring.end
             if end - n != r[2]:  # pushed before: these rows have a successor already
@@ -100,11 +118,22 @@ class History:
                 end = n - 1
         else:
             ring, end = _Ring(self, n), n - 1
-        ring.root_pos[end], ring.root_yaw[end], ring.root_vel[end], ring.length[end], ring.keys[end] = root_pos, root_yaw, root_vel, length, keys
+        ring.root_pos[end], ring.root_yaw[end], ring.root_vel[end], ring.length[end], ring.keys[end] = (
+            root_pos,
+            root_yaw,
+            root_vel,
+            length,
+            keys,
+        )
         ring.end = end + 1
         start = end + 1 - n
-        views = (ring.root_pos[start:end + 1], ring.root_yaw[start:end + 1], ring.root_vel[start:end + 1], ring.length[start:end + 1],
-                 ring.keys[start:end + 1])
+        views = (
+            ring.root_pos[start : end + 1],
+            ring.root_yaw[start : end + 1],
+            ring.root_vel[start : end + 1],
+            ring.length[start : end + 1],
+            ring.keys[start : end + 1],
+        )
         for v in views:  # consecutive histories share rows: a write through one would change the others
             v.flags.writeable = False
         out = History(*views)
@@ -122,8 +151,12 @@ class _Ring:
         size = n * self.ROWS
         self.root_pos, self.root_yaw, self.root_vel = np.empty((size, 3)), np.empty(size), np.empty((size, 3))
         self.length, self.keys = np.empty(size), np.empty((size,) + h.keys.shape[1:])
-        self.root_pos[:n - 1], self.root_yaw[:n - 1], self.root_vel[:n - 1] = h.root_pos[1:], h.root_yaw[1:], h.root_vel[1:]
-        self.length[:n - 1], self.keys[:n - 1] = h.length[1:], h.keys[1:]
+        self.root_pos[: n - 1], self.root_yaw[: n - 1], self.root_vel[: n - 1] = (
+            h.root_pos[1:],
+            h.root_yaw[1:],
+            h.root_vel[1:],
+        )
+        self.length[: n - 1], self.keys[: n - 1] = h.length[1:], h.keys[1:]
         self.end = n - 1
 
 
@@ -150,11 +183,18 @@ def world_keys(rotations: np.ndarray, positions: np.ndarray, velocities: np.ndar
     """Key-joint samples (11, 12) in world space: position, forward (+Z) and up (+Y) axes, velocity."""
     q = rotations[KEY_INDEX]
     k = np.empty((len(KEY_INDEX), 12))
-    k[:, POS], k[:, FWD], k[:, UP], k[:, VEL] = positions[KEY_INDEX], ik.rotate(q, Z), ik.rotate(q, Y), velocities[KEY_INDEX]
+    k[:, POS], k[:, FWD], k[:, UP], k[:, VEL] = (
+        positions[KEY_INDEX],
+        ik.rotate(q, Z),
+        ik.rotate(q, Y),
+        velocities[KEY_INDEX],
+    )
     return k
 
 
-def pose_vector(rotations: np.ndarray, positions: np.ndarray, velocities: np.ndarray, root_pos: np.ndarray, root_yaw: float) -> np.ndarray:
+def pose_vector(
+    rotations: np.ndarray, positions: np.ndarray, velocities: np.ndarray, root_pos: np.ndarray, root_yaw: float
+) -> np.ndarray:
     """The generator's pose vector (21, 12) of a world-space pose, in the root space (root_pos, root_yaw)."""
     inv = quat.inv(_heading(root_yaw))
     out = np.empty((len(rotations), 12))
@@ -165,8 +205,11 @@ def pose_vector(rotations: np.ndarray, positions: np.ndarray, velocities: np.nda
     return out
 
 
-def pose_from_vector(pose: np.ndarray, root_pos: np.ndarray, root_yaw: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """World-space global rotations (Gram-Schmidt of the forward/up axes), positions and velocities, plus the heading."""
+def pose_from_vector(
+    pose: np.ndarray, root_pos: np.ndarray, root_yaw: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """World-space global rotations (Gram-Schmidt of the forward/up axes), positions and velocities, plus the
+    heading."""
     heading = _heading(root_yaw)
     pos = ik.rotate(heading, pose[:, POS]) + root_pos
     rot = quat.from_frame(ik.rotate(heading, pose[:, FWD]), ik.rotate(heading, pose[:, UP]), Z, Y)
@@ -177,8 +220,16 @@ SWING_CLEARANCE = 0.06  # m the ankle rises above its standing height when a fre
 SWING_SPEED = 2.0  # m/s
 
 
-def _advance_lock(free: list[float], target: list[float], weight: float, locked: bool, contact: bool, enabled: bool, drift: float,
-                  release_step: float) -> tuple[list[float], float, bool]:
+def _advance_lock(
+    free: list[float],
+    target: list[float],
+    weight: float,
+    locked: bool,
+    contact: bool,
+    enabled: bool,
+    drift: float,
+    release_step: float,
+) -> tuple[list[float], float, bool]:
     """One foot's lock advanced one frame, in plain floats: the new (target, weight, locked).
 
     A contact onset holds the foot where it is shown now (``free`` blended towards ``target`` by ``weight``);
@@ -197,7 +248,8 @@ def _advance_lock(free: list[float], target: list[float], weight: float, locked:
 
 
 def _swing_lift(vx: float, vz: float, mx: float, mz: float, weight: float) -> float:
-    """How far (m) a free foot is raised with its horizontal speed (the larger of velocity (vx, vz) and move (mx, mz) per axis).
+    """How far (m) a free foot is raised with its horizontal speed (the larger of velocity (vx, vz) and move (mx, mz)
+    per axis).
 
     The generator's swing feet sometimes skim the floor; lifting the ankle and toes by up to
     :data:`SWING_CLEARANCE` in proportion to the speed (none for a held foot) keeps a moving foot off the
@@ -207,9 +259,19 @@ def _swing_lift(vx: float, vz: float, mx: float, mz: float, weight: float) -> fl
     return SWING_CLEARANCE * min(max(math.sqrt(vx * vx + vz * vz) / SWING_SPEED, 0.0), 1.0) * (1.0 - weight)
 
 
-def _feet_step(states: Sequence[CharacterState], m: np.ndarray, free: np.ndarray, velocity: np.ndarray, contact: np.ndarray, dt: float,
-               enabled: bool, drift: float, release_step: float) -> tuple[list[FootLock], list[list[float]], list[float]]:
-    """The foot locks of every character advanced one frame: the new locks, IK targets (B * 2 lists of 3) and swing lifts (B * 2).
+def _feet_step(
+    states: Sequence[CharacterState],
+    m: np.ndarray,
+    free: np.ndarray,
+    velocity: np.ndarray,
+    contact: np.ndarray,
+    dt: float,
+    enabled: bool,
+    drift: float,
+    release_step: float,
+) -> tuple[list[FootLock], list[list[float]], list[float]]:
+    """The foot locks of every character advanced one frame: the new locks, IK targets (B * 2 lists of 3) and swing
+    lifts (B * 2).
 
     ``m`` (B, 21, 3, 3) is updated in place: a locked foot keeps the rotation captured at its lock's onset,
     blended out with the lock's weight (a locked foot that kept turning with the network's prediction would
@@ -219,15 +281,27 @@ def _feet_step(states: Sequence[CharacterState], m: np.ndarray, free: np.ndarray
     shared with the previous state (none of them is ever modified in place).
     """
     free_l, vel_l, contact_l = free.tolist(), velocity.tolist(), contact.tolist()
-    locks, targets, lifts, held = [], [], [], []  # held: (character, side, rotation, weight) of every foot with weight > 0
+    locks, targets, lifts, held = (
+        [],
+        [],
+        [],
+        [],
+    )  # held: (character, side, rotation, weight) of every foot with weight > 0
     fading = False
     for k, s in enumerate(states):
         old = s.feet
-        old_target, old_weight, old_locked, shown = old.target.tolist(), old.weight.tolist(), old.locked.tolist(), s.positions[_FEET].tolist()
+        old_target, old_weight, old_locked, shown = (
+            old.target.tolist(),
+            old.weight.tolist(),
+            old.locked.tolist(),
+            s.positions[_FEET].tolist(),
+        )
         new_target, new_weight, new_locked, rotation = [], [], [], old.rotation
         for j in range(2):
             f = free_l[k][j]
-            t, w, now = _advance_lock(f, old_target[j], old_weight[j], old_locked[j], contact_l[k][j], enabled, drift, release_step)
+            t, w, now = _advance_lock(
+                f, old_target[j], old_weight[j], old_locked[j], contact_l[k][j], enabled, drift, release_step
+            )
             goal = [f[0] + w * (t[0] - f[0]), f[1] + w * (t[1] - f[1]), f[2] + w * (t[2] - f[2])]
             if now and not old_locked[j]:  # a new hold: capture the foot's rotation
                 if rotation is old.rotation:
@@ -243,11 +317,18 @@ def _feet_step(states: Sequence[CharacterState], m: np.ndarray, free: np.ndarray
             new_weight.append(w)
             new_locked.append(now)
             targets.append(goal)
-        same_target = new_target[0] is old_target[0] and new_target[1] is old_target[1]  # no new hold: the old targets as they were
-        locks.append(FootLock(old.target if same_target else np.array(new_target),
-                              old.weight if new_weight == old_weight and old.weight.dtype == np.float64 else np.array(new_weight),
-                              old.locked if new_locked == old_locked and old.locked.dtype == bool else np.array(new_locked),
-                              contact[k], rotation))
+        same_target = (
+            new_target[0] is old_target[0] and new_target[1] is old_target[1]
+        )  # no new hold: the old targets as they were
+        locks.append(
+            FootLock(
+                old.target if same_target else np.array(new_target),
+                old.weight if new_weight == old_weight and old.weight.dtype == np.float64 else np.array(new_weight),
+                old.locked if new_locked == old_locked and old.locked.dtype == bool else np.array(new_locked),
+                contact[k],
+                rotation,
+            )
+        )
     for k, j, r, w in held:
         if not fading:  # no hold fading in or out: held or free as they are
             m[k, FOOT[j]] = r
@@ -262,18 +343,36 @@ def _feet_step(states: Sequence[CharacterState], m: np.ndarray, free: np.ndarray
 # ---------------------------------------------------------------------------------------------- state
 
 
-def _state(rotations: np.ndarray, positions: np.ndarray, velocities: np.ndarray, root_pos: np.ndarray, root_yaw: float,
-           pose: np.ndarray | None) -> CharacterState:
+def _state(
+    rotations: np.ndarray,
+    positions: np.ndarray,
+    velocities: np.ndarray,
+    root_pos: np.ndarray,
+    root_yaw: float,
+    pose: np.ndarray | None,
+) -> CharacterState:
     keys = world_keys(rotations, positions, velocities)
     h = HISTORY_FRAMES
-    history = History(np.tile(root_pos, (h, 1)), np.full(h, float(root_yaw)), np.zeros((h, 3)), np.zeros(h), np.tile(keys, (h, 1, 1)))
+    history = History(
+        np.tile(root_pos, (h, 1)), np.full(h, float(root_yaw)), np.zeros((h, 3)), np.zeros(h), np.tile(keys, (h, 1, 1))
+    )
     feet = FootLock(positions[FOOT].copy(), np.zeros(2), np.zeros(2, bool), np.zeros(2, bool))
     if pose is None:
         pose = pose_vector(rotations, positions, velocities, root_pos, root_yaw)
-    return CharacterState(np.array(root_pos, dtype=float), float(root_yaw), rotations, positions, np.array(pose, dtype=float), feet, history)
+    return CharacterState(
+        np.array(root_pos, dtype=float),
+        float(root_yaw),
+        rotations,
+        positions,
+        np.array(pose, dtype=float),
+        feet,
+        history,
+    )
 
 
-def initial_state(pose: np.ndarray | None = None, root_pos: np.ndarray | None = None, root_yaw: float = 0.0) -> CharacterState:
+def initial_state(
+    pose: np.ndarray | None = None, root_pos: np.ndarray | None = None, root_yaw: float = 0.0
+) -> CharacterState:
     """A standing character: the rest pose with the toes on the floor, or a dataset pose vector (21, 12) in root space.
 
     A pose vector is rebuilt by FK from its rotations (exact bone lengths) and fed back as given.
@@ -295,8 +394,18 @@ def update(state: CharacterState, y: np.ndarray, dt: float = 1.0 / FPS, **option
     return update_many([state], np.asarray(y, dtype=float)[None], dt, **options)[0]
 
 
-def update_many(states: Sequence[CharacterState], y: np.ndarray, dt: float = 1.0 / FPS, *, swing: float = 0.5, feedback: str = "predicted",
-                foot_lock: bool = True, drift: float = 0.3, release_frames: float = 6.0, contact_threshold: float = 0.4) -> list[CharacterState]:
+def update_many(
+    states: Sequence[CharacterState],
+    y: np.ndarray,
+    dt: float = 1.0 / FPS,
+    *,
+    swing: float = 0.5,
+    feedback: str = "predicted",
+    foot_lock: bool = True,
+    drift: float = 0.3,
+    release_frames: float = 6.0,
+    contact_threshold: float = 0.4,
+) -> list[CharacterState]:
     """One step of every character from its row of the generator's output ``y`` (B, GENERATOR_OUTPUT); the new states.
 
     Root update, then the pose: FK from the predicted rotations, each bone swung ``swing`` of the way (0..1, by
@@ -314,7 +423,9 @@ def update_many(states: Sequence[CharacterState], y: np.ndarray, dt: float = 1.0
     pred = y[:, _POSE].reshape(b, N_JOINTS, 12)
     contact = y[:, _FOOT_CONTACT_COLUMNS] > contact_threshold
     root_pos, root_yaw, to_world = [], [], []
-    for s, ru in zip(states, y[:, _ROOT_UPDATE].tolist(), strict=True):  # the root update in plain floats: a few numbers per fighter
+    for s, ru in zip(
+        states, y[:, _ROOT_UPDATE].tolist(), strict=True
+    ):  # the root update in plain floats: a few numbers per fighter
         c, sn = math.cos(s.root_yaw), math.sin(s.root_yaw)
         dx, dz = ru[DX], ru[DZ]
         x, _, z = s.root_pos.tolist()
@@ -325,7 +436,9 @@ def update_many(states: Sequence[CharacterState], y: np.ndarray, dt: float = 1.0
         to_world += (c, 0.0, -sn, 0.0, 1.0, 0.0, sn, 0.0, c)  # transposed yaw matrix: rows @ it rotate by yaw
     root_pos, to_world = np.array(root_pos).reshape(b, 3), np.array(to_world).reshape(b, 3, 3)
 
-    world = (pred.reshape(b, N_JOINTS * 4, 3) @ to_world).reshape(b, N_JOINTS, 4, 3)  # POS (root-relative), FWD, UP, VEL in world axes
+    world = (pred.reshape(b, N_JOINTS * 4, 3) @ to_world).reshape(
+        b, N_JOINTS, 4, 3
+    )  # POS (root-relative), FWD, UP, VEL in world axes
     wpos = world[:, :, 0] + root_pos[:, None]
     m = rotmat.axes_matrix(world[:, :, 1], world[:, :, 2])
     if feedback == "predicted":
@@ -334,18 +447,35 @@ def update_many(states: Sequence[CharacterState], y: np.ndarray, dt: float = 1.0
     if swing:
         ms = m[:, SWUNG]
         bone = np.einsum("...jab,jb->...ja", ms, _SWUNG_OFFSETS)[:, :, None]
-        shown = (wpos[:, 1:] - wpos[:, :-1])[:, SWUNG, None]  # the joints' only children follow them: SWUNG_CHILD = SWUNG + 1
+        shown = (wpos[:, 1:] - wpos[:, :-1])[
+            :, SWUNG, None
+        ]  # the joints' only children follow them: SWUNG_CHILD = SWUNG + 1
         m[:, SWUNG] = rotmat.swing_pairs(np.concatenate((bone, shown), axis=2), swing) @ ms
     pos = fk_matrices(m, wpos[:, 0])
-    feet, targets, lift = _feet_step(states, m, pos[:, _FEET], world[:, _FEET, 3], contact, dt, foot_lock, drift, dt * FPS / max(release_frames, 1e-9))
+    feet, targets, lift = _feet_step(
+        states,
+        m,
+        pos[:, _FEET],
+        world[:, _FEET, 3],
+        contact,
+        dt,
+        foot_lock,
+        drift,
+        dt * FPS / max(release_frames, 1e-9),
+    )
     _solve_legs(m, pos, targets, lift)
     rot = quat.from_matrix(m)
 
-    out, poses = [], np.array(pred) if feedback == "predicted" else None  # the fed-back poses: one copy for all characters
+    out, poses = (
+        [],
+        np.array(pred) if feedback == "predicted" else None,
+    )  # the fed-back poses: one copy for all characters
     for k, s in enumerate(states):
         step = root_pos[k] - s.root_pos
         length = s.history.length[-1] + math.sqrt(float(step @ step))
-        if feedback == "predicted":  # the network's own prediction: the clean, self-consistent trajectories it was trained on
+        if (
+            feedback == "predicted"
+        ):  # the network's own prediction: the clean, self-consistent trajectories it was trained on
             keys, pose = predicted_keys[k], poses[k]
         else:
             vel = (pos[k] - s.positions) / dt
@@ -362,7 +492,8 @@ def batch(arrays: list[np.ndarray]) -> np.ndarray:
 
 
 def fk_matrices(m: np.ndarray, root_pos: np.ndarray) -> np.ndarray:
-    """Joint positions (..., 21, 3) of global rotation matrices ``m`` (..., 21, 3, 3), the hips at ``root_pos`` (exact bone lengths).
+    """Joint positions (..., 21, 3) of global rotation matrices ``m`` (..., 21, 3, 3), the hips at ``root_pos`` (exact
+    bone lengths).
 
     Every joint is the root plus the bones of its ancestors: one product with the (21, 20) ancestry matrix.
     """
@@ -370,14 +501,20 @@ def fk_matrices(m: np.ndarray, root_pos: np.ndarray) -> np.ndarray:
     return root_pos[..., None, :] + _ANCESTRY @ bones
 
 
-def solve_legs(m: np.ndarray, pos: np.ndarray, targets: np.ndarray, lift: np.ndarray | float = 0.0) -> tuple[np.ndarray, np.ndarray]:
-    """Two-bone IK of both legs to foot targets (..., 2, 3) on rotation matrices (..., 21, 3, 3); feet keep their global rotations.
+def solve_legs(
+    m: np.ndarray, pos: np.ndarray, targets: np.ndarray, lift: np.ndarray | float = 0.0
+) -> tuple[np.ndarray, np.ndarray]:
+    """Two-bone IK of both legs to foot targets (..., 2, 3) on rotation matrices (..., 21, 3, 3); feet keep their global
+    rotations.
 
-    Ankles and toes stay ``lift`` (..., 2) above their floor heights. Returns new arrays (:func:`_solve_legs` works in place).
+    Ankles and toes stay ``lift`` (..., 2) above their floor heights. Returns new arrays (:func:`_solve_legs` works in
+    place).
     """
     m, pos = m.copy(), pos.copy()
     n = math.prod(m.shape[:-3]) * 2
-    _solve_legs(m, pos, np.reshape(targets, (n, 3)).tolist(), np.broadcast_to(lift, m.shape[:-3] + (2,)).reshape(n).tolist())
+    _solve_legs(
+        m, pos, np.reshape(targets, (n, 3)).tolist(), np.broadcast_to(lift, m.shape[:-3] + (2,)).reshape(n).tolist()
+    )
     return m, pos
 
 
@@ -387,12 +524,21 @@ def _solve_legs(m: np.ndarray, pos: np.ndarray, targets: list[list[float]], lift
     A handful of legs per step: each chain's IK runs in plain floats (:func:`ik.two_bone_floats`).
     """
     shape = m.shape[:-3] + (2, 4)
-    m_legs, legs = m[..., LEGS, :, :].reshape(shape + (3, 3)), pos[..., LEGS, :].reshape(shape + (3,))  # views (side, bone)
+    m_legs, legs = (
+        m[..., LEGS, :, :].reshape(shape + (3, 3)),
+        pos[..., LEGS, :].reshape(shape + (3,)),
+    )  # views (side, bone)
     toe_rel = np.einsum("...jab,jb->...ja", m_legs[..., 2, :, :], _TOE_OFFSETS)
     n = len(targets)
     new, old_bones, new_bones = [], [], []
-    for (a, b, c, _), toe, t, up, hint in zip(legs.reshape(n, 4, 3).tolist(), toe_rel.reshape(n, 3).tolist(), targets, lift,
-                                             m_legs[..., 1, :, 2].reshape(n, 3).tolist(), strict=True):
+    for (a, b, c, _), toe, t, up, hint in zip(
+        legs.reshape(n, 4, 3).tolist(),
+        toe_rel.reshape(n, 3).tolist(),
+        targets,
+        lift,
+        m_legs[..., 1, :, 2].reshape(n, 3).tolist(),
+        strict=True,
+    ):
         t = [t[0], max(t[1], max(ANKLE_HEIGHT, TOE_HEIGHT - toe[1]) + up), t[2]]
         ab, bc = [b[0] - a[0], b[1] - a[1], b[2] - a[2]], [c[0] - b[0], c[1] - b[1], c[2] - b[2]]
         l1 = math.sqrt(ab[0] * ab[0] + ab[1] * ab[1] + ab[2] * ab[2])
@@ -400,39 +546,65 @@ def _solve_legs(m: np.ndarray, pos: np.ndarray, targets: list[list[float]], lift
         b_new, c_new = ik.two_bone_floats(a, c, l1, l2, t, ab, hint)
         new += (*a, *b_new, *c_new, c_new[0] + toe[0], c_new[1] + toe[1], c_new[2] + toe[2])
         old_bones += (ab, bc)
-        new_bones += ([b_new[0] - a[0], b_new[1] - a[1], b_new[2] - a[2]], [c_new[0] - b_new[0], c_new[1] - b_new[1], c_new[2] - b_new[2]])
+        new_bones += (
+            [b_new[0] - a[0], b_new[1] - a[1], b_new[2] - a[2]],
+            [c_new[0] - b_new[0], c_new[1] - b_new[1], c_new[2] - b_new[2]],
+        )
     legs[...] = np.array(new).reshape(legs.shape)
-    m_legs[..., :2, :, :] = rotmat.swing_floats(old_bones, new_bones).reshape(m_legs.shape[:-3] + (2, 3, 3)) @ m_legs[..., :2, :, :]
+    m_legs[..., :2, :, :] = (
+        rotmat.swing_floats(old_bones, new_bones).reshape(m_legs.shape[:-3] + (2, 3, 3)) @ m_legs[..., :2, :, :]
+    )
 
 
 # ---------------------------------------------------------------------------------------------- generator input
 
 
 def past_control(state: CharacterState) -> tuple[np.ndarray, np.ndarray]:
-    """The 6 past samples of the control series from the history, in the current root space: root (6, 8), keys (6, 11, 12)."""
+    """The 6 past samples of the control series from the history, in the current root space: root (6, 8), keys (6, 11,
+    12)."""
     h, s = state.history, PAST_SAMPLES
-    return history_in_root_space(h.root_pos[s], h.root_yaw[s], h.root_vel[s], h.length[s], h.keys[s],
-                                 state.root_pos, state.root_yaw, float(h.length[-1]))
+    return history_in_root_space(
+        h.root_pos[s],
+        h.root_yaw[s],
+        h.root_vel[s],
+        h.length[s],
+        h.keys[s],
+        state.root_pos,
+        state.root_yaw,
+        float(h.length[-1]),
+    )
 
 
 def generator_input(state: CharacterState, future: Series) -> np.ndarray:
-    """The generator's input vector (float32): past from the history, present + future from the mixed series, pose, gating."""
+    """The generator's input vector (float32): past from the history, present + future from the mixed series, pose,
+    gating."""
     return generator_inputs([state], [future])[0]
 
 
-def generator_inputs(states: Sequence[CharacterState], futures: Sequence[Series], to_root: np.ndarray | None = None) -> np.ndarray:
+def generator_inputs(
+    states: Sequence[CharacterState], futures: Sequence[Series], to_root: np.ndarray | None = None
+) -> np.ndarray:
     """The generator's input rows (B, input size) of several characters at once (:func:`generator_input`).
 
     ``to_root``: the characters' ``rotmat.yaw_matrices(root_yaw)`` when the caller has them (the step shares them).
     """
     hs, s, b = [st.history for st in states], _PAST, len(states)
     past_root, past_keys = history_in_root_space(
-        batch([h.root_pos[s] for h in hs]), batch([h.root_yaw[s] for h in hs]), batch([h.root_vel[s] for h in hs]),
-        batch([h.length[s] for h in hs]), batch([h.keys[s] for h in hs]), batch([st.root_pos for st in states]),
-        np.array([st.root_yaw for st in states]), np.array([h.length[-1] for h in hs]), to_root)
+        batch([h.root_pos[s] for h in hs]),
+        batch([h.root_yaw[s] for h in hs]),
+        batch([h.root_vel[s] for h in hs]),
+        batch([h.length[s] for h in hs]),
+        batch([h.keys[s] for h in hs]),
+        batch([st.root_pos for st in states]),
+        np.array([st.root_yaw for st in states]),
+        np.array([h.length[-1] for h in hs]),
+        to_root,
+    )
     keys = np.concatenate([past_keys, batch([f.keys for f in futures])], axis=1)
     x = GENERATOR_INPUT.empty((b,))
-    x[:, _INPUT_SLICES["control_root"]] = np.concatenate([past_root, batch([f.root for f in futures])], axis=1).reshape(b, -1)
+    x[:, _INPUT_SLICES["control_root"]] = np.concatenate([past_root, batch([f.root for f in futures])], axis=1).reshape(
+        b, -1
+    )
     x[:, _INPUT_SLICES["control_keys"]] = keys.reshape(b, -1)
     x[:, _INPUT_SLICES["pose"]] = batch([st.pose for st in states]).reshape(b, -1)
     x[:, _INPUT_SLICES["gating"]] = gating(keys).reshape(b, -1)
@@ -442,7 +614,9 @@ def generator_inputs(states: Sequence[CharacterState], futures: Sequence[Series]
 # ---------------------------------------------------------------------------------------------- export
 
 
-def to_bvh(motion: Sequence[CharacterState] | tuple[np.ndarray, np.ndarray], fps: float = FPS, scale: float = 1.0) -> Bvh:
+def to_bvh(
+    motion: Sequence[CharacterState] | tuple[np.ndarray, np.ndarray], fps: float = FPS, scale: float = 1.0
+) -> Bvh:
     """The motion as a BVH on the canonical skeleton: states, or (global rotations (T, 21, 4), positions (T, 21, 3)).
 
     ``scale`` multiplies lengths (1: metres, 100: centimetres).
@@ -454,4 +628,6 @@ def to_bvh(motion: Sequence[CharacterState] | tuple[np.ndarray, np.ndarray], fps
         pos = np.stack([s.positions for s in motion])
     local = local_from_global(PARENTS, rot)
     ends = {CANONICAL.index(n): o * scale for n, o in END_OFFSETS.items()}
-    return from_transforms(list(CANONICAL.names), list(PARENTS), OFFSETS * scale, local, pos[:, 0] * scale, fps, end_sites=ends)
+    return from_transforms(
+        list(CANONICAL.names), list(PARENTS), OFFSETS * scale, local, pos[:, 0] * scale, fps, end_sites=ends
+    )

@@ -1,4 +1,5 @@
-"""The ``fightdemo`` command line: play, run headless, record; data import/build/stats, training, evaluation, export, benchmarks."""
+"""The ``fightdemo`` command line: play, run headless, record; data import/build/stats, training, evaluation, export,
+benchmarks."""
 
 from __future__ import annotations
 
@@ -39,8 +40,15 @@ def _cmd_import(args: argparse.Namespace) -> int:
 def _cmd_build(args: argparse.Namespace) -> int:
     from fightdemo.dataset import build_dataset, dataset_stats
 
-    build_dataset(args.clips, args.out, mirrored=not args.no_mirror, sources=args.source, progress=not args.quiet,
-                  network=args.network, labels=args.labels)
+    build_dataset(
+        args.clips,
+        args.out,
+        mirrored=not args.no_mirror,
+        sources=args.source,
+        progress=not args.quiet,
+        network=args.network,
+        labels=args.labels,
+    )
     print(dataset_stats(args.out))
     return 0
 
@@ -60,8 +68,10 @@ def _cmd_clipdb(args: argparse.Namespace) -> int:
     save_clipdb(db, args.out)
     strikes = find_strikes(db)
     kinds = {k: sum(s.kind == k for s in strikes) for k in ("punch", "kick", "signature")}
-    print(f"wrote {args.out}: {len(db.clips)} clips, {sum(c['frames'] for c in db.clips):,} frames; "
-          f"strikes found: {kinds['punch']} punches, {kinds['kick']} kicks, {kinds['signature']} signature moves")
+    print(
+        f"wrote {args.out}: {len(db.clips)} clips, {sum(c['frames'] for c in db.clips):,} frames; "
+        f"strikes found: {kinds['punch']} punches, {kinds['kick']} kicks, {kinds['signature']} signature moves"
+    )
     return 0
 
 
@@ -94,9 +104,16 @@ def _cmd_run(args: argparse.Namespace) -> int:
         raise ValueError("give either --script FILE or --random SECONDS")
     script = ScriptInput(args.script) if args.script else ScriptInput(random_script(args.random, seed=args.seed))
     models = load_models(args.models, layers=args.layers)
-    summary = run(script, models, frames=args.frames, out=Path(args.out) if args.out else None,
-                  export_bvh=Path(args.export_bvh) if args.export_bvh else None, seed=args.seed,
-                  targeting=not args.no_targeting, ai_both=args.ai_both)
+    summary = run(
+        script,
+        models,
+        frames=args.frames,
+        out=Path(args.out) if args.out else None,
+        export_bvh=Path(args.export_bvh) if args.export_bvh else None,
+        seed=args.seed,
+        targeting=not args.no_targeting,
+        ai_both=args.ai_both,
+    )
     print(json.dumps(summary, indent=1))
     return 0 if summary["finite"] else 1
 
@@ -110,53 +127,76 @@ def _cmd_soak(args: argparse.Namespace) -> int:
 
     r = soak(load_models(args.models), args.seconds, fighters=args.fighters, seed=args.seed, progress=True)
     ok = r["finite"] and r["min_head_above_hips_m"] > 0 and r["max_bone_length_error_m"] < 1e-6
-    print(f"{r['frames']:,} frames ({r['seconds']:.0f} s) x {r['fighters']} fighter(s) in {r['wall_s']:.0f} s: "
-          f"{'no NaN' if r['finite'] else 'NaN found'}, head at least {r['min_head_above_hips_m']:.2f} m above the hips, "
-          f"bone lengths within {r['max_bone_length_error_m']:.1e} m, memory {r['rss_mb'][0]:.0f} -> {r['rss_mb'][-1]:.0f} MB "
-          f"(growth after the first minute {r['rss_growth_mb']:+.1f} MB)")
+    print(
+        f"{r['frames']:,} frames ({r['seconds']:.0f} s) x {r['fighters']} fighter(s) in {r['wall_s']:.0f} s: "
+        f"{'no NaN' if r['finite'] else 'NaN found'}, head at least {r['min_head_above_hips_m']:.2f} m above the hips, "
+        f"bone lengths within {r['max_bone_length_error_m']:.1e} m, memory {r['rss_mb'][0]:.0f} -> "
+        f"{r['rss_mb'][-1]:.0f} MB "
+        f"(growth after the first minute {r['rss_growth_mb']:+.1f} MB)"
+    )
     if args.json:
         Path(args.json).write_text(json.dumps(r, indent=1))
     return 0 if ok else 1
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="fightdemo", description=__doc__, epilog=EPILOG,
-                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = argparse.ArgumentParser(
+        prog="fightdemo", description=__doc__, epilog=EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     parser.add_argument("--version", action="version", version=f"fightdemo {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
 
-    data = sub.add_parser("data", help="import mocap, build and inspect the training dataset",
-                          description="Mocap import and the generator's training dataset.")
+    data = sub.add_parser(
+        "data",
+        help="import mocap, build and inspect the training dataset",
+        description="Mocap import and the generator's training dataset.",
+    )
     dsub = data.add_subparsers(dest="data_command", metavar="STEP", required=True)
-    imp = dsub.add_parser("import", help="read BVH files/folders onto the canonical skeleton at 30 Hz",
-                          description="Read BVH files and folders (any channel/rotation order, 30/60/120 fps), retarget "
-                                      "them onto the canonical 21-joint skeleton at 30 Hz and write a clip library. "
-                                      "Bandai Namco, AMP humanoid (Reallusion), DeepMimic and CMU layouts are detected "
-                                      "by their joint names; give --map for any other skeleton. A file that cannot be "
-                                      "read is reported and skipped.")
+    imp = dsub.add_parser(
+        "import",
+        help="read BVH files/folders onto the canonical skeleton at 30 Hz",
+        description="Read BVH files and folders (any channel/rotation order, 30/60/120 fps), retarget "
+        "them onto the canonical 21-joint skeleton at 30 Hz and write a clip library. "
+        "Bandai Namco, AMP humanoid (Reallusion), DeepMimic and CMU layouts are detected "
+        "by their joint names; give --map for any other skeleton. A file that cannot be "
+        "read is reported and skipped.",
+    )
     imp.add_argument("paths", nargs="+", help="BVH files or folders (searched recursively)")
     imp.add_argument("--out", required=True, help="clip library folder to write (index.json + one .npz per clip)")
-    imp.add_argument("--map", help="TOML skeleton map for your own skeleton: a [joints] table of canonical = \"yours\" "
-                                   "(see fightdemo/mocap/skeletons/*.toml)")
+    imp.add_argument(
+        "--map",
+        help='TOML skeleton map for your own skeleton: a [joints] table of canonical = "yours" '
+        "(see fightdemo/mocap/skeletons/*.toml)",
+    )
     imp.add_argument("--jobs", type=int, default=None, help="worker processes (default: one per CPU core)")
     imp.add_argument("--quiet", action="store_true", help="no progress bar")
     imp.set_defaults(func=_cmd_import)
 
-    build = dsub.add_parser("build", help="write a network's training dataset from a clip library",
-                            description="Compute the generator's inputs (control series, pose, gating) and targets "
-                                        "(next pose, contacts, root update) for every frame, with mirrored copies, "
-                                        "into memory-mappable .npy files and meta.json; or, with --network locomotion, "
-                                        "the locomotion module's (root trajectory, key-joint state, foot phases -> "
-                                        "future control series and phase update).")
+    build = dsub.add_parser(
+        "build",
+        help="write a network's training dataset from a clip library",
+        description="Compute the generator's inputs (control series, pose, gating) and targets "
+        "(next pose, contacts, root update) for every frame, with mirrored copies, "
+        "into memory-mappable .npy files and meta.json; or, with --network locomotion, "
+        "the locomotion module's (root trajectory, key-joint state, foot phases -> "
+        "future control series and phase update).",
+    )
     build.add_argument("--clips", required=True, help="clip library made by 'fightdemo data import'")
     build.add_argument("--out", required=True, help="dataset folder to write")
     build.add_argument("--no-mirror", action="store_true", help="skip the mirrored (left/right swapped) copies")
     build.add_argument("--source", nargs="*", help="only clips of these sources (bandai, reallusion, deepmimic, ...)")
-    build.add_argument("--network", default="generator", choices=["generator", "locomotion"],
-                       help="whose training pairs: the motion generator's (all clips) or the locomotion module's "
-                            "(walk, run, turn and idle clips, with the feet's local motion phases) (default: generator)")
-    build.add_argument("--labels", nargs="*", help="only clips with these labels (default: all for the generator, "
-                                                   "walk run turn idle for locomotion)")
+    build.add_argument(
+        "--network",
+        default="generator",
+        choices=["generator", "locomotion"],
+        help="whose training pairs: the motion generator's (all clips) or the locomotion module's "
+        "(walk, run, turn and idle clips, with the feet's local motion phases) (default: generator)",
+    )
+    build.add_argument(
+        "--labels",
+        nargs="*",
+        help="only clips with these labels (default: all for the generator, walk run turn idle for locomotion)",
+    )
     build.add_argument("--quiet", action="store_true", help="no progress bar")
     build.set_defaults(func=_cmd_build)
 
@@ -164,19 +204,27 @@ def build_parser() -> argparse.ArgumentParser:
     stats.add_argument("dataset", help="dataset folder made by 'fightdemo data build'")
     stats.set_defaults(func=_cmd_stats)
 
-    cdb = dsub.add_parser("clipdb", help="write the reference clip database (attacks, idles, reactions) the game plays",
-                          description="Store the key-joint trajectories of the reference clips (punch, kick, slash, combo, idle, "
-                                      "dodge, block, fall, getup, taunt by default) compactly for the attack, idle and reaction "
-                                      "modules; strikes are cut from them at run time.")
+    cdb = dsub.add_parser(
+        "clipdb",
+        help="write the reference clip database (attacks, idles, reactions) the game plays",
+        description="Store the key-joint trajectories of the reference clips (punch, kick, slash, combo, idle, "
+        "dodge, block, fall, getup, taunt by default) compactly for the attack, idle and reaction "
+        "modules; strikes are cut from them at run time.",
+    )
     cdb.add_argument("--clips", required=True, help="clip library made by 'fightdemo data import'")
-    cdb.add_argument("--out", default="models/clips.npz", help="database to write (.npz + .json index) (default: models/clips.npz)")
+    cdb.add_argument(
+        "--out", default="models/clips.npz", help="database to write (.npz + .json index) (default: models/clips.npz)"
+    )
     cdb.add_argument("--labels", nargs="*", help="clip labels to keep (default: the reference labels above)")
     cdb.set_defaults(func=_cmd_clipdb)
 
-    pre = dsub.add_parser("preview", help="render imported clips side by side on the mannequin (PNG) to check retargeting",
-                          description="Import each BVH file onto the canonical skeleton and render them side by side on the "
-                                      "mannequin, facing right, at one frame (default: each clip's peak, where a hand or foot is "
-                                      "highest), offscreen through EGL.")
+    pre = dsub.add_parser(
+        "preview",
+        help="render imported clips side by side on the mannequin (PNG) to check retargeting",
+        description="Import each BVH file onto the canonical skeleton and render them side by side on the "
+        "mannequin, facing right, at one frame (default: each clip's peak, where a hand or foot is "
+        "highest), offscreen through EGL.",
+    )
     pre.add_argument("files", nargs="+", help="BVH files, left to right")
     pre.add_argument("--out", default="preview.png", help="PNG to write (default: preview.png)")
     pre.add_argument("--frame", type=int, help="frame at 30 Hz to show (default: each clip's peak)")
@@ -186,32 +234,56 @@ def build_parser() -> argparse.ArgumentParser:
     lay = dsub.add_parser("layout", help="print every named slice of the network input and output vectors")
     lay.set_defaults(func=_cmd_layout)
 
-    run = sub.add_parser("run", help="run the game headless from an input script (no window)",
-                         description="Run the fixed-step 30 Hz simulation headless, driven by an input script "
-                                     "(assets/scripts/*.toml: timelines of stick and button events per fighter), "
-                                     "writing per-frame JSON lines and optionally the generated motion as BVH.")
+    run = sub.add_parser(
+        "run",
+        help="run the game headless from an input script (no window)",
+        description="Run the fixed-step 30 Hz simulation headless, driven by an input script "
+        "(assets/scripts/*.toml: timelines of stick and button events per fighter), "
+        "writing per-frame JSON lines and optionally the generated motion as BVH.",
+    )
     run.add_argument("--script", help="input script (TOML), e.g. assets/scripts/walk_punch.toml")
-    run.add_argument("--random", type=float, metavar="SECONDS", help="instead of a script: a seeded random script of this length "
-                                                                      "(fightdemo.input.script.random_script, seed --seed)")
-    run.add_argument("--ai-both", action="store_true", help="hand both fighters to the opponent AI (e.g. --random 600 --ai-both: "
-                                                            "10 minutes of AI vs AI)")
-    run.add_argument("--no-targeting", action="store_true", help="play strikes as cut from their clips, not redirected onto the "
-                                                                 "opponent (to compare hit rates)")
+    run.add_argument(
+        "--random",
+        type=float,
+        metavar="SECONDS",
+        help="instead of a script: a seeded random script of this length "
+        "(fightdemo.input.script.random_script, seed --seed)",
+    )
+    run.add_argument(
+        "--ai-both",
+        action="store_true",
+        help="hand both fighters to the opponent AI (e.g. --random 600 --ai-both: 10 minutes of AI vs AI)",
+    )
+    run.add_argument(
+        "--no-targeting",
+        action="store_true",
+        help="play strikes as cut from their clips, not redirected onto the opponent (to compare hit rates)",
+    )
     run.add_argument("--frames", type=int, help="frames to simulate at 30 Hz (default: the script's length)")
     run.add_argument("--out", help="per-frame metrics as JSON lines (root, speed, behaviours, contacts, stage timings)")
-    run.add_argument("--export-bvh", help="write the generated motion as BVH on the canonical skeleton, 30 fps, cm "
-                                          "(one file per fighter, suffixed _fighter1/_fighter2 when two fight)")
-    run.add_argument("--models", default=None, help="folder with generator.onnx, locomotion.onnx, clips.npz (default: models/)")
+    run.add_argument(
+        "--export-bvh",
+        help="write the generated motion as BVH on the canonical skeleton, 30 fps, cm "
+        "(one file per fighter, suffixed _fighter1/_fighter2 when two fight)",
+    )
+    run.add_argument(
+        "--models", default=None, help="folder with generator.onnx, locomotion.onnx, clips.npz (default: models/)"
+    )
     run.add_argument("--layers", default=None, help="layer mask config (default: assets/layers.toml)")
     run.add_argument("--seed", type=int, default=0, help="seed of the fighters' random choices (idle clips, strikes)")
     run.set_defaults(func=_cmd_run)
 
-    soak = sub.add_parser("soak", help="minutes of random input through the whole step: no NaN, upright, exact bones, flat memory",
-                          description="Drive the fighters with a seeded random input script (sticks, sprints, aim offsets, every "
-                                      "attack button) for --seconds of simulated time and report the invariants' worst values: NaN, "
-                                      "head above hips, bone-length error, and the resident memory sampled every simulated minute.")
+    soak = sub.add_parser(
+        "soak",
+        help="minutes of random input through the whole step: no NaN, upright, exact bones, flat memory",
+        description="Drive the fighters with a seeded random input script (sticks, sprints, aim offsets, every "
+        "attack button) for --seconds of simulated time and report the invariants' worst values: NaN, "
+        "head above hips, bone-length error, and the resident memory sampled every simulated minute.",
+    )
     soak.add_argument("--seconds", type=float, default=600.0, help="simulated seconds (default 600: ten minutes)")
-    soak.add_argument("--fighters", type=int, choices=(1, 2), default=1, help="fighters on the random input (default 1)")
+    soak.add_argument(
+        "--fighters", type=int, choices=(1, 2), default=1, help="fighters on the random input (default 1)"
+    )
     soak.add_argument("--seed", type=int, default=0, help="seed of the random script (default 0)")
     soak.add_argument("--models", default=None, help="folder with the models (default: models/)")
     soak.add_argument("--json", default=None, help="also write the report as JSON here")

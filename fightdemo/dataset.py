@@ -40,8 +40,15 @@ def _summary(clips: list[dict], labels: list[str], seconds: float) -> dict:
     }
 
 
-def build_dataset(library: str | Path, out: str | Path, mirrored: bool = True, sources: list[str] | None = None,
-                  progress: bool = True, network: str = "generator", labels: list[str] | None = None) -> dict:
+def build_dataset(
+    library: str | Path,
+    out: str | Path,
+    mirrored: bool = True,
+    sources: list[str] | None = None,
+    progress: bool = True,
+    network: str = "generator",
+    labels: list[str] | None = None,
+) -> dict:
     """Write X.npy, Y.npy, clip/frame/label/mirrored.npy, norm.npz and meta.json to ``out``; returns meta.
 
     ``network`` picks the training pairs (the generator's, or the locomotion module's); ``labels``
@@ -52,11 +59,18 @@ def build_dataset(library: str | Path, out: str | Path, mirrored: bool = True, s
         raise ValueError(f"unknown network {network!r} (known: {', '.join(PAIRS)})")
     net, pairs = NETWORKS[network], PAIRS[network]
     keep = labels or DEFAULT_LABELS[network]
-    entries = [e for e in read_index(library) if (not sources or e["source"] in sources) and (not keep or e.get("label") in keep)]
+    entries = [
+        e
+        for e in read_index(library)
+        if (not sources or e["source"] in sources) and (not keep or e.get("label") in keep)
+    ]
     entries = [e for e in entries if e["frames"] >= 2]
     if not entries:
-        raise ValueError(f"{library}: no clips to build from" + (f" for sources {sources}" if sources else "")
-                         + (f" with labels {list(keep)}" if keep else ""))
+        raise ValueError(
+            f"{library}: no clips to build from"
+            + (f" for sources {sources}" if sources else "")
+            + (f" with labels {list(keep)}" if keep else "")
+        )
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     copies = 2 if mirrored else 1
@@ -87,8 +101,18 @@ def build_dataset(library: str | Path, out: str | Path, mirrored: bool = True, s
             for key, arr in (("x", xi), ("y", yi)):
                 sums[key] += arr.sum(0, dtype=np.float64)
                 sq[key] += np.square(arr, dtype=np.float64).sum(0)
-            clips.append({"name": motion.name, "path": e["path"], "source": e["source"], "label": e.get("label", "other"),
-                          "style": e.get("style"), "start": row, "rows": k, "mirrored": is_mirror})
+            clips.append(
+                {
+                    "name": motion.name,
+                    "path": e["path"],
+                    "source": e["source"],
+                    "label": e.get("label", "other"),
+                    "style": e.get("style"),
+                    "start": row,
+                    "rows": k,
+                    "mirrored": is_mirror,
+                }
+            )
             row += k
     x.flush()
     y.flush()
@@ -97,8 +121,16 @@ def build_dataset(library: str | Path, out: str | Path, mirrored: bool = True, s
     mean = {k: sums[k] / n for k in sums}
     std = {k: np.sqrt(np.maximum(sq[k] / n - mean[k] ** 2, 0.0)) for k in sums}
     np.savez(out / "norm.npz", x_mean=mean["x"], x_std=std["x"], y_mean=mean["y"], y_std=std["y"])
-    meta = {"version": 1, "network": network, "fps": FPS, "layouts": {"input": net.input.to_json(), "output": net.output.to_json()},
-            "labels": labels, "clips": clips, "library": str(library), "summary": _summary(clips, labels, time.time() - t0)}
+    meta = {
+        "version": 1,
+        "network": network,
+        "fps": FPS,
+        "layouts": {"input": net.input.to_json(), "output": net.output.to_json()},
+        "labels": labels,
+        "clips": clips,
+        "library": str(library),
+        "summary": _summary(clips, labels, time.time() - t0),
+    }
     (out / META).write_text(json.dumps(meta, indent=1))
     return meta
 
@@ -117,12 +149,20 @@ def dataset_stats(folder: str | Path) -> str:
     s = meta["summary"]
     norm = np.load(folder / "norm.npz")
     size = sum(p.stat().st_size for p in folder.iterdir() if p.is_file())
-    lines = [f"dataset {folder}", f"  rows {s['rows']:,} ({'with' if s['mirrored'] else 'without'} mirrored copies), "
-             f"{s['clips']} clips, {s['frames_original']:,} original frames = {s['hours_original']:.2f} h at {meta['fps']} fps",
-             f"  on disk {size / 2**20:,.0f} MiB", "  rows per label:"]
+    lines = [
+        f"dataset {folder}",
+        f"  rows {s['rows']:,} ({'with' if s['mirrored'] else 'without'} mirrored copies), "
+        f"{s['clips']} clips, {s['frames_original']:,} original frames = {s['hours_original']:.2f} h at {meta['fps']} "
+        "fps",
+        f"  on disk {size / 2**20:,.0f} MiB",
+        "  rows per label:",
+    ]
     lines += [f"    {k:<12} {v:>9,}" for k, v in sorted(s["rows_per_label"].items(), key=lambda kv: -kv[1])]
     lines += ["  rows per source:"] + [f"    {k:<12} {v:>9,}" for k, v in s["rows_per_source"].items()]
-    for key, lay in (("x", Layout.from_json(meta["layouts"]["input"])), ("y", Layout.from_json(meta["layouts"]["output"]))):
+    for key, lay in (
+        ("x", Layout.from_json(meta["layouts"]["input"])),
+        ("y", Layout.from_json(meta["layouts"]["output"])),
+    ):
         lines.append(f"  {lay.name}: mean |mean| / mean std per part")
         for p in lay.parts:
             m, sd = norm[f"{key}_mean"][p.slice], norm[f"{key}_std"][p.slice]

@@ -48,7 +48,11 @@ def smooth(x: np.ndarray, sigma: float) -> np.ndarray:
     k = np.exp(-0.5 * (np.arange(-r, r + 1) / sigma) ** 2)
     k /= k.sum()
     pad = np.concatenate([np.repeat(x[:1], r, 0), x, np.repeat(x[-1:], r, 0)])
-    return np.stack([np.convolve(pad[:, c], k, mode="valid") for c in range(x.shape[1])], axis=1) if x.ndim == 2 else np.convolve(pad, k, "valid")
+    return (
+        np.stack([np.convolve(pad[:, c], k, mode="valid") for c in range(x.shape[1])], axis=1)
+        if x.ndim == 2
+        else np.convolve(pad, k, "valid")
+    )
 
 
 def velocities(x: np.ndarray, fps: float = FPS) -> np.ndarray:
@@ -75,7 +79,9 @@ class Root:
 def extract_root(gpos: np.ndarray, facing_sigma: float = 4.0, position_sigma: float = 1.0) -> Root:
     """Hips projected on the ground; facing from the hip and shoulder axes, smoothed over time."""
     idx = CANONICAL.index
-    across = (gpos[:, idx("UpperLeg_L")] - gpos[:, idx("UpperLeg_R")]) + (gpos[:, idx("UpperArm_L")] - gpos[:, idx("UpperArm_R")])
+    across = (gpos[:, idx("UpperLeg_L")] - gpos[:, idx("UpperLeg_R")]) + (
+        gpos[:, idx("UpperArm_L")] - gpos[:, idx("UpperArm_R")]
+    )
     fwd = np.cross(across, Y)
     fwd[:, 1] = 0.0
     fwd = smooth(fwd, facing_sigma)
@@ -109,7 +115,13 @@ def mirror(m: Motion) -> Motion:
     """Left/right swap: reflect across the YZ plane (x -> -x) and exchange left and right joints."""
     rot = m.rotations[:, _MIRROR] * np.array([1.0, 1.0, -1.0, -1.0])
     hips = m.hips * np.array([-1.0, 1.0, 1.0])
-    return replace(m, rotations=rot, hips=hips, name=m.name + "_mirror", info={**m.info, "mirrored": not m.info.get("mirrored", False)})
+    return replace(
+        m,
+        rotations=rot,
+        hips=hips,
+        name=m.name + "_mirror",
+        info={**m.info, "mirrored": not m.info.get("mirrored", False)},
+    )
 
 
 @dataclass
@@ -135,19 +147,30 @@ def world_frames(m: Motion) -> Frames:
     root = extract_root(gpos)
     root_vel = velocities(root.pos, m.fps)
     step = np.linalg.norm(np.diff(root.pos, axis=0), axis=-1)
-    return Frames(root, gpos, quat.rotate(grot, Z), quat.rotate(grot, Y), velocities(gpos, m.fps), root_vel,
-                  np.concatenate([[0.0], np.cumsum(step)]), contacts(gpos, m.fps))
+    return Frames(
+        root,
+        gpos,
+        quat.rotate(grot, Z),
+        quat.rotate(grot, Y),
+        velocities(gpos, m.fps),
+        root_vel,
+        np.concatenate([[0.0], np.cumsum(step)]),
+        contacts(gpos, m.fps),
+    )
 
 
-def _to_root(rot_inv: np.ndarray, origin: np.ndarray, p: np.ndarray | None = None, d: np.ndarray | None = None) -> np.ndarray:
+def _to_root(
+    rot_inv: np.ndarray, origin: np.ndarray, p: np.ndarray | None = None, d: np.ndarray | None = None
+) -> np.ndarray:
     """Positions (p) or directions (d) into the root space given by (inverse rotation, origin)."""
     if p is not None:
         return quat.rotate(rot_inv, p - origin)
     return quat.rotate(rot_inv, d)
 
 
-def control_series(f: Frames, at: np.ndarray, space: np.ndarray, key_index: np.ndarray = KEY_INDEX,
-                   offsets: np.ndarray = OFFSETS) -> tuple[np.ndarray, np.ndarray]:
+def control_series(
+    f: Frames, at: np.ndarray, space: np.ndarray, key_index: np.ndarray = KEY_INDEX, offsets: np.ndarray = OFFSETS
+) -> tuple[np.ndarray, np.ndarray]:
     """Control series sampled around frames ``at`` (N,) in the root spaces of frames ``space`` (N,).
 
     Returns the root channel (N, 13, 8) and key-joint channels (N, 13, 11, 12); samples past the
@@ -188,9 +211,11 @@ def pose(f: Frames, at: np.ndarray) -> np.ndarray:
 
 def gating(keys: np.ndarray) -> np.ndarray:
     """Velocity magnitudes (N, 7, 11) of the key joints over the future samples of a control series."""
-    v = keys[..., PRESENT:PRESENT + FUTURE_SAMPLES, :, VEL]
+    v = keys[..., PRESENT : PRESENT + FUTURE_SAMPLES, :, VEL]
     vx, vy, vz = v[..., 0], v[..., 1], v[..., 2]
-    return np.sqrt(vx * vx + vy * vy + vz * vz)  # np.linalg.norm's arithmetic (left to right), without its wrapper or a reduction
+    return np.sqrt(
+        vx * vx + vy * vy + vz * vz
+    )  # np.linalg.norm's arithmetic (left to right), without its wrapper or a reduction
 
 
 def root_update(f: Frames, at: np.ndarray) -> np.ndarray:

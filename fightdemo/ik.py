@@ -82,8 +82,14 @@ def _norm(v: np.ndarray) -> np.ndarray:
     return np.sqrt(np.add.reduce(v * v, axis=-1))
 
 
-def two_bone(a: np.ndarray, b: np.ndarray, c: np.ndarray, target: np.ndarray, pole: np.ndarray | None = None,
-             hint: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+def two_bone(
+    a: np.ndarray,
+    b: np.ndarray,
+    c: np.ndarray,
+    target: np.ndarray,
+    pole: np.ndarray | None = None,
+    hint: np.ndarray | None = None,
+) -> tuple[np.ndarray, np.ndarray]:
     """Analytic two-bone IK: new middle and end positions (b', c') of the chain a-b-c reaching for ``target``.
 
     Law of cosines; |b'-a| = |b-a| and |c'-b'| = |c-b| exactly. Unreachable targets straighten the chain
@@ -94,9 +100,17 @@ def two_bone(a: np.ndarray, b: np.ndarray, c: np.ndarray, target: np.ndarray, po
     return two_bone_lengths(a, c, _norm(ab), _norm(c - b), target, ab if pole is None else pole, hint)
 
 
-def two_bone_lengths(a: np.ndarray, c: np.ndarray, l1: np.ndarray, l2: np.ndarray, target: np.ndarray, pole: np.ndarray,
-                     hint: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
-    """:func:`two_bone` of the chain a-b-c given its bone lengths |b-a|, |c-b| and the pole (for a caller that has them)."""
+def two_bone_lengths(
+    a: np.ndarray,
+    c: np.ndarray,
+    l1: np.ndarray,
+    l2: np.ndarray,
+    target: np.ndarray,
+    pole: np.ndarray,
+    hint: np.ndarray | None = None,
+) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`two_bone` of the chain a-b-c given its bone lengths |b-a|, |c-b| and the pole (for a caller that has
+    them)."""
     u = target - a
     d0 = _norm(u)
     u = u / np.maximum(d0, 1e-12)[..., None]
@@ -124,8 +138,16 @@ def two_bone_lengths(a: np.ndarray, c: np.ndarray, l1: np.ndarray, l2: np.ndarra
     return b_new, c_new
 
 
-def two_bone_rotations(qa: np.ndarray, qb: np.ndarray, a: np.ndarray, b: np.ndarray, c: np.ndarray, target: np.ndarray,
-                       pole: np.ndarray | None = None, hint: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+def two_bone_rotations(
+    qa: np.ndarray,
+    qb: np.ndarray,
+    a: np.ndarray,
+    b: np.ndarray,
+    c: np.ndarray,
+    target: np.ndarray,
+    pole: np.ndarray | None = None,
+    hint: np.ndarray | None = None,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """:func:`two_bone`, also swinging the global rotations of a and b onto the new bones: (qa', qb', b', c')."""
     b_new, c_new = two_bone(a, b, c, target, pole, hint)
     qa_new = quat.normalize(quat.mul(swing_between(b - a, b_new - a), qa))
@@ -140,8 +162,15 @@ def _unit3(v: list[float], eps: float = 1e-12) -> tuple[list[float], float]:
     return [v[0] / d, v[1] / d, v[2] / d], n
 
 
-def two_bone_floats(a: list[float], c: list[float], l1: float, l2: float, target: list[float], pole: list[float],
-                    hint: list[float] | None = None) -> tuple[list[float], list[float]]:
+def two_bone_floats(
+    a: list[float],
+    c: list[float],
+    l1: float,
+    l2: float,
+    target: list[float],
+    pole: list[float],
+    hint: list[float] | None = None,
+) -> tuple[list[float], list[float]]:
     """:func:`two_bone_lengths` of one chain in plain Python floats (a few chains per step: no numpy call overhead).
 
     The same IEEE arithmetic in the same order as the vectorised version, so the same results.
@@ -168,7 +197,11 @@ def two_bone_floats(a: list[float], c: list[float], l1: float, l2: float, target
         v0, v1, v2 = v0 / n, v1 / n, v2 / n
     cos_a = min(max((l1 * l1 + d * d - l2 * l2) / max(2 * l1 * d, 1e-12), -1.0), 1.0)
     sin_a = math.sqrt(1.0 - cos_a * cos_a)
-    b_new = [a0 + l1 * (cos_a * u0 + sin_a * v0), a1 + l1 * (cos_a * u1 + sin_a * v1), a2 + l1 * (cos_a * u2 + sin_a * v2)]
+    b_new = [
+        a0 + l1 * (cos_a * u0 + sin_a * v0),
+        a1 + l1 * (cos_a * u1 + sin_a * v1),
+        a2 + l1 * (cos_a * u2 + sin_a * v2),
+    ]
     return b_new, [a0 + d * u0, a1 + d * u1, a2 + d * u2]
 
 

@@ -45,7 +45,10 @@ R_DIR = np.array([_RF["dx"], _RF["dz"]])
 R_VEL = np.array([_RF["vx"], _RF["vz"]])
 R_LEN, R_ANG = _RF["length"], _RF["angle"]
 assert all(np.array_equal(a, [a[0], a[0] + 1]) for a in (R_POS, R_DIR, R_VEL))
-_POS_S, _VEL_S = slice(int(R_POS[0]), int(R_POS[0]) + 2), slice(int(R_VEL[0]), int(R_VEL[0]) + 2)  # basic slices: no fancy-index copies
+_POS_S, _VEL_S = (
+    slice(int(R_POS[0]), int(R_POS[0]) + 2),
+    slice(int(R_VEL[0]), int(R_VEL[0]) + 2),
+)  # basic slices: no fancy-index copies
 _DX, _DZ = int(R_DIR[0]), int(R_DIR[1])
 _Z, _Y = np.array([0.0, 0.0, 1.0]), np.array([0.0, 1.0, 0.0])
 _F64 = np.dtype(np.float64)
@@ -63,13 +66,18 @@ class Series:
     keys: np.ndarray
 
     def __post_init__(self):
-        if type(self.root) is not np.ndarray or self.root.dtype is not _F64:  # float64 arrays (the usual case) pass as they are
+        if (
+            type(self.root) is not np.ndarray or self.root.dtype is not _F64
+        ):  # float64 arrays (the usual case) pass as they are
             self.root = np.asarray(self.root, dtype=float)
         if type(self.keys) is not np.ndarray or self.keys.dtype is not _F64:
             self.keys = np.asarray(self.keys, dtype=float)
         if self.root.shape != _SERIES_ROOT or self.keys.shape != _SERIES_KEYS:
-            raise ValueError(f"Series needs root {(FUTURE_SAMPLES, len(_ROOT_FIELDS))} and keys {(FUTURE_SAMPLES, len(KEY_JOINTS), 12)}, "
-                             f"got {self.root.shape} and {self.keys.shape}")
+            raise ValueError(
+                f"Series needs root {(FUTURE_SAMPLES, len(_ROOT_FIELDS))} and keys "
+                f"{(FUTURE_SAMPLES, len(KEY_JOINTS), 12)}, "
+                f"got {self.root.shape} and {self.keys.shape}"
+            )
 
     @staticmethod
     def from_control(control_root: np.ndarray, control_keys: np.ndarray) -> Series:
@@ -117,7 +125,8 @@ def _lerp(a: np.ndarray, b: np.ndarray, t: np.ndarray) -> np.ndarray:
 
 
 def blend_keys(a: np.ndarray, b: np.ndarray, t: np.ndarray | float) -> np.ndarray:
-    """Key-joint samples (..., 12) from a to b by t (broadcast to a[..., 0]): positions and velocities lerp, axes slerp."""
+    """Key-joint samples (..., 12) from a to b by t (broadcast to a[..., 0]): positions and velocities lerp, axes
+    slerp."""
     t = np.broadcast_to(np.asarray(t, dtype=float), a.shape[:-1])
     out = np.empty(np.broadcast_shapes(a.shape, b.shape))
     tt = t[..., None]
@@ -132,7 +141,8 @@ def blend_keys(a: np.ndarray, b: np.ndarray, t: np.ndarray | float) -> np.ndarra
 
 
 def blend_root(a: np.ndarray, b: np.ndarray, t: np.ndarray | float) -> np.ndarray:
-    """Root samples (..., 8) from a to b by t: positions, velocities, length and angle lerp; the direction by its angle."""
+    """Root samples (..., 8) from a to b by t: positions, velocities, length and angle lerp; the direction by its
+    angle."""
     t = np.broadcast_to(np.asarray(t, dtype=float), a.shape[:-1])[..., None]
     out = _lerp(a, b, t)
     ang_a = np.arctan2(a[..., R_DIR[0]], a[..., R_DIR[1]])
@@ -169,7 +179,8 @@ class Layer:
 
 
 def _plan(pri: np.ndarray) -> tuple[np.ndarray, np.ndarray, tuple[tuple[int, np.ndarray | slice], ...]]:
-    """What :func:`mix` derives from the owners' priorities (L, 12), cached by their values (the masks change only on reload).
+    """What :func:`mix` derives from the owners' priorities (L, 12), cached by their values (the masks change only on
+    reload).
 
     Returns the channels owned by any layer (12,), the stacking order per channel (L, 12), and for the
     nothing-ramping case the key-joint channels each layer tops, as (layer, channels) pairs.
@@ -180,7 +191,9 @@ def _plan(pri: np.ndarray) -> tuple[np.ndarray, np.ndarray, tuple[tuple[int, np.
         return hit
     owned_any = np.any(np.isfinite(pri), axis=0) if len(pri) else np.zeros(N_CHANNELS, bool)
     order = np.argsort(np.where(np.isfinite(pri), pri, -np.inf), axis=0, kind="stable")  # (L, 12)
-    top = len(pri) - 1 - np.argmax(pri[::-1], axis=0) if len(pri) else np.zeros(N_CHANNELS, int)  # ties go to the later layer
+    top = (
+        len(pri) - 1 - np.argmax(pri[::-1], axis=0) if len(pri) else np.zeros(N_CHANNELS, int)
+    )  # ties go to the later layer
     groups = []
     for layer in dict.fromkeys(top[1:].tolist()):
         ch = np.flatnonzero(top[1:] == layer)
@@ -207,7 +220,10 @@ def mix(layers: list[Layer], base: Series | None = None) -> Series:
     pri = np.array([ly.priorities for ly in owners], dtype=float).reshape(len(owners), N_CHANNELS)
     owned_any, order, (top_root, top_keys) = _plan(pri)
     if base is None and not owned_any.all():
-        raise ValueError(f"channels {[c for c, o in zip(CHANNELS, owned_any, strict=True) if not o]} are owned by no layer and no base series is given")
+        raise ValueError(
+            f"channels {[c for c, o in zip(CHANNELS, owned_any, strict=True) if not o]} are owned by no layer and no "
+            "base series is given"
+        )
     if owners:
         weights = [min(max(float(ly.weight), 0.0), 1.0) for ly in owners]
         if base is None and min(weights) >= 1.0:  # nothing ramping: each channel from its top owner
@@ -220,7 +236,11 @@ def mix(layers: list[Layer], base: Series | None = None) -> Series:
         keys = np.array([ly.series.keys for ly in owners])  # (L, 7, 11, 12)
         ch = np.arange(len(KEY_JOINTS))
         if base is None:  # channel-first keys (11, 7, 12) while mixing
-            acc_root, acc_keys, have = roots[order[0, 0]].copy(), keys[order[0, 1:], :, ch].copy(), np.zeros(N_CHANNELS, bool)
+            acc_root, acc_keys, have = (
+                roots[order[0, 0]].copy(),
+                keys[order[0, 1:], :, ch].copy(),
+                np.zeros(N_CHANNELS, bool),
+            )
         else:
             acc_root, acc_keys, have = base.root.copy(), np.swapaxes(base.keys, 0, 1).copy(), np.ones(N_CHANNELS, bool)
         for r in range(len(owners)):
@@ -249,7 +269,8 @@ _ALL_CHANNELS = np.arange(N_CHANNELS)
 
 
 def _add_offsets(layers: list[Layer], out: Series) -> Series:
-    """The additive part of :func:`mix`: offsets on positions and delta series, scaled by weight and gains (in place)."""
+    """The additive part of :func:`mix`: offsets on positions and delta series, scaled by weight and gains (in
+    place)."""
     for ly in layers:
         if (ly.offset is None or not ly.offset.any()) and ly.delta is None:  # a zero offset adds nothing
             continue
@@ -285,7 +306,8 @@ class LayerConfigError(ValueError):
 
 @dataclass(frozen=True)
 class BehaviourConfig:
-    """Layer mask of one behaviour: priorities (12,) with -inf where not owned, additive gains (12,), ramps in frames."""
+    """Layer mask of one behaviour: priorities (12,) with -inf where not owned, additive gains (12,), ramps in
+    frames."""
 
     name: str
     priorities: np.ndarray
@@ -305,7 +327,9 @@ class LayerConfig:
         try:
             return self.behaviours[name]
         except KeyError:
-            raise LayerConfigError(self.path, name, f"unknown behaviour (the config has {sorted(self.behaviours)})") from None
+            raise LayerConfigError(
+                self.path, name, f"unknown behaviour (the config has {sorted(self.behaviours)})"
+            ) from None
 
 
 _BEHAVIOUR_KEYS = ("priority", "gains", "blend_in", "blend_out", "mode")
@@ -330,7 +354,11 @@ def _channel_table(path: Path, key: str, table, fill: float) -> np.ndarray:
 
     for name in sorted(table, key=rank):
         if name not in GROUPS and name not in CHANNELS:
-            raise LayerConfigError(path, f"{key}.{name}", f"unknown channel group or channel (groups: {list(GROUPS)}; channels: {list(CHANNELS)})")
+            raise LayerConfigError(
+                path,
+                f"{key}.{name}",
+                f"unknown channel group or channel (groups: {list(GROUPS)}; channels: {list(CHANNELS)})",
+            )
         value = _number(path, f"{key}.{name}", table[name])
         for c in GROUPS.get(name, (name,)):
             out[CHANNELS.index(c)] = value
@@ -407,7 +435,8 @@ class BlendState:
 
 
 def step_blend(state: BlendState, active: Iterable[str], dt: float, config: LayerConfig) -> BlendState:
-    """Advance the ramps by dt: active behaviours rise to 1 over blend_in frames, the others fall to 0 over blend_out."""
+    """Advance the ramps by dt: active behaviours rise to 1 over blend_in frames, the others fall to 0 over
+    blend_out."""
     active = tuple(dict.fromkeys(active))
     weights = dict(state.weights)
     for name in active:
@@ -430,16 +459,23 @@ _UNOWNED = np.full(N_CHANNELS, -np.inf)
 _UNOWNED.flags.writeable = False
 
 
-def make_layer(config: LayerConfig, name: str, series: Series, weight: float = 1.0, offset: np.ndarray | None = None) -> Layer:
-    """A :class:`Layer` with the behaviour's mask from the config; additive-mode behaviours add ``series`` as a delta."""
+def make_layer(
+    config: LayerConfig, name: str, series: Series, weight: float = 1.0, offset: np.ndarray | None = None
+) -> Layer:
+    """A :class:`Layer` with the behaviour's mask from the config; additive-mode behaviours add ``series`` as a
+    delta."""
     b = config.behaviour(name)
     if b.mode == "additive":
         return Layer(name, None, weight, _UNOWNED, offset, b.gains, series)
     return Layer(name, series, weight, b.priorities, offset, b.gains)
 
 
-def layers_from_state(state: BlendState, series: Mapping[str, Series], config: LayerConfig,
-                      offsets: Mapping[str, np.ndarray] | None = None) -> list[Layer]:
+def layers_from_state(
+    state: BlendState,
+    series: Mapping[str, Series],
+    config: LayerConfig,
+    offsets: Mapping[str, np.ndarray] | None = None,
+) -> list[Layer]:
     """Layers for every weighted behaviour that has a series this step (a module that produced none is left out)."""
     offsets = offsets or {}
     return [make_layer(config, n, series[n], w, offsets.get(n)) for n, w in state.weights.items() if n in series]
@@ -448,10 +484,19 @@ def layers_from_state(state: BlendState, series: Mapping[str, Series], config: L
 # ---------------------------------------------------------------------------------------------- full series
 
 
-def history_in_root_space(root_pos: np.ndarray, root_yaw: np.ndarray, root_vel: np.ndarray, length: np.ndarray, keys: np.ndarray | None,
-                          origin: np.ndarray, yaw: float | np.ndarray, length_now: float | np.ndarray, to_root: np.ndarray | None = None
-                          ) -> tuple[np.ndarray, np.ndarray | None]:
-    """World-space samples (N, ...) into the root space (origin, yaw): root (N, 8) and keys (N, 11, 12) (None without keys).
+def history_in_root_space(
+    root_pos: np.ndarray,
+    root_yaw: np.ndarray,
+    root_vel: np.ndarray,
+    length: np.ndarray,
+    keys: np.ndarray | None,
+    origin: np.ndarray,
+    yaw: float | np.ndarray,
+    length_now: float | np.ndarray,
+    to_root: np.ndarray | None = None,
+) -> tuple[np.ndarray, np.ndarray | None]:
+    """World-space samples (N, ...) into the root space (origin, yaw): root (N, 8) and keys (N, 11, 12) (None without
+    keys).
 
     ``root_yaw`` unwrapped radians, ``length`` the path length travelled so far; ``keys`` world POS/FWD/UP/VEL.
     With a leading batch axis on every argument (origin (B, 3), yaw and length_now (B,)), B fighters at once.

@@ -88,7 +88,9 @@ class Layout:
         return {
             "name": self.name,
             "size": self.size,
-            "parts": [{"name": p.name, "start": p.start, "shape": list(p.shape), "fields": list(p.fields)} for p in self.parts],
+            "parts": [
+                {"name": p.name, "start": p.start, "shape": list(p.shape), "fields": list(p.fields)} for p in self.parts
+            ],
         }
 
     @staticmethod
@@ -96,7 +98,10 @@ class Layout:
         return Layout.of(d["name"], *[(p["name"], tuple(p["shape"]), tuple(p["fields"])) for p in d["parts"]])
 
     def describe(self) -> str:
-        return "\n".join(f"{self.name}.{p.name:<14} [{p.start:>5}:{p.stop:<5}] shape={p.shape} fields={','.join(p.fields)}" for p in self.parts)
+        return "\n".join(
+            f"{self.name}.{p.name:<14} [{p.start:>5}:{p.stop:<5}] shape={p.shape} fields={','.join(p.fields)}"
+            for p in self.parts
+        )
 
 
 N_KEYS = len(KEY_JOINTS)
@@ -178,5 +183,8 @@ def layout_mismatch(expected: Layout, found: dict) -> str | None:
         if q is None:
             return f"{expected.name}: part {p['name']!r} missing from file"
         if q != p:
-            return f"{expected.name}.{p['name']}: file has start={q.get('start')} shape={q.get('shape')}, code has start={p['start']} shape={p['shape']}"
+            return (
+                f"{expected.name}.{p['name']}: file has start={q.get('start')} shape={q.get('shape')}, "
+                f"code has start={p['start']} shape={p['shape']}"
+            )
     return f"{expected.name}: parts differ ({[p['name'] for p in found.get('parts', [])]})"

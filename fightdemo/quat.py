@@ -95,27 +95,61 @@ def _quadratic_map() -> tuple[np.ndarray, np.ndarray]:
     """R(q) entries as one linear map of the products q_i q_j (16 -> 9), plus the identity's constant."""
     a = np.zeros((4, 4, 3, 3))
     w, x, y, z = range(4)
-    for i, j, r, c, k in ((y, y, 0, 0, -2), (z, z, 0, 0, -2), (x, y, 0, 1, 2), (w, z, 0, 1, -2), (x, z, 0, 2, 2), (w, y, 0, 2, 2),
-                          (x, y, 1, 0, 2), (w, z, 1, 0, 2), (x, x, 1, 1, -2), (z, z, 1, 1, -2), (y, z, 1, 2, 2), (w, x, 1, 2, -2),
-                          (x, z, 2, 0, 2), (w, y, 2, 0, -2), (y, z, 2, 1, 2), (w, x, 2, 1, 2), (x, x, 2, 2, -2), (y, y, 2, 2, -2)):
+    for i, j, r, c, k in (
+        (y, y, 0, 0, -2),
+        (z, z, 0, 0, -2),
+        (x, y, 0, 1, 2),
+        (w, z, 0, 1, -2),
+        (x, z, 0, 2, 2),
+        (w, y, 0, 2, 2),
+        (x, y, 1, 0, 2),
+        (w, z, 1, 0, 2),
+        (x, x, 1, 1, -2),
+        (z, z, 1, 1, -2),
+        (y, z, 1, 2, 2),
+        (w, x, 1, 2, -2),
+        (x, z, 2, 0, 2),
+        (w, y, 2, 0, -2),
+        (y, z, 2, 1, 2),
+        (w, x, 2, 1, 2),
+        (x, x, 2, 2, -2),
+        (y, y, 2, 2, -2),
+    ):
         a[i, j, r, c] += k
     return a.reshape(16, 9), np.eye(3).reshape(9)
 
 
 def _shepperd_map() -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Shepperd's four candidate (unnormalised) quaternions and the diagonal that picks one, as linear maps of R's 9 entries."""
+    """Shepperd's four candidate (unnormalised) quaternions and the diagonal that picks one, as linear maps of R's 9
+    entries."""
     c = np.zeros((3, 3, 4, 4))
     const = np.zeros((4, 4))
     # candidate rows: 4 * {w, x, y, z} * {w, x, y, z}[row]; trace terms written out per entry
     rows = (
-        ((None, [(0, 0, 1), (1, 1, 1), (2, 2, 1)], 1.0), ([(2, 1, 1), (1, 2, -1)], None, 0.0), ([(0, 2, 1), (2, 0, -1)], None, 0.0),
-         ([(1, 0, 1), (0, 1, -1)], None, 0.0)),
-        (([(2, 1, 1), (1, 2, -1)], None, 0.0), (None, [(0, 0, 1), (1, 1, -1), (2, 2, -1)], 1.0), ([(0, 1, 1), (1, 0, 1)], None, 0.0),
-         ([(0, 2, 1), (2, 0, 1)], None, 0.0)),
-        (([(0, 2, 1), (2, 0, -1)], None, 0.0), ([(0, 1, 1), (1, 0, 1)], None, 0.0), (None, [(0, 0, -1), (1, 1, 1), (2, 2, -1)], 1.0),
-         ([(1, 2, 1), (2, 1, 1)], None, 0.0)),
-        (([(1, 0, 1), (0, 1, -1)], None, 0.0), ([(0, 2, 1), (2, 0, 1)], None, 0.0), ([(1, 2, 1), (2, 1, 1)], None, 0.0),
-         (None, [(0, 0, -1), (1, 1, -1), (2, 2, 1)], 1.0)),
+        (
+            (None, [(0, 0, 1), (1, 1, 1), (2, 2, 1)], 1.0),
+            ([(2, 1, 1), (1, 2, -1)], None, 0.0),
+            ([(0, 2, 1), (2, 0, -1)], None, 0.0),
+            ([(1, 0, 1), (0, 1, -1)], None, 0.0),
+        ),
+        (
+            ([(2, 1, 1), (1, 2, -1)], None, 0.0),
+            (None, [(0, 0, 1), (1, 1, -1), (2, 2, -1)], 1.0),
+            ([(0, 1, 1), (1, 0, 1)], None, 0.0),
+            ([(0, 2, 1), (2, 0, 1)], None, 0.0),
+        ),
+        (
+            ([(0, 2, 1), (2, 0, -1)], None, 0.0),
+            ([(0, 1, 1), (1, 0, 1)], None, 0.0),
+            (None, [(0, 0, -1), (1, 1, 1), (2, 2, -1)], 1.0),
+            ([(1, 2, 1), (2, 1, 1)], None, 0.0),
+        ),
+        (
+            ([(1, 0, 1), (0, 1, -1)], None, 0.0),
+            ([(0, 2, 1), (2, 0, 1)], None, 0.0),
+            ([(1, 2, 1), (2, 1, 1)], None, 0.0),
+            (None, [(0, 0, -1), (1, 1, -1), (2, 2, 1)], 1.0),
+        ),
     )
     for r, row in enumerate(rows):
         for k, (off, diag, k0) in enumerate(row):
@@ -156,7 +190,9 @@ def from_matrix(m: np.ndarray) -> np.ndarray:
     return q.reshape(m.shape[:-2] + (4,))
 
 
-def from_frame(primary: np.ndarray, secondary: np.ndarray, rest_primary: np.ndarray, rest_secondary: np.ndarray) -> np.ndarray:
+def from_frame(
+    primary: np.ndarray, secondary: np.ndarray, rest_primary: np.ndarray, rest_secondary: np.ndarray
+) -> np.ndarray:
     """Rotation taking the rest frame (rest_primary, rest_secondary) onto (primary, secondary).
 
     The primary axis is matched exactly; the secondary is made orthogonal to it first.

@@ -33,7 +33,8 @@ def axes_matrix(fwd: np.ndarray, up: np.ndarray) -> np.ndarray:
 
 
 def axes_matrix_floats(fwd: list[float], up: list[float]) -> list[list[float]]:
-    """:func:`axes_matrix` of one frame in plain floats (the same arithmetic in the same order): the rows of the 3x3 matrix."""
+    """:func:`axes_matrix` of one frame in plain floats (the same arithmetic in the same order): the rows of the 3x3
+    matrix."""
     n = max(math.sqrt(fwd[0] * fwd[0] + fwd[1] * fwd[1] + fwd[2] * fwd[2]), 1e-12)
     f0, f1, f2 = fwd[0] / n, fwd[1] / n, fwd[2] / n
     d = up[0] * f0 + up[1] * f1 + up[2] * f2
@@ -55,13 +56,16 @@ def swing(a: np.ndarray, b: np.ndarray, weight: float | np.ndarray = 1.0) -> np.
 
 
 def swing_pairs(ab: np.ndarray, weight: float | np.ndarray = 1.0) -> np.ndarray:
-    """:func:`swing` from ``ab[..., 0, :]`` onto ``ab[..., 1, :]`` (..., 2, 3): the same rotations, with fewer numpy calls.
+    """:func:`swing` from ``ab[..., 0, :]`` onto ``ab[..., 1, :]`` (..., 2, 3): the same rotations, with fewer numpy
+    calls.
 
     Both directions are normalised at once and doubled at once for the cross product (:func:`fightdemo.quat.cross`).
     """
     ab = ab / np.maximum(np.sqrt(_dot(ab, ab)), 1e-12)
     d = np.concatenate((ab, ab), axis=-1)
-    return _swing_unit(ab[..., 0, :], ab[..., 1, :], d[..., 0, 1:4] * d[..., 1, 2:5] - d[..., 0, 2:5] * d[..., 1, 1:4], weight)
+    return _swing_unit(
+        ab[..., 0, :], ab[..., 1, :], d[..., 0, 1:4] * d[..., 1, 2:5] - d[..., 0, 2:5] * d[..., 1, 1:4], weight
+    )
 
 
 def _swing_unit(a: np.ndarray, b: np.ndarray, axis: np.ndarray, weight: float | np.ndarray) -> np.ndarray:
@@ -92,7 +96,8 @@ def _dot(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 
 def swing_floats(a: list[list[float]], b: list[list[float]], weight: float = 1.0) -> np.ndarray:
-    """:func:`swing` of a few direction pairs given as lists of 3 floats: the (N, 3, 3) rotations, equal to :func:`swing`'s.
+    """:func:`swing` of a few direction pairs given as lists of 3 floats: the (N, 3, 3) rotations, equal to
+    :func:`swing`'s.
 
     Everything but the angle (np.arctan2: math.atan2 differs in last bits) and the product of the skew matrices
     (a BLAS product) runs in plain floats, the same IEEE arithmetic in the same order (math.sin and math.cos
@@ -110,15 +115,34 @@ def swing_floats(a: list[list[float]], b: list[list[float]], weight: float = 1.0
             return swing(np.array(a), np.array(b), weight)
         k = max(s, 1e-300)
         x, y, z = x / k, y / k, z / k
-        skews += (x * 0.0, z * -1.0, y * 1.0, z * 1.0, x * 0.0, x * -1.0, y * -1.0, x * 1.0, x * 0.0)  # as _SKEW_INDEX * _SKEW_SIGN
+        skews += (
+            x * 0.0,
+            z * -1.0,
+            y * 1.0,
+            z * 1.0,
+            x * 0.0,
+            x * -1.0,
+            y * -1.0,
+            x * 1.0,
+            x * 0.0,
+        )  # as _SKEW_INDEX * _SKEW_SIGN
         sines.append(s)
         cosines.append(c)
     theta = (np.arctan2(sines, cosines) * weight).tolist()
     first, one_cos = [], []  # I + sin(theta) K, elementwise, and 1 - cos(theta)
     for i, t in enumerate(theta):
-        sn, k = math.sin(t), skews[9 * i:9 * i + 9]
-        first += (1.0 + sn * k[0], 0.0 + sn * k[1], 0.0 + sn * k[2], 0.0 + sn * k[3], 1.0 + sn * k[4], 0.0 + sn * k[5],
-                  0.0 + sn * k[6], 0.0 + sn * k[7], 1.0 + sn * k[8])
+        sn, k = math.sin(t), skews[9 * i : 9 * i + 9]
+        first += (
+            1.0 + sn * k[0],
+            0.0 + sn * k[1],
+            0.0 + sn * k[2],
+            0.0 + sn * k[3],
+            1.0 + sn * k[4],
+            0.0 + sn * k[5],
+            0.0 + sn * k[6],
+            0.0 + sn * k[7],
+            1.0 + sn * k[8],
+        )
         one_cos.append(1.0 - math.cos(t))
     n = len(theta)
     sk = np.array(skews).reshape(n, 3, 3)

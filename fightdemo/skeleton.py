@@ -27,7 +27,9 @@ class Skeleton:
         return np.linalg.norm(self.offsets, axis=-1)
 
 
-def fk(parents: tuple[int, ...], offsets: np.ndarray, local_rot: np.ndarray, root_pos: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def fk(
+    parents: tuple[int, ...], offsets: np.ndarray, local_rot: np.ndarray, root_pos: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
     """Global rotations (..., J, 4) and positions (..., J, 3) from local rotations.
 
     Joint 0 is the root, placed at ``root_pos`` (..., 3); parents precede children.
@@ -40,7 +42,9 @@ def fk(parents: tuple[int, ...], offsets: np.ndarray, local_rot: np.ndarray, roo
     for j in range(1, len(parents)):
         p = parents[j]
         grot[..., j, :] = quat.mul(grot[..., p, :], local_rot[..., j, :])
-        gpos[..., j, :] = gpos[..., p, :] + quat.rotate(grot[..., p, :], np.broadcast_to(offsets[..., j, :], gpos[..., p, :].shape))
+        gpos[..., j, :] = gpos[..., p, :] + quat.rotate(
+            grot[..., p, :], np.broadcast_to(offsets[..., j, :], gpos[..., p, :].shape)
+        )
     return grot, gpos
 
 
@@ -91,15 +95,28 @@ END_OFFSETS = {
     "Toes_R": np.array([0.0, 0.0, 0.06]),
 }
 
-KEY_JOINTS = ("Hips", "Chest", "Head", "LowerArm_L", "LowerArm_R", "Hand_L", "Hand_R",
-              "LowerLeg_L", "LowerLeg_R", "Foot_L", "Foot_R")
+KEY_JOINTS = (
+    "Hips",
+    "Chest",
+    "Head",
+    "LowerArm_L",
+    "LowerArm_R",
+    "Hand_L",
+    "Hand_R",
+    "LowerLeg_L",
+    "LowerLeg_R",
+    "Foot_L",
+    "Foot_R",
+)
 CONTACT_JOINTS = ("Foot_L", "Foot_R", "Hand_L", "Hand_R")
 
 
 def mirror_indices(names: tuple[str, ...]) -> np.ndarray:
     """For each joint, the index of its left/right counterpart (itself when central)."""
+
     def swap(n: str) -> str:
         return n[:-2] + "_R" if n.endswith("_L") else n[:-2] + "_L" if n.endswith("_R") else n
+
     return np.array([names.index(swap(n)) for n in names])
 
 

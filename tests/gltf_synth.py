@@ -20,7 +20,9 @@ PARAMS = MannequinParams(segments=10, ring_step=0.06, cap_rings=2)
 def a_pose_local() -> np.ndarray:
     q = quat.identity((len(CANONICAL.names),))
     for side, sign in (("_L", 1.0), ("_R", -1.0)):
-        q[CANONICAL.index("UpperArm" + side)] = quat.from_axis_angle(np.array([0.0, 0.0, 1.0]), np.radians(-sign * A_POSE_DEG))
+        q[CANONICAL.index("UpperArm" + side)] = quat.from_axis_angle(
+            np.array([0.0, 0.0, 1.0]), np.radians(-sign * A_POSE_DEG)
+        )
     return q
 
 
@@ -47,17 +49,27 @@ def write_glb(path, seed: int = 0) -> tuple[dict, np.ndarray]:
         only = (joints[:, 0] == h) & (mesh.weights[:, 0] > 0.999)
         beyond = only & (np.abs(pos[:, 0]) > np.abs(gpos[h, 0]) + 0.03)
         joints[beyond, 0] = k
-    finger_pos = joints_cm[[CANONICAL.index("Hand_L"), CANONICAL.index("Hand_R")]] + np.array([[6.0, 0, 0], [-6.0, 0, 0]])
+    finger_pos = joints_cm[[CANONICAL.index("Hand_L"), CANONICAL.index("Hand_R")]] + np.array(
+        [[6.0, 0, 0], [-6.0, 0, 0]]
+    )
     bind_pos = np.concatenate([joints_cm, finger_pos])
     rng = np.random.default_rng(seed)
-    bind_rot = quat.normalize(rng.normal(size=(len(names), 4)))  # any bind orientation: the loader must not depend on it
+    bind_rot = quat.normalize(
+        rng.normal(size=(len(names), 4))
+    )  # any bind orientation: the loader must not depend on it
     ibm = []
     for p, q in zip(bind_pos, bind_rot, strict=True):
         m = np.eye(4)
         m[:3, :3], m[:3, 3] = quat.to_matrix(q), p
         ibm.append(np.linalg.inv(m).T.reshape(-1))  # column-major
-    blobs = [pos_cm.astype("<f4"), nrm.astype("<f4"), joints.astype("<u2"), mesh.weights.astype("<f4"), mesh.indices.astype("<u4").reshape(-1),
-             np.array(ibm, "<f4")]
+    blobs = [
+        pos_cm.astype("<f4"),
+        nrm.astype("<f4"),
+        joints.astype("<u2"),
+        mesh.weights.astype("<f4"),
+        mesh.indices.astype("<u4").reshape(-1),
+        np.array(ibm, "<f4"),
+    ]
     views, offset, bin_ = [], 0, b""
     for b in blobs:
         data = b.tobytes()
@@ -66,7 +78,14 @@ def write_glb(path, seed: int = 0) -> tuple[dict, np.ndarray]:
         offset = len(bin_)
     n = len(pos_cm)
     accessors = [
-        {"bufferView": 0, "componentType": 5126, "count": n, "type": "VEC3", "min": pos_cm.min(0).tolist(), "max": pos_cm.max(0).tolist()},
+        {
+            "bufferView": 0,
+            "componentType": 5126,
+            "count": n,
+            "type": "VEC3",
+            "min": pos_cm.min(0).tolist(),
+            "max": pos_cm.max(0).tolist(),
+        },
         {"bufferView": 1, "componentType": 5126, "count": n, "type": "VEC3"},
         {"bufferView": 2, "componentType": 5123, "count": n, "type": "VEC4"},
         {"bufferView": 3, "componentType": 5126, "count": n, "type": "VEC4"},
@@ -81,13 +100,26 @@ def write_glb(path, seed: int = 0) -> tuple[dict, np.ndarray]:
     armature = len(nodes)
     nodes.append({"name": "Armature", "children": [0]})
     nodes.append({"name": "body", "mesh": 0, "skin": 0})
-    doc = {"asset": {"version": "2.0"}, "scene": 0, "scenes": [{"nodes": [armature, armature + 1]}], "nodes": nodes,
-           "meshes": [{"primitives": [{"attributes": {"POSITION": 0, "NORMAL": 1, "JOINTS_0": 2, "WEIGHTS_0": 3}, "indices": 4}]}],
-           "skins": [{"joints": list(range(len(names))), "inverseBindMatrices": 5, "skeleton": armature}],
-           "accessors": accessors, "bufferViews": views, "buffers": [{"byteLength": len(bin_)}]}
+    doc = {
+        "asset": {"version": "2.0"},
+        "scene": 0,
+        "scenes": [{"nodes": [armature, armature + 1]}],
+        "nodes": nodes,
+        "meshes": [
+            {"primitives": [{"attributes": {"POSITION": 0, "NORMAL": 1, "JOINTS_0": 2, "WEIGHTS_0": 3}, "indices": 4}]}
+        ],
+        "skins": [{"joints": list(range(len(names))), "inverseBindMatrices": 5, "skeleton": armature}],
+        "accessors": accessors,
+        "bufferViews": views,
+        "buffers": [{"byteLength": len(bin_)}],
+    }
     js = json.dumps(doc).encode()
     js += b" " * ((-len(js)) % 4)
-    glb = struct.pack("<III", 0x46546C67, 2, 12 + 8 + len(js) + 8 + len(bin_)) + struct.pack("<II", len(js), 0x4E4F534A) + js
+    glb = (
+        struct.pack("<III", 0x46546C67, 2, 12 + 8 + len(js) + 8 + len(bin_))
+        + struct.pack("<II", len(js), 0x4E4F534A)
+        + js
+    )
     glb += struct.pack("<II", len(bin_), 0x004E4942) + bin_
     path.write_bytes(glb)
     return {n: bone_name(n) for n in CANONICAL.names if n not in ("Toes_L", "Toes_R")}, mesh

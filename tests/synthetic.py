@@ -60,8 +60,15 @@ def punch_motion(side: str = "L", seconds: float = 2.0, fps: float = 30.0) -> Mo
 def canonical_bvh(m: Motion, scale: float = 100.0) -> Bvh:
     """The motion as a BVH on the canonical skeleton itself (centimetres by default)."""
     ends = {J[k]: v * scale for k, v in END_OFFSETS.items()}
-    return from_transforms(list(CANONICAL.names), list(CANONICAL.parents), CANONICAL.offsets * scale, m.rotations,
-                           m.hips * scale, m.fps, end_sites=ends)
+    return from_transforms(
+        list(CANONICAL.names),
+        list(CANONICAL.parents),
+        CANONICAL.offsets * scale,
+        m.rotations,
+        m.hips * scale,
+        m.fps,
+        end_sites=ends,
+    )
 
 
 def _align(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -73,8 +80,15 @@ def _align(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return quat.from_axis_angle(axis, np.arctan2(s, c))
 
 
-def layout_bvh(m: Motion, joints: list[tuple[str, str | None, str | None]], bone_axis: np.ndarray | None,
-               unit: float, lengths: dict[str, float] | None = None, twist: float = 0.0, end_sites: dict | None = None) -> Bvh:
+def layout_bvh(
+    m: Motion,
+    joints: list[tuple[str, str | None, str | None]],
+    bone_axis: np.ndarray | None,
+    unit: float,
+    lengths: dict[str, float] | None = None,
+    twist: float = 0.0,
+    end_sites: dict | None = None,
+) -> Bvh:
     """The canonical motion written on another skeleton layout.
 
     ``joints``: (source name, source parent, canonical joint or None) in hierarchy order. Each source bone
@@ -110,8 +124,11 @@ def layout_bvh(m: Motion, joints: list[tuple[str, str | None, str | None]], bone
     offsets = np.zeros((len(names), 3))
     for k, n in enumerate(names):
         kids = [i for i, p in enumerate(parents) if p == k]
-        owner = canon_of.get(n) or next(
-            (canon_of[names[q]] for q in [parents[k]] if q >= 0 and canon_of.get(names[q])), None) or "Hips"
+        owner = (
+            canon_of.get(n)
+            or next((canon_of[names[q]] for q in [parents[k]] if q >= 0 and canon_of.get(names[q])), None)
+            or "Hips"
+        )
         d_can = canon_point(names[kids[0]]) - canon_point(n) if kids else np.zeros(3)
         if np.linalg.norm(d_can) < 1e-9:
             d_can = np.array([0.0, 1.0, 0.0])
@@ -139,22 +156,41 @@ def layout_bvh(m: Motion, joints: list[tuple[str, str | None, str | None]], bone
 
 
 BANDAI_JOINTS = [("joint_Root", None, None), ("Hips", "joint_Root", "Hips")] + [
-    (n, CANONICAL.names[CANONICAL.parents[i]], n) for i, n in enumerate(CANONICAL.names) if i > 0]
+    (n, CANONICAL.names[CANONICAL.parents[i]], n) for i, n in enumerate(CANONICAL.names) if i > 0
+]
 
 CMU_JOINTS = [
     ("Hips", None, "Hips"),
-    ("LHipJoint", "Hips", None), ("LeftUpLeg", "LHipJoint", "UpperLeg_L"), ("LeftLeg", "LeftUpLeg", "LowerLeg_L"),
-    ("LeftFoot", "LeftLeg", "Foot_L"), ("LeftToeBase", "LeftFoot", "Toes_L"),
-    ("RHipJoint", "Hips", None), ("RightUpLeg", "RHipJoint", "UpperLeg_R"), ("RightLeg", "RightUpLeg", "LowerLeg_R"),
-    ("RightFoot", "RightLeg", "Foot_R"), ("RightToeBase", "RightFoot", "Toes_R"),
-    ("LowerBack", "Hips", None), ("Spine", "LowerBack", "Spine"), ("Spine1", "Spine", "Chest"),
-    ("Neck", "Spine1", "Neck"), ("Neck1", "Neck", None), ("Head", "Neck1", "Head"),
-    ("LeftShoulder", "Spine1", "Shoulder_L"), ("LeftArm", "LeftShoulder", "UpperArm_L"),
-    ("LeftForeArm", "LeftArm", "LowerArm_L"), ("LeftHand", "LeftForeArm", "Hand_L"),
-    ("LeftFingerBase", "LeftHand", None), ("LeftHandIndex1", "LeftFingerBase", None), ("LThumb", "LeftHand", None),
-    ("RightShoulder", "Spine1", "Shoulder_R"), ("RightArm", "RightShoulder", "UpperArm_R"),
-    ("RightForeArm", "RightArm", "LowerArm_R"), ("RightHand", "RightForeArm", "Hand_R"),
-    ("RightFingerBase", "RightHand", None), ("RightHandIndex1", "RightFingerBase", None), ("RThumb", "RightHand", None),
+    ("LHipJoint", "Hips", None),
+    ("LeftUpLeg", "LHipJoint", "UpperLeg_L"),
+    ("LeftLeg", "LeftUpLeg", "LowerLeg_L"),
+    ("LeftFoot", "LeftLeg", "Foot_L"),
+    ("LeftToeBase", "LeftFoot", "Toes_L"),
+    ("RHipJoint", "Hips", None),
+    ("RightUpLeg", "RHipJoint", "UpperLeg_R"),
+    ("RightLeg", "RightUpLeg", "LowerLeg_R"),
+    ("RightFoot", "RightLeg", "Foot_R"),
+    ("RightToeBase", "RightFoot", "Toes_R"),
+    ("LowerBack", "Hips", None),
+    ("Spine", "LowerBack", "Spine"),
+    ("Spine1", "Spine", "Chest"),
+    ("Neck", "Spine1", "Neck"),
+    ("Neck1", "Neck", None),
+    ("Head", "Neck1", "Head"),
+    ("LeftShoulder", "Spine1", "Shoulder_L"),
+    ("LeftArm", "LeftShoulder", "UpperArm_L"),
+    ("LeftForeArm", "LeftArm", "LowerArm_L"),
+    ("LeftHand", "LeftForeArm", "Hand_L"),
+    ("LeftFingerBase", "LeftHand", None),
+    ("LeftHandIndex1", "LeftFingerBase", None),
+    ("LThumb", "LeftHand", None),
+    ("RightShoulder", "Spine1", "Shoulder_R"),
+    ("RightArm", "RightShoulder", "UpperArm_R"),
+    ("RightForeArm", "RightArm", "LowerArm_R"),
+    ("RightHand", "RightForeArm", "Hand_R"),
+    ("RightFingerBase", "RightHand", None),
+    ("RightHandIndex1", "RightFingerBase", None),
+    ("RThumb", "RightHand", None),
 ]
 
 

@@ -22,11 +22,13 @@ LABELS = ["walk", "run", "punch", "kick", "idle"]
 
 def _generator_maps(rng: np.random.Generator, lat: int) -> dict:
     ctrl_size = GI.part("control_root").size + GI.part("control_keys").size
-    return {"ctrl": rng.normal(0, 0.3, (2 * lat, ctrl_size)),
-            "pose": rng.normal(0, 0.1, (2 * lat, GO.part("pose").size)),
-            "gate": rng.normal(0, 0.5, (2 * lat, GI.part("gating").size)),
-            "rest": rng.normal(0, 0.2, (2 * lat, GO.part("contacts").size + GO.part("root_update").size)),
-            "base_pose": rng.normal(0, 0.3, GO.part("pose").size)}
+    return {
+        "ctrl": rng.normal(0, 0.3, (2 * lat, ctrl_size)),
+        "pose": rng.normal(0, 0.1, (2 * lat, GO.part("pose").size)),
+        "gate": rng.normal(0, 0.5, (2 * lat, GI.part("gating").size)),
+        "rest": rng.normal(0, 0.2, (2 * lat, GO.part("contacts").size + GO.part("root_update").size)),
+        "base_pose": rng.normal(0, 0.3, GO.part("pose").size),
+    }
 
 
 def _generator_rows(m: dict, s: np.ndarray, frames: int) -> tuple[np.ndarray, np.ndarray]:
@@ -34,24 +36,28 @@ def _generator_rows(m: dict, s: np.ndarray, frames: int) -> tuple[np.ndarray, np
     x = np.zeros((frames, GI.size), np.float32)
     y = np.zeros((frames, GO.size), np.float32)
     ctrl = s @ m["ctrl"]
-    GI.set(x, "control_root", ctrl[1:frames + 1, :GI.part("control_root").size])
-    GI.set(x, "control_keys", ctrl[1:frames + 1, GI.part("control_root").size:])
+    GI.set(x, "control_root", ctrl[1 : frames + 1, : GI.part("control_root").size])
+    GI.set(x, "control_keys", ctrl[1 : frames + 1, GI.part("control_root").size :])
     GI.set(x, "pose", pose[:frames])
-    GI.set(x, "gating", np.abs(s[1:frames + 1] @ m["gate"]))
-    GO.set(y, "pose", pose[1:frames + 1])
-    rest = s[1:frames + 1] @ m["rest"]
-    GO.set(y, "contacts", (rest[:, :GO.part("contacts").size] > 0).astype(np.float32))
-    GO.set(y, "root_update", rest[:, GO.part("contacts").size:])
+    GI.set(x, "gating", np.abs(s[1 : frames + 1] @ m["gate"]))
+    GO.set(y, "pose", pose[1 : frames + 1])
+    rest = s[1 : frames + 1] @ m["rest"]
+    GO.set(y, "contacts", (rest[:, : GO.part("contacts").size] > 0).astype(np.float32))
+    GO.set(y, "root_update", rest[:, GO.part("contacts").size :])
     return x, y
 
 
 def _other_maps(rng: np.random.Generator, net: Network, lat: int) -> dict:
-    return {(side, p.name): rng.normal(0, 0.3, (2 * lat, p.size)) for side, lay in (("x", net.input), ("y", net.output)) for p in lay.parts}
+    return {
+        (side, p.name): rng.normal(0, 0.3, (2 * lat, p.size))
+        for side, lay in (("x", net.input), ("y", net.output))
+        for p in lay.parts
+    }
 
 
 def _other_rows(net: Network, m: dict, s: np.ndarray, frames: int) -> tuple[np.ndarray, np.ndarray]:
     x, y = net.input.empty((frames,)), net.output.empty((frames,))
-    for side, lay, vec, lat in (("x", net.input, x, s[:frames]), ("y", net.output, y, s[1:frames + 1])):
+    for side, lay, vec, lat in (("x", net.input, x, s[:frames]), ("y", net.output, y, s[1 : frames + 1])):
         for p in lay.parts:
             v = lat @ m[side, p.name]
             if p.fields == ("sin", "cos"):
@@ -61,8 +67,9 @@ def _other_rows(net: Network, m: dict, s: np.ndarray, frames: int) -> tuple[np.n
     return x, y
 
 
-def make_dataset(root: str | Path, clips: int = 8, frames: int = 90, seed: int = 0, mirror: bool = True,
-                 network: str | None = None) -> Path:
+def make_dataset(
+    root: str | Path, clips: int = 8, frames: int = 90, seed: int = 0, mirror: bool = True, network: str | None = None
+) -> Path:
     """Write a dataset to ``root``. ``network``: a name in NETWORKS, recorded in meta.json; None: the generator
     with no "network" key, like a dataset built before there were several networks."""
     root = Path(root)
@@ -91,8 +98,18 @@ def make_dataset(root: str | Path, clips: int = 8, frames: int = 90, seed: int =
         Y.append(y)
         label = LABELS[c % len(LABELS)]
         name = f"clip{c:02d}_{label}" + ("_mirror" if mir else "")
-        meta_clips.append({"name": name, "path": f"synthetic/clip{c:02d}.bvh", "source": "synthetic", "label": label, "style": None,
-                           "start": start, "rows": frames, "mirrored": mir})
+        meta_clips.append(
+            {
+                "name": name,
+                "path": f"synthetic/clip{c:02d}.bvh",
+                "source": "synthetic",
+                "label": label,
+                "style": None,
+                "start": start,
+                "rows": frames,
+                "mirrored": mir,
+            }
+        )
         clip_id.append(np.full(frames, k, np.int32))
         frame_id.append(np.arange(frames, dtype=np.int32))
         label_id.append(np.full(frames, LABELS.index(label), np.int16))
@@ -104,8 +121,14 @@ def make_dataset(root: str | Path, clips: int = 8, frames: int = 90, seed: int =
     np.save(root / "frame.npy", np.concatenate(frame_id))
     np.save(root / "label.npy", np.concatenate(label_id))
     np.save(root / "mirrored.npy", np.concatenate(mirrored))
-    meta = {"version": 1, "fps": 30, "layouts": {"input": net.input.to_json(), "output": net.output.to_json()}, "labels": LABELS,
-            "clips": meta_clips, "summary": {"clips": len(meta_clips), "rows": start, "sources": {"synthetic": len(meta_clips)}}}
+    meta = {
+        "version": 1,
+        "fps": 30,
+        "layouts": {"input": net.input.to_json(), "output": net.output.to_json()},
+        "labels": LABELS,
+        "clips": meta_clips,
+        "summary": {"clips": len(meta_clips), "rows": start, "sources": {"synthetic": len(meta_clips)}},
+    }
     if network is not None:
         meta = {"network": network, **meta}
     (root / "meta.json").write_text(json.dumps(meta))

@@ -60,7 +60,9 @@ def test_panel_edit_save_reload_and_hot_reload(layers_file):
     state.revert()
     assert same_config(state.config, edited)
     # another editor changes the file: the next poll takes it
-    text = layers_file.read_text().replace("[kick]\npriority = { spine = 3, leg_l = 3, leg_r = 3 }", "[kick]\npriority = { leg_l = 3, leg_r = 3 }")
+    text = layers_file.read_text().replace(
+        "[kick]\npriority = { spine = 3, leg_l = 3, leg_r = 3 }", "[kick]\npriority = { leg_l = 3, leg_r = 3 }"
+    )
     layers_file.write_text(text)
     os.utime(layers_file, ns=(state.config.mtime_ns + 10**9, state.config.mtime_ns + 10**9))
     assert state.poll_file() and state.priority("kick", "spine") is None

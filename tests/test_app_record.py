@@ -43,7 +43,15 @@ def test_record_mp4(tmp_path, models, egl):
     from fightdemo.render.overlays import Overlays
 
     out = tmp_path / "fight.mp4"
-    s = record("assets/scripts/showcase.toml", out, models, frames=4, size=(320, 180), overlays=Overlays.from_names(["all"]), progress=False)
+    s = record(
+        "assets/scripts/showcase.toml",
+        out,
+        models,
+        frames=4,
+        size=(320, 180),
+        overlays=Overlays.from_names(["all"]),
+        progress=False,
+    )
     data = out.read_bytes()
     assert s["images"] == 4 and s["bytes"] == len(data) > 1000 and data[4:8] == b"ftyp"
 
@@ -79,7 +87,9 @@ def test_overlays_draw_what_is_switched_on(models):
     assert len(colliders.segments) > 0
     one = DebugLines()
     one.capsule(np.zeros(3), np.ones(3), 0.1)
-    assert len(colliders.segments) == 2 * len(game_colliders.NAMES) * len(one.segments)  # the game's 16 capsules per fighter
+    assert len(colliders.segments) == 2 * len(game_colliders.NAMES) * len(
+        one.segments
+    )  # the game's 16 capsules per fighter
 
 
 def test_ground_patch_holds_every_shadow():
@@ -103,9 +113,13 @@ def test_hit_positions_from_what_the_game_reports():
     from fightdemo.render.overlays import draw_hits
 
     lines = DebugLines()
-    events = [{"type": "hit", "position": [0, 1, 0]}, {"type": "block", "position": [1, 1, 0]}, {"type": "launch"}, {"type": "hit"}]
+    events = [
+        {"type": "hit", "position": [0, 1, 0]},
+        {"type": "block", "position": [1, 1, 0]},
+        {"type": "launch"},
+        {"type": "hit"},
+    ]
     draw_hits(lines, SimpleNamespace(events=events))
     assert len(lines.segments) == 6  # a 3-line star per hit or block with a position
     draw_hits(lines, SimpleNamespace())  # a step info without events draws nothing
     assert len(lines.segments) == 6
-

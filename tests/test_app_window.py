@@ -1,4 +1,5 @@
-"""``fightdemo play`` without a display: one clear line and exit code 3, no traceback; with Xvfb, a short windowed run."""
+"""``fightdemo play`` without a display: one clear line and exit code 3, no traceback; with Xvfb, a short windowed
+run."""
 
 import os
 import shutil
@@ -23,7 +24,9 @@ def test_play_without_display_prints_one_line(monkeypatch, capsys):
 def test_cli_play_with_unreachable_display_exits_cleanly():
     env = {**os.environ, "DISPLAY": ":987"}
     env.pop("WAYLAND_DISPLAY", None)
-    p = subprocess.run([sys.executable, "-m", "fightdemo.cli", "play"], env=env, capture_output=True, text=True, timeout=60)
+    p = subprocess.run(
+        [sys.executable, "-m", "fightdemo.cli", "play"], env=env, capture_output=True, text=True, timeout=60
+    )
     assert p.returncode == EXIT_NO_DISPLAY
     assert "Traceback" not in p.stderr and "cannot open a window" in p.stderr and ":987" in p.stderr
 
@@ -39,7 +42,11 @@ def test_open_window_reports_glfw_reason():
 
     with pytest.raises(NoDisplay, match="DISPLAY environment variable is missing"):
         open_window((640, 480), "t", glfw=FakeGlfw())
-    assert display_available({}, "linux") and display_available({"DISPLAY": ":0"}, "linux") is None and display_available({}, "win32") is None
+    assert (
+        display_available({}, "linux")
+        and display_available({"DISPLAY": ":0"}, "linux") is None
+        and display_available({}, "win32") is None
+    )
 
 
 def test_merge_commands_prefers_pads():
@@ -75,8 +82,23 @@ def test_play_window_under_xvfb(tmp_path):
     from tests.test_render_gl import blue_mask, red_mask
 
     shot = tmp_path / "play.png"
-    cmd = ["xvfb-run", "-a", "-s", "-screen 0 960x540x24", sys.executable, "-m", "fightdemo.cli", "play", "--size", "960x540", "--frames", "12",
-           "--no-vsync", "--screenshot", str(shot)]
+    cmd = [
+        "xvfb-run",
+        "-a",
+        "-s",
+        "-screen 0 960x540x24",
+        sys.executable,
+        "-m",
+        "fightdemo.cli",
+        "play",
+        "--size",
+        "960x540",
+        "--frames",
+        "12",
+        "--no-vsync",
+        "--screenshot",
+        str(shot),
+    ]
     root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
     env = {**os.environ, "PYTHONPATH": root + os.pathsep + os.environ.get("PYTHONPATH", "")}
     p = subprocess.run(cmd, capture_output=True, text=True, timeout=240, cwd=tmp_path, env=env)
@@ -99,11 +121,11 @@ def _read_png(path):
     data = path.read_bytes()
     i, idat, w, h = 8, b"", 0, 0
     while i < len(data):
-        n, tag = struct.unpack(">I", data[i:i + 4])[0], data[i + 4:i + 8]
+        n, tag = struct.unpack(">I", data[i : i + 4])[0], data[i + 4 : i + 8]
         if tag == b"IHDR":
-            w, h = struct.unpack(">II", data[i + 8:i + 16])
+            w, h = struct.unpack(">II", data[i + 8 : i + 16])
         elif tag == b"IDAT":
-            idat += data[i + 8:i + 8 + n]
+            idat += data[i + 8 : i + 8 + n]
         i += 12 + n
     raw = np.frombuffer(zlib.decompress(idat), np.uint8).reshape(h, -1)
     assert (raw[:, 0] == 0).all()  # encode_png writes filter type 0 only
@@ -126,5 +148,5 @@ def test_pad_camera_buttons():
     held = [0] * 15
     held[5] = held[11] = 1  # right bumper, d-pad up
     d_yaw, zoom = pad_camera([GamepadState(buttons=tuple(held)), None], dt=0.5)
-    assert d_yaw == 0.75 and zoom == 0.5 ** 0.5
+    assert d_yaw == 0.75 and zoom == 0.5**0.5
     assert pad_camera([GamepadState()], dt=0.5) == (0.0, 1.0)

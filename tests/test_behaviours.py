@@ -30,9 +30,14 @@ def upright_and_exact(pos):
     assert np.allclose(bones, CANONICAL.bone_lengths[1:], atol=1e-6)
 
 
-@pytest.mark.parametrize("name, move, sprint, goal", [("walk", (0.0, 0.6), False, DEFAULT_SPEEDS.walk),
-                                                      ("run", (0.0, 1.0), False, DEFAULT_SPEEDS.run),
-                                                      ("sprint", (0.0, 1.0), True, DEFAULT_SPEEDS.sprint)])
+@pytest.mark.parametrize(
+    "name, move, sprint, goal",
+    [
+        ("walk", (0.0, 0.6), False, DEFAULT_SPEEDS.walk),
+        ("run", (0.0, 1.0), False, DEFAULT_SPEEDS.run),
+        ("sprint", (0.0, 1.0), True, DEFAULT_SPEEDS.sprint),
+    ],
+)
 def test_locomotion_from_a_stand_reaches_the_commanded_speed_with_planted_feet(models, name, move, sprint, goal):
     pos, root, yaw, _ = simulate(models, [Command(move=move, sprint=sprint)] * 180)
     v = speed(root, 90, 179)
@@ -91,7 +96,9 @@ def test_kick_lifts_the_kicking_foot(models):
 def test_walk_punch_keeps_walking_while_the_arms_punch(models):
     cmds = [Command(move=(0.0, 0.6), punch=f in (90, 125)) for f in range(160)]
     pos, root, yaw, weights = simulate(models, cmds)
-    assert speed(root, 90, 159) > 0.7 * DEFAULT_SPEEDS.walk  # the legs and root keep walking (override: punch owns arms, chest, head)
+    assert (
+        speed(root, 90, 159) > 0.7 * DEFAULT_SPEEDS.walk
+    )  # the legs and root keep walking (override: punch owns arms, chest, head)
     walking = reach(*simulate(models, [Command(move=(0.0, 0.6))] * 160)[:3])[90:].max()  # the arms' swing while walking
     assert reach(pos, root, yaw)[90:].max() > walking + 0.04
     assert foot_skating(pos[90:]) < SKATING_LIMIT

@@ -63,7 +63,9 @@ def test_any_rotation_order_reads_back(tmp_path):
         from fightdemo.mocap.bvh import from_transforms
         from fightdemo.skeleton import CANONICAL
 
-        bvh = from_transforms(list(CANONICAL.names), list(CANONICAL.parents), CANONICAL.offsets, m.rotations, m.hips, 30, order)
+        bvh = from_transforms(
+            list(CANONICAL.names), list(CANONICAL.parents), CANONICAL.offsets, m.rotations, m.hips, 30, order
+        )
         write_bvh(tmp_path / f"{order}.bvh", bvh)
         rot, _ = read_bvh(tmp_path / f"{order}.bvh").local_transforms()
         assert np.allclose(np.abs(np.sum(rot * m.rotations, -1)), 1.0, atol=1e-8), order

@@ -83,10 +83,16 @@ def test_bone_lengths_stay_exact_with_inconsistent_predictions():
             p[:, UP] += rng.normal(scale=0.2, size=(len(p), 3))
             s = ch.update(s, output(p, contacts=("Foot_L",)), swing=w)
             assert np.allclose(bone_lengths(s.positions), CANONICAL.bone_lengths[1:], atol=1e-6)
-            assert np.allclose(s.positions, ik.fk_global(CANONICAL.parents, CANONICAL.offsets, s.rotations, s.positions[0]), atol=1e-9)
+            assert np.allclose(
+                s.positions, ik.fk_global(CANONICAL.parents, CANONICAL.offsets, s.rotations, s.positions[0]), atol=1e-9
+            )
             assert np.allclose(np.linalg.norm(s.rotations, axis=-1), 1)
             arms = [J[n] for n in CANONICAL.names if "Arm" in n or "Hand" in n]
-            err.append(np.linalg.norm(s.positions[arms] - ch.pose_from_vector(p, s.root_pos, s.root_yaw)[1][arms], axis=-1).mean())
+            err.append(
+                np.linalg.norm(
+                    s.positions[arms] - ch.pose_from_vector(p, s.root_pos, s.root_yaw)[1][arms], axis=-1
+                ).mean()
+            )
         errors[w] = np.mean(err)
     assert errors[0.5] < errors[0.0]  # swing corrections pull towards the predicted positions
     assert errors[0.5] < errors[1.0]  # full swing copies every noisy bone direction: errors add up along the chain
@@ -130,7 +136,9 @@ def test_two_bone_ik_reaches_and_straightens():
     target = a + dist[:, None] * direction
     b2, c2 = ik.two_bone(a, b, c, target)
     assert np.allclose(c2, target, atol=1e-6)
-    assert np.allclose(np.linalg.norm(b2 - a, axis=-1), l1, atol=1e-9) and np.allclose(np.linalg.norm(c2 - b2, axis=-1), l2, atol=1e-9)
+    assert np.allclose(np.linalg.norm(b2 - a, axis=-1), l1, atol=1e-9) and np.allclose(
+        np.linalg.norm(c2 - b2, axis=-1), l2, atol=1e-9
+    )
     # the knee stays on the side of its current bend
     far = a + (hi + 0.5)[:, None] * direction
     b3, c3 = ik.two_bone(a, b, c, far)
@@ -247,7 +255,9 @@ def test_corrected_feedback_describes_the_shown_pose():
     p = s0.pose.copy()
     p[:, POS] += np.random.default_rng(5).normal(scale=0.03, size=(len(p), 3))
     s = ch.update(s0, output(p, (0.01, 0.02, 0.1), contacts=("Foot_L",)), feedback="corrected")
-    assert np.allclose(s.pose, ch.pose_vector(s.rotations, s.positions, (s.positions - s0.positions) * 30, s.root_pos, s.root_yaw))
+    assert np.allclose(
+        s.pose, ch.pose_vector(s.rotations, s.positions, (s.positions - s0.positions) * 30, s.root_pos, s.root_yaw)
+    )
     assert np.array_equal(ch.update(s0, output(p)).pose, p)
     with pytest.raises(ValueError, match="feedback"):
         ch.update(s0, output(p), feedback="mine")
@@ -269,7 +279,9 @@ def test_to_bvh_round_trip(tmp_path):
     rot, pos = b.local_transforms()
     _, gpos = fk(b.parents, b.offsets, rot, pos[:, 0])
     assert np.abs(gpos - np.stack([st.positions for st in states])).max() < 1e-4
-    arrays = ch.to_bvh((np.stack([st.rotations for st in states]), np.stack([st.positions for st in states])), scale=100.0)
+    arrays = ch.to_bvh(
+        (np.stack([st.rotations for st in states]), np.stack([st.positions for st in states])), scale=100.0
+    )
     assert np.allclose(arrays.offsets, CANONICAL.offsets * 100)
 
 
@@ -284,9 +296,14 @@ def test_history_push_matches_concatenation_through_ring_wraps_branches_and_repl
         return h.push(row[:3], float(row[3]), row[4:7], float(row[7]), row[8:].reshape(h.keys.shape[1:]))
 
     def concatenated(h, row):
-        return [np.concatenate((a[1:], b[None])) for a, b in zip(
-            (h.root_pos, h.root_yaw, h.root_vel, h.length, h.keys), (row[:3], row[3], row[4:7], row[7], row[8:].reshape(h.keys.shape[1:])),
-            strict=True)]
+        return [
+            np.concatenate((a[1:], b[None]))
+            for a, b in zip(
+                (h.root_pos, h.root_yaw, h.root_vel, h.length, h.keys),
+                (row[:3], row[3], row[4:7], row[7], row[8:].reshape(h.keys.shape[1:])),
+                strict=True,
+            )
+        ]
 
     h, rows = h0, rng.standard_normal((5 * n, 8 + h0.keys[0].size))
     for i, row in enumerate(rows):
@@ -294,7 +311,9 @@ def test_history_push_matches_concatenation_through_ring_wraps_branches_and_repl
         if i % 17 == 5:  # a branch: the same history pushed twice, the first result kept
             other = pushed(h, rows[0])
             h = pushed(h, row)
-            assert not np.array_equal(other.keys, h.keys) and np.array_equal(other.keys[-1], rows[0][8:].reshape(h.keys.shape[1:]))
+            assert not np.array_equal(other.keys, h.keys) and np.array_equal(
+                other.keys[-1], rows[0][8:].reshape(h.keys.shape[1:])
+            )
         elif i % 23 == 7:  # arrays replaced (as combat.shift_character does)
             h = pushed(replace(h, root_pos=h.root_pos + 0.0), row)
         else:
@@ -314,8 +333,9 @@ def test_plain_float_kinematics_equal_the_vectorised_versions():
     l1, l2 = rng.uniform(0.2, 0.6, (2, 64))
     b_ref, c_ref = ik.two_bone_lengths(a, c, l1, l2, t, pole, hint)
     for k in range(64):
-        b_new, c_new = ik.two_bone_floats(a[k].tolist(), c[k].tolist(), float(l1[k]), float(l2[k]), t[k].tolist(), pole[k].tolist(),
-                                          hint[k].tolist())
+        b_new, c_new = ik.two_bone_floats(
+            a[k].tolist(), c[k].tolist(), float(l1[k]), float(l2[k]), t[k].tolist(), pole[k].tolist(), hint[k].tolist()
+        )
         assert b_new == b_ref[k].tolist() and c_new == c_ref[k].tolist()
     u, v = rng.standard_normal((2, 16, 3))
     v[:3] = u[:3] * 2.0  # parallel
@@ -335,5 +355,7 @@ def test_solve_legs_puts_the_feet_on_reachable_targets_with_exact_bones():
     m2, pos2 = ch.solve_legs(m, s.positions, targets)
     assert np.allclose(pos2[[J["Foot_L"], J["Foot_R"]]], targets, atol=1e-9)
     assert np.allclose(bone_lengths(pos2), bone_lengths(s.positions), atol=1e-12)
-    assert np.array_equal(m2[J["Foot_L"]], m[J["Foot_L"]]) and np.array_equal(pos2[:13], s.positions[:13])  # feet keep their rotation, the body stays
+    assert np.array_equal(m2[J["Foot_L"]], m[J["Foot_L"]]) and np.array_equal(
+        pos2[:13], s.positions[:13]
+    )  # feet keep their rotation, the body stays
     assert not np.shares_memory(pos2, s.positions)  # new arrays: the inputs are untouched

@@ -27,7 +27,7 @@ def test_phase_vectors_vanish_standing_still_and_network_phase_stays_in_sync():
     true = np.arange(100) / 30 % 1.0
     vec = phase_vectors(true[:1], np.ones(1))[0]
     for i in range(1, 100):  # a slightly wrong predicted delta, corrected by the predicted vector
-        vec = advance(vec, np.array(1 / 30 * 1.1), phase_vectors(true[i:i + 1], np.ones(1))[0])
+        vec = advance(vec, np.array(1 / 30 * 1.1), phase_vectors(true[i : i + 1], np.ones(1))[0])
     angle = np.arctan2(vec[0], vec[1]) / (2 * np.pi) % 1.0
     assert abs(np.angle(np.exp(2j * np.pi * (angle - true[99])))) < 0.05
 
@@ -108,9 +108,18 @@ def test_phase_delta_target_advances_into_each_sample():
 
 def test_batched_springs_and_locomotion_output_equal_one_fighter_at_a_time():
     from fightdemo.character import initial_state
-    from fightdemo.control.locomotion import LocomotionState, apply_output, apply_outputs, spring_trajectories, spring_trajectory
+    from fightdemo.control.locomotion import (
+        LocomotionState,
+        apply_output,
+        apply_outputs,
+        spring_trajectories,
+        spring_trajectory,
+    )
 
-    chars = [initial_state(root_pos=np.array([0.0, 0.0, 0.0])), initial_state(root_pos=np.array([1.0, 0.0, 2.0]), root_yaw=2.0)]
+    chars = [
+        initial_state(root_pos=np.array([0.0, 0.0, 0.0])),
+        initial_state(root_pos=np.array([1.0, 0.0, 2.0]), root_yaw=2.0),
+    ]
     states = [LocomotionState(facing_goal=0.5, velocity=np.array([0.3, 0.0, 0.1])), LocomotionState(facing_goal=-1.0)]
     goals = [np.array([0.0, 0.0, 1.3]), np.array([-2.6, 0.0, 0.0])]
     roots, stepped = spring_trajectories(chars, states, goals)

@@ -28,7 +28,7 @@ def test_build_writes_memmappable_dataset_with_mirrors(tmp_path, capsys):
     assert x.shape == (meta["summary"]["rows"], GENERATOR_INPUT.size) and np.isfinite(x).all()
     assert len(meta["clips"]) == 4 and mirrored.sum() == x.shape[0] // 2
     for k, c in enumerate(meta["clips"]):
-        assert (clip[c["start"]:c["start"] + c["rows"]] == k).all()
+        assert (clip[c["start"] : c["start"] + c["rows"]] == k).all()
     assert set(meta["labels"]) == {"walk", "punch"}
     assert meta["summary"]["rows_per_label"]["walk"] == 2 * 90
     assert load_meta(tmp_path / "ds")["layouts"]["input"] == GENERATOR_INPUT.to_json()

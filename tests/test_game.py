@@ -13,10 +13,15 @@ from tests.synthetic import walk_motion
 
 def _state_at(f, i: int) -> CharacterState:
     rows = np.arange(i - 30, i + 1)
-    keys = np.concatenate([f.pos[rows][:, KEY_INDEX], f.fwd[rows][:, KEY_INDEX], f.up[rows][:, KEY_INDEX], f.vel[rows][:, KEY_INDEX]], axis=-1)
+    keys = np.concatenate(
+        [f.pos[rows][:, KEY_INDEX], f.fwd[rows][:, KEY_INDEX], f.up[rows][:, KEY_INDEX], f.vel[rows][:, KEY_INDEX]],
+        axis=-1,
+    )
     history = History(f.root.pos[rows], f.root.yaw[rows], f.root_vel[rows], f.length[rows], keys)
     feet = FootLock(np.zeros((2, 3)), np.zeros(2), np.zeros(2, bool), np.zeros(2, bool))
-    return CharacterState(f.root.pos[i], float(f.root.yaw[i]), np.zeros((21, 4)), f.pos[i], pose(f, np.array([i]))[0], feet, history, i)
+    return CharacterState(
+        f.root.pos[i], float(f.root.yaw[i]), np.zeros((21, 4)), f.pos[i], pose(f, np.array([i]))[0], feet, history, i
+    )
 
 
 def test_runtime_generator_input_matches_training_features():
@@ -28,7 +33,9 @@ def test_runtime_generator_input_matches_training_features():
         future = Series(root[0, PRESENT:], keys[0, PRESENT:])
         xr = generator_input(_state_at(f, i), future)
         for part in GENERATOR_INPUT.parts:
-            assert np.allclose(GENERATOR_INPUT.get(xr, part.name), GENERATOR_INPUT.get(x[i], part.name), atol=1e-4), part.name
+            assert np.allclose(GENERATOR_INPUT.get(xr, part.name), GENERATOR_INPUT.get(x[i], part.name), atol=1e-4), (
+                part.name
+            )
 
 
 def test_runtime_locomotion_input_matches_training_features():
@@ -37,11 +44,15 @@ def test_runtime_locomotion_input_matches_training_features():
     f = world_frames(m)
     vectors, _ = clip_phases(f)
     i = 80
-    loco = LocomotionState(facing_goal=0.0, phase_history=vectors[i - 30:i + 1], phase_future=vectors[i + 5:i + 31:5])
+    loco = LocomotionState(
+        facing_goal=0.0, phase_history=vectors[i - 30 : i + 1], phase_future=vectors[i + 5 : i + 31 : 5]
+    )
     root, _ = control_series(f, np.array([i]), np.array([i]))
-    xr = locomotion_input(_state_at(f, i), loco, root[0, PRESENT:PRESENT + FUTURE_SAMPLES])
+    xr = locomotion_input(_state_at(f, i), loco, root[0, PRESENT : PRESENT + FUTURE_SAMPLES])
     for part in LOCOMOTION_INPUT.parts:
-        assert np.allclose(LOCOMOTION_INPUT.get(xr, part.name), LOCOMOTION_INPUT.get(x[i], part.name), atol=1e-4), part.name
+        assert np.allclose(LOCOMOTION_INPUT.get(xr, part.name), LOCOMOTION_INPUT.get(x[i], part.name), atol=1e-4), (
+            part.name
+        )
 
 
 def test_headless_run_on_the_shipped_models(tmp_path):
@@ -52,9 +63,31 @@ def test_headless_run_on_the_shipped_models(tmp_path):
     from fightdemo.mocap.bvh import read_bvh
 
     out, bvh = tmp_path / "run.jsonl", tmp_path / "run.bvh"
-    assert main(["run", "--script", "assets/scripts/walk_punch.toml", "--frames", "45", "--out", str(out), "--export-bvh", str(bvh)]) == 0
+    assert (
+        main(
+            [
+                "run",
+                "--script",
+                "assets/scripts/walk_punch.toml",
+                "--frames",
+                "45",
+                "--out",
+                str(out),
+                "--export-bvh",
+                str(bvh),
+            ]
+        )
+        == 0
+    )
     rows = [json.loads(line) for line in out.read_text().splitlines()]
-    assert len(rows) == 45 and set(rows[0]["ms"]) == {"logic", "modules", "layering", "inference", "character", "collisions"}
+    assert len(rows) == 45 and set(rows[0]["ms"]) == {
+        "logic",
+        "modules",
+        "layering",
+        "inference",
+        "character",
+        "collisions",
+    }
     walked = np.hypot(*np.subtract(rows[-1]["fighters"][0]["root"], rows[0]["fighters"][0]["root"]))
     assert walked > 0.2  # the script walks forward from the first frame
     assert all(r["fighters"][0]["head_height"] > r["fighters"][0]["hips_height"] for r in rows)

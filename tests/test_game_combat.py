@@ -56,7 +56,9 @@ def test_capsules_end_sites_are_the_rotated_offsets():
     rot = quat.normalize(rng.normal(size=(len(CANONICAL.names), 4)))
     pos = rng.normal(size=(len(CANONICAL.names), 3))
     caps = colliders.capsules(rot, pos)
-    ends = pos[colliders._B_JOINT] + np.where(colliders._B_END[:, None], quat.rotate(rot[colliders._B_JOINT], colliders._END), 0.0)
+    ends = pos[colliders._B_JOINT] + np.where(
+        colliders._B_END[:, None], quat.rotate(rot[colliders._B_JOINT], colliders._END), 0.0
+    )
     assert np.array_equal(caps[:, 0], pos[colliders._A]) and np.array_equal(caps[:, 1], ends)
 
 
@@ -64,7 +66,10 @@ def test_apart_only_when_no_capsule_pair_touches():
     rng = np.random.default_rng(3)
     said_apart = 0
     for _ in range(300):
-        a, b = rng.normal(scale=0.4, size=(16, 2, 3)), rng.normal(scale=0.4, size=(16, 2, 3)) + rng.normal(scale=1.0, size=3)
+        a, b = (
+            rng.normal(scale=0.4, size=(16, 2, 3)),
+            rng.normal(scale=0.4, size=(16, 2, 3)) + rng.normal(scale=1.0, size=3),
+        )
         rows = colliders.STRIKING_INDEX["Hand_R"]
         if colliders.apart(a, b, rows):
             said_apart += 1
@@ -85,7 +90,9 @@ def test_sixteen_capsules_on_the_rest_pose():
     assert np.all(lengths > 0.04)
     head = caps[colliders.NAMES.index("head")]
     assert head[1, 1] > head[0, 1] > caps[colliders.NAMES.index("chest"), 1, 1] - 0.1  # the head sits on the chest
-    assert caps[colliders.NAMES.index("hand_l"), 1, 0] > caps[colliders.NAMES.index("hand_l"), 0, 0]  # left hand ends beyond the wrist
+    assert (
+        caps[colliders.NAMES.index("hand_l"), 1, 0] > caps[colliders.NAMES.index("hand_l"), 0, 0]
+    )  # left hand ends beyond the wrist
 
 
 def test_torso_penetration_of_two_standing_fighters():
@@ -93,7 +100,9 @@ def test_torso_penetration_of_two_standing_fighters():
     ca, cb = (colliders.capsules(c.rotations, c.positions) for c in (a, b))
     assert combat.torso_penetration(ca, cb) == pytest.approx(0.30 - 0.2, abs=1e-6)  # hips capsules, radius 0.15 each
     far = initial_state(root_pos=np.array([0.0, 0.0, 1.0]), root_yaw=np.pi)
-    assert combat.torso_penetration(ca, colliders.capsules(far.rotations, far.positions)) == pytest.approx(0.30 - 1.0, abs=1e-6)
+    assert combat.torso_penetration(ca, colliders.capsules(far.rotations, far.positions)) == pytest.approx(
+        0.30 - 1.0, abs=1e-6
+    )
 
 
 def test_push_apart_separates_torsos_and_keeps_the_pose(models):
@@ -107,7 +116,9 @@ def test_push_apart_separates_torsos_and_keeps_the_pose(models):
         assert np.allclose(moved, moved[0]) and moved[0, 1] == 0.0  # rigid, on the floor
         assert np.allclose(new.character.root_pos - old.character.root_pos, moved[0])
     assert np.allclose(nb.character.positions - fb.character.positions, shift)
-    assert np.allclose(na.character.positions - fa.character.positions, -(nb.character.positions - fb.character.positions))
+    assert np.allclose(
+        na.character.positions - fa.character.positions, -(nb.character.positions - fb.character.positions)
+    )
 
 
 def _punch(models):
@@ -193,6 +204,7 @@ def test_avoidance_moves_away_from_the_attacker(models, attacker):
     assert models.clips.clips[play.clip]["label"] in ("dodge", "block")
     f = models.clips.frames_of(play.clip)
     from fightdemo import quat
+
     later = min(play.frame + 15, f.frames - 1)
     d = quat.rotate(quat.inv(f.root.rot[play.frame]), f.root.pos[later] - f.root.pos[play.frame])
     assert d[[0, 2]] @ a[[0, 2]] < 0
@@ -209,8 +221,12 @@ def test_ai_approaches_retreats_attacks_and_avoids():
     assert (cmd.punch or cmd.kick) and st.cooldown > 0
     cmd, _ = ai_command(AIState(cooldown=0), me, np.array([0.0, 0.0, 1.1]), {}, True, rng)
     assert not (cmd.punch or cmd.kick)  # busy: no new attack
-    avoided = [ai_command(AIState(cooldown=50), me, np.array([0.0, 0.0, 1.1]), {"punch": 7}, False, np.random.default_rng(s))[0].avoid
-               for s in range(40)]
+    avoided = [
+        ai_command(AIState(cooldown=50), me, np.array([0.0, 0.0, 1.1]), {"punch": 7}, False, np.random.default_rng(s))[
+            0
+        ].avoid
+        for s in range(40)
+    ]
     assert 5 < sum(avoided) < 35  # a seeded coin per incoming strike
     _, st = ai_command(AIState(cooldown=50), me, np.array([0.0, 0.0, 1.1]), {"punch": 7}, False, rng)
     again, _ = ai_command(st, me, np.array([0.0, 0.0, 1.1]), {"punch": 7}, False, rng)
@@ -231,7 +247,11 @@ def test_push_offset_follows_the_impact_and_fades():
 
     v = np.array([3.0, 1.0, -4.0])
     first = push_offset(v, 0)
-    assert first[1] == 0.0 and first[[0, 2]] @ v[[0, 2]] > 0 and first[0] * v[2] - first[2] * v[0] == pytest.approx(0.0, abs=1e-12)
+    assert (
+        first[1] == 0.0
+        and first[[0, 2]] @ v[[0, 2]] > 0
+        and first[0] * v[2] - first[2] * v[0] == pytest.approx(0.0, abs=1e-12)
+    )
     assert MIN_PUSH <= np.linalg.norm(first) <= MAX_PUSH
     norms = [np.linalg.norm(push_offset(v, k)) for k in range(PUSH_FRAMES + 2)]
-    assert all(a > b for a, b in zip(norms[:PUSH_FRAMES], norms[1:PUSH_FRAMES + 1], strict=True)) and norms[-1] == 0.0
+    assert all(a > b for a, b in zip(norms[:PUSH_FRAMES], norms[1 : PUSH_FRAMES + 1], strict=True)) and norms[-1] == 0.0

@@ -19,8 +19,12 @@ def models():
 
 
 def test_same_script_and_seed_give_the_same_motion_bit_for_bit(models):
-    script = {"name": "det", "duration": 3.0, "fighter1": [{"at": 0.0, "move": [0.0, 0.8]}, {"at": 1.0, "press": "punch"},
-                                                          {"at": 1.8, "press": "kick"}], "fighter2": [{"at": 0.0, "ai": True}]}
+    script = {
+        "name": "det",
+        "duration": 3.0,
+        "fighter1": [{"at": 0.0, "move": [0.0, 0.8]}, {"at": 1.0, "press": "punch"}, {"at": 1.8, "press": "kick"}],
+        "fighter2": [{"at": 0.0, "ai": True}],
+    }
     a = run(ScriptInput(script), models, seed=4)
     b = run(ScriptInput(script), models, seed=4)
     c = run(ScriptInput(script), models, seed=5)

@@ -11,7 +11,9 @@ def test_idle_is_neutral_and_marks_disconnect():
     assert Command.idle(connected=False) == Command(connected=False)
 
 
-@pytest.mark.parametrize("kwargs", [{"move": (1.5, 0.0)}, {"aim": (0.0, -1.01)}, {"move": (0.0,)}, {"trigger_l": 1.2}, {"trigger_r": -0.1}])
+@pytest.mark.parametrize(
+    "kwargs", [{"move": (1.5, 0.0)}, {"aim": (0.0, -1.01)}, {"move": (0.0,)}, {"trigger_l": 1.2}, {"trigger_r": -0.1}]
+)
 def test_out_of_range_values_are_rejected(kwargs):
     with pytest.raises(ValueError, match=next(iter(kwargs))):
         Command(**kwargs)

@@ -17,7 +17,8 @@ def state(buttons=(), lx=0.0, ly=0.0, rx=0.0, ry=0.0, lt=-1.0, rt=-1.0):
 
 def test_indices_match_glfw():
     glfw = pytest.importorskip("glfw")
-    for name in ["A", "B", "X", "Y", "LEFT_BUMPER", "RIGHT_BUMPER", "BACK", "START", "GUIDE", "LEFT_THUMB", "RIGHT_THUMB",
+    for name in ["A", "B", "X", "Y", "LEFT_BUMPER", "RIGHT_BUMPER", "BACK", "START", "GUIDE", "LEFT_THUMB",
+     "RIGHT_THUMB",
                  "DPAD_UP", "DPAD_RIGHT", "DPAD_DOWN", "DPAD_LEFT"]:  # fmt: skip
         assert getattr(gp, f"BUTTON_{name}") == getattr(glfw, f"GAMEPAD_BUTTON_{name}")
     for name in ["LEFT_X", "LEFT_Y", "RIGHT_X", "RIGHT_Y", "LEFT_TRIGGER", "RIGHT_TRIGGER"]:
@@ -55,7 +56,8 @@ def test_trigger_threshold():
 @pytest.mark.parametrize(
     ("button", "action"),
     [(gp.BUTTON_A, "punch"), (gp.BUTTON_X, "kick"), (gp.BUTTON_B, "signature"), (gp.BUTTON_Y, "avoid"),
-     (gp.BUTTON_LEFT_THUMB, "sprint"), (gp.BUTTON_START, "pause"), (gp.BUTTON_DPAD_UP, None), (gp.BUTTON_LEFT_BUMPER, None)],
+     (gp.BUTTON_LEFT_THUMB, "sprint"), (gp.BUTTON_START, "pause"), (gp.BUTTON_DPAD_UP, None),
+      (gp.BUTTON_LEFT_BUMPER, None)],
 )  # fmt: skip
 def test_buttons(button, action):
     assert gamepad_to_command(state([button])).buttons() == ({action} if action else set())
@@ -160,14 +162,22 @@ def test_load_mappings_passes_the_text_and_counts_lines(tmp_path):
 
 
 def replace_line(name):
-    return f"030000004c050000c405000000000000,{name},a:b1,b:b2,leftx:a0,lefty:a1,lefttrigger:a3,dpup:h0.1,-rightx:-a2,platform:Windows,"
+    return (
+        f"030000004c050000c405000000000000,{name},a:b1,b:b2,leftx:a0,lefty:a1,lefttrigger:a3,"
+        "dpup:h0.1,-rightx:-a2,platform:Windows,"
+    )
 
 
 def test_parse_mapping():
     guid, name, b = parse_mapping(replace_line("PS4 Controller"))
     assert guid == "030000004c050000c405000000000000" and name == "PS4 Controller"
     assert b["a"] == "b1" and b["dpup"] == "h0.1" and b["-rightx"] == "-a2" and b["platform"] == "Windows"
-    for bad in ["hello", "0300,PS4,a:b1", "030000004c050000c405000000000000,,a:b1", "030000004c050000c405000000000000,X,a:q1"]:
+    for bad in [
+        "hello",
+        "0300,PS4,a:b1",
+        "030000004c050000c405000000000000,,a:b1",
+        "030000004c050000c405000000000000,X,a:q1",
+    ]:
         with pytest.raises(ValueError):
             parse_mapping(bad)
 

@@ -5,7 +5,16 @@ import zlib
 
 import pytest
 
-from fightdemo.input import Command, HidInput, HidPad, HidUnavailable, PadState, ReportError, pad_to_command, parse_report
+from fightdemo.input import (
+    Command,
+    HidInput,
+    HidPad,
+    HidUnavailable,
+    PadState,
+    ReportError,
+    pad_to_command,
+    parse_report,
+)
 from fightdemo.input.hid import PadInfo, enumerate_pads, parse_ds4, parse_dualsense, stick_axis
 
 SQUARE, CROSS, CIRCLE, TRIANGLE = 0x10, 0x20, 0x40, 0x80
@@ -31,7 +40,8 @@ def ds4(lx=128, ly=128, rx=128, ry=128, hat=8, face=0, b1=0, b2=0, l2=0, r2=0, b
 
 
 def dualsense(lx=128, ly=128, rx=128, ry=128, l2=0, r2=0, hat=8, face=0, b1=0, b2=0, bt=False):
-    """USB: 0x01, 64 bytes: sticks 1-4, triggers 5-6, sequence 7, buttons 8-10. Bluetooth: 0x31, 78 bytes, one byte later, CRC."""
+    """USB: 0x01, 64 bytes: sticks 1-4, triggers 5-6, sequence 7, buttons 8-10. Bluetooth: 0x31, 78 bytes, one byte
+    later, CRC."""
     r = bytearray(78 if bt else 64)
     r[0], p = (0x31, 2) if bt else (0x01, 1)
     r[p + 0], r[p + 1], r[p + 2], r[p + 3], r[p + 4], r[p + 5] = lx, ly, rx, ry, l2, r2
@@ -41,7 +51,18 @@ def dualsense(lx=128, ly=128, rx=128, ry=128, l2=0, r2=0, hat=8, face=0, b1=0, b
 
 
 BUILDERS = {"ds4": ds4, "dualsense": dualsense}
-HATS = {0: (0, 1), 1: (1, 1), 2: (1, 0), 3: (1, -1), 4: (0, -1), 5: (-1, -1), 6: (-1, 0), 7: (-1, 1), 8: (0, 0), 15: (0, 0)}
+HATS = {
+    0: (0, 1),
+    1: (1, 1),
+    2: (1, 0),
+    3: (1, -1),
+    4: (0, -1),
+    5: (-1, -1),
+    6: (-1, 0),
+    7: (-1, 1),
+    8: (0, 0),
+    15: (0, 0),
+}
 
 
 def test_stick_axis_is_exact_at_rest_and_ends():
@@ -309,12 +330,33 @@ def test_enumerate_filters_and_dedupes(monkeypatch):
         def enumerate(vid, pid):
             assert vid == 0x054C
             return [
-                {"vendor_id": 0x054C, "product_id": 0x09CC, "path": b"/dev/hidraw3", "serial_number": "aa", "product_string": "Wireless Controller"},
-                {"vendor_id": 0x054C, "product_id": 0x09CC, "path": b"/dev/hidraw3", "serial_number": "aa", "product_string": "Wireless Controller"},
+                {
+                    "vendor_id": 0x054C,
+                    "product_id": 0x09CC,
+                    "path": b"/dev/hidraw3",
+                    "serial_number": "aa",
+                    "product_string": "Wireless Controller",
+                },
+                {
+                    "vendor_id": 0x054C,
+                    "product_id": 0x09CC,
+                    "path": b"/dev/hidraw3",
+                    "serial_number": "aa",
+                    "product_string": "Wireless Controller",
+                },
                 {"vendor_id": 0x054C, "product_id": 0x0268, "path": b"/dev/hidraw4"},  # DualShock 3: not supported
-                {"vendor_id": 0x054C, "product_id": 0x0CE6, "path": b"/dev/hidraw5", "serial_number": None, "product_string": None},
+                {
+                    "vendor_id": 0x054C,
+                    "product_id": 0x0CE6,
+                    "path": b"/dev/hidraw5",
+                    "serial_number": None,
+                    "product_string": None,
+                },
             ]
 
     monkeypatch.setitem(sys.modules, "hid", FakeHid)
     pads = enumerate_pads()
-    assert [(p.path, p.kind, p.serial) for p in pads] == [(b"/dev/hidraw3", "ds4", "aa"), (b"/dev/hidraw5", "dualsense", "")]
+    assert [(p.path, p.kind, p.serial) for p in pads] == [
+        (b"/dev/hidraw3", "ds4", "aa"),
+        (b"/dev/hidraw5", "dualsense", ""),
+    ]

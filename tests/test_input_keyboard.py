@@ -24,8 +24,10 @@ def test_nothing_held_is_idle_for_both():
 
 @pytest.mark.parametrize(
     ("player", "keys", "move"),
-    [(1, ("W",), (0.0, 1.0)), (1, ("A",), (-1.0, 0.0)), (1, ("S", "D"), (math.sqrt(0.5), -math.sqrt(0.5))), (1, ("W", "S"), (0.0, 0.0)),
-     (2, ("UP",), (0.0, 1.0)), (2, ("LEFT", "UP"), (-math.sqrt(0.5), math.sqrt(0.5))), (2, ("RIGHT", "LEFT"), (0.0, 0.0))],
+    [(1, ("W",), (0.0, 1.0)), (1, ("A",), (-1.0, 0.0)), (1, ("S", "D"), (math.sqrt(0.5), -math.sqrt(0.5))),
+     (1, ("W", "S"), (0.0, 0.0)),
+     (2, ("UP",), (0.0, 1.0)), (2, ("LEFT", "UP"), (-math.sqrt(0.5), math.sqrt(0.5))), (2, ("RIGHT", "LEFT"),
+      (0.0, 0.0))],
 )  # fmt: skip
 def test_movement(player, keys, move):
     got = cmd(player, *keys).move
@@ -35,7 +37,8 @@ def test_movement(player, keys, move):
 @pytest.mark.parametrize(
     ("p1", "p2", "action"),
     [("J", "KP_4", "punch"), ("K", "KP_5", "kick"), ("L", "KP_6", "signature"), ("I", "KP_8", "avoid"),
-     ("U", "KP_7", "advanced_l"), ("O", "KP_9", "advanced_r"), ("LEFT_SHIFT", "RIGHT_SHIFT", "sprint"), ("ESCAPE", "KP_ENTER", "pause")],
+     ("U", "KP_7", "advanced_l"), ("O", "KP_9", "advanced_r"), ("LEFT_SHIFT", "RIGHT_SHIFT", "sprint"),
+      ("ESCAPE", "KP_ENTER", "pause")],
 )  # fmt: skip
 def test_buttons_for_both_players(p1, p2, action):
     assert cmd(1, p1).buttons() == {action} and cmd(2, p2).buttons() == {action}
@@ -48,7 +51,12 @@ def test_advanced_keys_read_as_full_triggers():
 
 
 def test_offset_keys():
-    assert cmd(1, "T").aim == (0.0, 1.0) and cmd(1, "F").aim == (-1.0, 0.0) and cmd(1, "G").aim == (0.0, -1.0) and cmd(1, "H").aim == (1.0, 0.0)
+    assert (
+        cmd(1, "T").aim == (0.0, 1.0)
+        and cmd(1, "F").aim == (-1.0, 0.0)
+        and cmd(1, "G").aim == (0.0, -1.0)
+        and cmd(1, "H").aim == (1.0, 0.0)
+    )
     assert cmd(2, "HOME").aim == (0.0, 1.0) and cmd(2, "DELETE").aim == (-1.0, 0.0)
     assert cmd(2, "END").aim == (0.0, -1.0) and cmd(2, "PAGE_DOWN").aim == (1.0, 0.0)
 

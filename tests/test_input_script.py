@@ -53,7 +53,9 @@ def test_hold_release_and_release_all():
 
 
 def test_events_on_one_frame_apply_in_order():
-    s = ScriptInput(script({"frame": 5, "move": [1.0, 0.0], "press": "avoid"}, {"frame": 5, "move": [0.0, -1.0], "press": "kick"}))
+    s = ScriptInput(
+        script({"frame": 5, "move": [1.0, 0.0], "press": "avoid"}, {"frame": 5, "move": [0.0, -1.0], "press": "kick"})
+    )
     c = s.command(1, 5)
     assert c.move == (0.0, -1.0) and c.buttons() == {"avoid", "kick"}
     assert s.command(1, 6).buttons() == frozenset()
@@ -115,8 +117,14 @@ BAD = [
     ({"fighter1": [{"at": 0, "move": [0.0, 1.5]}]}, r"fighter1\[0\]: 'move' = \[0.0, 1.5\] is outside \[-1, 1\]"),
     ({"fighter1": [{"at": 0, "aim": [0.5]}]}, r"'aim' must be \[x, y\]"),
     ({"fighter1": [{"at": 0, "move": ["a", 0]}]}, r"'move' must be \[x, y\]"),
-    ({"fighter2": [{"at": 1.0, "move": [0, 0]}, {"at": 0.5, "move": [0, 1]}]}, r"fighter2\[1\]: times must not decrease"),
-    ({"fighter1": [{"frame": 30, "move": [0, 0]}, {"at": 0.5, "move": [0, 1]}]}, r"fighter1\[1\]: times must not decrease"),
+    (
+        {"fighter2": [{"at": 1.0, "move": [0, 0]}, {"at": 0.5, "move": [0, 1]}]},
+        r"fighter2\[1\]: times must not decrease",
+    ),
+    (
+        {"fighter1": [{"frame": 30, "move": [0, 0]}, {"at": 0.5, "move": [0, 1]}]},
+        r"fighter1\[1\]: times must not decrease",
+    ),
     ({"fighter1": [{"at": 0, "mvoe": [0, 1]}]}, r"fighter1\[0\]: unknown key 'mvoe'"),
     ({"fighter3": []}, r"unknown top-level key 'fighter3'"),
     ({"fighter1": [{"move": [0, 1]}]}, r"fighter1\[0\]: needs exactly one of 'at' \(seconds\) or 'frame'"),
@@ -130,7 +138,10 @@ BAD = [
     ({"fighter1": {"at": 0}}, r"fighter1: must be an array of tables"),
     ({"fps": 0}, r"fps: must be a number > 0"),
     ({"name": 3}, r"name: must be a string"),
-    ({"duration": 1.0, "fighter1": [{"at": 2.0, "press": "kick"}]}, r"duration: 1.0 s \(30 frames\) ends before the last event at frame 60"),
+    (
+        {"duration": 1.0, "fighter1": [{"at": 2.0, "press": "kick"}]},
+        r"duration: 1.0 s \(30 frames\) ends before the last event at frame 60",
+    ),
 ]
 
 

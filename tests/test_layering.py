@@ -51,14 +51,16 @@ def channel(s: Series, name: str) -> np.ndarray:
     return s.root if name == "root" else s.keys[:, K[name]]
 
 
-CONFIG = parse_config({
-    "defaults": {"blend_in": 6, "blend_out": 4},
-    "idle": {"priority": {"all": 0}, "gains": {"spine": 1.0}},
-    "locomotion": {"priority": {"root": 1, "leg_l": 1, "leg_r": 1, "spine": 1, "arm_l": 1, "arm_r": 1}},
-    "punch": {"priority": {"spine": 2, "arm_l": 2, "arm_r": 2, "Hand_L": 0}, "gains": {"arm_r": 0.5}},
-    "kick": {"priority": {"leg_l": 3, "leg_r": 3, "spine": 3}, "gains": {"leg_r": 1.0}, "blend_in": 3},
-    "sway": {"mode": "additive", "gains": {"Head": 1.0}},
-})
+CONFIG = parse_config(
+    {
+        "defaults": {"blend_in": 6, "blend_out": 4},
+        "idle": {"priority": {"all": 0}, "gains": {"spine": 1.0}},
+        "locomotion": {"priority": {"root": 1, "leg_l": 1, "leg_r": 1, "spine": 1, "arm_l": 1, "arm_r": 1}},
+        "punch": {"priority": {"spine": 2, "arm_l": 2, "arm_r": 2, "Hand_L": 0}, "gains": {"arm_r": 0.5}},
+        "kick": {"priority": {"leg_l": 3, "leg_r": 3, "spine": 3}, "gains": {"leg_r": 1.0}, "blend_in": 3},
+        "sway": {"mode": "additive", "gains": {"Head": 1.0}},
+    }
+)
 
 
 def test_override_walk_plus_punch():
@@ -112,7 +114,9 @@ def test_blend_midpoint_keeps_axes_orthonormal():
     out = mix(layers_from_state(state, {"locomotion": walk, "punch": punch}, CONFIG))
     for c in GROUPS["arm_r"] + GROUPS["spine"]:
         a, b, m = channel(walk, c), channel(punch, c), channel(out, c)
-        assert np.allclose(m[:, POS], (a[:, POS] + b[:, POS]) / 2) and np.allclose(m[:, VEL], (a[:, VEL] + b[:, VEL]) / 2)
+        assert np.allclose(m[:, POS], (a[:, POS] + b[:, POS]) / 2) and np.allclose(
+            m[:, VEL], (a[:, VEL] + b[:, VEL]) / 2
+        )
     f, u = out.keys[..., FWD], out.keys[..., UP]
     assert np.allclose(np.linalg.norm(f, axis=-1), 1) and np.allclose(np.linalg.norm(u, axis=-1), 1)
     assert np.allclose(np.sum(f * u, axis=-1), 0, atol=1e-9)
@@ -160,9 +164,13 @@ def test_additive_offset_moves_exactly_the_selected_channels():
     assert np.array_equal(out.keys[..., FWD], plain.keys[..., FWD]) and np.array_equal(out.root, plain.root)
     # a negative height offset on the kicking leg: a low kick; the weight scales the offset
     kick = series(3)
-    low = mix([make_layer(CONFIG, "locomotion", walk), make_layer(CONFIG, "kick", kick, 0.5, np.array([0.0, -0.3, 0.0]))])
-    assert np.allclose(low.keys[:, K["Foot_R"], POS] - (0.5 * kick.keys[:, K["Foot_R"], POS] + 0.5 * walk.keys[:, K["Foot_R"], POS]),
-                       [0, -0.15, 0])
+    low = mix(
+        [make_layer(CONFIG, "locomotion", walk), make_layer(CONFIG, "kick", kick, 0.5, np.array([0.0, -0.3, 0.0]))]
+    )
+    assert np.allclose(
+        low.keys[:, K["Foot_R"], POS] - (0.5 * kick.keys[:, K["Foot_R"], POS] + 0.5 * walk.keys[:, K["Foot_R"], POS]),
+        [0, -0.15, 0],
+    )
     # a root gain moves the root positions by the offset's x, z
     ly = Layer("push", None, 1.0, gains=np.eye(len(CHANNELS))[0], offset=off)
     r = mix([make_layer(CONFIG, "idle", walk), ly])
@@ -195,16 +203,19 @@ def test_default_config_loads_and_layers_as_designed():
     assert cfg.behaviour("punch").gains[arm] > 0
 
 
-@pytest.mark.parametrize("text, key", [
-    ("[punch]\npriority = { arm_x = 2 }\n", "punch.priority.arm_x"),
-    ("[punch]\npriority = { arm_r = 'high' }\n", "punch.priority.arm_r"),
-    ("[punch]\ngains = { Hand_Q = 1.0 }\n", "punch.gains.Hand_Q"),
-    ("[punch]\nblend_in = -1\n", "punch.blend_in"),
-    ("[punch]\npriorty = { arm_r = 2 }\n", "punch.priorty"),
-    ("[punch]\nmode = 'multiply'\n", "punch.mode"),
-    ("[defaults]\nblend_in = true\n", "defaults.blend_in"),
-    ("punch = 3\n", "punch"),
-])
+@pytest.mark.parametrize(
+    "text, key",
+    [
+        ("[punch]\npriority = { arm_x = 2 }\n", "punch.priority.arm_x"),
+        ("[punch]\npriority = { arm_r = 'high' }\n", "punch.priority.arm_r"),
+        ("[punch]\ngains = { Hand_Q = 1.0 }\n", "punch.gains.Hand_Q"),
+        ("[punch]\nblend_in = -1\n", "punch.blend_in"),
+        ("[punch]\npriorty = { arm_r = 2 }\n", "punch.priorty"),
+        ("[punch]\nmode = 'multiply'\n", "punch.mode"),
+        ("[defaults]\nblend_in = true\n", "defaults.blend_in"),
+        ("punch = 3\n", "punch"),
+    ],
+)
 def test_config_errors_name_the_file_and_key(tmp_path, text, key):
     p = tmp_path / "layers.toml"
     p.write_text(text)
@@ -251,7 +262,9 @@ def test_generator_input_puts_history_first_then_the_mix():
     assert root.shape == (2, 13, 8) and keys.shape == (2, 13, 11, 12)
     for k, st in enumerate(states):
         past_root, past_keys = past_control(st)
-        assert np.allclose(root[k, :PRESENT], past_root, atol=1e-6) and np.allclose(keys[k, :PRESENT], past_keys, atol=1e-6)
+        assert np.allclose(root[k, :PRESENT], past_root, atol=1e-6) and np.allclose(
+            keys[k, :PRESENT], past_keys, atol=1e-6
+        )
         back = Series.from_control(root[k], keys[k])
         assert np.allclose(back.root, fut.root, atol=1e-6) and np.allclose(back.keys, fut.keys, atol=1e-6)
 
@@ -264,9 +277,21 @@ def test_history_into_the_current_root_space():
     keys[..., FWD] = [1.0, 0.0, 0.0]
     keys[..., UP] = [0.0, 1.0, 0.0]
     keys[..., VEL] = [0.5, 0.0, 0.0]
-    root, k = history_in_root_space(np.array([[2.0, 0.0, 2.0]]), np.array([yaw + 0.1]), np.array([[1.0, 0.0, 0.0]]), np.array([3.0]),
-                                    keys, np.array([1.0, 0.0, 2.0]), yaw, 4.0)
-    assert np.allclose(k[0, 0, POS], [0, 1, 1]) and np.allclose(k[0, 0, FWD], [0, 0, 1]) and np.allclose(k[0, 0, VEL], [0, 0, 0.5])
+    root, k = history_in_root_space(
+        np.array([[2.0, 0.0, 2.0]]),
+        np.array([yaw + 0.1]),
+        np.array([[1.0, 0.0, 0.0]]),
+        np.array([3.0]),
+        keys,
+        np.array([1.0, 0.0, 2.0]),
+        yaw,
+        4.0,
+    )
+    assert (
+        np.allclose(k[0, 0, POS], [0, 1, 1])
+        and np.allclose(k[0, 0, FWD], [0, 0, 1])
+        and np.allclose(k[0, 0, VEL], [0, 0, 0.5])
+    )
     assert np.allclose(root[0, R_POS], [0, 1]) and np.allclose(root[0, R_DIR], [np.sin(0.1), np.cos(0.1)])
     assert np.allclose(root[0, R_VEL], [0, 1]) and np.isclose(root[0, R_LEN], -1) and np.isclose(root[0, R_ANG], 0.1)
 
@@ -284,7 +309,11 @@ def test_lazy_series_is_made_once_when_read_and_skipped_when_overridden():
     out = mix(layers_from_state(BlendState({"idle": 1.0, "locomotion": 1.0}), {"idle": lazy, "locomotion": b}, cfg))
     assert calls == [] and np.array_equal(out.root, b.root)  # fully overridden: never made
     out = mix(layers_from_state(BlendState({"idle": 1.0, "locomotion": 0.5}), {"idle": lazy, "locomotion": b}, cfg))
-    assert calls == [1] and lazy.root.dtype == np.float64 and np.array_equal(lazy.keys, a.keys.astype(np.float32).astype(float))
+    assert (
+        calls == [1]
+        and lazy.root.dtype == np.float64
+        and np.array_equal(lazy.keys, a.keys.astype(np.float32).astype(float))
+    )
     lazy.root, lazy.keys  # noqa: B018 (read again: made once)
     assert calls == [1] and isinstance(lazy, Series)
     with pytest.raises(AttributeError):

@@ -1,4 +1,5 @@
-"""Tests of fightdemo.nets: MoE, training (resume, DDP), export parity, runtime checks, evaluation, bench; generator and locomotion networks."""
+"""Tests of fightdemo.nets: MoE, training (resume, DDP), export parity, runtime checks, evaluation, bench; generator and
+locomotion networks."""
 
 from __future__ import annotations
 
@@ -22,7 +23,14 @@ from fightdemo.nets.evaluate import EvalConfig, axes_to_matrix, category, evalua
 from fightdemo.nets.export import export_checkpoint, export_generator
 from fightdemo.nets.generator import atomic_save, load_checkpoint, load_generator
 from fightdemo.nets.moe import ExpertLinear, MoE, MoEConfig
-from fightdemo.nets.runtime import GeneratorRuntime, ModelError, ModelRuntime, load_generator_model, load_model, sidecar_path
+from fightdemo.nets.runtime import (
+    GeneratorRuntime,
+    ModelError,
+    ModelRuntime,
+    load_generator_model,
+    load_model,
+    sidecar_path,
+)
 from fightdemo.nets.train import TrainConfig, train_generator, train_network
 
 sys.path.insert(0, str(Path(__file__).parent))
@@ -46,9 +54,35 @@ def loco_dataset(tmp_path_factory) -> Path:
 def loco_run(loco_dataset, tmp_path_factory) -> Path:
     """A tiny locomotion MoE trained through the CLI (`train locomotion`)."""
     out = tmp_path_factory.mktemp("loco_runs") / "moe"
-    args = _parser().parse_args(["train", "locomotion", "--data", str(loco_dataset), "--out", str(out), "--experts", "4", "--hidden", "48",
-                                 "--gating-hidden", "16", "--dropout", "0", "--epochs", "8", "--batch", "32", "--lr", "3e-3",
-                                 "--restart-period", "100", "--threads", "1", "--no-progress"])
+    args = _parser().parse_args(
+        [
+            "train",
+            "locomotion",
+            "--data",
+            str(loco_dataset),
+            "--out",
+            str(out),
+            "--experts",
+            "4",
+            "--hidden",
+            "48",
+            "--gating-hidden",
+            "16",
+            "--dropout",
+            "0",
+            "--epochs",
+            "8",
+            "--batch",
+            "32",
+            "--lr",
+            "3e-3",
+            "--restart-period",
+            "100",
+            "--threads",
+            "1",
+            "--no-progress",
+        ]
+    )
     assert args.func(args) == 0
     return out
 
@@ -58,7 +92,9 @@ def runs(dataset, tmp_path_factory) -> dict[str, Path]:
     root = tmp_path_factory.mktemp("runs")
     out = {}
     for kind in ("moe", "mlp", "lstm"):
-        train_generator(TrainConfig(data=str(dataset), out=str(root / kind), model=kind, epochs=3, batch=64, lr=3e-3, **TINY))
+        train_generator(
+            TrainConfig(data=str(dataset), out=str(root / kind), model=kind, epochs=3, batch=64, lr=3e-3, **TINY)
+        )
         out[kind] = root / kind
     return out
 
@@ -71,7 +107,9 @@ def test_output_blending_equals_weight_blending():
     x = torch.randn(11, 37, dtype=torch.float64)
     g = torch.softmax(torch.randn(11, 5, dtype=torch.float64), -1)
     a, b = a.double(), b.double()
-    explicit = torch.stack([x[i] @ (g[i, :, None, None] * a.weight.permute(1, 0, 2)).sum(0) + g[i] @ a.bias for i in range(11)])
+    explicit = torch.stack(
+        [x[i] @ (g[i, :, None, None] * a.weight.permute(1, 0, 2)).sum(0) + g[i] @ a.bias for i in range(11)]
+    )
     assert torch.allclose(a(x, g), explicit, atol=1e-12)
     assert torch.allclose(b(x, g), explicit, atol=1e-12)
     cfg = MoEConfig(n_in=40, n_out=9, gating_slice=(30, 40), experts=3, hidden=16, gating_hidden=8, dropout=0.0)
@@ -104,8 +142,19 @@ def test_dataset_layout_mismatch_refused(dataset, tmp_path):
 
 
 def test_moe_overfits_tiny_dataset(dataset, tmp_path):
-    r = train_generator(TrainConfig(data=str(dataset), out=str(tmp_path / "fit"), model="moe", epochs=12, batch=32, lr=3e-3,
-                                    dropout=0.0, restart_period=100, **TINY))
+    r = train_generator(
+        TrainConfig(
+            data=str(dataset),
+            out=str(tmp_path / "fit"),
+            model="moe",
+            epochs=12,
+            batch=32,
+            lr=3e-3,
+            dropout=0.0,
+            restart_period=100,
+            **TINY,
+        )
+    )
     first, last = r["history"][0]["train_loss"], r["history"][-1]["train_loss"]
     assert last < first / 10, (first, last)
     assert r["history"][-1]["val_loss"] < 0.2
@@ -139,7 +188,9 @@ def test_export_parity(runs, tmp_path, kind):
     path = tmp_path / f"{kind}.onnx"
     meta = export_generator(runs[kind], path)
     assert meta["layouts"]["input"] == GENERATOR_INPUT.to_json() and "CC BY-NC 4.0" in meta["licence"]
-    assert meta["network"] == "generator" and meta["export_parity_max_abs"] < 1e-4  # parity measured in eval mode (no dropout)
+    assert (
+        meta["network"] == "generator" and meta["export_parity_max_abs"] < 1e-4
+    )  # parity measured in eval mode (no dropout)
     rt = GeneratorRuntime(path)
     gen = load_generator(runs[kind])
     X = np.load(Path(load_checkpoint(runs[kind])["dataset"]["path"]) / "X.npy")
@@ -231,11 +282,11 @@ def test_runtime_refuses_bad_models(runs, loco_run, tmp_path, network):
         load(p)
     meta = json.loads(sidecar_path(p).read_text())
     from fightdemo.nets.runtime import sha256_file
+
     meta["sha256"] = sha256_file(p)  # consistent hash: the ONNX parser must catch it
     sidecar_path(p).write_text(json.dumps(meta))
     with pytest.raises(ModelError, match="onnxruntime cannot load"):
         load(p)
-
 
     p = variant("othernet")
     meta = json.loads(sidecar_path(p).read_text())
@@ -249,9 +300,11 @@ def test_runtime_refuses_bad_models(runs, loco_run, tmp_path, network):
 def test_runtime_does_not_import_torch(runs, tmp_path):
     path = tmp_path / "m.onnx"
     export_generator(runs["moe"], path, check=False)
-    code = ("import sys, numpy as np\nfrom fightdemo.nets.runtime import load_generator_model\n"
-            f"m = load_generator_model({str(path)!r})\ny, g = m.run(np.zeros((2, m.n_in), np.float32))\n"
-            "assert y.shape == (2, m.n_out) and g.shape == (2, 4)\nassert 'torch' not in sys.modules, 'torch imported'\n")
+    code = (
+        "import sys, numpy as np\nfrom fightdemo.nets.runtime import load_generator_model\n"
+        f"m = load_generator_model({str(path)!r})\ny, g = m.run(np.zeros((2, m.n_in), np.float32))\n"
+        "assert y.shape == (2, m.n_out) and g.shape == (2, 4)\nassert 'torch' not in sys.modules, 'torch imported'\n"
+    )
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
     assert r.returncode == 0, r.stderr
 
@@ -275,21 +328,40 @@ def test_rotation_deviation():
     assert np.allclose(cm, 10.0, atol=1e-4) and np.allclose(deg, 90.0, atol=1e-3)
     M = axes_to_matrix(np.array([0.0, 0, 2]), np.array([0.0, 1, 1]))
     assert np.allclose(M @ M.T, np.eye(3))
-    assert [category(s) for s in ("walk", "Run_fast", "punch_jab", "kick", "idle", None)] == \
-        ["locomotion", "locomotion", "punch", "kick", "other", "other"]
+    assert [category(s) for s in ("walk", "Run_fast", "punch_jab", "kick", "idle", None)] == [
+        "locomotion",
+        "locomotion",
+        "punch",
+        "kick",
+        "other",
+        "other",
+    ]
 
 
 def test_evaluate_writes_table_and_plots(dataset, runs, tmp_path):
-    res = evaluate_generators(EvalConfig(data=str(dataset), models=[str(runs[k]) for k in ("moe", "mlp", "lstm")],
-                                         out=str(tmp_path / "ev"), max_frames=40, combo_clip="clip04_idle", threads=1))
+    res = evaluate_generators(
+        EvalConfig(
+            data=str(dataset),
+            models=[str(runs[k]) for k in ("moe", "mlp", "lstm")],
+            out=str(tmp_path / "ev"),
+            max_frames=40,
+            combo_clip="clip04_idle",
+            threads=1,
+        )
+    )
     assert set(res) == {"MOE", "MLP", "LSTM"}
     assert res["MOE"]["total"]["frames"] > 0 and np.isfinite(res["MOE"]["total"]["cm"])
     text = (tmp_path / "ev" / "README.md").read_text()
     assert "| locomotion |" in text and "MOE cm" in text
     assert (tmp_path / "ev" / "trajectories.png").exists() and (tmp_path / "ev" / "gating.png").exists()
-    held = evaluate_generators(EvalConfig(data=str(dataset), models=[str(runs["moe"])], out=str(tmp_path / "ho"), heldout=True, threads=1))
+    held = evaluate_generators(
+        EvalConfig(data=str(dataset), models=[str(runs["moe"])], out=str(tmp_path / "ho"), heldout=True, threads=1)
+    )
     val = set(load_checkpoint(runs["moe"])["dataset"]["val_clips"])
-    assert json.loads((tmp_path / "ho" / "results.json").read_text())["clips"][0] in val and held["MOE"]["total"]["clips"] >= 1
+    assert (
+        json.loads((tmp_path / "ho" / "results.json").read_text())["clips"][0] in val
+        and held["MOE"]["total"]["clips"] >= 1
+    )
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -303,8 +375,21 @@ def test_cli_export_and_bench(runs, tmp_path, capsys):
     args = p.parse_args(["export", "--checkpoint", str(runs["moe"]), "--out", str(tmp_path / "gen.onnx")])
     assert args.func(args) == 0
     assert json.loads((tmp_path / "gen.json").read_text())["model"]["kind"] == "moe"
-    args = p.parse_args(["bench", "--model", str(tmp_path / "gen.onnx"), "--iters", "20", "--train-steps", "2", "--threads", "1",
-                         "--json", str(tmp_path / "b.json")])
+    args = p.parse_args(
+        [
+            "bench",
+            "--model",
+            str(tmp_path / "gen.onnx"),
+            "--iters",
+            "20",
+            "--train-steps",
+            "2",
+            "--threads",
+            "1",
+            "--json",
+            str(tmp_path / "b.json"),
+        ]
+    )
     assert args.func(args) == 0
     out = capsys.readouterr().out
     assert "ort/torch" in out and "samples/s" in out
@@ -317,8 +402,31 @@ def test_torchrun_two_cpu_processes(dataset, tmp_path):
     torchrun = shutil.which("torchrun") or str(Path(sys.executable).parent / "torchrun")
     out = tmp_path / "ddp"
     env = {**os.environ, "OMP_NUM_THREADS": "1", "CUDA_VISIBLE_DEVICES": ""}
-    cmd = [torchrun, "--standalone", "--nproc_per_node", "2", "-m", "fightdemo.nets.cli", "train", "generator", "--data", str(dataset),
-           "--out", str(out), "--experts", "2", "--hidden", "32", "--epochs", "2", "--batch", "64", "--threads", "1", "--no-progress"]
+    cmd = [
+        torchrun,
+        "--standalone",
+        "--nproc_per_node",
+        "2",
+        "-m",
+        "fightdemo.nets.cli",
+        "train",
+        "generator",
+        "--data",
+        str(dataset),
+        "--out",
+        str(out),
+        "--experts",
+        "2",
+        "--hidden",
+        "32",
+        "--epochs",
+        "2",
+        "--batch",
+        "64",
+        "--threads",
+        "1",
+        "--no-progress",
+    ]
     r = subprocess.run(cmd, capture_output=True, text=True, timeout=120, env=env)
     assert r.returncode == 0, r.stdout[-2000:] + r.stderr[-2000:]
     assert "2 process(es)" in r.stdout
@@ -330,12 +438,19 @@ def test_torchrun_two_cpu_processes(dataset, tmp_path):
 def test_dataset_network(dataset, loco_dataset, tmp_path):
     assert D.open_dataset(dataset).network is NETWORKS["generator"]  # no "network" in meta.json: the generator
     loco = D.open_dataset(loco_dataset, "locomotion")
-    assert loco.network is NETWORKS["locomotion"] and loco.X.shape[1] == LOCOMOTION_INPUT.size and loco.Y.shape[1] == LOCOMOTION_OUTPUT.size
+    assert (
+        loco.network is NETWORKS["locomotion"]
+        and loco.X.shape[1] == LOCOMOTION_INPUT.size
+        and loco.Y.shape[1] == LOCOMOTION_OUTPUT.size
+    )
     with pytest.raises(D.DataError, match="for the locomotion network, not the generator network"):
         D.open_dataset(loco_dataset, "generator")
     with pytest.raises(D.DataError, match="for the locomotion network"):
         train_generator(TrainConfig(data=str(loco_dataset), out=str(tmp_path / "x"), epochs=1, **TINY))
-    for name, (network, match) in {"unknown": ("dance", "unknown network 'dance'"), "mixed": ("generator", "layout")}.items():
+    for name, (network, match) in {
+        "unknown": ("dance", "unknown network 'dance'"),
+        "mixed": ("generator", "layout"),
+    }.items():
         bad = tmp_path / name
         shutil.copytree(loco_dataset, bad)
         meta = json.loads((bad / "meta.json").read_text())
@@ -350,7 +465,11 @@ def test_locomotion_moe_trains(loco_run):
     assert log[-1]["train_loss"] < log[0]["train_loss"] / 3, (log[0], log[-1])
     assert json.loads((loco_run / "config.json").read_text())["network"] == "locomotion"
     ck = load_checkpoint(loco_run)
-    assert ck["network"] == "locomotion" and ck["train"]["network"] == "locomotion" and ck["dataset"]["network"] == "locomotion"
+    assert (
+        ck["network"] == "locomotion"
+        and ck["train"]["network"] == "locomotion"
+        and ck["dataset"]["network"] == "locomotion"
+    )
     g = LOCOMOTION_INPUT.part(NETWORKS["locomotion"].gating)
     assert ck["config"]["gating_slice"] == [g.start, g.stop] and ck["config"]["n_out"] == LOCOMOTION_OUTPUT.size
     gen = load_generator(loco_run)
@@ -366,7 +485,11 @@ def test_locomotion_export_parity_and_wrong_network(loco_run, loco_dataset, data
     assert meta["network"] == "locomotion" and meta["gating_input"] == "phases" and meta["export_parity_max_abs"] < 1e-4
     assert meta["layouts"] == {"input": LOCOMOTION_INPUT.to_json(), "output": LOCOMOTION_OUTPUT.to_json()}
     rt = load_model(path, "locomotion")
-    assert isinstance(rt, ModelRuntime) and rt.network is NETWORKS["locomotion"] and (rt.n_in, rt.n_out) == (LOCOMOTION_INPUT.size, LOCOMOTION_OUTPUT.size)
+    assert (
+        isinstance(rt, ModelRuntime)
+        and rt.network is NETWORKS["locomotion"]
+        and (rt.n_in, rt.n_out) == (LOCOMOTION_INPUT.size, LOCOMOTION_OUTPUT.size)
+    )
     x = np.load(loco_dataset / "X.npy")[[2, 40, 300]] * 1.1
     y, g = rt.run(x)
     with torch.no_grad():
@@ -409,14 +532,20 @@ def test_old_style_run_is_the_generator(dataset, runs, tmp_path):
     assert load_generator(old).network == "generator"
     path = tmp_path / "old.onnx"
     meta = export_generator(old, path)
-    assert meta["network"] == "generator" and meta["layouts"]["input"] == GENERATOR_INPUT.to_json() and meta["export_parity_max_abs"] < 1e-4
+    assert (
+        meta["network"] == "generator"
+        and meta["layouts"]["input"] == GENERATOR_INPUT.to_json()
+        and meta["export_parity_max_abs"] < 1e-4
+    )
     side = json.loads(sidecar_path(path).read_text())
     del side["network"]  # a sidecar exported before there were several networks
     sidecar_path(path).write_text(json.dumps(side))
     assert load_generator_model(path).network.name == "generator"
     with pytest.raises(ModelError, match="this is a generator model, not a locomotion model"):
         load_model(path, "locomotion")
-    res = evaluate_generators(EvalConfig(data=str(dataset), models=[str(old)], out=str(tmp_path / "ev"), max_frames=10, threads=1))
+    res = evaluate_generators(
+        EvalConfig(data=str(dataset), models=[str(old)], out=str(tmp_path / "ev"), max_frames=10, threads=1)
+    )
     assert np.isfinite(res["MOE"]["total"]["cm"])
     kw = dict(data=str(dataset), model="moe", batch=64, lr=3e-3, **TINY)
     r = train_network(TrainConfig(out=str(old), epochs=4, resume=True, **kw))  # the dataset names no network either
@@ -438,7 +567,10 @@ def test_layered_rollout_takes_the_donors_limbs(dataset, runs):
     r = layered_rollout(gen, data, 0, 1, ARM_JOINTS, 20)
     _, arms = _parts_of(ARM_JOINTS)
     sa, sb = data.clips[0]["start"], data.clips[1]["start"]
-    base, donor = GENERATOR_OUTPUT.get(np.asarray(data.Y[sa:sa + 20]), "pose"), GENERATOR_OUTPUT.get(np.asarray(data.Y[sb:sb + 20]), "pose")
+    base, donor = (
+        GENERATOR_OUTPUT.get(np.asarray(data.Y[sa : sa + 20]), "pose"),
+        GENERATOR_OUTPUT.get(np.asarray(data.Y[sb : sb + 20]), "pose"),
+    )
     ref = GENERATOR_OUTPUT.get(r.ref, "pose")
     others = [j for j in range(ref.shape[1]) if j not in arms]
     assert np.allclose(ref[:, arms], donor[:, arms]) and np.allclose(ref[:, others], base[:, others])

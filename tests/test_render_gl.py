@@ -104,9 +104,14 @@ def test_shader_skinning_matches_numpy(ctx, renderer):
     prog = shaders.program(ctx, "skinned.vert", varyings=("v_world", "v_normal"))
     from fightdemo.render.renderer import _mat
     from fightdemo.render.skinning import skin_matrices
+
     prog["u_bones"].write(_mat(skin_matrices(pose.rotations, pose.positions, renderer.inverse_bind)))
-    bufs = [(ctx.buffer(mesh.positions.tobytes()), "3f", "in_position"), (ctx.buffer(mesh.normals.tobytes()), "3f", "in_normal"),
-            (ctx.buffer(mesh.joints.tobytes()), "4u1", "in_joints"), (ctx.buffer(mesh.weights.tobytes()), "4f", "in_weights")]
+    bufs = [
+        (ctx.buffer(mesh.positions.tobytes()), "3f", "in_position"),
+        (ctx.buffer(mesh.normals.tobytes()), "3f", "in_normal"),
+        (ctx.buffer(mesh.joints.tobytes()), "4u1", "in_joints"),
+        (ctx.buffer(mesh.weights.tobytes()), "4f", "in_weights"),
+    ]
     vao = ctx.vertex_array(prog, bufs)
     out = ctx.buffer(reserve=mesh.n_vertices * 6 * 4)
     vao.transform(out, vertices=mesh.n_vertices)
@@ -151,7 +156,7 @@ def test_bent_elbow_has_no_hole(renderer):
     assert mask[px[:, 1], px[:, 0]].all()
     # and the whole neighbourhood of the bent joint is covered
     x, y = np.round(project(cam, elbow[None])[0]).astype(int)
-    assert mask[y - 3:y + 4, x - 3:x + 4].all()
+    assert mask[y - 3 : y + 4, x - 3 : x + 4].all()
 
 
 def test_far_apart_fighters_both_visible(ctx):
@@ -202,8 +207,10 @@ def test_elbow_bend_against_bind_pose(renderer):
         px = np.round(project(cam, pts)).astype(int)
         assert mask[px[:, 1], px[:, 0]].all()
         x, y = np.round(project(cam, chain[1][None])[0]).astype(int)
-        assert mask[y - 2:y + 3, x - 2:x + 3].all()
-        x0 = int(project(cam, pose.positions[s.index("Shoulder_L")][None])[0, 0]) + 4  # the arm only: right of the shoulder
+        assert mask[y - 2 : y + 3, x - 2 : x + 3].all()
+        x0 = (
+            int(project(cam, pose.positions[s.index("Shoulder_L")][None])[0, 0]) + 4
+        )  # the arm only: right of the shoulder
         areas.append(int(mask[:, x0:].sum()) if x0 < SIZE[0] else 0)
     assert areas[0] > 500 and 0.85 * areas[0] < areas[1] < 1.05 * areas[0], areas
 

@@ -1,4 +1,5 @@
-"""glTF/GLB character loader: a synthesised A-pose, centimetre GLB with renamed bones follows canonical poses like the mannequin."""
+"""glTF/GLB character loader: a synthesised A-pose, centimetre GLB with renamed bones follows canonical poses like the
+mannequin."""
 
 import json
 

@@ -36,7 +36,12 @@ def test_mesh_arrays_and_weights():
     assert m.joints.max() < len(CANONICAL.names)
     np.testing.assert_allclose(np.linalg.norm(m.normals, axis=1), 1.0, atol=1e-4)
     # blended, not rigid: the elbow, knee, hip and spine regions have vertices on two joints
-    for a, b in (("UpperArm_L", "LowerArm_L"), ("UpperLeg_R", "LowerLeg_R"), ("Hips", "UpperLeg_L"), ("Spine", "Chest")):
+    for a, b in (
+        ("UpperArm_L", "LowerArm_L"),
+        ("UpperLeg_R", "LowerLeg_R"),
+        ("Hips", "UpperLeg_L"),
+        ("Spine", "Chest"),
+    ):
         ia, ib = CANONICAL.index(a), CANONICAL.index(b)
         both = ((m.joints == ia) & (m.weights > 0.2)).any(1) & ((m.joints == ib) & (m.weights > 0.2)).any(1)
         assert both.sum() >= 20, (a, b)
@@ -125,7 +130,7 @@ def test_png_encoding_roundtrip():
     assert (w, h) == (7, 5)
     n = struct.unpack(">I", data[33:37])[0]
     assert data[37:41] == b"IDAT"
-    raw = np.frombuffer(zlib.decompress(data[41:41 + n]), np.uint8).reshape(5, 1 + 7 * 3)
+    raw = np.frombuffer(zlib.decompress(data[41 : 41 + n]), np.uint8).reshape(5, 1 + 7 * 3)
     assert (raw[:, 0] == 0).all()
     np.testing.assert_array_equal(raw[:, 1:].reshape(5, 7, 3), img)
 

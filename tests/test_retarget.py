@@ -9,16 +9,37 @@ from fightdemo.mocap.retarget import builtin_maps, detect_map, load_map
 from fightdemo.skeleton import CANONICAL
 from tests.synthetic import BANDAI_JOINTS, CMU_JOINTS, X, layout_bvh, walk_motion, write
 
-CMU_LENGTHS = {"LeftLeg": 1.1, "RightLeg": 1.1, "LeftFoot": 1.05, "RightFoot": 1.05, "LeftForeArm": 0.9, "RightForeArm": 0.9,
-               "LeftHand": 1.1, "RightHand": 1.1, "Spine1": 1.2, "Neck": 0.8}
+CMU_LENGTHS = {
+    "LeftLeg": 1.1,
+    "RightLeg": 1.1,
+    "LeftFoot": 1.05,
+    "RightFoot": 1.05,
+    "LeftForeArm": 0.9,
+    "RightForeArm": 0.9,
+    "LeftHand": 1.1,
+    "RightHand": 1.1,
+    "Spine1": 1.2,
+    "Neck": 0.8,
+}
 CMU_ENDS = {"Head": np.array([0, 8.0, 0]), "LeftToeBase": np.array([0, 0, 2.0]), "RightToeBase": np.array([0, 0, 2.0])}
 
 
 def _cmu_and_bandai(tmp_path):
     m120 = walk_motion(3.0, fps=120.0)
-    cmu = write(tmp_path / "cmu_walk.bvh", layout_bvh(m120, CMU_JOINTS, None, unit=1 / 0.056444, lengths=CMU_LENGTHS,
-                                                      end_sites={CMU_JOINTS.index(j): v for j, v in
-                                                                 [(next(k for k in CMU_JOINTS if k[0] == n), e) for n, e in CMU_ENDS.items()]}))
+    cmu = write(
+        tmp_path / "cmu_walk.bvh",
+        layout_bvh(
+            m120,
+            CMU_JOINTS,
+            None,
+            unit=1 / 0.056444,
+            lengths=CMU_LENGTHS,
+            end_sites={
+                CMU_JOINTS.index(j): v
+                for j, v in [(next(k for k in CMU_JOINTS if k[0] == n), e) for n, e in CMU_ENDS.items()]
+            },
+        ),
+    )
     m30 = walk_motion(3.0, fps=30.0)
     bandai = write(tmp_path / "dataset-1_walk_normal_001.bvh", layout_bvh(m30, BANDAI_JOINTS, X, unit=100.0, twist=0.7))
     return m30, cmu, bandai
@@ -28,7 +49,11 @@ def test_cmu_and_bandai_layouts_give_the_same_key_joint_trajectories(tmp_path):
     m30, cmu_path, bandai_path = _cmu_and_bandai(tmp_path)
     cmu, bandai = import_file(cmu_path), import_file(bandai_path)
     assert cmu.info["map"] == "cmu" and bandai.info["map"] == "bandai"
-    assert cmu.info["source_fps"] == pytest.approx(120, abs=0.01) and cmu.fps == 30 and cmu.frames == bandai.frames == m30.frames
+    assert (
+        cmu.info["source_fps"] == pytest.approx(120, abs=0.01)
+        and cmu.fps == 30
+        and cmu.frames == bandai.frames == m30.frames
+    )
     gc, pc = cmu.global_transforms()
     gb, pb = bandai.global_transforms()
     err = np.linalg.norm(pc[:, KEY_INDEX] - pb[:, KEY_INDEX], axis=-1)
@@ -36,7 +61,9 @@ def test_cmu_and_bandai_layouts_give_the_same_key_joint_trajectories(tmp_path):
     # and both equal the motion they were made from (up to the ground placement)
     gr, pr = m30.global_transforms()
     shift = np.median(pb[:, 0, 1] - pr[:, 0, 1])
-    assert np.abs(pb[..., 1] - shift - pr[..., 1]).max() < 0.01 and np.abs(pb[..., [0, 2]] - pr[..., [0, 2]]).max() < 0.01
+    assert (
+        np.abs(pb[..., 1] - shift - pr[..., 1]).max() < 0.01 and np.abs(pb[..., [0, 2]] - pr[..., [0, 2]]).max() < 0.01
+    )
     # twist comes through too: hand and foot forward axes agree
     z = np.array([0, 0, 1.0])
     for name in ("Hand_L", "Foot_R", "Head"):
@@ -47,8 +74,14 @@ def test_cmu_and_bandai_layouts_give_the_same_key_joint_trajectories(tmp_path):
 
 def test_user_toml_map(tmp_path):
     m30 = walk_motion(2.0)
-    names = [(n.replace("_", "").lower() if n != "joint_Root" else n, p and (p.replace("_", "").lower() if p != "joint_Root" else p), c)
-             for n, p, c in BANDAI_JOINTS]
+    names = [
+        (
+            n.replace("_", "").lower() if n != "joint_Root" else n,
+            p and (p.replace("_", "").lower() if p != "joint_Root" else p),
+            c,
+        )
+        for n, p, c in BANDAI_JOINTS
+    ]
     path = write(tmp_path / "mine.bvh", layout_bvh(m30, names, X, unit=1.0, twist=-0.4))
     with pytest.raises(BvhError, match="unknown skeleton"):
         import_file(path)
@@ -62,8 +95,10 @@ def test_user_toml_map(tmp_path):
 
 def test_map_naming_a_missing_joint_is_refused(tmp_path):
     _, _, bandai = _cmu_and_bandai(tmp_path)
-    toml = (tmp_path / "bad.toml")
-    toml.write_text("\n".join(["[joints]"] + [f'{n} = "{n}"' for n in CANONICAL.names if n != "Hand_L"] + ['Hand_L = "LeftPaw"']))
+    toml = tmp_path / "bad.toml"
+    toml.write_text(
+        "\n".join(["[joints]"] + [f'{n} = "{n}"' for n in CANONICAL.names if n != "Hand_L"] + ['Hand_L = "LeftPaw"'])
+    )
     with pytest.raises(BvhError, match="unknown joint name 'LeftPaw'"):
         import_file(bandai, load_map(toml))
     toml.write_text('[joints]\nHips = "Hips"\nElbow = "x"\n')

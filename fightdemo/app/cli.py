@@ -20,7 +20,9 @@ def _character(args: argparse.Namespace):
     if not args.character:
         return None
     if not args.bone_map:
-        raise ValueError("--character needs --bone-map (TOML [joints] table of canonical = \"bone name\", or JSON {\"joints\": {...}})")
+        raise ValueError(
+            '--character needs --bone-map (TOML [joints] table of canonical = "bone name", or JSON {"joints": {...}})'
+        )
     from fightdemo.render.gltf import load_bone_map, load_character
 
     return load_character(args.character, load_bone_map(args.bone_map))
@@ -28,7 +30,11 @@ def _character(args: argparse.Namespace):
 
 def _character_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--character", help="your own skinned glTF/GLB character instead of the procedural mannequin")
-    p.add_argument("--bone-map", help="bone-name map for --character: TOML [joints] canonical = \"bone\" (as fightdemo/mocap/skeletons/*.toml) or JSON")
+    p.add_argument(
+        "--bone-map",
+        help='bone-name map for --character: TOML [joints] canonical = "bone" (as '
+        "fightdemo/mocap/skeletons/*.toml) or JSON",
+    )
 
 
 def _cmd_record(args: argparse.Namespace) -> int:
@@ -40,8 +46,18 @@ def _cmd_record(args: argparse.Namespace) -> int:
 
     overlays = Overlays.from_names(args.debug.split(",") if args.debug else [])
     models = load_models(args.models, layers=args.layers)
-    summary = record(args.script, args.out, models, frames=args.frames, size=args.size, fps=args.fps, overlays=overlays, seed=args.seed,
-                     progress=not args.quiet, character=_character(args))
+    summary = record(
+        args.script,
+        args.out,
+        models,
+        frames=args.frames,
+        size=args.size,
+        fps=args.fps,
+        overlays=overlays,
+        seed=args.seed,
+        progress=not args.quiet,
+        character=_character(args),
+    )
     if args.gif:
         from fightdemo.app.writers import make_gif
 
@@ -55,41 +71,76 @@ def _cmd_play(args: argparse.Namespace) -> int:
     from fightdemo.app.play import play
     from fightdemo.render.overlays import Overlays
 
-    return play(models_dir=args.models, layers=args.layers, size=args.size, script=args.script, fullscreen=args.fullscreen, vsync=not args.no_vsync,
-                frames=args.frames, screenshot=args.screenshot, character=_character(args),
-                overlays=Overlays.from_names(args.debug.split(",") if args.debug else []), players=args.players)
+    return play(
+        models_dir=args.models,
+        layers=args.layers,
+        size=args.size,
+        script=args.script,
+        fullscreen=args.fullscreen,
+        vsync=not args.no_vsync,
+        frames=args.frames,
+        screenshot=args.screenshot,
+        character=_character(args),
+        overlays=Overlays.from_names(args.debug.split(",") if args.debug else []),
+        players=args.players,
+    )
 
 
 def register(sub: argparse._SubParsersAction) -> None:
     """Add ``play`` and ``record`` to the ``fightdemo`` command line."""
-    play = sub.add_parser("play", help="open the game window: two fighters, keyboard and gamepads, designer panel, HUD",
-                          description="The game in a glfw window (OpenGL 3.3): fixed 30 Hz simulation, display-rate interpolation, "
-                                      "keyboard for two players and any gamepads, mouse orbit/zoom, the designer panel (layer masks, "
-                                      "gains, blend times; save/reload assets/layers.toml) and the HUD. F1 panel, F2 HUD, F3 pause.")
+    play = sub.add_parser(
+        "play",
+        help="open the game window: two fighters, keyboard and gamepads, designer panel, HUD",
+        description="The game in a glfw window (OpenGL 3.3): fixed 30 Hz simulation, display-rate interpolation, "
+        "keyboard for two players and any gamepads, mouse orbit/zoom, the designer panel (layer masks, "
+        "gains, blend times; save/reload assets/layers.toml) and the HUD. F1 panel, F2 HUD, F3 pause.",
+    )
     play.add_argument("--models", default=None, help="models folder (default: models/)")
     play.add_argument("--layers", default=None, help="layer mask config to edit (default: assets/layers.toml)")
     play.add_argument("--size", type=_size, default=(1280, 720), help="window size WIDTHxHEIGHT (default 1280x720)")
     play.add_argument("--script", help="drive the fighters from an input script instead of keyboard/gamepads")
-    play.add_argument("--players", type=int, choices=(0, 1, 2), default=1,
-                      help="human players (default 1: fighter 2 is the opponent AI until a second gamepad is plugged in; 0: AI vs AI)")
+    play.add_argument(
+        "--players",
+        type=int,
+        choices=(0, 1, 2),
+        default=1,
+        help="human players (default 1: fighter 2 is the opponent AI until a second gamepad is plugged in; 0: "
+        "AI vs AI)",
+    )
     play.add_argument("--fullscreen", action="store_true", help="fullscreen on the primary monitor")
     play.add_argument("--no-vsync", action="store_true", help="render as fast as possible (shows the renderer's fps)")
-    play.add_argument("--debug", help="overlays switched on at start: series, contacts, colliders, hits, redirected, gating, or all (the panel toggles them)")
+    play.add_argument(
+        "--debug",
+        help="overlays switched on at start: series, contacts, colliders, hits, redirected, gating, or all "
+        "(the panel toggles them)",
+    )
     play.add_argument("--frames", type=int, help="quit after this many display frames (smoke tests, screenshots)")
-    play.add_argument("--screenshot", help="with --frames: save the last frame of the window (panel and HUD included) as PNG")
+    play.add_argument(
+        "--screenshot", help="with --frames: save the last frame of the window (panel and HUD included) as PNG"
+    )
     _character_args(play)
     play.set_defaults(func=_cmd_play)
 
-    rec = sub.add_parser("record", help="render an input script offscreen (EGL) to MP4 or PNG frames",
-                         description="Simulate an input script with the game's 30 Hz step and render every frame offscreen "
-                                     "(EGL, no display needed) to an MP4 (imageio-ffmpeg) or, when --out has no video suffix, "
-                                     "to numbered PNG frames in that folder.")
+    rec = sub.add_parser(
+        "record",
+        help="render an input script offscreen (EGL) to MP4 or PNG frames",
+        description="Simulate an input script with the game's 30 Hz step and render every frame offscreen "
+        "(EGL, no display needed) to an MP4 (imageio-ffmpeg) or, when --out has no video suffix, "
+        "to numbered PNG frames in that folder.",
+    )
     rec.add_argument("--script", required=True, help="input script (TOML), e.g. assets/scripts/showcase.toml")
     rec.add_argument("--out", required=True, help="fight.mp4 (or .mkv/.mov/.webm) or a folder for PNG frames")
     rec.add_argument("--frames", type=int, help="30 Hz steps to simulate (default: the script's length)")
     rec.add_argument("--size", type=_size, default=(960, 540), help="image size WIDTHxHEIGHT (default 960x540)")
-    rec.add_argument("--fps", type=int, default=30, help="output frame rate, a multiple of 30; above 30 interpolates between steps (default 30)")
-    rec.add_argument("--debug", help="comma-separated overlays: series, contacts, colliders, hits, redirected, gating, or all")
+    rec.add_argument(
+        "--fps",
+        type=int,
+        default=30,
+        help="output frame rate, a multiple of 30; above 30 interpolates between steps (default 30)",
+    )
+    rec.add_argument(
+        "--debug", help="comma-separated overlays: series, contacts, colliders, hits, redirected, gating, or all"
+    )
     rec.add_argument("--gif", help="also write a GIF made from the video (for the README)")
     rec.add_argument("--gif-start", type=float, default=0.0, help="GIF start time in seconds (default 0)")
     rec.add_argument("--gif-seconds", type=float, default=None, help="GIF length in seconds (default: all)")

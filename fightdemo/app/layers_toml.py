@@ -93,7 +93,7 @@ def to_toml(config: LayerConfig, template: str = "") -> str:
 def _insert_keys(text: str, name: str, keys: list[str]) -> str:
     lines = text.splitlines()
     i = next(k for k, line in enumerate(lines) if (m := _HEADER.match(line)) and m.group(1) == name)
-    return "\n".join(lines[: i + 1] + keys + lines[i + 1:]) + "\n"
+    return "\n".join(lines[: i + 1] + keys + lines[i + 1 :]) + "\n"
 
 
 def same_config(a: LayerConfig, b: LayerConfig) -> bool:
@@ -102,7 +102,12 @@ def same_config(a: LayerConfig, b: LayerConfig) -> bool:
         return False
     for name, x in a.behaviours.items():
         y = b.behaviours[name]
-        if not (np.array_equal(x.priorities, y.priorities) and np.array_equal(x.gains, y.gains) and x.blend_in == y.blend_in
-                and x.blend_out == y.blend_out and x.mode == y.mode):
+        if not (
+            np.array_equal(x.priorities, y.priorities)
+            and np.array_equal(x.gains, y.gains)
+            and x.blend_in == y.blend_in
+            and x.blend_out == y.blend_out
+            and x.mode == y.mode
+        ):
             return False
     return True

@@ -13,7 +13,16 @@ from pathlib import Path
 import numpy as np
 
 from fightdemo.app.layers_toml import same_config, to_toml
-from fightdemo.layering import CHANNELS, GROUPS, MODES, BehaviourConfig, LayerConfig, LayerConfigError, load_config, reload_if_changed
+from fightdemo.layering import (
+    CHANNELS,
+    GROUPS,
+    MODES,
+    BehaviourConfig,
+    LayerConfig,
+    LayerConfigError,
+    load_config,
+    reload_if_changed,
+)
 
 PANEL_GROUPS = tuple(g for g in GROUPS if g != "all")  # root, spine, arm_l, arm_r, leg_l, leg_r
 
@@ -51,7 +60,8 @@ class PanelState:
 
     # ---- reads (the panel's widgets)
     def priority(self, name: str, group: str) -> float | None:
-        """The group's layer priority, None where the behaviour does not own it; the highest where its channels differ."""
+        """The group's layer priority, None where the behaviour does not own it; the highest where its channels
+        differ."""
         p = self.config.behaviour(name).priorities[_idx(group)]
         return float(p.max()) if np.isfinite(p).any() else None
 
@@ -73,8 +83,11 @@ class PanelState:
     def set_blend(self, name: str, blend_in: float | None = None, blend_out: float | None = None) -> None:
         """Ramp lengths in 30 Hz frames (>= 0)."""
         b = self.config.behaviour(name)
-        self._edit(name, blend_in=max(0.0, float(b.blend_in if blend_in is None else blend_in)),
-                   blend_out=max(0.0, float(b.blend_out if blend_out is None else blend_out)))
+        self._edit(
+            name,
+            blend_in=max(0.0, float(b.blend_in if blend_in is None else blend_in)),
+            blend_out=max(0.0, float(b.blend_out if blend_out is None else blend_out)),
+        )
 
     def set_mode(self, name: str, mode: str) -> None:
         if mode not in MODES:
@@ -94,9 +107,12 @@ class PanelState:
         return to_toml(self.config, template)
 
     def save(self, path: str | Path | None = None) -> Path:
-        """Write the edited config to its file (or ``path``); the new mtime is recorded so the save does not hot-reload itself."""
+        """Write the edited config to its file (or ``path``); the new mtime is recorded so the save does not hot-reload
+        itself."""
         path = Path(path or self.config.path)
-        text = to_toml(self.config, path.read_text() if path.is_file() else "")  # the target file's comments and order kept
+        text = to_toml(
+            self.config, path.read_text() if path.is_file() else ""
+        )  # the target file's comments and order kept
         tmp = path.with_name(path.name + ".tmp")
         tmp.write_text(text)
         os.replace(tmp, path)
@@ -114,13 +130,16 @@ class PanelState:
             self.message = f"not reloaded: {e}"
 
     def poll_file(self) -> bool:
-        """Hot reload: take the file's masks when it changed on disk (edits made here are then replaced). True when reloaded."""
+        """Hot reload: take the file's masks when it changed on disk (edits made here are then replaced). True when
+        reloaded."""
         try:
             new = reload_if_changed(self.config)
         except LayerConfigError as e:
             if not self.message.startswith("not reloaded"):
                 self.message = f"not reloaded: {e}"
-            self.config = replace(self.config, mtime_ns=_mtime(self.config.path))  # report a broken file once per change
+            self.config = replace(
+                self.config, mtime_ns=_mtime(self.config.path)
+            )  # report a broken file once per change
             return False
         if new is self.config:
             return False

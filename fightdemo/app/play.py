@@ -3,7 +3,8 @@
 Per display frame: poll events -> the fixed 30 Hz clock says how many simulation steps are due -> each step polls
 the keyboard and gamepads and runs :meth:`Session.advance` (panel masks apply there) -> the poses are interpolated
 to the display time -> camera framing (with the user's mouse orbit and zoom) -> render -> designer panel and HUD
-(imgui) -> swap. Keys: F1 panel, F2 HUD, F3 (or a player's pause: Start, Esc, Numpad Enter) pause, F4 step once while paused, F5 camera back to the side-on
+(imgui) -> swap. Keys: F1 panel, F2 HUD, F3 (or a player's pause: Start, Esc, Numpad Enter) pause, F4 step once while
+paused, F5 camera back to the side-on
 follow; a mouse drag (any button, where the panel does not take the mouse) orbits, the wheel zooms; on a gamepad
 the shoulder buttons orbit and the d-pad up/down zooms.
 """
@@ -21,7 +22,9 @@ TITLE = "fightdemo: neural animation layering"
 EXIT_NO_DISPLAY = 3
 
 
-def merge_commands(n: int, keyboard: Any | None, pads: Any | None, keyboard_enabled: bool = True, players: int = 2) -> list[Command]:
+def merge_commands(
+    n: int, keyboard: Any | None, pads: Any | None, keyboard_enabled: bool = True, players: int = 2
+) -> list[Command]:
     """Per fighter: its gamepad when one is assigned, else its keys (idle while the UI has the keyboard); fighters
     beyond ``players`` without a gamepad go to the opponent AI."""
     assigned = pads.assignment() if pads is not None else {}
@@ -43,7 +46,8 @@ PAD_ZOOM = {11: 1.0, 13: -1.0}  # DPAD_UP zooms in, DPAD_DOWN out
 
 
 def pad_camera(states: list[Any], dt: float, speed: float = 1.5) -> tuple[float, float]:
-    """(yaw change in radians, zoom factor) from the shoulder buttons and d-pad of the gamepads' states (glfw layout)."""
+    """(yaw change in radians, zoom factor) from the shoulder buttons and d-pad of the gamepads' states (glfw
+    layout)."""
     d_yaw = zoom = 0.0
     for st in states:
         if st is None:
@@ -60,15 +64,28 @@ def toggle_pause(paused: bool, previous: list[Command], current: list[Command]) 
 
 
 def no_display_message(reason: str) -> str:
-    return (f"fightdemo play: cannot open a window: {reason}. Run it on a desktop session, or render offscreen instead: "
-            "fightdemo record --script assets/scripts/showcase.toml --out fight.mp4")
+    return (
+        f"fightdemo play: cannot open a window: {reason}. Run it on a desktop session, or render offscreen instead: "
+        "fightdemo record --script assets/scripts/showcase.toml --out fight.mp4"
+    )
 
 
-def play(models_dir: str | None = None, layers: str | None = None, size: tuple[int, int] = (1280, 720), script: str | None = None,
-         fullscreen: bool = False, vsync: bool = True, frames: int | None = None, screenshot: str | None = None, character: Any = None,
-         overlays: Any = None, players: int = 1) -> int:
+def play(
+    models_dir: str | None = None,
+    layers: str | None = None,
+    size: tuple[int, int] = (1280, 720),
+    script: str | None = None,
+    fullscreen: bool = False,
+    vsync: bool = True,
+    frames: int | None = None,
+    screenshot: str | None = None,
+    character: Any = None,
+    overlays: Any = None,
+    players: int = 1,
+) -> int:
     """Open the window and run the game until it is closed (or for ``frames`` display frames, then save the window's
-    last image, panel and HUD included, to ``screenshot``); exit code 3 with a one-line message where no window can open."""
+    last image, panel and HUD included, to ``screenshot``); exit code 3 with a one-line message where no window can
+    open."""
     reason = display_available()
     if reason:
         print(no_display_message(reason), file=sys.stderr)
@@ -86,8 +103,17 @@ def play(models_dir: str | None = None, layers: str | None = None, size: tuple[i
         glfw.terminate()
 
 
-def _run(window: Any, models_dir: str | None, layers: str | None, script: str | None, frames: int | None, screenshot: str | None,
-         character: Any, overlays: Any, players: int = 1) -> int:
+def _run(
+    window: Any,
+    models_dir: str | None,
+    layers: str | None,
+    script: str | None,
+    frames: int | None,
+    screenshot: str | None,
+    character: Any,
+    overlays: Any,
+    players: int = 1,
+) -> int:
     import glfw
     import moderngl
     from imgui_bundle import imgui
@@ -169,7 +195,11 @@ def _run(window: Any, models_dir: str | None, layers: str | None, script: str | 
             timings.add_all(info.times_ms)
         if steps:  # input is read once a frame; the overlays show the last step
             timings.add("input", input_ms)
-            debug = build_overlays(session.overlays, session.fighters, info, session.views, models, cam.yaw) if session.overlays.any() else None
+            debug = (
+                build_overlays(session.overlays, session.fighters, info, session.views, models, cam.yaw)
+                if session.overlays.any()
+                else None
+            )
         t0 = time.perf_counter()
         fb = glfw.get_framebuffer_size(window)
         if fb[0] > 0 and fb[1] > 0:
@@ -178,9 +208,15 @@ def _run(window: Any, models_dir: str | None, layers: str | None, script: str | 
                 d = io.mouse_delta
                 if dragging and (d.x or d.y):
                     follow = False  # the user orbits: stop turning side-on until F5
-                cam = orbit(cam, d_yaw=-0.005 * d.x if dragging else 0.0, d_pitch=0.005 * d.y if dragging else 0.0,
-                            zoom_factor=0.9 ** io.mouse_wheel)
-            pad_yaw, pad_zoom = pad_camera([glfw.get_gamepad_state(j) for j in pads.assignment().values() if j is not None], elapsed)
+                cam = orbit(
+                    cam,
+                    d_yaw=-0.005 * d.x if dragging else 0.0,
+                    d_pitch=0.005 * d.y if dragging else 0.0,
+                    zoom_factor=0.9**io.mouse_wheel,
+                )
+            pad_yaw, pad_zoom = pad_camera(
+                [glfw.get_gamepad_state(j) for j in pads.assignment().values() if j is not None], elapsed
+            )
             if pad_yaw:
                 follow = False
             cam = orbit(cam, d_yaw=pad_yaw, zoom_factor=pad_zoom)
@@ -196,9 +232,13 @@ def _run(window: Any, models_dir: str | None, layers: str | None, script: str | 
         timings.add("render", (t1 - t0) * 1e3)
         imgui.new_frame()
         if show_panel:
-            draw_panel(session.panel, session.overlays, session.info.behaviours if session.info else (), expanded=("punch",))
+            draw_panel(
+                session.panel, session.overlays, session.info.behaviours if session.info else (), expanded=("punch",)
+            )
         if show_hud:
-            draw_hud(timings, session.info.gating if session.info else None, (io.display_size.x, io.display_size.y), paused)
+            draw_hud(
+                timings, session.info.gating if session.info else None, (io.display_size.x, io.display_size.y), paused
+            )
         imgui.render()
         ctx.screen.use()  # the renderer leaves its offscreen framebuffer bound; imgui draws into whatever is bound
         gui.render(imgui.get_draw_data())
@@ -213,7 +253,9 @@ def _run(window: Any, models_dir: str | None, layers: str | None, script: str | 
         gui.shutdown()
     except Exception as e:  # releasing the UI's textures at exit must not turn a clean quit into a traceback
         print(f"imgui shutdown: {type(e).__name__}", file=sys.stderr)
-    print(f"played {shown} frames, {session.frame} simulation steps, {timings.fps:.1f} fps (smoothed) at {fb[0]}x{fb[1]}")
+    print(
+        f"played {shown} frames, {session.frame} simulation steps, {timings.fps:.1f} fps (smoothed) at {fb[0]}x{fb[1]}"
+    )
     return 0
 
 
@@ -223,5 +265,7 @@ def _save_screen(ctx: Any, path: str) -> None:
     from fightdemo.render.offscreen import save_png
 
     w, h = ctx.screen.viewport[2:]
-    img = np.frombuffer(ctx.screen.read(viewport=(0, 0, w, h), components=3, alignment=1), np.uint8).reshape(h, w, 3)[::-1]
+    img = np.frombuffer(ctx.screen.read(viewport=(0, 0, w, h), components=3, alignment=1), np.uint8).reshape(h, w, 3)[
+        ::-1
+    ]
     save_png(path, img)

@@ -35,16 +35,30 @@ def opening_camera(fighters: list, pitch: float = 0.22) -> Camera:
     return Camera(yaw=side_on_yaw(a, b), pitch=pitch)
 
 
-def character_renderer(ctx: moderngl.Context, size: tuple[int, int], character: Character | None = None, samples: int | None = None) -> Renderer:
+def character_renderer(
+    ctx: moderngl.Context, size: tuple[int, int], character: Character | None = None, samples: int | None = None
+) -> Renderer:
     """The renderer with the procedural mannequin, or with a loaded glTF character."""
     if character is None:
         return Renderer(ctx, size, samples=samples)
     return Renderer(ctx, size, samples=samples, mesh=character.mesh, inverse_bind=character.inverse_bind)
 
 
-def record(script: str | Path, out: str | Path, models: Models, frames: int | None = None, size: tuple[int, int] = (960, 540), fps: int = 30,
-           overlays: Overlays | None = None, samples: int | None = None, seed: int = 0, progress: bool = True, character: Character | None = None) -> dict:
-    """Simulate ``frames`` 30 Hz steps of ``script`` (default: its length) and write ``frames * fps / 30`` images to ``out``."""
+def record(
+    script: str | Path,
+    out: str | Path,
+    models: Models,
+    frames: int | None = None,
+    size: tuple[int, int] = (960, 540),
+    fps: int = 30,
+    overlays: Overlays | None = None,
+    samples: int | None = None,
+    seed: int = 0,
+    progress: bool = True,
+    character: Character | None = None,
+) -> dict:
+    """Simulate ``frames`` 30 Hz steps of ``script`` (default: its length) and write ``frames * fps / 30`` images to
+    ``out``."""
     if fps % SIM_FPS:
         raise ValueError(f"--fps must be a multiple of {SIM_FPS} (got {fps})")
     sub = fps // SIM_FPS
@@ -88,7 +102,15 @@ def record(script: str | Path, out: str | Path, models: Models, frames: int | No
     fighters = session.fighters
     images = steps * sub
     finite = all(np.isfinite(f.character.positions).all() for f in fighters)
-    return {"out": str(out), "steps": steps, "images": images, "fps": fps, "seconds": round(images / fps, 2), "size": list(size),
-            "sim_ms_per_step": round(1e3 * t_sim / max(steps, 1), 2), "render_ms_per_image": round(1e3 * t_render / max(images, 1), 2),
-            "finite": finite, "bytes": Path(out).stat().st_size if Path(out).is_file() else None}
-
+    return {
+        "out": str(out),
+        "steps": steps,
+        "images": images,
+        "fps": fps,
+        "seconds": round(images / fps, 2),
+        "size": list(size),
+        "sim_ms_per_step": round(1e3 * t_sim / max(steps, 1), 2),
+        "render_ms_per_image": round(1e3 * t_render / max(images, 1), 2),
+        "finite": finite,
+        "bytes": Path(out).stat().st_size if Path(out).is_file() else None,
+    }

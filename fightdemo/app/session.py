@@ -1,4 +1,5 @@
-"""The game between two frames, without a window: fighters, models, the designer panel's masks, one 30 Hz step at a time.
+"""The game between two frames, without a window: fighters, models, the designer panel's masks, one 30 Hz step at a
+time.
 
 ``play`` and ``record`` both advance the game through :meth:`Session.advance`, so what a test checks here is what the
 window runs: panel edits and file changes are handed to the very next ``sim.step``.
@@ -37,7 +38,14 @@ class Session:
     def start(cls, models: Models, n: int = 2, seed: int = 0, overlays: Overlays | None = None) -> Session:
         fighters = start_fighters(models, n, seed)
         poses = fighter_poses(fighters)
-        return cls(models, fighters, PanelState.from_config(models.layers), overlays or Overlays(), previous=poses, current=poses)
+        return cls(
+            models,
+            fighters,
+            PanelState.from_config(models.layers),
+            overlays or Overlays(),
+            previous=poses,
+            current=poses,
+        )
 
     def advance(self, commands: list[Command]) -> StepInfo:
         """Hot-reload the mask file if it changed, hand the panel's masks to the models, and run one ``sim.step``."""

@@ -23,8 +23,14 @@ GAIN_RANGE = (-2.0, 2.0)
 BLEND_RANGE = (0.0, 60.0)
 
 
-def draw_panel(state: PanelState, overlays: Overlays, behaviour_weights: Sequence[dict[str, float]] = (), expanded: Collection[str] = ()) -> None:
-    """The designer window: one collapsible section per behaviour (those in ``expanded`` open at first), file buttons, overlay toggles."""
+def draw_panel(
+    state: PanelState,
+    overlays: Overlays,
+    behaviour_weights: Sequence[dict[str, float]] = (),
+    expanded: Collection[str] = (),
+) -> None:
+    """The designer window: one collapsible section per behaviour (those in ``expanded`` open at first), file buttons,
+    overlay toggles."""
     imgui.set_next_window_pos(imgui.ImVec2(10, 10), imgui.Cond_.first_use_ever.value)
     imgui.set_next_window_size(imgui.ImVec2(430, 620), imgui.Cond_.first_use_ever.value)
     imgui.begin("Layer masks (designer)")
@@ -105,12 +111,20 @@ def _behaviour_section(state: PanelState, name: str, weight: float | None) -> No
     imgui.pop_id()
 
 
-def draw_hud(timings: Timings, gating: np.ndarray | None, display_size: tuple[float, float], paused: bool = False) -> None:
+def draw_hud(
+    timings: Timings, gating: np.ndarray | None, display_size: tuple[float, float], paused: bool = False
+) -> None:
     """Timings and gating bars in a small transparent window in the top right corner."""
     imgui.set_next_window_pos(imgui.ImVec2(display_size[0] - 10, 10), imgui.Cond_.always.value, imgui.ImVec2(1.0, 0.0))
     imgui.set_next_window_bg_alpha(0.55)
-    flags = (imgui.WindowFlags_.no_decoration | imgui.WindowFlags_.always_auto_resize | imgui.WindowFlags_.no_saved_settings
-             | imgui.WindowFlags_.no_focus_on_appearing | imgui.WindowFlags_.no_nav | imgui.WindowFlags_.no_move).value
+    flags = (
+        imgui.WindowFlags_.no_decoration
+        | imgui.WindowFlags_.always_auto_resize
+        | imgui.WindowFlags_.no_saved_settings
+        | imgui.WindowFlags_.no_focus_on_appearing
+        | imgui.WindowFlags_.no_nav
+        | imgui.WindowFlags_.no_move
+    ).value
     imgui.begin("HUD", None, flags)
     if paused:
         imgui.text("PAUSED (F3)")
@@ -121,5 +135,13 @@ def draw_hud(timings: Timings, gating: np.ndarray | None, display_size: tuple[fl
         imgui.text("expert gating weights")
         for k, g in enumerate(np.asarray(gating, dtype=np.float32)):
             top = int(np.argmax(g))
-            imgui.plot_histogram(f"fighter {k + 1}", np.ascontiguousarray(g), 0, f"max {top}: {g[top]:.2f}", 0.0, 1.0, imgui.ImVec2(200, 44))
+            imgui.plot_histogram(
+                f"fighter {k + 1}",
+                np.ascontiguousarray(g),
+                0,
+                f"max {top}: {g[top]:.2f}",
+                0.0,
+                1.0,
+                imgui.ImVec2(200, 44),
+            )
     imgui.end()

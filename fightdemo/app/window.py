@@ -19,7 +19,9 @@ def display_available(environ: dict[str, str] | None = None, platform: str = sys
     return None
 
 
-def open_window(size: tuple[int, int], title: str, fullscreen: bool = False, vsync: bool = True, glfw: Any = None) -> Any:
+def open_window(
+    size: tuple[int, int], title: str, fullscreen: bool = False, vsync: bool = True, glfw: Any = None
+) -> Any:
     """Initialise glfw and open a window with a current OpenGL 3.3 core context; raises NoDisplay with glfw's reason."""
     if glfw is None:
         import glfw

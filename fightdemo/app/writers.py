@@ -40,7 +40,9 @@ def ffmpeg_exe() -> str:
     try:
         import imageio_ffmpeg
     except ImportError as e:
-        raise RuntimeError("writing video needs imageio-ffmpeg (pip install imageio-ffmpeg); or give --out a folder for PNG frames") from e
+        raise RuntimeError(
+            "writing video needs imageio-ffmpeg (pip install imageio-ffmpeg); or give --out a folder for PNG frames"
+        ) from e
     return imageio_ffmpeg.get_ffmpeg_exe()
 
 
@@ -53,8 +55,15 @@ class Video:
 
         Path(path).parent.mkdir(parents=True, exist_ok=True)
         self.path = Path(path)
-        self._gen = imageio_ffmpeg.write_frames(str(path), size, fps=fps, quality=quality, macro_block_size=2, codec="libx264",
-                                                output_params=["-movflags", "+faststart"])
+        self._gen = imageio_ffmpeg.write_frames(
+            str(path),
+            size,
+            fps=fps,
+            quality=quality,
+            macro_block_size=2,
+            codec="libx264",
+            output_params=["-movflags", "+faststart"],
+        )
         self._gen.send(None)
         self.count = 0
 
@@ -67,7 +76,8 @@ class Video:
 
 
 def open_writer(out: str | Path, size: tuple[int, int], fps: float) -> FrameWriter:
-    """A Video for a video file name (.mp4, .mkv, .mov, .webm), else a PngFolder (a path without one of those suffixes)."""
+    """A Video for a video file name (.mp4, .mkv, .mov, .webm), else a PngFolder (a path without one of those
+    suffixes)."""
     out = Path(out)
     if out.suffix.lower() in VIDEO_SUFFIXES:
         return Video(out, size, fps)
@@ -76,11 +86,24 @@ def open_writer(out: str | Path, size: tuple[int, int], fps: float) -> FrameWrit
     return PngFolder(out)
 
 
-def make_gif(video: str | Path, gif: str | Path, fps: float = 10, width: int = 400, start: float = 0.0, seconds: float | None = None,
-             colors: int = 48) -> Path:
+def make_gif(
+    video: str | Path,
+    gif: str | Path,
+    fps: float = 10,
+    width: int = 400,
+    start: float = 0.0,
+    seconds: float | None = None,
+    colors: int = 48,
+) -> Path:
     """A palette-optimised GIF of (part of) ``video``, ``width`` pixels wide, for the README."""
-    vf = (f"fps={fps},scale={width}:-2:flags=lanczos,split[a][b];[a]palettegen=max_colors={colors}:stats_mode=diff[p];"
-          "[b][p]paletteuse=dither=none:diff_mode=rectangle")
-    cmd = [ffmpeg_exe(), "-y", "-loglevel", "error", "-ss", str(start)] + (["-t", str(seconds)] if seconds else []) + ["-i", str(video), "-vf", vf, str(gif)]
+    vf = (
+        f"fps={fps},scale={width}:-2:flags=lanczos,split[a][b];[a]palettegen=max_colors={colors}:stats_mode=diff[p];"
+        "[b][p]paletteuse=dither=none:diff_mode=rectangle"
+    )
+    cmd = (
+        [ffmpeg_exe(), "-y", "-loglevel", "error", "-ss", str(start)]
+        + (["-t", str(seconds)] if seconds else [])
+        + ["-i", str(video), "-vf", vf, str(gif)]
+    )
     subprocess.run(cmd, check=True)
     return Path(gif)

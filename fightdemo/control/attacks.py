@@ -39,7 +39,8 @@ class Strike:
 
 
 def find_strikes(db: ClipDB, labels: tuple[str, ...] = ("punch", "kick", "slash", "combo")) -> list[Strike]:
-    """Every strike in the clips with these labels, plus whole signature clips (spin kick, spinning slash, jump attack)."""
+    """Every strike in the clips with these labels, plus whole signature clips (spin kick, spinning slash, jump
+    attack)."""
     out: list[Strike] = []
     chest = KEY_JOINTS.index("Chest")
     for k, c in enumerate(db.clips):
@@ -58,15 +59,31 @@ def find_strikes(db: ClipDB, labels: tuple[str, ...] = ("punch", "kick", "slash"
                 out_far = local[:, j, 2] - local[:, chest, 2] > PUNCH_REACH
             else:
                 out_far = local[:, j, 1] > KICK_HEIGHT
-            peaks = np.flatnonzero((speed[1:-1] > MIN_SPEED[kind]) & (speed[1:-1] >= speed[:-2]) & (speed[1:-1] >= speed[2:])) + 1
-            last = -10**9
+            peaks = (
+                np.flatnonzero(
+                    (speed[1:-1] > MIN_SPEED[kind]) & (speed[1:-1] >= speed[:-2]) & (speed[1:-1] >= speed[2:])
+                )
+                + 1
+            )
+            last = -(10**9)
             for p in peaks:
                 # the strike's extension follows its speed peak within a few frames
-                ext = out_far[p:min(p + 6, f.frames)].any()
+                ext = out_far[p : min(p + 6, f.frames)].any()
                 if not ext or p - last < BEFORE + AFTER:
                     continue
                 last = p
-                out.append(Strike(k, max(p - BEFORE, 0), int(p), min(p + AFTER, f.frames - 1), limb, kind, float(speed[p]), c["name"]))
+                out.append(
+                    Strike(
+                        k,
+                        max(p - BEFORE, 0),
+                        int(p),
+                        min(p + AFTER, f.frames - 1),
+                        limb,
+                        kind,
+                        float(speed[p]),
+                        c["name"],
+                    )
+                )
     return out
 
 

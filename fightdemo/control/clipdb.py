@@ -20,7 +20,7 @@ from fightdemo.skeleton import KEY_JOINTS
 DEFAULT_LABELS = ("punch", "kick", "slash", "combo", "idle", "dodge", "block", "fall", "getup", "taunt")
 _ARRAYS = ("root_pos", "root_rot", "root_vel", "length", "key_pos", "key_fwd", "key_up", "key_vel", "contacts")
 _KEYS = np.arange(len(KEY_JOINTS))
-_FUTURE = OFFSETS[PRESENT:PRESENT + FUTURE_SAMPLES]
+_FUTURE = OFFSETS[PRESENT : PRESENT + FUTURE_SAMPLES]
 
 
 @dataclass
@@ -29,13 +29,20 @@ class ClipDB:
     arrays: dict[str, np.ndarray]
     start_poses: np.ndarray  # (clips, 21, 12) each clip's first full pose in its root space, to start a fighter from
     _frames: dict[int, Frames] = field(default_factory=dict, repr=False)  # float64 views of clips already played
-    _futures: dict[int, tuple[np.ndarray, np.ndarray]] = field(default_factory=dict, repr=False)  # every frame's future series
-    memo: dict = field(default_factory=dict, repr=False)  # values derived from the (immutable) clips by their users, e.g. strike peaks
+    _futures: dict[int, tuple[np.ndarray, np.ndarray]] = field(
+        default_factory=dict, repr=False
+    )  # every frame's future series
+    memo: dict = field(
+        default_factory=dict, repr=False
+    )  # values derived from the (immutable) clips by their users, e.g. strike peaks
 
     def find(self, label: str | None = None, name: str | None = None) -> list[int]:
         """Indices of clips with this label and/or whose name contains ``name`` (case-insensitive)."""
-        return [k for k, c in enumerate(self.clips)
-                if (label is None or c["label"] == label) and (name is None or name.lower() in c["name"].lower())]
+        return [
+            k
+            for k, c in enumerate(self.clips)
+            if (label is None or c["label"] == label) and (name is None or name.lower() in c["name"].lower())
+        ]
 
     def frames_of(self, k: int) -> Frames:
         if k in self._frames:
@@ -43,12 +50,21 @@ class ClipDB:
         c = self.clips[k]
         sl = slice(c["start"], c["start"] + c["frames"])
         a = {n: self.arrays[n][sl].astype(np.float64) for n in _ARRAYS}
-        self._frames[k] = Frames(Root(a["root_pos"], a["root_rot"]), a["key_pos"], a["key_fwd"], a["key_up"], a["key_vel"],
-                                 a["root_vel"], a["length"], a["contacts"].astype(bool))
+        self._frames[k] = Frames(
+            Root(a["root_pos"], a["root_rot"]),
+            a["key_pos"],
+            a["key_fwd"],
+            a["key_up"],
+            a["key_vel"],
+            a["root_vel"],
+            a["length"],
+            a["contacts"].astype(bool),
+        )
         return self._frames[k]
 
     def _compute_futures(self, k: int) -> tuple[np.ndarray, np.ndarray]:
-        """All frames' future series of clip ``k`` at once (one vectorised call), float32 and read-only (shared by callers)."""
+        """All frames' future series of clip ``k`` at once (one vectorised call), float32 and read-only (shared by
+        callers)."""
         f = self.frames_of(k)
         at = np.arange(f.frames)
         root, keys = (a.astype(np.float32) for a in control_series(f, at, at, key_index=_KEYS, offsets=_FUTURE))
@@ -56,7 +72,8 @@ class ClipDB:
         return root, keys
 
     def future(self, k: int, frame: int) -> tuple[np.ndarray, np.ndarray]:
-        """Future control series of clip ``k`` at ``frame``: root (7, 8) and keys (7, 11, 12), in that frame's root space."""
+        """Future control series of clip ``k`` at ``frame``: root (7, 8) and keys (7, 11, 12), in that frame's root
+        space."""
         if k not in self._futures:
             self._futures[k] = self._compute_futures(k)
         root, keys = self._futures[k]
@@ -65,7 +82,8 @@ class ClipDB:
 
 
 def precompute(db: ClipDB) -> ClipDB:
-    """Compute every clip's frames and future series now (float32 series, about 4 KB per frame), so playing allocates no more."""
+    """Compute every clip's frames and future series now (float32 series, about 4 KB per frame), so playing allocates no
+    more."""
     for k in range(len(db.clips)):
         if k not in db._futures:
             db._futures[k] = db._compute_futures(k)
@@ -83,11 +101,21 @@ def build_clipdb(library: str | Path, labels: tuple[str, ...] = DEFAULT_LABELS) 
     for e in entries:
         f = world_frames(load_motion(library, e))
         poses.append(pose(f, np.array([0]))[0].astype(np.float32))
-        for n, v in (("root_pos", f.root.pos), ("root_rot", f.root.rot), ("root_vel", f.root_vel), ("length", f.length),
-                     ("key_pos", f.pos[:, KEY_INDEX]), ("key_fwd", f.fwd[:, KEY_INDEX]), ("key_up", f.up[:, KEY_INDEX]),
-                     ("key_vel", f.vel[:, KEY_INDEX]), ("contacts", f.contacts)):
+        for n, v in (
+            ("root_pos", f.root.pos),
+            ("root_rot", f.root.rot),
+            ("root_vel", f.root_vel),
+            ("length", f.length),
+            ("key_pos", f.pos[:, KEY_INDEX]),
+            ("key_fwd", f.fwd[:, KEY_INDEX]),
+            ("key_up", f.up[:, KEY_INDEX]),
+            ("key_vel", f.vel[:, KEY_INDEX]),
+            ("contacts", f.contacts),
+        ):
             parts[n].append(np.asarray(v, np.float32))
-        clips.append({"name": e["name"], "label": e["label"], "source": e["source"], "start": start, "frames": f.frames})
+        clips.append(
+            {"name": e["name"], "label": e["label"], "source": e["source"], "start": start, "frames": f.frames}
+        )
         start += f.frames
     return ClipDB(clips, {n: np.concatenate(v) for n, v in parts.items()}, np.stack(poses))
 
@@ -99,8 +127,12 @@ def save_clipdb(db: ClipDB, path: str | Path) -> None:
     """Write the database; axes and velocities as float16 (1e-3 relative), positions as float32."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    np.savez_compressed(path, start_poses=db.start_poses, **{n: a.astype(np.float16) if n in HALF else a for n, a in db.arrays.items()})
-    path.with_suffix(".json").write_text(json.dumps({"version": 1, "key_joints": list(KEY_JOINTS), "clips": db.clips}, indent=1))
+    np.savez_compressed(
+        path, start_poses=db.start_poses, **{n: a.astype(np.float16) if n in HALF else a for n, a in db.arrays.items()}
+    )
+    path.with_suffix(".json").write_text(
+        json.dumps({"version": 1, "key_joints": list(KEY_JOINTS), "clips": db.clips}, indent=1)
+    )
 
 
 def load_clipdb(path: str | Path) -> ClipDB:

@@ -30,16 +30,25 @@ VELOCITY_HALFLIFE = 0.25  # s
 FACING_HALFLIFE = 0.2  # s
 TRAJECTORY_TRUST = 0.5  # how much the output root channel is pulled onto the spring trajectory
 SUB_TIMES = np.arange(FUTURE_SAMPLES * WINDOW_STEP - WINDOW_STEP + 1) / FPS  # every frame of the next second
-PICK = slice(0, FUTURE_SAMPLES * WINDOW_STEP - WINDOW_STEP + 1, WINDOW_STEP)  # the samples of the series among SUB_TIMES
-NOW_ROWS = slice(0, HISTORY, WINDOW_STEP)  # past samples then the present frame (slices: the rows are gathered as views)
+PICK = slice(
+    0, FUTURE_SAMPLES * WINDOW_STEP - WINDOW_STEP + 1, WINDOW_STEP
+)  # the samples of the series among SUB_TIMES
+NOW_ROWS = slice(
+    0, HISTORY, WINDOW_STEP
+)  # past samples then the present frame (slices: the rows are gathered as views)
 
 
-PHASE_AMPLITUDE_PER_SPEED = 1.1  # the feet's phase amplitude per m/s of root speed in the locomotion data (1.23 at 0.9-1.3 m/s)
-KICKSTART = 0.8  # fraction of that amplitude the phases are raised to when the trajectory asks for motion the feet do not show
+PHASE_AMPLITUDE_PER_SPEED = (
+    1.1  # the feet's phase amplitude per m/s of root speed in the locomotion data (1.23 at 0.9-1.3 m/s)
+)
+KICKSTART = (
+    0.8  # fraction of that amplitude the phases are raised to when the trajectory asks for motion the feet do not show
+)
 
 
 def kickstart_phases(phases: np.ndarray, speed: float | np.ndarray) -> np.ndarray:
-    """Phase vectors (..., S, 2, 2) raised to the amplitude of walking at ``speed`` (one per leading index) where weaker.
+    """Phase vectors (..., S, 2, 2) raised to the amplitude of walking at ``speed`` (one per leading index) where
+    weaker.
 
     The locomotion data holds almost no starts from standing still (38 of 60,000 sampled rows have a
     standing past and a walking future), so a network shown standing feet and a walking trajectory
@@ -73,7 +82,8 @@ CADENCE_DELTAS = (0.0, 0.0286, 0.0303, 0.0303, 0.0323, 0.0417, 0.0417)
 
 
 def cadence(speed: float | np.ndarray) -> float | np.ndarray:
-    """The data's median phase advance per frame at root speed ``speed`` (0 below 0.2 m/s): the floor of a moving fighter's phases."""
+    """The data's median phase advance per frame at root speed ``speed`` (0 below 0.2 m/s): the floor of a moving
+    fighter's phases."""
     c = np.interp(speed, _CADENCE_SPEEDS, _CADENCE_DELTAS)
     return float(c) if np.ndim(c) == 0 else c
 
@@ -101,12 +111,19 @@ class LocomotionState:
     # character reaches the goal speed and direction (a PI controller on the root velocity).
     drive: np.ndarray = field(default_factory=lambda: np.zeros(3))
     drive_integral: np.ndarray = field(default_factory=lambda: np.zeros(3))
-    phase_history: np.ndarray = field(default_factory=lambda: np.zeros((HISTORY, 2, 2)))  # present phase of the last 30 frames
+    phase_history: np.ndarray = field(
+        default_factory=lambda: np.zeros((HISTORY, 2, 2))
+    )  # present phase of the last 30 frames
     phase_future: np.ndarray = field(default_factory=lambda: np.zeros((FUTURE_SAMPLES - 1, 2, 2)))
 
 
-def stick_goal(state: LocomotionState, move: tuple[float, float], sprint: bool, camera_yaw: float = 0.0,
-               speeds: Speeds = DEFAULT_SPEEDS) -> tuple[np.ndarray, LocomotionState]:
+def stick_goal(
+    state: LocomotionState,
+    move: tuple[float, float],
+    sprint: bool,
+    camera_yaw: float = 0.0,
+    speeds: Speeds = DEFAULT_SPEEDS,
+) -> tuple[np.ndarray, LocomotionState]:
     """Goal velocity (3,) in world space, and the state with the stick's rotation integrated into the facing goal.
 
     Tilting moves in the stick's direction (camera frame) without turning; rolling the stick turns
@@ -126,40 +143,76 @@ def stick_goal(state: LocomotionState, move: tuple[float, float], sprint: bool, 
     return velocity, evolve(state, facing_goal=goal, stick_angle=angle)
 
 
-def spring_trajectory(char: CharacterState, state: LocomotionState, goal_velocity: np.ndarray
-                      ) -> tuple[np.ndarray, LocomotionState]:
+def spring_trajectory(
+    char: CharacterState, state: LocomotionState, goal_velocity: np.ndarray
+) -> tuple[np.ndarray, LocomotionState]:
     """Future root samples (7, 8) at now .. +1 s in the current root space, and the state with both springs stepped."""
     roots, states = spring_trajectories([char], [state], [goal_velocity])
     return roots[0], states[0]
 
 
-def spring_trajectories(chars: Sequence[CharacterState], states: Sequence[LocomotionState], goals: Sequence[np.ndarray],
-                        to_root: np.ndarray | None = None) -> tuple[np.ndarray, list[LocomotionState]]:
+def spring_trajectories(
+    chars: Sequence[CharacterState],
+    states: Sequence[LocomotionState],
+    goals: Sequence[np.ndarray],
+    to_root: np.ndarray | None = None,
+) -> tuple[np.ndarray, list[LocomotionState]]:
     """:func:`spring_trajectory` of several fighters at once: future roots (B, 7, 8) and the stepped states.
 
     ``to_root``: the fighters' ``rotmat.yaw_matrices(root_yaw)`` if the caller has them.
     """
     root_pos, root_yaw = batch([c.root_pos for c in chars]), np.array([c.root_yaw for c in chars])
-    pos, vel, acc = velocity_spring(root_pos, batch([s.velocity for s in states]), batch([s.accel for s in states]),
-                                    batch(list(goals)), VELOCITY_HALFLIFE, SUB_TIMES)
-    yaw, rate = angle_spring(root_yaw, np.array([s.facing_rate for s in states]), np.array([s.facing_goal for s in states]),
-                             FACING_HALFLIFE, SUB_TIMES)
+    pos, vel, acc = velocity_spring(
+        root_pos,
+        batch([s.velocity for s in states]),
+        batch([s.accel for s in states]),
+        batch(list(goals)),
+        VELOCITY_HALFLIFE,
+        SUB_TIMES,
+    )
+    yaw, rate = angle_spring(
+        root_yaw,
+        np.array([s.facing_rate for s in states]),
+        np.array([s.facing_goal for s in states]),
+        FACING_HALFLIFE,
+        SUB_TIMES,
+    )
     d = pos[:, 1:] - pos[:, :-1]
     dx, dy, dz = d[..., 0], d[..., 1], d[..., 2]
     steps = np.zeros(pos.shape[:2])
     steps[:, 1:] = np.add.accumulate(np.sqrt(dx * dx + dy * dy + dz * dz), axis=-1)
     length_now = np.array([c.history.length[-1] for c in chars])
-    roots, _ = history_in_root_space(pos[:, PICK], yaw[:, PICK], vel[:, PICK], length_now[:, None] + steps[:, PICK], None,
-                                     root_pos, root_yaw, length_now, to_root)
+    roots, _ = history_in_root_space(
+        pos[:, PICK],
+        yaw[:, PICK],
+        vel[:, PICK],
+        length_now[:, None] + steps[:, PICK],
+        None,
+        root_pos,
+        root_yaw,
+        length_now,
+        to_root,
+    )
     step = 1  # SUB_TIMES[1] is one frame ahead
     out = []
     for k, (c, s, goal) in enumerate(zip(chars, states, goals, strict=True)):
         drive, integral = govern(goal, c.history.root_vel[-1], s.drive_integral)
-        out.append(evolve(s, facing_rate=float(rate[k, step]), velocity=vel[k, step], accel=acc[k, step], drive=drive, drive_integral=integral))
+        out.append(
+            evolve(
+                s,
+                facing_rate=float(rate[k, step]),
+                velocity=vel[k, step],
+                accel=acc[k, step],
+                drive=drive,
+                drive_integral=integral,
+            )
+        )
     return roots, out
 
 
-def govern(goal: np.ndarray, actual: np.ndarray, integral: np.ndarray, dt: float = 1.0 / FPS) -> tuple[np.ndarray, np.ndarray]:
+def govern(
+    goal: np.ndarray, actual: np.ndarray, integral: np.ndarray, dt: float = 1.0 / FPS
+) -> tuple[np.ndarray, np.ndarray]:
     """The governor's extra velocity (3,) for the network's input trajectory, and its new integral.
 
     The locomotion network has almost no starts from standstill in its data and settles at its own
@@ -182,7 +235,8 @@ def govern(goal: np.ndarray, actual: np.ndarray, integral: np.ndarray, dt: float
 
 
 def driven(future_root: np.ndarray, drive_root: np.ndarray) -> np.ndarray:
-    """Future root samples (..., 7, 8) with a constant extra velocity (..., 2: x, z in root space) added; rows without drive as given."""
+    """Future root samples (..., 7, 8) with a constant extra velocity (..., 2: x, z in root space) added; rows without
+    drive as given."""
     moving = drive_root.any(axis=-1)
     if not moving.any():
         return future_root
@@ -197,21 +251,33 @@ def driven(future_root: np.ndarray, drive_root: np.ndarray) -> np.ndarray:
 
 
 def locomotion_input(char: CharacterState, state: LocomotionState, future_root: np.ndarray) -> np.ndarray:
-    """The locomotion network's input (float32): trajectory (past from history, future from the springs), key state, phases."""
+    """The locomotion network's input (float32): trajectory (past from history, future from the springs), key state,
+    phases."""
     return locomotion_inputs([char], [state], [future_root])[0]
 
 
-def locomotion_inputs(chars: Sequence[CharacterState], states: Sequence[LocomotionState], future_roots: Sequence[np.ndarray],
-                      to_root: np.ndarray | None = None) -> np.ndarray:
+def locomotion_inputs(
+    chars: Sequence[CharacterState],
+    states: Sequence[LocomotionState],
+    future_roots: Sequence[np.ndarray],
+    to_root: np.ndarray | None = None,
+) -> np.ndarray:
     """The locomotion network's input rows (B, input size) of several fighters at once (:func:`locomotion_input`).
 
     ``to_root``: the fighters' ``rotmat.yaw_matrices(root_yaw)`` if the caller has them.
     """
     r, hs = NOW_ROWS, [c.history for c in chars]
-    past, keys = history_in_root_space(batch([h.root_pos[r] for h in hs]), batch([h.root_yaw[r] for h in hs]),
-                                       batch([h.root_vel[r] for h in hs]), batch([h.length[r] for h in hs]),
-                                       batch([h.keys[-1:] for h in hs]), batch([c.root_pos for c in chars]),
-                                       np.array([c.root_yaw for c in chars]), np.array([h.length[-1] for h in hs]), to_root)
+    past, keys = history_in_root_space(
+        batch([h.root_pos[r] for h in hs]),
+        batch([h.root_yaw[r] for h in hs]),
+        batch([h.root_vel[r] for h in hs]),
+        batch([h.length[r] for h in hs]),
+        batch([h.keys[-1:] for h in hs]),
+        batch([c.root_pos for c in chars]),
+        np.array([c.root_yaw for c in chars]),
+        np.array([h.length[-1] for h in hs]),
+        to_root,
+    )
     drive = np.empty((len(chars), 2))
     for k, (c, st) in enumerate(zip(chars, states, strict=True)):  # world -> root space (x, z)
         co, si = math.cos(c.root_yaw), math.sin(c.root_yaw)
@@ -222,7 +288,9 @@ def locomotion_inputs(chars: Sequence[CharacterState], states: Sequence[Locomoti
     LOCOMOTION_INPUT.set(x, "state", keys[:, 0])
     ph = batch([st.phase_history for st in states])
     phases = np.concatenate([ph[:, PAST_ROWS], ph[:, -1:], batch([st.phase_future for st in states])], axis=1)
-    LOCOMOTION_INPUT.set(x, "phases", kickstart_phases(phases, np.array([math.hypot(f[-1, 4], f[-1, 5]) for f in future_roots])))
+    LOCOMOTION_INPUT.set(
+        x, "phases", kickstart_phases(phases, np.array([math.hypot(f[-1, 4], f[-1, 5]) for f in future_roots]))
+    )
     return x
 
 
@@ -231,7 +299,9 @@ def apply_output(y: np.ndarray, state: LocomotionState, future_root: np.ndarray)
     return apply_outputs(np.asarray(y)[None], [state], [future_root])[0]
 
 
-def apply_outputs(y: np.ndarray, states: Sequence[LocomotionState], future_roots: Sequence[np.ndarray]) -> list[tuple[Series, LocomotionState]]:
+def apply_outputs(
+    y: np.ndarray, states: Sequence[LocomotionState], future_roots: Sequence[np.ndarray]
+) -> list[tuple[Series, LocomotionState]]:
     """:func:`apply_output` for the network's output rows (B, output size) of several fighters at once."""
     y = np.asarray(y, dtype=float)
     b = len(states)
@@ -245,13 +315,29 @@ def apply_outputs(y: np.ndarray, states: Sequence[LocomotionState], future_roots
     delta = y[:, _OUT_DELTA].reshape((b,) + _DELTA_SHAPE)
     floor = cadence(np.array([math.hypot(f[-1, 4], f[-1, 5]) for f in future_roots]))[:, None]
     slow = delta[:, 0] < floor  # the trajectory asks for steps the phases do not make: integrate the cadence alone
-    present = advance(np.array([st.phase_history[-1] for st in states]), np.where(slow, floor, delta[:, 0]), predicted[:, 0],
-                      np.where(slow, 0.0, PHASE_TRUST))
-    return [(Series(root[k], keys[k]), evolve(st, phase_history=np.concatenate([st.phase_history[1:], present[k:k + 1]]),
-                                               phase_future=predicted[k, 1:]))
-            for k, st in enumerate(states)]
+    present = advance(
+        np.array([st.phase_history[-1] for st in states]),
+        np.where(slow, floor, delta[:, 0]),
+        predicted[:, 0],
+        np.where(slow, 0.0, PHASE_TRUST),
+    )
+    return [
+        (
+            Series(root[k], keys[k]),
+            evolve(
+                st,
+                phase_history=np.concatenate([st.phase_history[1:], present[k : k + 1]]),
+                phase_future=predicted[k, 1:],
+            ),
+        )
+        for k, st in enumerate(states)
+    ]
 
 
-_OUT_ROOT, _OUT_KEYS, _OUT_PHASES, _OUT_DELTA = (LOCOMOTION_OUTPUT.part(n).slice for n in ("control_root", "control_keys", "phases", "phase_delta"))
-_ROOT_SHAPE, _KEYS_SHAPE, _PHASES_SHAPE, _DELTA_SHAPE = (LOCOMOTION_OUTPUT.part(n).shape for n in ("control_root", "control_keys", "phases", "phase_delta"))
+_OUT_ROOT, _OUT_KEYS, _OUT_PHASES, _OUT_DELTA = (
+    LOCOMOTION_OUTPUT.part(n).slice for n in ("control_root", "control_keys", "phases", "phase_delta")
+)
+_ROOT_SHAPE, _KEYS_SHAPE, _PHASES_SHAPE, _DELTA_SHAPE = (
+    LOCOMOTION_OUTPUT.part(n).shape for n in ("control_root", "control_keys", "phases", "phase_delta")
+)
 assert len(KEY_JOINTS) == LOCOMOTION_INPUT.part("state").shape[0]

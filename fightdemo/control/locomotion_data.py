@@ -36,14 +36,16 @@ def locomotion_pairs(m: Motion) -> tuple[np.ndarray, np.ndarray]:
     traj, _ = control_series(f, i, i)
     root, keys = control_series(f, i + 1, i)
     now = np.clip(i[:, None] + OFFSETS[None], 0, f.frames - 1)
-    nxt = np.clip(i[:, None] + 1 + OFFSETS[None, PRESENT:PRESENT + FUTURE_SAMPLES], 0, f.frames - 1)
+    nxt = np.clip(i[:, None] + 1 + OFFSETS[None, PRESENT : PRESENT + FUTURE_SAMPLES], 0, f.frames - 1)
     x = LOCOMOTION_INPUT.empty((len(i),))
     LOCOMOTION_INPUT.set(x, "trajectory", traj)
     LOCOMOTION_INPUT.set(x, "state", pose(f, i)[:, KEY_INDEX])
     LOCOMOTION_INPUT.set(x, "phases", vectors[now])
     y = LOCOMOTION_OUTPUT.empty((len(i),))
-    LOCOMOTION_OUTPUT.set(y, "control_root", root[:, PRESENT:PRESENT + FUTURE_SAMPLES])
-    LOCOMOTION_OUTPUT.set(y, "control_keys", keys[:, PRESENT:PRESENT + FUTURE_SAMPLES])
+    LOCOMOTION_OUTPUT.set(y, "control_root", root[:, PRESENT : PRESENT + FUTURE_SAMPLES])
+    LOCOMOTION_OUTPUT.set(y, "control_keys", keys[:, PRESENT : PRESENT + FUTURE_SAMPLES])
     LOCOMOTION_OUTPUT.set(y, "phases", vectors[nxt])
-    LOCOMOTION_OUTPUT.set(y, "phase_delta", delta[nxt - 1])  # the advance *into* each sample: delta[0] takes frame i to i+1
+    LOCOMOTION_OUTPUT.set(
+        y, "phase_delta", delta[nxt - 1]
+    )  # the advance *into* each sample: delta[0] takes frame i to i+1
     return x, y

@@ -62,7 +62,9 @@ def feet_phases(contacts: np.ndarray, foot_speed: np.ndarray) -> tuple[np.ndarra
     return phase, amp, delta
 
 
-def advance(vectors: np.ndarray, delta: np.ndarray, predicted: np.ndarray, trust: float | np.ndarray = 0.5) -> np.ndarray:
+def advance(
+    vectors: np.ndarray, delta: np.ndarray, predicted: np.ndarray, trust: float | np.ndarray = 0.5
+) -> np.ndarray:
     """Integrate phase vectors (2, 2) by predicted deltas (2,) and pull them towards the predicted vectors.
 
     The angle is the current one rotated by the delta, blended with the predicted angle by ``trust``;

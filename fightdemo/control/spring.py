@@ -37,8 +37,9 @@ def _decay(y: float, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 _DECAY: dict = {}
 
 
-def velocity_spring(x: np.ndarray, v: np.ndarray, a: np.ndarray, v_goal: np.ndarray, halflife: float, t: np.ndarray
-                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def velocity_spring(
+    x: np.ndarray, v: np.ndarray, a: np.ndarray, v_goal: np.ndarray, halflife: float, t: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Position, velocity, acceleration at times ``t`` (N,) of a point whose velocity springs towards ``v_goal``.
 
     x, v, a, v_goal: (..., 3); returns arrays (..., N, 3). Exact solution, so any time step is stable.
@@ -55,9 +56,11 @@ def velocity_spring(x: np.ndarray, v: np.ndarray, a: np.ndarray, v_goal: np.ndar
     return pos, vel, acc
 
 
-def angle_spring(angle: float | np.ndarray, rate: float | np.ndarray, goal: float | np.ndarray, halflife: float, t: np.ndarray
-                 ) -> tuple[np.ndarray, np.ndarray]:
-    """Angle and angular rate (..., N) at times ``t`` (N,) of an angle springing towards ``goal`` (the shortest way round)."""
+def angle_spring(
+    angle: float | np.ndarray, rate: float | np.ndarray, goal: float | np.ndarray, halflife: float, t: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """Angle and angular rate (..., N) at times ``t`` (N,) of an angle springing towards ``goal`` (the shortest way
+    round)."""
     angle, rate, goal = (_rows(q)[..., None] for q in (angle, rate, goal))
     goal = angle + (goal - angle + math.pi) % (2 * math.pi) - math.pi
     y = halflife_to_damping(halflife) / 2.0
@@ -71,7 +74,8 @@ def angle_spring(angle: float | np.ndarray, rate: float | np.ndarray, goal: floa
 class Speeds:
     """Root speeds (m/s) measured on the locomotion dataset (80,000 sampled rows): walk the 75th percentile of the
     rows labelled walk (1.34; at their median 1.07 the governor held 1.09 m/s but the feet glided, 92 cm/s of foot
-    skating against 12 at 1.3, measured before the swing lift), run the median of the run rows (2.58), sprint their 90th percentile (3.32).
+    skating against 12 at 1.3, measured before the swing lift), run the median of the run rows (2.58), sprint their
+    90th percentile (3.32).
     The speeds between walk and run (1.8-2.3 m/s) are the rarest in the data (a trough between the two modes):
     asking for them makes the networks glide."""
 

@@ -34,8 +34,14 @@ def _stick(direction: np.ndarray, mag: float) -> tuple[float, float]:
     return (min(max(-x / n * mag, -1.0), 1.0), min(max(z / n * mag, -1.0), 1.0))
 
 
-def ai_command(state: AIState, me_pos: np.ndarray, opp_pos: np.ndarray, opp_strikes: dict[str, int], busy: bool,
-               rng: np.random.Generator) -> tuple[Command, AIState]:
+def ai_command(
+    state: AIState,
+    me_pos: np.ndarray,
+    opp_pos: np.ndarray,
+    opp_strikes: dict[str, int],
+    busy: bool,
+    rng: np.random.Generator,
+) -> tuple[Command, AIState]:
     """This step's command and the next AI state.
 
     ``opp_strikes``: the opponent's strikes being played (behaviour -> launch frame); ``busy``: this fighter

@@ -21,8 +21,9 @@ from fightdemo.skeleton import CANONICAL
 J = CANONICAL.index
 
 
-def simulate(models: Models, commands: list[Command], seed: int = 0, attack: tuple[str, Strike] | None = None
-             ) -> tuple[np.ndarray, np.ndarray, np.ndarray, list[dict[str, float]]]:
+def simulate(
+    models: Models, commands: list[Command], seed: int = 0, attack: tuple[str, Strike] | None = None
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, list[dict[str, float]]]:
     """World positions (T, 21, 3), roots (T, 3), yaws (T,) and per-frame behaviour weights of one commanded fighter."""
     fs = [new_fighter(models, np.zeros(3), 0.0, seed=seed)]
     if attack is not None:
@@ -58,48 +59,110 @@ def reach(pos: np.ndarray, root: np.ndarray, yaw: np.ndarray) -> np.ndarray:
 
 def turn_commands(frames: int = 120, tilt: float = 0.3) -> list[Command]:
     """The stick rolled round twice at a tilt inside the turn zone (turning on the spot), then released."""
-    return [Command(move=(tilt * np.sin(2 * np.pi * f / 60), tilt * np.cos(2 * np.pi * f / 60))) for f in range(frames)] + [Command()] * 30
+    return [
+        Command(move=(tilt * np.sin(2 * np.pi * f / 60), tilt * np.cos(2 * np.pi * f / 60))) for f in range(frames)
+    ] + [Command()] * 30
 
 
 def evaluate_behaviours(models: Models, seeds: tuple[int, ...] = (0, 1, 2)) -> list[dict]:
     """One row per behaviour: what was commanded and what the fighter did (speeds, skating, jitter, reach, heights)."""
     rows = []
-    for name, move, sprint, goal in (("walk", (0.0, 0.6), False, DEFAULT_SPEEDS.walk), ("run", (0.0, 1.0), False, DEFAULT_SPEEDS.run),
-                                     ("sprint", (0.0, 1.0), True, DEFAULT_SPEEDS.sprint), ("sidestep", (0.6, 0.0), False, DEFAULT_SPEEDS.walk)):
+    for name, move, sprint, goal in (
+        ("walk", (0.0, 0.6), False, DEFAULT_SPEEDS.walk),
+        ("run", (0.0, 1.0), False, DEFAULT_SPEEDS.run),
+        ("sprint", (0.0, 1.0), True, DEFAULT_SPEEDS.sprint),
+        ("sidestep", (0.6, 0.0), False, DEFAULT_SPEEDS.walk),
+    ):
         pos, root, yaw, _ = simulate(models, [Command(move=move, sprint=sprint)] * 180)
         d = root[179, [0, 2]] - root[90, [0, 2]]
-        rows.append({"behaviour": name, "command": f"stick {move}{' pressed' if sprint else ''}", "goal_m_per_s": goal,
-                     "speed_m_per_s": speed(root, 90, 179), "heading_deg": float(np.degrees(np.arctan2(d[0], d[1]))),
-                     "foot_skating_cm_per_s": foot_skating(pos[90:]), "jitter_m_per_s3": jitter(pos[90:])})
+        rows.append(
+            {
+                "behaviour": name,
+                "command": f"stick {move}{' pressed' if sprint else ''}",
+                "goal_m_per_s": goal,
+                "speed_m_per_s": speed(root, 90, 179),
+                "heading_deg": float(np.degrees(np.arctan2(d[0], d[1]))),
+                "foot_skating_cm_per_s": foot_skating(pos[90:]),
+                "jitter_m_per_s3": jitter(pos[90:]),
+            }
+        )
     pos, root, yaw, _ = simulate(models, turn_commands())
-    rows.append({"behaviour": "turn on the spot", "command": "stick rolled round twice inside the turn zone",
-                 "turned_deg": float(np.degrees(yaw[-1] - yaw[0])), "root_travel_m": float(np.linalg.norm(root[-1, [0, 2]] - root[0, [0, 2]]))})
+    rows.append(
+        {
+            "behaviour": "turn on the spot",
+            "command": "stick rolled round twice inside the turn zone",
+            "turned_deg": float(np.degrees(yaw[-1] - yaw[0])),
+            "root_travel_m": float(np.linalg.norm(root[-1, [0, 2]] - root[0, [0, 2]])),
+        }
+    )
     pos, root, yaw, weights = simulate(models, [Command(move=(0.0, 1.0))] * 90 + [Command()] * 120)
     moving = np.linalg.norm(np.diff(root[:, [0, 2]], axis=0), axis=-1) * 30
-    still = next((i for i in range(90, len(moving) - 10) if moving[i:i + 10].max() < 0.1), None)
-    rows.append({"behaviour": "stop", "command": "run, then release the stick", "speed_at_release_m_per_s": speed(root, 80, 89),
-                 "seconds_to_stand": None if still is None else (still - 89) / 30})
+    still = next((i for i in range(90, len(moving) - 10) if moving[i : i + 10].max() < 0.1), None)
+    rows.append(
+        {
+            "behaviour": "stop",
+            "command": "run, then release the stick",
+            "speed_at_release_m_per_s": speed(root, 80, 89),
+            "seconds_to_stand": None if still is None else (still - 89) / 30,
+        }
+    )
     pos, root, yaw, _ = simulate(models, [Command()] * 150)
-    rows.append({"behaviour": "idle", "command": "nothing", "drift_m_per_s": speed(root, 30, 149), "foot_skating_cm_per_s": foot_skating(pos[30:]),
-                 "jitter_m_per_s3": jitter(pos[30:])})
-    punches = [100 * reach(*simulate(models, [Command(punch=f == 10) for f in range(60)], seed=s)[:3]).max() for s in seeds]
+    rows.append(
+        {
+            "behaviour": "idle",
+            "command": "nothing",
+            "drift_m_per_s": speed(root, 30, 149),
+            "foot_skating_cm_per_s": foot_skating(pos[30:]),
+            "jitter_m_per_s3": jitter(pos[30:]),
+        }
+    )
+    punches = [
+        100 * reach(*simulate(models, [Command(punch=f == 10) for f in range(60)], seed=s)[:3]).max() for s in seeds
+    ]
     rows.append({"behaviour": "punch", "command": "A", "reach_cm": punches})
-    kicks = [100 * simulate(models, [Command(kick=f == 10) for f in range(60)], seed=s)[0][:, [J("Foot_L"), J("Foot_R")], 1].max() for s in seeds]
+    kicks = [
+        100
+        * simulate(models, [Command(kick=f == 10) for f in range(60)], seed=s)[0][
+            :, [J("Foot_L"), J("Foot_R")], 1
+        ].max()
+        for s in seeds
+    ]
     rows.append({"behaviour": "kick", "command": "X", "foot_height_cm": kicks})
     pos, root, yaw, _ = simulate(models, [Command(move=(0.0, 0.6), punch=f in (90, 125)) for f in range(160)])
-    rows.append({"behaviour": "walk punch", "command": "stick forward + A", "speed_m_per_s": speed(root, 90, 159),
-                 "reach_cm": 100 * float(reach(pos, root, yaw)[90:].max()), "foot_skating_cm_per_s": foot_skating(pos[90:])})
+    rows.append(
+        {
+            "behaviour": "walk punch",
+            "command": "stick forward + A",
+            "speed_m_per_s": speed(root, 90, 159),
+            "reach_cm": 100 * float(reach(pos, root, yaw)[90:].max()),
+            "foot_skating_cm_per_s": foot_skating(pos[90:]),
+        }
+    )
     kick = next(s for s in models.strikes if s.kind == "kick" and s.limb == "Foot_R")
     high = simulate(models, [Command()] * 40, attack=("kick", kick))[0][:, J("Foot_R"), 1].max()
     low = simulate(models, [Command(aim=(0.0, -1.0))] * 40, attack=("kick", kick))[0][:, J("Foot_R"), 1].max()
-    rows.append({"behaviour": "low kick", "command": "X + right stick down", "foot_height_cm": 100 * float(low), "unaimed_cm": 100 * float(high)})
+    rows.append(
+        {
+            "behaviour": "low kick",
+            "command": "X + right stick down",
+            "foot_height_cm": 100 * float(low),
+            "unaimed_cm": 100 * float(high),
+        }
+    )
     punch = [s for s in models.strikes if s.kind == "punch" and s.limb == "Hand_R"][3]
     hands = {}
     for aim in ((0.0, 0.0), (1.0, 0.0), (-1.0, 0.0), (0.0, 1.0)):
         p, r, y, _ = simulate(models, [Command(aim=aim)] * 30, attack=("punch", punch))
         hands[aim] = root_space(p, r, y)[5:25, J("Hand_R")].mean(axis=0)
-    rows.append({"behaviour": "aimed punch", "command": "A + right stick", "right_cm": 100 * float(hands[(0.0, 0.0)][0] - hands[(1.0, 0.0)][0]),
-                 "left_cm": 100 * float(hands[(-1.0, 0.0)][0] - hands[(0.0, 0.0)][0]), "up_cm": 100 * float(hands[(0.0, 1.0)][1] - hands[(0.0, 0.0)][1])})
+    rows.append(
+        {
+            "behaviour": "aimed punch",
+            "command": "A + right stick",
+            "right_cm": 100 * float(hands[(0.0, 0.0)][0] - hands[(1.0, 0.0)][0]),
+            "left_cm": 100 * float(hands[(-1.0, 0.0)][0] - hands[(0.0, 0.0)][0]),
+            "up_cm": 100 * float(hands[(0.0, 1.0)][1] - hands[(0.0, 0.0)][1]),
+        }
+    )
     return rows
 
 
@@ -113,7 +176,7 @@ def _measure(key: str, value) -> str:
             key, unit = key[: -len(suffix)], u
             break
     if key.startswith("seconds_"):
-        key, unit = key[len("seconds_"):], "s"
+        key, unit = key[len("seconds_") :], "s"
     if isinstance(value, list):
         text = " / ".join(f"{v:.0f}" for v in value)
     elif isinstance(value, float):

@@ -46,8 +46,12 @@ _AB = np.stack([_A, _B_JOINT], axis=1)  # (16, 2) the joints at each capsule's e
 _ENDS = np.flatnonzero(_B_END)  # the capsules that end at an end site (head top, hands, toes), past their joint by
 _ENDS_JOINT, _ENDS_OFFSET = _B_JOINT[_ENDS], _END[_ENDS].tolist()  # its offset in the joint's frame
 # the capsules a strike connects with: forearm + hand for a punch, shin + foot for a kick
-STRIKING = {"Hand_L": ("forearm_l", "hand_l"), "Hand_R": ("forearm_r", "hand_r"),
-            "Foot_L": ("shin_l", "foot_l"), "Foot_R": ("shin_r", "foot_r")}
+STRIKING = {
+    "Hand_L": ("forearm_l", "hand_l"),
+    "Hand_R": ("forearm_r", "hand_r"),
+    "Foot_L": ("shin_l", "foot_l"),
+    "Foot_R": ("shin_r", "foot_r"),
+}
 STRIKING["all"] = sum(STRIKING.values(), ())
 STRIKING_INDEX = {k: np.array([NAMES.index(n) for n in v]) for k, v in STRIKING.items()}
 
@@ -55,7 +59,9 @@ STRIKING_INDEX = {k: np.array([NAMES.index(n) for n in v]) for k, v in STRIKING.
 def capsules(rotations: np.ndarray, positions: np.ndarray) -> np.ndarray:
     """Segment end points (16, 2, 3) of a pose's capsules from global rotations (21, 4) and positions (21, 3)."""
     out = positions.take(_AB, axis=0)  # take: the same rows as positions[_AB], without fancy indexing's overhead
-    out[_ENDS, 1] += [_rotate(q, v) for q, v in zip(rotations.take(_ENDS_JOINT, axis=0).tolist(), _ENDS_OFFSET, strict=True)]
+    out[_ENDS, 1] += [
+        _rotate(q, v) for q, v in zip(rotations.take(_ENDS_JOINT, axis=0).tolist(), _ENDS_OFFSET, strict=True)
+    ]
     return out
 
 
@@ -115,6 +121,7 @@ def segment_distance(p1: list[float], q1: list[float], p2: list[float], q2: list
 def deepest_overlap(a: list, b: list, radius_sums: list) -> float:
     """``max(radius_sums[i][j] - segment_distance(*a[i], *b[j]))`` over all pairs of segments ``a`` and ``b``
     ([[p, q], ...] of (x, y, z) floats each), with each segment's direction and squared length computed once."""
+
     def prepared(segs: list) -> list:
         out = []
         for p, q in segs:
@@ -123,8 +130,11 @@ def deepest_overlap(a: list, b: list, radius_sums: list) -> float:
         return out
 
     sb = prepared(b)
-    return max(r - _closest(p1, u, a1, p2, v, e) for (p1, u, a1), radii in zip(prepared(a), radius_sums, strict=True)
-               for (p2, v, e), r in zip(sb, radii, strict=True))
+    return max(
+        r - _closest(p1, u, a1, p2, v, e)
+        for (p1, u, a1), radii in zip(prepared(a), radius_sums, strict=True)
+        for (p2, v, e), r in zip(sb, radii, strict=True)
+    )
 
 
 def _closest(p1, u, a: float, p2, v, e: float) -> float:
@@ -158,9 +168,10 @@ def _closest(p1, u, a: float, p2, v, e: float) -> float:
 
 
 def penetration(a: np.ndarray, b: np.ndarray, rows: np.ndarray | None = None) -> np.ndarray:
-    """Penetration depth (N, M) in metres (negative: the gap) between capsules ``a[rows]`` and all of ``b`` (16, 2, 3) each."""
-    ra, a = (RADII[:len(a)], a) if rows is None else (RADII[rows], a[rows])
-    rb = RADII[:len(b)]
+    """Penetration depth (N, M) in metres (negative: the gap) between capsules ``a[rows]`` and all of ``b`` (16, 2, 3)
+    each."""
+    ra, a = (RADII[: len(a)], a) if rows is None else (RADII[rows], a[rows])
+    rb = RADII[: len(b)]
     return ra[:, None] + rb[None, :] - segment_distances(a, b)
 
 
@@ -168,7 +179,9 @@ def apart(a: np.ndarray, b: np.ndarray, rows: np.ndarray | None = None, margin: 
     """Whether capsules ``a[rows]`` and all of ``b`` are certainly apart (every :func:`penetration` below 0): their
     bounding boxes, each grown by its largest radius, are more than ``margin`` apart along some axis. A cheap test
     before the exact one."""
-    ra, a = (RADII[:len(a)], a) if rows is None else (RADII[rows], a[rows])
-    rb = RADII[:len(b)]
+    ra, a = (RADII[: len(a)], a) if rows is None else (RADII[rows], a[rows])
+    rb = RADII[: len(b)]
     grow = ra.max() + rb.max() + margin
-    return bool(((a.min(axis=(0, 1)) - b.max(axis=(0, 1)) > grow) | (b.min(axis=(0, 1)) - a.max(axis=(0, 1)) > grow)).any())
+    return bool(
+        ((a.min(axis=(0, 1)) - b.max(axis=(0, 1)) > grow) | (b.min(axis=(0, 1)) - a.max(axis=(0, 1)) > grow)).any()
+    )

@@ -19,14 +19,25 @@ from fightdemo.game.targeting import striking_limb, to_local
 from fightdemo.layout import FPS, POS, VEL
 from fightdemo.skeleton import CANONICAL, KEY_JOINTS
 
-ACTIVE = (-6, 14)  # frames around a strike's peak in which it can connect (the generator follows the series a little late)
+ACTIVE = (
+    -6,
+    14,
+)  # frames around a strike's peak in which it can connect (the generator follows the series a little late)
 APPROACH_FRAMES = 4  # the impact velocity is the striking joint's fastest over the last frames (it slows as it arrives)
 MIN_IMPACT = 1.0  # m/s: a slower touch of the striking limb is contact, not a hit
 PUSH_MARGIN = 0.005  # metres of clearance the push-apart leaves
 PUSH_ITERATIONS = 8
 _JOINT = {n: CANONICAL.index(n) for n in ("Hand_L", "Hand_R", "Foot_L", "Foot_R")}
-_LIMB_OF = {"forearm_l": "Hand_L", "hand_l": "Hand_L", "forearm_r": "Hand_R", "hand_r": "Hand_R",
-            "shin_l": "Foot_L", "foot_l": "Foot_L", "shin_r": "Foot_R", "foot_r": "Foot_R"}
+_LIMB_OF = {
+    "forearm_l": "Hand_L",
+    "hand_l": "Hand_L",
+    "forearm_r": "Hand_R",
+    "hand_r": "Hand_R",
+    "shin_l": "Foot_L",
+    "foot_l": "Foot_L",
+    "shin_r": "Foot_R",
+    "foot_r": "Foot_R",
+}
 
 
 @dataclass(frozen=True)
@@ -47,12 +58,21 @@ def shift_character(c: CharacterState, delta: np.ndarray) -> CharacterState:
     hpos, keys = h.root_pos.copy(), h.keys.copy()
     hpos[-1] += d
     keys[-1, :, POS] += d
-    return replace(c, root_pos=c.root_pos + d, positions=c.positions + d, history=replace(h, root_pos=hpos, keys=keys),
-                   feet=replace(c.feet, target=c.feet.target + d))
+    return replace(
+        c,
+        root_pos=c.root_pos + d,
+        positions=c.positions + d,
+        history=replace(h, root_pos=hpos, keys=keys),
+        feet=replace(c.feet, target=c.feet.target + d),
+    )
 
 
-_TORSO_RADII = (colliders.RADII[colliders.TORSO, None] + colliders.RADII[None, colliders.TORSO]).tolist()  # (3, 3) radius sums
-_TORSO = slice(int(colliders.TORSO[0]), int(colliders.TORSO[-1]) + 1)  # the torso capsules as a slice (a view, no gather)
+_TORSO_RADII = (
+    colliders.RADII[colliders.TORSO, None] + colliders.RADII[None, colliders.TORSO]
+).tolist()  # (3, 3) radius sums
+_TORSO = slice(
+    int(colliders.TORSO[0]), int(colliders.TORSO[-1]) + 1
+)  # the torso capsules as a slice (a view, no gather)
 assert (np.arange(len(colliders.NAMES))[_TORSO] == colliders.TORSO).all()
 
 
@@ -66,9 +86,11 @@ def torso_penetration(a: np.ndarray, b: np.ndarray) -> float:
     return _torso_overlap(a[_TORSO], b[_TORSO])
 
 
-def push_apart(fa: Fighter, fb: Fighter, caps_a: np.ndarray, caps_b: np.ndarray
-               ) -> tuple[Fighter, Fighter, float, float, np.ndarray]:
-    """Resolve torso overlap; returns both fighters, the overlap before and after (m), and fighter b's shift (a moved by minus it)."""
+def push_apart(
+    fa: Fighter, fb: Fighter, caps_a: np.ndarray, caps_b: np.ndarray
+) -> tuple[Fighter, Fighter, float, float, np.ndarray]:
+    """Resolve torso overlap; returns both fighters, the overlap before and after (m), and fighter b's shift (a moved by
+    minus it)."""
     ta, tb = caps_a[_TORSO], caps_b[_TORSO]
     before = _torso_overlap(ta, tb)
     if before <= 0.0:
@@ -92,12 +114,21 @@ def _approach_velocity(c: CharacterState, joint: int, previous_positions: np.nda
     """The striking joint's fastest velocity over the last :data:`APPROACH_FRAMES` frames (the generator's predicted
     velocities in the history), or this step's finite difference if that is faster."""
     k = KEY_JOINTS.index(CANONICAL.names[joint])
-    v = np.concatenate([c.history.keys[-APPROACH_FRAMES:, k, VEL], ((c.positions[joint] - previous_positions[joint]) * FPS)[None]])
+    v = np.concatenate(
+        [c.history.keys[-APPROACH_FRAMES:, k, VEL], ((c.positions[joint] - previous_positions[joint]) * FPS)[None]]
+    )
     return v[int(np.argmax(np.linalg.norm(v, axis=1)))]
 
 
-def strike_contacts(k: int, attacker: Fighter, defender: Fighter, caps_a: np.ndarray, caps_d: np.ndarray,
-                    previous_positions: np.ndarray, db) -> list[Contact]:
+def strike_contacts(
+    k: int,
+    attacker: Fighter,
+    defender: Fighter,
+    caps_a: np.ndarray,
+    caps_d: np.ndarray,
+    previous_positions: np.ndarray,
+    db,
+) -> list[Contact]:
     """Contacts of ``attacker``'s strikes (in their active frames, not yet connected) with ``defender``."""
     out = []
     if defender.reaction is not None:  # a fighter already reeling is not hit again until it recovers

@@ -32,7 +32,11 @@ class Idle:
 
 
 COMMIT = 6  # frames before its peak from which a strike's aim no longer follows the opponent (a dodge then escapes it)
-REACH = {"punch": 1.25, "kick": 1.55, "signature": 1.7}  # metres root to target within which a strike counts as in range
+REACH = {
+    "punch": 1.25,
+    "kick": 1.55,
+    "signature": 1.7,
+}  # metres root to target within which a strike counts as in range
 
 
 @dataclass(frozen=True)
@@ -94,8 +98,12 @@ def new_fighter(models: Models, root_pos: np.ndarray | None = None, yaw: float =
     if not idles:
         raise ValueError("the clip database has no idle clips")
     clip = int(rng.choice(idles))
-    character = initial_state(models.clips.start_poses[clip], root_pos=root_pos, root_yaw=yaw)  # the stance the idle clip starts in
-    return Fighter(character, LocomotionState(facing_goal=yaw), BlendState({"idle": 1.0}, ("idle",)), Idle(clip), rng=rng)
+    character = initial_state(
+        models.clips.start_poses[clip], root_pos=root_pos, root_yaw=yaw
+    )  # the stance the idle clip starts in
+    return Fighter(
+        character, LocomotionState(facing_goal=yaw), BlendState({"idle": 1.0}, ("idle",)), Idle(clip), rng=rng
+    )
 
 
 START = ((0.0, 0.0, 0.0), (0.0, 0.0, 2.5))  # the line-up of every run: facing each other 2.5 m apart along z
@@ -103,8 +111,14 @@ START_YAW = (0.0, math.pi)
 
 
 def start_fighters(models: Models, n: int = 2, seed: int = 0) -> list[Fighter]:
-    """``n`` fighters at the start positions (fighter 1 at the origin facing +z, fighter 2 facing it; more pairs 5 m on)."""
-    return [new_fighter(models, np.array(START[k % 2]) + np.array([0.0, 0.0, 5.0 * (k // 2)]), START_YAW[k % 2], seed=seed + k) for k in range(n)]
+    """``n`` fighters at the start positions (fighter 1 at the origin facing +z, fighter 2 facing it; more pairs 5 m
+    on)."""
+    return [
+        new_fighter(
+            models, np.array(START[k % 2]) + np.array([0.0, 0.0, 5.0 * (k // 2)]), START_YAW[k % 2], seed=seed + k
+        )
+        for k in range(n)
+    ]
 
 
 def _idle_arrays(models: Models, idle: Idle, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray, Idle]:
@@ -131,7 +145,9 @@ ATTACK_BUTTONS = {"punch": "punch", "kick": "kick", "signature": "signature"}
 
 def opponent_view(f: Fighter) -> Opponent:
     c = f.character
-    strikes = {n: e.frame for n, e in f.engaged.items() if n in f.attacks and not f.attacks[n].done} if f.engaged else {}
+    strikes = (
+        {n: e.frame for n, e in f.engaged.items() if n in f.attacks and not f.attacks[n].done} if f.engaged else {}
+    )
     return Opponent(c.root_pos, c.root_yaw, c.positions, c.history.root_vel[-1], strikes, f.reaction is not None)
 
 
@@ -151,8 +167,14 @@ def _advance_plays(f: Fighter, db) -> tuple[Play | None, Play | None, Play | Non
     return avoid, reaction, pending
 
 
-def plan(f: Fighter, cmd: Command, models: Models, camera_yaw: float = 0.0, opponent: Opponent | None = None, targeting_on: bool = True
-         ) -> tuple[Fighter, dict[str, Series], dict[str, np.ndarray]]:
+def plan(
+    f: Fighter,
+    cmd: Command,
+    models: Models,
+    camera_yaw: float = 0.0,
+    opponent: Opponent | None = None,
+    targeting_on: bool = True,
+) -> tuple[Fighter, dict[str, Series], dict[str, np.ndarray]]:
     """Read the command: start/advance attacks, avoidance and hit reactions, aim strikes at the opponent, integrate the
     stick; returns the fighter (its ``goal_velocity`` and facing goal set for the springs, which the step runs for all
     fighters at once), the clip-based modules' series and the additive offsets per behaviour."""
@@ -165,14 +187,29 @@ def plan(f: Fighter, cmd: Command, models: Models, camera_yaw: float = 0.0, oppo
     move, sprint = ((0.0, 0.0), False) if stunned or avoid is not None else (cmd.move, cmd.sprint)
     # A finished strike keeps playing on into its clip while its layer blends out; it leaves when its weight is 0.
     # A hit reaction cuts every strike off.
-    attacks = {} if stunned else {name: a.advance() for name, a in f.attacks.items() if not a.done or f.blend.weights.get(name, 0.0) > 0.0}
-    finished = [replace(e, interrupted=not e.hit and stunned and n in f.attacks and not f.attacks[n].done)
-                for n, e in f.engaged.items() if n not in attacks or attacks[n].done] if f.engaged else []
+    attacks = (
+        {}
+        if stunned
+        else {name: a.advance() for name, a in f.attacks.items() if not a.done or f.blend.weights.get(name, 0.0) > 0.0}
+    )
+    finished = (
+        [
+            replace(e, interrupted=not e.hit and stunned and n in f.attacks and not f.attacks[n].done)
+            for n, e in f.engaged.items()
+            if n not in attacks or attacks[n].done
+        ]
+        if f.engaged
+        else []
+    )
     engaged = {n: e for n, e in f.engaged.items() if n in attacks and not attacks[n].done}
-    for button, behaviour in ATTACK_BUTTONS.items() if avoid is None and (edges.punch or edges.kick or edges.signature) else ():
+    for button, behaviour in (
+        ATTACK_BUTTONS.items() if avoid is None and (edges.punch or edges.kick or edges.signature) else ()
+    ):
         if getattr(edges, button) and (behaviour not in attacks or attacks[behaviour].done):
             attacks[behaviour] = Attack(pick(models.strikes, behaviour, f.rng))
-            engaged[behaviour] = Engagement(behaviour, c.frame, _in_range(behaviour, c, opponent), targeting_on and opponent is not None)
+            engaged[behaviour] = Engagement(
+                behaviour, c.frame, _in_range(behaviour, c, opponent), targeting_on and opponent is not None
+            )
     series = {}
     for name, a in attacks.items():
         root, keys = attack_series(db, a)
@@ -187,11 +224,17 @@ def plan(f: Fighter, cmd: Command, models: Models, camera_yaw: float = 0.0, oppo
                 goal = targeting.target_point(opponent.positions, opponent.velocity, lead, peak[1])
                 if e is not None:
                     engaged[name] = evolve(e, target=goal)
-            series[name] = targeting.redirect_arrays(root, keys, a, targeting.aim(db, a, limb, targeting.to_local(c.root_pos, c.root_yaw, goal)))
+            series[name] = targeting.redirect_arrays(
+                root, keys, a, targeting.aim(db, a, limb, targeting.to_local(c.root_pos, c.root_yaw, goal))
+            )
         else:
             series[name] = Series(root, keys)
     if edges.avoid and avoid is None and not stunned and models.avoidance is not None:
-        at = targeting.to_local(c.root_pos, c.root_yaw, opponent.root_pos) if opponent is not None else np.array([0.0, 0.0, 1.0])
+        at = (
+            targeting.to_local(c.root_pos, c.root_yaw, opponent.root_pos)
+            if opponent is not None
+            else np.array([0.0, 0.0, 1.0])
+        )
         height = 1.2
         if opponent is not None and opponent.strikes:
             height = 1.5 if "punch" in opponent.strikes else 1.0
@@ -206,9 +249,13 @@ def plan(f: Fighter, cmd: Command, models: Models, camera_yaw: float = 0.0, oppo
     if opponent is not None and f.lock_on and not stunned:
         facing = targeting.bearing(c.root_pos, c.root_yaw, opponent.root_pos)
         loco_in = evolve(loco_in, facing_goal=c.root_yaw + facing)
-        series["idle"] = LazySeries(lambda: targeting.rotate_arrays(idle_root, idle_keys, targeting.turn_angles(facing)))
+        series["idle"] = LazySeries(
+            lambda: targeting.rotate_arrays(idle_root, idle_keys, targeting.turn_angles(facing))
+        )
     else:
-        series["idle"] = LazySeries(lambda: (idle_root, idle_keys))  # made (converted to float64) only if the mix reads it
+        series["idle"] = LazySeries(
+            lambda: (idle_root, idle_keys)
+        )  # made (converted to float64) only if the mix reads it
     if avoid is not None:
         series["avoid"] = avoid.series(db)
     if reaction is not None:
@@ -222,15 +269,39 @@ def plan(f: Fighter, cmd: Command, models: Models, camera_yaw: float = 0.0, oppo
     since = f.since_hit + 1
     if reaction is not None:
         offsets["hit_reaction"] = reactions.push_offset(f.impact, since)
-    return evolve(f, locomotion=loco, idle=idle_state, attacks=attacks, command=cmd, goal_velocity=goal, engaged=engaged,
-                   finished=tuple(finished), avoid=avoid, reaction=reaction, pending=pending, since_hit=since), series, offsets
+    return (
+        evolve(
+            f,
+            locomotion=loco,
+            idle=idle_state,
+            attacks=attacks,
+            command=cmd,
+            goal_velocity=goal,
+            engaged=engaged,
+            finished=tuple(finished),
+            avoid=avoid,
+            reaction=reaction,
+            pending=pending,
+            since_hit=since,
+        ),
+        series,
+        offsets,
+    )
 
 
 def active_behaviours(f: Fighter) -> list[str]:
-    """Idle always (the lowest layer); locomotion while the stick moves or turns the fighter or it still moves; attacks until
+    """Idle always (the lowest layer); locomotion while the stick moves or turns the fighter or it still moves; attacks
+    until
     their strike ends (then they blend out)."""
     speed = math.hypot(*f.character.history.root_vel[-1].tolist())
     turning = abs((f.locomotion.facing_goal - f.character.root_yaw + math.pi) % (2 * math.pi) - math.pi) > 0.1
-    moving = any(f.goal_velocity.tolist()) or speed > MOVING_SPEED or turning  # any() of the floats: ndarray.any's truth
-    return (["idle"] + (["locomotion"] if moving else []) + [name for name, a in f.attacks.items() if not a.done]
-            + (["avoid"] if f.avoid is not None else []) + (["hit_reaction"] if f.reaction is not None else []))
+    moving = (
+        any(f.goal_velocity.tolist()) or speed > MOVING_SPEED or turning
+    )  # any() of the floats: ndarray.any's truth
+    return (
+        ["idle"]
+        + (["locomotion"] if moving else [])
+        + [name for name, a in f.attacks.items() if not a.done]
+        + (["avoid"] if f.avoid is not None else [])
+        + (["hit_reaction"] if f.reaction is not None else [])
+    )

@@ -72,8 +72,9 @@ def naive(base: Motion, donor: Motion, limbs: tuple[str, ...], offset: np.ndarra
     return pos
 
 
-def neural(generator: ModelRuntime, base: Motion, donor: Motion, limbs: tuple[str, ...], offset: np.ndarray, frames: int
-           ) -> tuple[np.ndarray, np.ndarray]:
+def neural(
+    generator: ModelRuntime, base: Motion, donor: Motion, limbs: tuple[str, ...], offset: np.ndarray, frames: int
+) -> tuple[np.ndarray, np.ndarray]:
     """World joint positions (T, 21, 3) and root-space poses of the generator following the layered control series."""
     xb, _ = generator_pairs(base)
     xd, _ = generator_pairs(donor)
@@ -143,7 +144,9 @@ def _find(library: str | Path, pattern: str) -> Motion:
     raise ValueError(f"{library}: no clip named {pattern!r} for the layering evaluation")
 
 
-def evaluate_layering(library: str | Path, generator: ModelRuntime, out: str | Path, frames: int = 150, pairs: tuple[Pair, ...] = PAIRS) -> dict:
+def evaluate_layering(
+    library: str | Path, generator: ModelRuntime, out: str | Path, frames: int = 150, pairs: tuple[Pair, ...] = PAIRS
+) -> dict:
     """Score every pair both ways; write README.md (table), results.json and layering.png to ``out``."""
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
@@ -159,8 +162,12 @@ def evaluate_layering(library: str | Path, generator: ModelRuntime, out: str | P
         naive_local = quat.rotate(quat.inv(root.rot)[:, None], naive_world - root.pos[:, None])
         row = {}
         for name, world, local in (("ours", ours_world, ours_local), ("naive", naive_world, naive_local)):
-            row[name] = {"foot_skating_cm_per_s": foot_skating(world), "penetration_cm": penetration(world),
-                         "jitter_m_per_s3": jitter(world), "tracking_cm": tracking(local, base, donor, p.limbs, offset)}
+            row[name] = {
+                "foot_skating_cm_per_s": foot_skating(world),
+                "penetration_cm": penetration(world),
+                "jitter_m_per_s3": jitter(world),
+                "tracking_cm": tracking(local, base, donor, p.limbs, offset),
+            }
         row["clips"] = [base.name, donor.name]
         row["frames"] = n
         row["seconds"] = time.perf_counter() - t0
@@ -169,8 +176,12 @@ def evaluate_layering(library: str | Path, generator: ModelRuntime, out: str | P
     return results
 
 
-METRICS = (("foot_skating_cm_per_s", "foot skating (cm/s)"), ("penetration_cm", "penetration (cm)"), ("jitter_m_per_s3", "jitter (m/s³)"),
-           ("tracking_cm", "tracking (cm)"))
+METRICS = (
+    ("foot_skating_cm_per_s", "foot skating (cm/s)"),
+    ("penetration_cm", "penetration (cm)"),
+    ("jitter_m_per_s3", "jitter (m/s³)"),
+    ("tracking_cm", "tracking (cm)"),
+)
 
 
 def _write(out: Path, results: dict) -> None:
@@ -184,14 +195,23 @@ def _write(out: Path, results: dict) -> None:
     for name, r in results.items():
         cells = " | ".join(f"{r['ours'][k]:.2f} | {r['naive'][k]:.2f}" for k, _ in METRICS)
         rows.append(f"| {name} | {r['frames']} | {cells} |")
-    text = ["# Neural layering vs naive pose-level layering", "",
-            "Each pair combines the same reference clips twice: through the motion generator (ours: the layered "
-            "control series drives the generator, the character update locks the feet) and by per-bone override of "
-            "joint rotations (naive, as game engines layer clips; the height offset by arm IK). Foot skating: "
-            "horizontal toe travel while a foot is planted, per second. Penetration: mean depth of the toes below "
-            "their flat-foot height. Jitter: mean joint jerk. Tracking: mean distance of the key joints from their "
-            "source channels in root space.", "", *rows, "", "Clips: " + "; ".join(
-                f"{n}: `{r['clips'][0]}` + `{r['clips'][1]}`" for n, r in results.items()), "", "![layering](layering.png)", ""]
+    text = [
+        "# Neural layering vs naive pose-level layering",
+        "",
+        "Each pair combines the same reference clips twice: through the motion generator (ours: the layered "
+        "control series drives the generator, the character update locks the feet) and by per-bone override of "
+        "joint rotations (naive, as game engines layer clips; the height offset by arm IK). Foot skating: "
+        "horizontal toe travel while a foot is planted, per second. Penetration: mean depth of the toes below "
+        "their flat-foot height. Jitter: mean joint jerk. Tracking: mean distance of the key joints from their "
+        "source channels in root space.",
+        "",
+        *rows,
+        "",
+        "Clips: " + "; ".join(f"{n}: `{r['clips'][0]}` + `{r['clips'][1]}`" for n, r in results.items()),
+        "",
+        "![layering](layering.png)",
+        "",
+    ]
     (out / "README.md").write_text("\n".join(text))
     (out / "results.json").write_text(json.dumps(results, indent=1))
     fig, axes = plt.subplots(1, len(METRICS), figsize=(4 * len(METRICS), 3.6))

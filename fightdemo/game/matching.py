@@ -1,4 +1,5 @@
-"""Motion matching over frames of reference clips: per-frame features, a weighted nearest-frame query, and clip playback.
+"""Motion matching over frames of reference clips: per-frame features, a weighted nearest-frame query, and clip
+playback.
 
 Features of frame i look ahead ``horizon`` frames in the root space of frame i: the root's horizontal
 displacement (x, z), the head's height change, and the head height itself. A query is the same vector;
@@ -63,7 +64,7 @@ def frame_features(db: ClipDB, clip: int, frames: np.ndarray, horizon: int) -> n
     inv = quat.inv(f.root.rot[frames])
     d = quat.rotate(inv, f.root.pos[later] - f.root.pos[frames])
     head = f.pos[:, HEAD, 1]
-    drop = head[frames] - np.array([head[a:b + 1].min() for a, b in zip(frames, later, strict=True)])
+    drop = head[frames] - np.array([head[a : b + 1].min() for a, b in zip(frames, later, strict=True)])
     return np.stack([d[:, 0], d[:, 2], drop, head[frames]], axis=1)
 
 

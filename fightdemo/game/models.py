@@ -40,8 +40,12 @@ def load_models(folder: str | Path | None = None, layers: str | Path | None = No
     folder = Path(folder) if folder else MODELS
     missing = [n for n in FILES.values() if not (folder / n).is_file()]
     if missing:
-        raise FileNotFoundError(f"{folder}: missing {', '.join(missing)} (train and export them, see README 'Training')")
-    clips = precompute(load_clipdb(folder / FILES["clips"]))  # every clip's series up front: memory stays flat while playing
+        raise FileNotFoundError(
+            f"{folder}: missing {', '.join(missing)} (train and export them, see README 'Training')"
+        )
+    clips = precompute(
+        load_clipdb(folder / FILES["clips"])
+    )  # every clip's series up front: memory stays flat while playing
     return Models(
         generator=load_model(folder / FILES["generator"], "generator", threads=threads),
         locomotion=load_model(folder / FILES["locomotion"], "locomotion", threads=1),

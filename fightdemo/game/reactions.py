@@ -42,7 +42,10 @@ class ReactionDB:
 
 
 def reaction_db(db: ClipDB) -> ReactionDB:
-    stumbles = [(k, np.arange(0, db.clips[k]["frames"] - STUMBLE_HORIZON, 2), STUMBLE_FRAMES, "stumble") for k in db.find(label="dodge")]
+    stumbles = [
+        (k, np.arange(0, db.clips[k]["frames"] - STUMBLE_HORIZON, 2), STUMBLE_FRAMES, "stumble")
+        for k in db.find(label="dodge")
+    ]
     falls = []
     for k in db.find(label="fall"):
         head = db.frames_of(k).pos[:, HEAD, 1]

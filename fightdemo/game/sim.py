@@ -41,12 +41,20 @@ class StepInfo:
     behaviours: list[dict[str, float]]  # per fighter: behaviour -> blend weight
     gating: np.ndarray | None  # (fighters, K) expert weights of the generator
     events: list[dict] = field(default_factory=list)  # launches, strike outcomes, avoidances, hits of this step
-    penetration: tuple[float, float] | None = None  # deepest torso overlap (m) before and after the push-apart (two fighters)
-    modules: list[dict[str, tuple[Series, float]]] = field(default_factory=list)  # per fighter: behaviour -> (its series, blend weight)
-    mixed: list[Series] = field(default_factory=list)  # per fighter: the mixed series the generator was fed (root space before the step)
+    penetration: tuple[float, float] | None = (
+        None  # deepest torso overlap (m) before and after the push-apart (two fighters)
+    )
+    modules: list[dict[str, tuple[Series, float]]] = field(
+        default_factory=list
+    )  # per fighter: behaviour -> (its series, blend weight)
+    mixed: list[Series] = field(
+        default_factory=list
+    )  # per fighter: the mixed series the generator was fed (root space before the step)
 
 
-def _logic(fighters: list[Fighter], commands: list[Command], models: Models, targeting: bool) -> tuple[list, list[dict]]:
+def _logic(
+    fighters: list[Fighter], commands: list[Command], models: Models, targeting: bool
+) -> tuple[list, list[dict]]:
     """Opponent AI, behaviour logic and strike bookkeeping of every fighter; returns the planned fighters and events."""
     n = len(fighters)
     views = [opponent_view(f) for f in fighters] if n == 2 else []
@@ -61,24 +69,50 @@ def _logic(fighters: list[Fighter], commands: list[Command], models: Models, tar
         nf = p[0]
         for name, e in nf.engaged.items():
             if name not in f.engaged or f.engaged[name].frame != e.frame:
-                events.append({"type": "launch", "fighter": k + 1, "kind": e.kind, "in_range": e.in_range, "targeted": e.targeted})
-        events += [{"type": "strike", "fighter": k + 1, "kind": e.kind, "in_range": e.in_range, "hit": e.hit, "reacted": e.reacted,
-                    "blocked": e.blocked, "interrupted": e.interrupted} for e in nf.finished]
+                events.append(
+                    {"type": "launch", "fighter": k + 1, "kind": e.kind, "in_range": e.in_range, "targeted": e.targeted}
+                )
+        events += [
+            {
+                "type": "strike",
+                "fighter": k + 1,
+                "kind": e.kind,
+                "in_range": e.in_range,
+                "hit": e.hit,
+                "reacted": e.reacted,
+                "blocked": e.blocked,
+                "interrupted": e.interrupted,
+            }
+            for e in nf.finished
+        ]
         planned.append(p)
     if n == 2:  # an avoidance that starts while the opponent's strike is still coming counts as reacting to it
         for k in range(2):
             f, old = planned[k][0], fighters[k]
             if f.avoid is not None and old.avoid is None:
                 o = planned[1 - k][0]
-                coming = {nm for nm, a in o.attacks.items() if nm in o.engaged and a.strike.start + a.frame <= a.strike.peak + combat.ACTIVE[1]}
+                coming = {
+                    nm
+                    for nm, a in o.attacks.items()
+                    if nm in o.engaged and a.strike.start + a.frame <= a.strike.peak + combat.ACTIVE[1]
+                }
                 if coming:
                     eng = {nm: replace(e, reacted=True) if nm in coming else e for nm, e in o.engaged.items()}
                     planned[1 - k] = (replace(o, engaged=eng),) + tuple(planned[1 - k][1:])
-                events.append({"type": "avoid", "fighter": k + 1, "clip": models.clips.clips[f.avoid.clip]["name"], "against": sorted(coming)})
+                events.append(
+                    {
+                        "type": "avoid",
+                        "fighter": k + 1,
+                        "clip": models.clips.clips[f.avoid.clip]["name"],
+                        "against": sorted(coming),
+                    }
+                )
     return planned, events
 
 
-def _contacts(before: list[Fighter], fighters: list[Fighter], models: Models) -> tuple[list[Fighter], list[dict], tuple[float, float]]:
+def _contacts(
+    before: list[Fighter], fighters: list[Fighter], models: Models
+) -> tuple[list[Fighter], list[dict], tuple[float, float]]:
     """Torso push-apart and strike hits between two fighters; hits start the defender's reaction."""
     caps = [colliders.capsules(f.character.rotations, f.character.positions) for f in fighters]
     fa, fb, pen0, pen1, shift = combat.push_apart(fighters[0], fighters[1], caps[0], caps[1])
@@ -87,12 +121,27 @@ def _contacts(before: list[Fighter], fighters: list[Fighter], models: Models) ->
         caps = [caps[0] - shift, caps[1] + shift]
     events = []
     for k in range(2):
-        for ct in combat.strike_contacts(k, fs[k], fs[1 - k], caps[k], caps[1 - k], before[k].character.positions, models.clips):
+        for ct in combat.strike_contacts(
+            k, fs[k], fs[1 - k], caps[k], caps[1 - k], before[k].character.positions, models.clips
+        ):
             a, d = fs[k], fs[1 - k]
-            a = replace(a, engaged={**a.engaged, ct.behaviour: replace(a.engaged[ct.behaviour], hit=not ct.blocked, blocked=ct.blocked)})
-            row = {"type": "block" if ct.blocked else "hit", "attacker": k + 1, "defender": 2 - k, "kind": a.engaged[ct.behaviour].kind,
-                   "region": ct.region, "velocity": [round(float(v), 3) for v in ct.velocity], "speed": round(float(np.linalg.norm(ct.velocity)), 3),
-                   "position": [round(float(v), 4) for v in ct.position]}
+            a = replace(
+                a,
+                engaged={
+                    **a.engaged,
+                    ct.behaviour: replace(a.engaged[ct.behaviour], hit=not ct.blocked, blocked=ct.blocked),
+                },
+            )
+            row = {
+                "type": "block" if ct.blocked else "hit",
+                "attacker": k + 1,
+                "defender": 2 - k,
+                "kind": a.engaged[ct.behaviour].kind,
+                "region": ct.region,
+                "velocity": [round(float(v), 3) for v in ct.velocity],
+                "speed": round(float(np.linalg.norm(ct.velocity)), 3),
+                "position": [round(float(v), 4) for v in ct.position],
+            }
             if not ct.blocked and models.reactions is not None:
                 imp = combat.impact_local(d, ct.velocity)
                 r = reactions.choose_reaction(models.reactions, ct.region, imp)
@@ -105,14 +154,21 @@ def _contacts(before: list[Fighter], fighters: list[Fighter], models: Models) ->
     return fs, events, (pen0, pen1)
 
 
-def step(fighters: list[Fighter], commands: list[Command], models: Models, targeting: bool = True) -> tuple[list[Fighter], StepInfo]:
-    """Advance every fighter by one 30 Hz step (two fighters: aimed at, avoiding, colliding with and hitting each other)."""
+def step(
+    fighters: list[Fighter], commands: list[Command], models: Models, targeting: bool = True
+) -> tuple[list[Fighter], StepInfo]:
+    """Advance every fighter by one 30 Hz step (two fighters: aimed at, avoiding, colliding with and hitting each
+    other)."""
     tl = time.perf_counter()
     planned, events = _logic(fighters, commands, models, targeting)
     t0 = time.perf_counter()
     chars = [p[0].character for p in planned]
-    to_root = rotmat.yaw_matrices(np.array([c.root_yaw for c in chars]))  # every fighter's root space, shared by the inputs below
-    future_roots, springs = spring_trajectories(chars, [p[0].locomotion for p in planned], [p[0].goal_velocity for p in planned], to_root)
+    to_root = rotmat.yaw_matrices(
+        np.array([c.root_yaw for c in chars])
+    )  # every fighter's root space, shared by the inputs below
+    future_roots, springs = spring_trajectories(
+        chars, [p[0].locomotion for p in planned], [p[0].goal_velocity for p in planned], to_root
+    )
     y_loc, _ = models.locomotion.run(locomotion_inputs(chars, springs, future_roots, to_root))
     t1 = time.perf_counter()
     futures, staged, modules = [], [], []
@@ -145,21 +201,37 @@ def frame_metrics(frame: int, fighters: list[Fighter], info: StepInfo) -> dict:
     rows = []
     for k, f in enumerate(fighters):
         c: CharacterState = f.character
-        rows.append({
-            "root": [round(float(v), 4) for v in c.root_pos[[0, 2]]],
-            "yaw": round(float(c.root_yaw), 4),
-            "speed": round(float(np.linalg.norm(c.history.root_vel[-1])), 4),
-            "behaviours": {name: round(w, 3) for name, w in info.behaviours[k].items()},
-            "feet_locked": [bool(v) for v in c.feet.locked],
-            "head_height": round(float(c.positions[CANONICAL.index("Head"), 1]), 4),
-            "hips_height": round(float(c.positions[0, 1]), 4),
-            "hands": [[round(float(v), 4) for v in c.positions[CANONICAL.index(n)]] for n in ("Hand_L", "Hand_R")],
-        })
-    return {"frame": frame, "time": round(frame * DT, 4), "fighters": rows, "ms": {k: round(v, 3) for k, v in info.times_ms.items()}}
+        rows.append(
+            {
+                "root": [round(float(v), 4) for v in c.root_pos[[0, 2]]],
+                "yaw": round(float(c.root_yaw), 4),
+                "speed": round(float(np.linalg.norm(c.history.root_vel[-1])), 4),
+                "behaviours": {name: round(w, 3) for name, w in info.behaviours[k].items()},
+                "feet_locked": [bool(v) for v in c.feet.locked],
+                "head_height": round(float(c.positions[CANONICAL.index("Head"), 1]), 4),
+                "hips_height": round(float(c.positions[0, 1]), 4),
+                "hands": [[round(float(v), 4) for v in c.positions[CANONICAL.index(n)]] for n in ("Hand_L", "Hand_R")],
+            }
+        )
+    return {
+        "frame": frame,
+        "time": round(frame * DT, 4),
+        "fighters": rows,
+        "ms": {k: round(v, 3) for k, v in info.times_ms.items()},
+    }
 
 
-def run(script, models: Models, frames: int | None = None, out: Path | None = None, export_bvh: Path | None = None,
-        fighters: int | None = None, seed: int = 0, targeting: bool = True, ai_both: bool = False) -> dict:
+def run(
+    script,
+    models: Models,
+    frames: int | None = None,
+    out: Path | None = None,
+    export_bvh: Path | None = None,
+    fighters: int | None = None,
+    seed: int = 0,
+    targeting: bool = True,
+    ai_both: bool = False,
+) -> dict:
     """Run ``script`` (a ScriptInput) headless; JSON lines to ``out``; one BVH per fighter with ``export_bvh``.
 
     ``targeting=False`` plays strikes as cut from their clips (no redirect onto the opponent); ``ai_both`` hands both
@@ -203,19 +275,36 @@ def run(script, models: Models, frames: int | None = None, out: Path | None = No
     if export_bvh:
         for k, m in enumerate(motion):
             rot, pos = np.stack([r for r, _ in m]), np.stack([p for _, p in m])
-            path = export_bvh if n == 1 else export_bvh.with_name(f"{export_bvh.stem}_fighter{k + 1}{export_bvh.suffix}")
+            path = (
+                export_bvh if n == 1 else export_bvh.with_name(f"{export_bvh.stem}_fighter{k + 1}{export_bvh.suffix}")
+            )
             write_bvh(path, to_bvh((rot, pos), scale=100.0), precision=7)
     finite = all(np.isfinite(f.character.positions).all() for f in fs)
     digest = hashlib.sha256(b"".join(np.ascontiguousarray(p).tobytes() for m in motion for _, p in m)).hexdigest()
-    summary = {"frames": frames, "fighters": n, "motion_sha256": digest,
-               "step_ms_median": float(np.median(totals)), "step_ms_p95": float(np.percentile(totals, 95)),
-               "finite": finite, "final_roots": [f.character.root_pos[[0, 2]].round(3).tolist() for f in fs]}
+    summary = {
+        "frames": frames,
+        "fighters": n,
+        "motion_sha256": digest,
+        "step_ms_median": float(np.median(totals)),
+        "step_ms_p95": float(np.percentile(totals, 95)),
+        "finite": finite,
+        "final_roots": [f.character.root_pos[[0, 2]].round(3).tolist() for f in fs],
+    }
     if n == 2:
         strikes = [e for e in events if e["type"] == "strike"]
-        strikes += [{"type": "strike", "fighter": k + 1, **{x: getattr(e, x) for x in ("kind", "in_range", "hit", "reacted", "blocked", "interrupted")}}
-                    for k, f in enumerate(fs) for e in f.engaged.values()]  # still playing at the end
+        strikes += [
+            {
+                "type": "strike",
+                "fighter": k + 1,
+                **{x: getattr(e, x) for x in ("kind", "in_range", "hit", "reacted", "blocked", "interrupted")},
+            }
+            for k, f in enumerate(fs)
+            for e in f.engaged.values()
+        ]  # still playing at the end
         hits = [e for e in events if e["type"] == "hit"]
-        agree = stumble_agreement([(e["frame"], e["defender"] - 1, np.array(e["velocity"])) for e in hits], np.array(roots))
+        agree = stumble_agreement(
+            [(e["frame"], e["defender"] - 1, np.array(e["velocity"])) for e in hits], np.array(roots)
+        )
         summary["targeting"] = targeting
         summary |= combat_summary(strikes, hits, [e for e in events if e["type"] == "avoid"], agree, pens)
         summary["bone_length_error_max_m"] = bone_length_error(motion)

@@ -60,6 +60,15 @@ def soak(models: Models, seconds: float, fighters: int = 1, seed: int = 0, progr
         bar.close()
     memory.append(rss_mb())
     after_warmup = memory[1:] if len(memory) > 2 else memory
-    return {"seconds": seconds, "frames": frames, "fighters": fighters, "seed": seed, "finite": finite,
-            "min_head_above_hips_m": worst_upright, "max_bone_length_error_m": worst_bone,
-            "rss_mb": memory, "rss_growth_mb": after_warmup[-1] - after_warmup[0], "wall_s": time.perf_counter() - t0}
+    return {
+        "seconds": seconds,
+        "frames": frames,
+        "fighters": fighters,
+        "seed": seed,
+        "finite": finite,
+        "min_head_above_hips_m": worst_upright,
+        "max_bone_length_error_m": worst_bone,
+        "rss_mb": memory,
+        "rss_growth_mb": after_warmup[-1] - after_warmup[0],
+        "wall_s": time.perf_counter() - t0,
+    }

@@ -21,7 +21,9 @@ BEARING = 0.5  # rad either side of straight ahead
 LAUNCH, FRAMES = 5, 50
 
 
-def strike_trial(models: Models, kind: str, distance: float, bearing: float, seed: int, targeting: bool, avoid: bool) -> bool:
+def strike_trial(
+    models: Models, kind: str, distance: float, bearing: float, seed: int, targeting: bool, avoid: bool
+) -> bool:
     """Whether one strike of ``kind`` hits; the opponent stands (and presses avoid after the launch when ``avoid``)."""
     p2 = np.array([np.sin(bearing) * distance, 0.0, np.cos(bearing) * distance])
     fs = [new_fighter(models, np.zeros(3), 0.0, seed=seed), new_fighter(models, p2, np.pi + bearing, seed=1000 + seed)]

@@ -9,7 +9,8 @@ AGREE_FRAMES = 15  # frames after a hit over which the defender's root displacem
 
 def stumble_agreement(hits: list[tuple[int, int, np.ndarray]], roots: np.ndarray) -> list[float]:
     """Cosine between each hit's horizontal impact velocity and the defender's root displacement over the next
-    :data:`AGREE_FRAMES` frames; ``hits`` are (frame, defender index, world velocity), ``roots`` (frames, fighters, 3)."""
+    :data:`AGREE_FRAMES` frames; ``hits`` are (frame, defender index, world velocity), ``roots`` (frames, fighters,
+    3)."""
     out = []
     for frame, d, vel in hits:
         end = min(frame + AGREE_FRAMES, len(roots) - 1)
@@ -26,8 +27,15 @@ def _rate(num: int, den: int) -> float | None:
     return round(num / den, 4) if den else None
 
 
-def combat_summary(strikes: list[dict], hits: list[dict], avoids: list[dict], agreement: list[float], penetration: list[tuple[float, float]]) -> dict:
-    """Counts and rates over finished strikes (``type == "strike"`` events), hits, avoidances and per-step torso overlaps.
+def combat_summary(
+    strikes: list[dict],
+    hits: list[dict],
+    avoids: list[dict],
+    agreement: list[float],
+    penetration: list[tuple[float, float]],
+) -> dict:
+    """Counts and rates over finished strikes (``type == "strike"`` events), hits, avoidances and per-step torso
+    overlaps.
 
     In range: launched with the opponent's root within the strike's reach (and the opponent not reeling from a hit),
     and not cut off by a hit on the attacker first. Reacted to: the opponent started an avoidance while it came.

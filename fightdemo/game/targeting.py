@@ -29,28 +29,46 @@ from fightdemo.skeleton import CANONICAL, KEY_JOINTS
 TURN_RATE = 5.0  # rad/s the lock-on facing may turn the series by
 MAX_SWING = 0.9  # rad: largest yaw the redirect swings a strike by
 MAX_REACH = 0.6  # metres: largest translation of the striking limb
-OVERSHOOT = 0.25  # metres the limb is aimed past the target point (the generator follows a key joint's series short of it)
+OVERSHOOT = (
+    0.25  # metres the limb is aimed past the target point (the generator follows a key joint's series short of it)
+)
 BODY_FOLLOW = {"Chest": 0.5, "Head": 0.5, "Hips": 0.3}  # share of the limb's shift the body leans in by
 HOLD = 8  # frames the redirect stays fully on after the peak (the generator reaches the series' peak a few frames late)
 SAMPLE_FRAMES = np.arange(FUTURE_SAMPLES) * WINDOW_STEP  # the future samples' frame offsets 0 .. 30
 SAMPLE_TIMES = SAMPLE_FRAMES / FPS
 _K = {n: i for i, n in enumerate(KEY_JOINTS)}
-LIMB_CHAIN = {"Hand_L": ("Hand_L", "LowerArm_L"), "Hand_R": ("Hand_R", "LowerArm_R"),
-              "Foot_L": ("Foot_L", "LowerLeg_L"), "Foot_R": ("Foot_R", "LowerLeg_R")}
+LIMB_CHAIN = {
+    "Hand_L": ("Hand_L", "LowerArm_L"),
+    "Hand_R": ("Hand_R", "LowerArm_R"),
+    "Foot_L": ("Foot_L", "LowerLeg_L"),
+    "Foot_R": ("Foot_R", "LowerLeg_R"),
+}
 TARGETS = ("Head", "Chest", "Hips")  # opponent joints a strike may aim at (the one nearest the clip's peak height)
 _TARGET_JOINTS = np.array([CANONICAL.index(n) for n in TARGETS])
 _TURN_LIMIT = TURN_RATE * SAMPLE_TIMES  # the largest turn at each sample
 _KEY_X, _KEY_Z = slice(0, 12, 3), slice(2, 12, 3)  # x and z of a key sample's position, forward, up and velocity
-assert (POS, FWD, UP, VEL) == (slice(0, 3), slice(3, 6), slice(6, 9), slice(9, 12))  # the four vectors _KEY_X/_KEY_Z step over
-# a root sample's fields, in the order rotate_arrays unpacks them (x and z of position, direction, velocity; length; yaw)
+assert (POS, FWD, UP, VEL) == (
+    slice(0, 3),
+    slice(3, 6),
+    slice(6, 9),
+    slice(9, 12),
+)  # the four vectors _KEY_X/_KEY_Z step over
+# a root sample's fields, in the order rotate_arrays unpacks them (x and z of position, direction, velocity; length;
+# yaw)
 assert GENERATOR_INPUT.part("control_root").fields == ("px", "pz", "dx", "dz", "vx", "vz", "length", "angle")
 _KEY_FLAT = np.arange(FUTURE_SAMPLES * len(KEY_JOINTS) * 12).reshape(FUTURE_SAMPLES, len(KEY_JOINTS), 12)
-_KEY_X_AT, _KEY_Z_AT = _KEY_FLAT[..., _KEY_X].copy(), _KEY_FLAT[..., _KEY_Z].copy()  # flat indices of the keys' x, z (7, 11, 4)
+_KEY_X_AT, _KEY_Z_AT = (
+    _KEY_FLAT[..., _KEY_X].copy(),
+    _KEY_FLAT[..., _KEY_Z].copy(),
+)  # flat indices of the keys' x, z (7, 11, 4)
 _SAMPLE_OF_KEY = np.broadcast_to(np.arange(FUTURE_SAMPLES)[:, None, None], _KEY_X_AT.shape).copy()  # each one's sample
 # The key joints a redirect shifts, and by what share of the limb's shift: the limb, its forearm/shin by half, the body.
 # As columns of a sample's flat keys (11 * 12,): each joint's x, y, z position; with each column's share and axis.
 _FOLLOW_SHARES = (1.0, 0.5, *BODY_FOLLOW.values())
-_FOLLOW = {limb: np.array([12 * _K[j] + k for j in (hand, fore, *BODY_FOLLOW) for k in range(3)]) for limb, (hand, fore) in LIMB_CHAIN.items()}
+_FOLLOW = {
+    limb: np.array([12 * _K[j] + k for j in (hand, fore, *BODY_FOLLOW) for k in range(3)])
+    for limb, (hand, fore) in LIMB_CHAIN.items()
+}
 _FOLLOW_SHARE = np.repeat(_FOLLOW_SHARES, 3)
 _FOLLOW_AXIS = np.tile(np.arange(3), len(_FOLLOW_SHARES))
 
@@ -72,7 +90,9 @@ def rotate_samples(series: Series, angle: np.ndarray, keys_only: bool = False) -
     return Series(*rotate_arrays(series.root, series.keys, angle, keys_only))
 
 
-def rotate_arrays(root: np.ndarray, keys: np.ndarray, angle: np.ndarray, keys_only: bool = False) -> tuple[np.ndarray, np.ndarray]:
+def rotate_arrays(
+    root: np.ndarray, keys: np.ndarray, angle: np.ndarray, keys_only: bool = False
+) -> tuple[np.ndarray, np.ndarray]:
     """:func:`rotate_samples` of a series' arrays root (7, 8) and keys (7, 11, 12), float32 or float64 (e.g. a clip's
     read-only future): new float64 arrays, so a clip's series is converted and rotated in one copy.
 
@@ -90,9 +110,19 @@ def rotate_arrays(root: np.ndarray, keys: np.ndarray, angle: np.ndarray, keys_on
     if keys_only:
         return root.astype(float, order="C"), out_keys
     flat = []
-    for cj, sj, aj, (px, pz, dx, dz, vx, vz, length, ang) in zip(c.tolist(), s.tolist(), a.tolist(), root.tolist(), strict=True):
-        flat += (cj * px + sj * pz, cj * pz - sj * px, cj * dx + sj * dz, cj * dz - sj * dx, cj * vx + sj * vz, cj * vz - sj * vx,
-                 length, ang + aj)
+    for cj, sj, aj, (px, pz, dx, dz, vx, vz, length, ang) in zip(
+        c.tolist(), s.tolist(), a.tolist(), root.tolist(), strict=True
+    ):
+        flat += (
+            cj * px + sj * pz,
+            cj * pz - sj * px,
+            cj * dx + sj * dz,
+            cj * dz - sj * dx,
+            cj * vx + sj * vz,
+            cj * vz - sj * vx,
+            length,
+            ang + aj,
+        )
     return np.array(flat).reshape(root.shape), out_keys
 
 
@@ -122,7 +152,9 @@ def to_local(root_pos: np.ndarray, root_yaw: float, p: np.ndarray) -> np.ndarray
     sn = math.sin(root_yaw / 2)
     w, ux, uy, uz = math.cos(root_yaw / 2), -(0.0 * sn), -sn, -(0.0 * sn)
     tx, ty, tz = 2.0 * (uy * vz - uz * vy), 2.0 * (uz * vx - ux * vz), 2.0 * (ux * vy - uy * vx)
-    return np.array([vx + w * tx + (uy * tz - uz * ty), vy + w * ty + (uz * tx - ux * tz), vz + w * tz + (ux * ty - uy * tx)])
+    return np.array(
+        [vx + w * tx + (uy * tz - uz * ty), vy + w * ty + (uz * tx - ux * tz), vz + w * tz + (ux * ty - uy * tx)]
+    )
 
 
 @dataclass(frozen=True)
@@ -161,7 +193,8 @@ def _peak(db: ClipDB, attack: Attack, limb: str) -> tuple[np.ndarray, list[float
 
 
 def peak_in_root_space(db: ClipDB, attack: Attack, limb: str) -> np.ndarray:
-    """The striking limb's position (read-only) at the strike's peak, in the root space of the strike's current frame."""
+    """The striking limb's position (read-only) at the strike's peak, in the root space of the strike's current
+    frame."""
     return _peak(db, attack, limb)[0]
 
 
@@ -216,11 +249,16 @@ def aim(db: ClipDB, attack: Attack, limb: str, target_local: np.ndarray) -> Aim:
 
 
 def strike_weights(attack: Attack) -> np.ndarray:
-    """Blend weight (7,) of the redirect at each future sample: smooth 0 -> 1 over the wind-up, 1 for :data:`HOLD` frames,
+    """Blend weight (7,) of the redirect at each future sample: smooth 0 -> 1 over the wind-up, 1 for :data:`HOLD`
+    frames,
     1 -> 0 over the rest of the recovery. Read-only (shared)."""
     s = attack.strike
     table = _strike_weights(s.start, s.peak, s.end)
-    return table[attack.frame] if 0 <= attack.frame < len(table) else _weights(s.start, s.peak, s.end, s.start + attack.frame)
+    return (
+        table[attack.frame]
+        if 0 <= attack.frame < len(table)
+        else _weights(s.start, s.peak, s.end, s.start + attack.frame)
+    )
 
 
 @functools.cache
@@ -256,9 +294,19 @@ def redirect_arrays(root: np.ndarray, keys: np.ndarray, attack: Attack, a: Aim) 
     return Series(root, keys)
 
 
-def target_point(opponent_positions: np.ndarray, opponent_velocity: np.ndarray, frames_ahead: int, peak_height: float) -> np.ndarray:
-    """World target: the opponent's head, chest or hips (the one nearest the strike's peak height), led by its velocity."""
+def target_point(
+    opponent_positions: np.ndarray, opponent_velocity: np.ndarray, frames_ahead: int, peak_height: float
+) -> np.ndarray:
+    """World target: the opponent's head, chest or hips (the one nearest the strike's peak height), led by its
+    velocity."""
     heights = opponent_positions[_TARGET_JOINTS, 1].tolist()
     nearest = min(range(len(TARGETS)), key=lambda i: abs(heights[i] - peak_height))  # the first of equals, as argmin
     ahead = max(frames_ahead, 0)
-    return np.array([p + v * ahead / FPS for p, v in zip(opponent_positions[_TARGET_JOINTS[nearest]].tolist(), opponent_velocity.tolist(), strict=True)])
+    return np.array(
+        [
+            p + v * ahead / FPS
+            for p, v in zip(
+                opponent_positions[_TARGET_JOINTS[nearest]].tolist(), opponent_velocity.tolist(), strict=True
+            )
+        ]
+    )

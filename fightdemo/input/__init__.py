@@ -10,9 +10,27 @@ from __future__ import annotations
 
 from typing import Protocol, runtime_checkable
 
-from fightdemo.input.command import BUTTONS, STICK_DEADZONE, TRIGGER_THRESHOLD, Command, Pressed, apply_deadzone, pressed
+from fightdemo.input.command import (
+    BUTTONS,
+    STICK_DEADZONE,
+    TRIGGER_THRESHOLD,
+    Command,
+    Pressed,
+    apply_deadzone,
+    pressed,
+)
 from fightdemo.input.gamepad import GamepadSlots, GamepadState, gamepad_to_command, load_mappings
-from fightdemo.input.hid import HidInput, HidPad, HidUnavailable, PadInfo, PadState, ReportError, enumerate_pads, pad_to_command, parse_report
+from fightdemo.input.hid import (
+    HidInput,
+    HidPad,
+    HidUnavailable,
+    PadInfo,
+    PadState,
+    ReportError,
+    enumerate_pads,
+    pad_to_command,
+    parse_report,
+)
 from fightdemo.input.keyboard import CONTROLS, KEYMAPS, KeyboardInput, controls_table, keys_to_command
 from fightdemo.input.script import ScriptError, ScriptInput, random_script
 

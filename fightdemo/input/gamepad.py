@@ -49,7 +49,9 @@ def trigger_value(axis: float) -> float:
     return clamp01((axis + 1.0) * 0.5)
 
 
-def gamepad_to_command(state: GamepadStateLike, deadzone: float = STICK_DEADZONE, trigger_threshold: float = TRIGGER_THRESHOLD) -> Command:
+def gamepad_to_command(
+    state: GamepadStateLike, deadzone: float = STICK_DEADZONE, trigger_threshold: float = TRIGGER_THRESHOLD
+) -> Command:
     """Game mapping of a glfw gamepad state; glfw's left/right y (down positive) is flipped to forward positive."""
     b, a = state.buttons, state.axes
     tl, tr = trigger_value(a[AXIS_LEFT_TRIGGER]), trigger_value(a[AXIS_RIGHT_TRIGGER])
@@ -119,7 +121,11 @@ class GamepadSlots:
                 taken.add(jid)
         for f, jid in self._jid.items():
             state = self._get_state(jid) if jid is not None else None
-            self._cmd[f] = gamepad_to_command(state, self.deadzone, self.trigger_threshold) if state is not None else Command.idle(connected=False)
+            self._cmd[f] = (
+                gamepad_to_command(state, self.deadzone, self.trigger_threshold)
+                if state is not None
+                else Command.idle(connected=False)
+            )
 
     def command(self, fighter: int) -> Command:
         return self._cmd[fighter]
@@ -175,5 +181,7 @@ def load_mappings(path: str | Path = MAPPINGS_PATH, update: Callable[[str], Any]
 
         update = glfw.update_gamepad_mappings
     if not update(text):
-        raise RuntimeError(f"glfw rejected the gamepad mappings in {path} (is glfw initialised? it needs glfw.init() first)")
+        raise RuntimeError(
+            f"glfw rejected the gamepad mappings in {path} (is glfw initialised? it needs glfw.init() first)"
+        )
     return len(lines)

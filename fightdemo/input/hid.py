@@ -119,7 +119,9 @@ def _payload(report: bytes | Sequence[int], frames: dict, model: str, check_crc:
     key = (data[0], len(data))
     if key not in frames:
         known = ", ".join(f"0x{i:02X}/{n} bytes" for i, n in frames)
-        raise ReportError(f"{model}: unhandled input report id 0x{data[0]:02X} with {len(data)} bytes (handled: {known})")
+        raise ReportError(
+            f"{model}: unhandled input report id 0x{data[0]:02X} with {len(data)} bytes (handled: {known})"
+        )
     offset, has_crc = frames[key]
     if has_crc and check_crc and not bt_crc_ok(data):
         raise ReportError(f"{model}: Bluetooth report 0x{data[0]:02X} fails its CRC-32 check")
@@ -169,7 +171,10 @@ def pad_kind(product_id: int) -> str:
         return "ds4"
     if product_id in DUALSENSE_PRODUCT_IDS:
         return "dualsense"
-    raise ValueError(f"product id 0x{product_id:04X} is not a supported Sony pad (DualShock 4: {DS4_PRODUCT_IDS}, DualSense: {DUALSENSE_PRODUCT_IDS})")
+    raise ValueError(
+        f"product id 0x{product_id:04X} is not a supported Sony pad (DualShock 4: {DS4_PRODUCT_IDS}, DualSense: "
+        f"{DUALSENSE_PRODUCT_IDS})"
+    )
 
 
 def parse_report(report: bytes | Sequence[int], kind: str, check_crc: bool = True) -> PadState:
@@ -187,8 +192,11 @@ def ds4_dongle_has_pad(report: bytes | Sequence[int]) -> bool:
     return len(data) == 64 and not data[1 + 30] & 0x04
 
 
-def pad_to_command(state: PadState, deadzone: float = STICK_DEADZONE, trigger_threshold: float = TRIGGER_THRESHOLD) -> Command:
-    """Game mapping: left stick moves (L3 sprints), A/X/B/Y = punch/kick/signature/avoid, L2/R2 advanced, options pauses."""
+def pad_to_command(
+    state: PadState, deadzone: float = STICK_DEADZONE, trigger_threshold: float = TRIGGER_THRESHOLD
+) -> Command:
+    """Game mapping: left stick moves (L3 sprints), A/X/B/Y = punch/kick/signature/avoid, L2/R2 advanced, options
+    pauses."""
     return Command(
         move=apply_deadzone(*state.left, deadzone),
         sprint=state.l3,
@@ -218,7 +226,10 @@ def _hid() -> Any:
             "a udev rule granting access to Sony pads (vendor 054c)."
         ) from e
     if not hasattr(hid, "device"):
-        raise HidUnavailable("the imported 'hid' module has no hid.device(): install 'hidapi' (cython-hidapi), not the PyPI package 'hid'")
+        raise HidUnavailable(
+            "the imported 'hid' module has no hid.device(): install 'hidapi' (cython-hidapi), not the PyPI package "
+            "'hid'"
+        )
     return hid
 
 
@@ -245,7 +256,15 @@ def enumerate_pads() -> list[PadInfo]:
         if d.get("product_id") not in DS4_PRODUCT_IDS + DUALSENSE_PRODUCT_IDS or d.get("path") in seen:
             continue
         seen.add(d.get("path"))
-        pads.append(PadInfo(d["vendor_id"], d["product_id"], d.get("path"), d.get("serial_number") or "", d.get("product_string") or ""))
+        pads.append(
+            PadInfo(
+                d["vendor_id"],
+                d["product_id"],
+                d.get("path"),
+                d.get("serial_number") or "",
+                d.get("product_string") or "",
+            )
+        )
     return pads
 
 

@@ -38,7 +38,13 @@ KEYS = {
     "ESCAPE": 256, "INSERT": 260, "DELETE": 261, "RIGHT": 262, "LEFT": 263, "DOWN": 264, "UP": 265,
     "PAGE_UP": 266, "PAGE_DOWN": 267, "HOME": 268, "END": 269, "KP_ENTER": 335, "LEFT_SHIFT": 340, "RIGHT_SHIFT": 344,
 }  # fmt: skip
-_LABELS = {"LEFT_SHIFT": "Left Shift", "RIGHT_SHIFT": "Right Shift", "ESCAPE": "Esc", "PAGE_DOWN": "Page Down", "KP_ENTER": "Numpad Enter"}
+_LABELS = {
+    "LEFT_SHIFT": "Left Shift",
+    "RIGHT_SHIFT": "Right Shift",
+    "ESCAPE": "Esc",
+    "PAGE_DOWN": "Page Down",
+    "KP_ENTER": "Numpad Enter",
+}
 _PRESS = 1  # GLFW_PRESS
 
 
@@ -107,7 +113,9 @@ _ROWS = (
     ("pause (Start)", ("pause",)),
 )
 # (action, player 1 keys, player 2 keys), for the README and the in-game help
-CONTROLS: tuple[tuple[str, str, str], ...] = tuple((label, _keys(PLAYER1, *acts), _keys(PLAYER2, *acts)) for label, acts in _ROWS)
+CONTROLS: tuple[tuple[str, str, str], ...] = tuple(
+    (label, _keys(PLAYER1, *acts), _keys(PLAYER2, *acts)) for label, acts in _ROWS
+)
 
 
 def controls_table() -> str:
@@ -145,7 +153,9 @@ def keys_to_command(held: Collection[int], keymap: KeyMap) -> Command:
 class KeyboardInput:
     """Both players from a glfw window's keyboard; ``get_key`` defaults to ``glfw.get_key`` (injectable for tests)."""
 
-    def __init__(self, window: Any, get_key: Callable[[Any, int], int] | None = None, keymaps: dict[int, KeyMap] | None = None) -> None:
+    def __init__(
+        self, window: Any, get_key: Callable[[Any, int], int] | None = None, keymaps: dict[int, KeyMap] | None = None
+    ) -> None:
         if get_key is None:
             import glfw
 

@@ -67,7 +67,14 @@ class _State:
     def command(self, presses: frozenset[str] = frozenset()) -> Command:
         down = self.held | presses
         flags = {b: b in down for b in BUTTONS}
-        return Command(move=self.move, aim=self.aim, trigger_l=float(flags["advanced_l"]), trigger_r=float(flags["advanced_r"]), ai=self.ai, **flags)
+        return Command(
+            move=self.move,
+            aim=self.aim,
+            trigger_l=float(flags["advanced_l"]),
+            trigger_r=float(flags["advanced_r"]),
+            ai=self.ai,
+            **flags,
+        )
 
 
 @dataclass(frozen=True)
@@ -112,7 +119,9 @@ class _Checker:
             if k not in EVENT_KEYS:
                 raise self.fail(where, f"unknown key {k!r} (event keys: {', '.join(EVENT_KEYS)})")
         if ("at" in e) == ("frame" in e):
-            raise self.fail(where, "needs exactly one of 'at' (seconds) or 'frame'" + (", not both" if "at" in e else ""))
+            raise self.fail(
+                where, "needs exactly one of 'at' (seconds) or 'frame'" + (", not both" if "at" in e else "")
+            )
         if "at" in e:
             if not (_is_number(e["at"]) and e["at"] >= 0):
                 raise self.fail(where, f"'at' must be a number of seconds >= 0, got {e['at']!r}")
@@ -183,7 +192,9 @@ class ScriptInput:
                 raise check.fail("duration", f"must be a number of seconds > 0, got {duration!r}")
             self.frames = math.ceil(duration * self.fps - 1e-9)
             if self.frames <= last:
-                raise check.fail("duration", f"{duration} s ({self.frames} frames) ends before the last event at frame {last}")
+                raise check.fail(
+                    "duration", f"{duration} s ({self.frames} frames) ends before the last event at frame {last}"
+                )
         self.frame = -1
 
     def _compile(self, check: _Checker, fighter: int, events: Any) -> tuple[list[int], list[Command], list[Command]]:
@@ -198,7 +209,10 @@ class ScriptInput:
             where = f"{key}[{i}]"
             t, e = check.event(where, raw, self.fps)
             if t < prev_t:
-                raise check.fail(where, f"times must not decrease: this event is at frame {t:g}, the previous one at frame {prev_t:g}")
+                raise check.fail(
+                    where,
+                    f"times must not decrease: this event is at frame {t:g}, the previous one at frame {prev_t:g}",
+                )
             prev_t = t
             if frames and frames[-1] == e.frame:
                 frames.pop(), at_frame.pop(), after.pop()
@@ -243,8 +257,15 @@ class ScriptInput:
         return self.frame >= self.frames
 
 
-def random_script(seconds: float, seed: int = 0, fps: int = DEFAULT_FPS, fighters: tuple[int, ...] = FIGHTERS, ai_fighters: tuple[int, ...] = ()) -> dict:
-    """A seeded random script (dict in the TOML format) of ``seconds``: stick moves, aim offsets, attack presses, sprints.
+def random_script(
+    seconds: float,
+    seed: int = 0,
+    fps: int = DEFAULT_FPS,
+    fighters: tuple[int, ...] = FIGHTERS,
+    ai_fighters: tuple[int, ...] = (),
+) -> dict:
+    """A seeded random script (dict in the TOML format) of ``seconds``: stick moves, aim offsets, attack presses,
+    sprints.
 
     Deterministic for a given seed (stdlib ``random.Random``). Events are 3-30 frames apart, so every
     press is a separate press edge; pause is never pressed. ``ai_fighters`` get ``ai = true`` at frame 0.
@@ -263,7 +284,9 @@ def random_script(seconds: float, seed: int = 0, fps: int = DEFAULT_FPS, fighter
                 angle, mag = rng.uniform(-math.pi, math.pi), rng.choice((0.0, 0.3, 0.7, 1.0))
                 e["move"] = [round(mag * math.sin(angle), 3), round(mag * math.cos(angle), 3)]
             if rng.random() < 0.1:
-                e["aim"] = [0.0, 0.0] if rng.random() < 0.3 else [round(rng.uniform(-1, 1), 3), round(rng.uniform(-1, 1), 3)]
+                e["aim"] = (
+                    [0.0, 0.0] if rng.random() < 0.3 else [round(rng.uniform(-1, 1), 3), round(rng.uniform(-1, 1), 3)]
+                )
             if rng.random() < 0.45:
                 e["press"] = rng.choice(ATTACKS)
             if rng.random() < 0.08:

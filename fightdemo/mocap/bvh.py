@@ -219,7 +219,9 @@ def _parse_motion(path: Path, bvh: Bvh, body: str, first_line: int) -> None:
     wrong = np.flatnonzero(counts != n_channels)
     if wrong.size:
         f = int(wrong[0])
-        raise BvhError(path, f"frame has {counts[f]} values, the hierarchy has {n_channels} channels", line=rows[f][0], frame=f)
+        raise BvhError(
+            path, f"frame has {counts[f]} values, the hierarchy has {n_channels} channels", line=rows[f][0], frame=f
+        )
     try:
         motion = np.array(split, dtype=float).reshape(n_frames, n_channels)
     except ValueError:
@@ -258,7 +260,14 @@ def write_bvh(path: str | Path, bvh: Bvh, precision: int = 10) -> None:
         for c in children.get(j, []):
             joint(c, depth + 1)
         if j in bvh.end_sites:
-            out.extend([f"{ind}\tEnd Site", f"{ind}\t{{", f"{ind}\t\tOFFSET {' '.join(num(v) for v in bvh.end_sites[j])}", f"{ind}\t}}"])
+            out.extend(
+                [
+                    f"{ind}\tEnd Site",
+                    f"{ind}\t{{",
+                    f"{ind}\t\tOFFSET {' '.join(num(v) for v in bvh.end_sites[j])}",
+                    f"{ind}\t}}",
+                ]
+            )
         out.append(f"{ind}}}")
 
     for r in children.get(-1, []):
@@ -268,8 +277,16 @@ def write_bvh(path: str | Path, bvh: Bvh, precision: int = 10) -> None:
     Path(path).write_text("\n".join(out) + "\n")
 
 
-def from_transforms(names: list[str], parents: list[int], offsets: np.ndarray, local_rot: np.ndarray, root_pos: np.ndarray,
-                    fps: float, order: str = "ZXY", end_sites: dict[int, np.ndarray] | None = None) -> Bvh:
+def from_transforms(
+    names: list[str],
+    parents: list[int],
+    offsets: np.ndarray,
+    local_rot: np.ndarray,
+    root_pos: np.ndarray,
+    fps: float,
+    order: str = "ZXY",
+    end_sites: dict[int, np.ndarray] | None = None,
+) -> Bvh:
     """A BVH with 6 channels on the root and 3 rotation channels elsewhere, from local rotations."""
     rot_ch = tuple(f"{a}rotation" for a in order)
     channels = [("Xposition", "Yposition", "Zposition") + rot_ch if p < 0 else rot_ch for p in parents]
@@ -279,5 +296,12 @@ def from_transforms(names: list[str], parents: list[int], offsets: np.ndarray, l
         if p < 0:
             cols.append(root_pos)
         cols.append(euler[:, j])
-    return Bvh(list(names), list(parents), np.asarray(offsets, float), channels, 1.0 / fps, np.concatenate(cols, axis=1),
-               dict(end_sites or {}))
+    return Bvh(
+        list(names),
+        list(parents),
+        np.asarray(offsets, float),
+        channels,
+        1.0 / fps,
+        np.concatenate(cols, axis=1),
+        dict(end_sites or {}),
+    )

@@ -72,8 +72,15 @@ def save_motion(folder: Path, m: Motion, key: str) -> dict:
 def load_motion(folder: str | Path, entry: dict) -> Motion:
     data = np.load(Path(folder) / f"{entry['key']}.npz")
     info = {k: v for k, v in entry.items() if k not in ("key", "name", "path", "source", "fps", "frames")}
-    return Motion(entry["name"], data["rotations"].astype(np.float64), data["hips"].astype(np.float64), entry["fps"],
-                  entry["source"], entry["path"], info)
+    return Motion(
+        entry["name"],
+        data["rotations"].astype(np.float64),
+        data["hips"].astype(np.float64),
+        entry["fps"],
+        entry["source"],
+        entry["path"],
+        info,
+    )
 
 
 def read_index(folder: str | Path) -> list[dict]:
@@ -91,8 +98,13 @@ def _work(args: tuple[str, str | None]) -> tuple[str, Motion | None, str | None]
         return path, None, str(e)
 
 
-def import_library(paths: list[str | Path], out: str | Path, map_path: str | None = None, jobs: int | None = None,
-                   progress: bool = True) -> tuple[list[dict], list[ImportError_]]:
+def import_library(
+    paths: list[str | Path],
+    out: str | Path,
+    map_path: str | None = None,
+    jobs: int | None = None,
+    progress: bool = True,
+) -> tuple[list[dict], list[ImportError_]]:
     """Import every BVH under ``paths`` into the library folder ``out`` (index.json + one .npz per clip)."""
     files = find_bvh(paths)
     out = Path(out)
@@ -118,8 +130,9 @@ def import_library(paths: list[str | Path], out: str | Path, map_path: str | Non
             used.add(key)
             entries.append(save_motion(out, motion, key))
     bar.close()
-    (out / INDEX).write_text(json.dumps({"version": 1, "fps": FPS, "clips": entries,
-                                         "errors": [e.__dict__ for e in errors]}, indent=1))
+    (out / INDEX).write_text(
+        json.dumps({"version": 1, "fps": FPS, "clips": entries, "errors": [e.__dict__ for e in errors]}, indent=1)
+    )
     return entries, errors
 
 

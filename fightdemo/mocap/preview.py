@@ -48,8 +48,13 @@ def preview_poses(paths: list[str | Path], frame: int | None = None, map_path: s
     return poses, labels
 
 
-def render_preview(paths: list[str | Path], out: str | Path, frame: int | None = None, map_path: str | None = None,
-                   size: tuple[int, int] = (1280, 720)) -> list[str]:
+def render_preview(
+    paths: list[str | Path],
+    out: str | Path,
+    frame: int | None = None,
+    map_path: str | None = None,
+    size: tuple[int, int] = (1280, 720),
+) -> list[str]:
     """Write a PNG of the clips side by side (first on the left); returns one label per clip."""
     from fightdemo.render.camera import Camera
     from fightdemo.render.offscreen import render_frames, save_png

@@ -25,8 +25,19 @@ from fightdemo.mocap.bvh import Bvh, BvhError
 from fightdemo.mocap.motion import Motion
 from fightdemo.skeleton import CANONICAL, END_OFFSETS, TOE_HEIGHT, fk, local_from_global, rest_positions
 
-REQUIRED = ("Hips", "UpperArm_L", "LowerArm_L", "UpperArm_R", "LowerArm_R",
-            "UpperLeg_L", "LowerLeg_L", "Foot_L", "UpperLeg_R", "LowerLeg_R", "Foot_R")
+REQUIRED = (
+    "Hips",
+    "UpperArm_L",
+    "LowerArm_L",
+    "UpperArm_R",
+    "LowerArm_R",
+    "UpperLeg_L",
+    "LowerLeg_L",
+    "Foot_L",
+    "UpperLeg_R",
+    "LowerLeg_R",
+    "Foot_R",
+)
 
 
 @dataclass(frozen=True)
@@ -51,7 +62,7 @@ def skeleton_map(path: str | Path, joints: object, name: str) -> SkeletonMap:
     """A :class:`SkeletonMap` of ``joints`` (canonical joint -> source joint or bone name) read from ``path``, checked:
     only canonical joints, the required ones and Spine or Chest among them; errors name the file."""
     if not isinstance(joints, dict) or not all(isinstance(v, str) for v in joints.values()):
-        raise ValueError(f"{path}: a skeleton map needs a joints table of canonical = \"source\" names")
+        raise ValueError(f'{path}: a skeleton map needs a joints table of canonical = "source" names')
     unknown = sorted(set(joints) - set(CANONICAL.names))
     if unknown:
         raise ValueError(f"{path}: {unknown} are not canonical joints (canonical: {', '.join(CANONICAL.names)})")
@@ -65,7 +76,9 @@ def skeleton_map(path: str | Path, joints: object, name: str) -> SkeletonMap:
 def builtin_maps() -> tuple[SkeletonMap, ...]:
     """The maps shipped in fightdemo/mocap/skeletons (read once per process)."""
     folder = resources.files("fightdemo.mocap") / "skeletons"
-    return tuple(load_map(Path(str(f))) for f in sorted(folder.iterdir(), key=lambda f: f.name) if f.name.endswith(".toml"))
+    return tuple(
+        load_map(Path(str(f))) for f in sorted(folder.iterdir(), key=lambda f: f.name) if f.name.endswith(".toml")
+    )
 
 
 def detect_map(bvh: Bvh, maps: tuple[SkeletonMap, ...] | list[SkeletonMap]) -> SkeletonMap:
@@ -75,8 +88,11 @@ def detect_map(bvh: Bvh, maps: tuple[SkeletonMap, ...] | list[SkeletonMap]) -> S
     if not fitting:
         closest = max(maps, key=lambda m: len(set(m.joints.values()) & names))
         absent = sorted(set(closest.joints.values()) - names)
-        raise BvhError(bvh.path, f"unknown skeleton: no skeleton map fits its joints; closest is {closest.name!r}, "
-                                 f"which needs {absent[:6]}; give a map for it with --map FILE.toml")
+        raise BvhError(
+            bvh.path,
+            f"unknown skeleton: no skeleton map fits its joints; closest is {closest.name!r}, "
+            f"which needs {absent[:6]}; give a map for it with --map FILE.toml",
+        )
     return max(fitting, key=lambda m: len(m.joints))
 
 
@@ -88,26 +104,64 @@ def check_map(bvh: Bvh, smap: SkeletonMap) -> None:
 
 # Canonical aim targets per joint (first available wins) and the body axis used as secondary.
 _AIMS = {
-    "Hips": ("Spine", "Chest", "Neck"), "Spine": ("Chest", "Neck"), "Chest": ("Neck", "Head"), "Neck": ("Head",),
-    "Shoulder_L": ("UpperArm_L",), "UpperArm_L": ("LowerArm_L",), "LowerArm_L": ("Hand_L",),
-    "Shoulder_R": ("UpperArm_R",), "UpperArm_R": ("LowerArm_R",), "LowerArm_R": ("Hand_R",),
-    "UpperLeg_L": ("LowerLeg_L",), "LowerLeg_L": ("Foot_L",), "Foot_L": ("Toes_L", "Toes_L_end"),
-    "UpperLeg_R": ("LowerLeg_R",), "LowerLeg_R": ("Foot_R",), "Foot_R": ("Toes_R", "Toes_R_end"),
+    "Hips": ("Spine", "Chest", "Neck"),
+    "Spine": ("Chest", "Neck"),
+    "Chest": ("Neck", "Head"),
+    "Neck": ("Head",),
+    "Shoulder_L": ("UpperArm_L",),
+    "UpperArm_L": ("LowerArm_L",),
+    "LowerArm_L": ("Hand_L",),
+    "Shoulder_R": ("UpperArm_R",),
+    "UpperArm_R": ("LowerArm_R",),
+    "LowerArm_R": ("Hand_R",),
+    "UpperLeg_L": ("LowerLeg_L",),
+    "LowerLeg_L": ("Foot_L",),
+    "Foot_L": ("Toes_L", "Toes_L_end"),
+    "UpperLeg_R": ("LowerLeg_R",),
+    "LowerLeg_R": ("Foot_R",),
+    "Foot_R": ("Toes_R", "Toes_R_end"),
 }
 _AXIS = {
-    "Hips": "hips", "Spine": "hips", "Chest": "shoulders", "Neck": "shoulders",
-    "Shoulder_L": "up", "Shoulder_R": "up",
-    "UpperArm_L": "arm_L", "LowerArm_L": "arm_L", "UpperArm_R": "arm_R", "LowerArm_R": "arm_R",
-    "UpperLeg_L": "leg_L", "LowerLeg_L": "leg_L", "Foot_L": "leg_L",
-    "UpperLeg_R": "leg_R", "LowerLeg_R": "leg_R", "Foot_R": "leg_R",
+    "Hips": "hips",
+    "Spine": "hips",
+    "Chest": "shoulders",
+    "Neck": "shoulders",
+    "Shoulder_L": "up",
+    "Shoulder_R": "up",
+    "UpperArm_L": "arm_L",
+    "LowerArm_L": "arm_L",
+    "UpperArm_R": "arm_R",
+    "LowerArm_R": "arm_R",
+    "UpperLeg_L": "leg_L",
+    "LowerLeg_L": "leg_L",
+    "Foot_L": "leg_L",
+    "UpperLeg_R": "leg_R",
+    "LowerLeg_R": "leg_R",
+    "Foot_R": "leg_R",
 }
 # Rest directions of the body axes in the canonical T-pose (elbows bend forward, knees back).
-_AXIS_REST = {"hips": (1, 0, 0), "shoulders": (1, 0, 0), "up": (0, 1, 0),
-              "arm_L": (0, -1, 0), "arm_R": (0, 1, 0), "leg_L": (1, 0, 0), "leg_R": (1, 0, 0)}
+_AXIS_REST = {
+    "hips": (1, 0, 0),
+    "shoulders": (1, 0, 0),
+    "up": (0, 1, 0),
+    "arm_L": (0, -1, 0),
+    "arm_R": (0, 1, 0),
+    "leg_L": (1, 0, 0),
+    "leg_R": (1, 0, 0),
+}
 # Joints the source may lack: filled between two neighbours (global slerp) or copying one.
-_FILL = {"Spine": ("Hips", "Chest"), "Neck": ("Chest", "Head"), "Chest": ("Spine", "Neck"),
-         "Shoulder_L": ("Chest",), "Shoulder_R": ("Chest",), "Toes_L": ("Foot_L",), "Toes_R": ("Foot_R",),
-         "Hand_L": ("LowerArm_L",), "Hand_R": ("LowerArm_R",), "Head": ("Neck",)}
+_FILL = {
+    "Spine": ("Hips", "Chest"),
+    "Neck": ("Chest", "Head"),
+    "Chest": ("Spine", "Neck"),
+    "Shoulder_L": ("Chest",),
+    "Shoulder_R": ("Chest",),
+    "Toes_L": ("Foot_L",),
+    "Toes_R": ("Foot_R",),
+    "Hand_L": ("LowerArm_L",),
+    "Hand_R": ("LowerArm_R",),
+    "Head": ("Neck",),
+}
 # Joints whose source frame continues its parent's in every known rest pose: copy the parent's calibration.
 _CONTINUES = ("Head", "Hand_L", "Hand_R", "Toes_L", "Toes_R")
 
@@ -130,7 +184,9 @@ def _source_points(bvh: Bvh, smap: SkeletonMap, gpos: np.ndarray, grot: np.ndarr
     pts = {c: gpos[:, i] for c, i in idx.items()}
     mapped_src = set(idx.values())
     for leaf in END_OFFSETS:
-        chain = [leaf] + ([CANONICAL.names[CANONICAL.parents[CANONICAL.index(leaf)]]] if leaf.startswith(("Toes", "Head")) else [])
+        chain = [leaf] + (
+            [CANONICAL.names[CANONICAL.parents[CANONICAL.index(leaf)]]] if leaf.startswith(("Toes", "Head")) else []
+        )
         owner = next((c for c in chain if c in idx), None)
         if owner is None:
             continue
@@ -171,7 +227,9 @@ def calibrate(bvh: Bvh, smap: SkeletonMap, grot: np.ndarray, gpos: np.ndarray) -
         if name not in idx or name in _CONTINUES:
             continue
         g = grot[:, idx[name]]
-        target = next((t for t in _AIMS[name] if t in src and np.linalg.norm(src[t] - src[name], axis=-1).max() > 1e-6), None)
+        target = next(
+            (t for t in _AIMS[name] if t in src and np.linalg.norm(src[t] - src[name], axis=-1).max() > 1e-6), None
+        )
         if target is None:
             continue
         primary = src[target] - src[name]
@@ -198,8 +256,11 @@ def calibrate(bvh: Bvh, smap: SkeletonMap, grot: np.ndarray, gpos: np.ndarray) -
 
 
 def _leg_length(points: dict[str, np.ndarray]) -> float:
-    legs = [np.linalg.norm(points[f"LowerLeg_{s}"] - points[f"UpperLeg_{s}"], axis=-1)
-            + np.linalg.norm(points[f"Foot_{s}"] - points[f"LowerLeg_{s}"], axis=-1) for s in "LR"]
+    legs = [
+        np.linalg.norm(points[f"LowerLeg_{s}"] - points[f"UpperLeg_{s}"], axis=-1)
+        + np.linalg.norm(points[f"Foot_{s}"] - points[f"LowerLeg_{s}"], axis=-1)
+        for s in "LR"
+    ]
     return float(np.median(np.concatenate(legs)))
 
 
@@ -208,8 +269,9 @@ def place_on_ground(gpos: np.ndarray) -> float:
     radius = np.full(len(CANONICAL.names), 0.05)
     for side in "LR":
         radius[CANONICAL.index(f"Toes_{side}")] = TOE_HEIGHT
-        radius[CANONICAL.index(f"Foot_{side}")] = rest_positions()[CANONICAL.index("Foot_L"), 1] - rest_positions()[
-            CANONICAL.index("Toes_L"), 1] + TOE_HEIGHT
+        radius[CANONICAL.index(f"Foot_{side}")] = (
+            rest_positions()[CANONICAL.index("Foot_L"), 1] - rest_positions()[CANONICAL.index("Toes_L"), 1] + TOE_HEIGHT
+        )
     lowest = np.min(gpos[..., 1] - radius, axis=-1)
     return float(np.percentile(lowest, 2))
 
@@ -246,5 +308,12 @@ def retarget(bvh: Bvh, smap: SkeletonMap, clip_name: str | None = None, source: 
     hips = gpos[:, idx["Hips"]] * scale
     _, cpos = fk(CANONICAL.parents, CANONICAL.offsets, local, hips)
     hips[:, 1] -= place_on_ground(cpos)
-    return Motion(clip_name or Path(bvh.path).stem, local, hips, fps=bvh.fps, source=source, path=bvh.path,
-                  info={"map": smap.name, "scale": scale})
+    return Motion(
+        clip_name or Path(bvh.path).stem,
+        local,
+        hips,
+        fps=bvh.fps,
+        source=source,
+        path=bvh.path,
+        info={"map": smap.name, "scale": scale},
+    )

@@ -20,23 +20,48 @@ BUDGET_MS = 1.5  # DESIGN.md: generator for two fighters at paper size, median, 
 
 def add_bench_args(parser: argparse.ArgumentParser) -> None:
     g = parser.add_argument_group("generator benchmark")
-    g.add_argument("--model", help="exported generator .onnx to time (default: a randomly initialised MoE of --experts/--hidden, "
-                                   "exported to a temporary folder)")
+    g.add_argument(
+        "--model",
+        help="exported generator .onnx to time (default: a randomly initialised MoE of --experts/--hidden, "
+        "exported to a temporary folder)",
+    )
     g.add_argument("--experts", type=int, default=8, help="experts K of the random model (default 8, paper size)")
-    g.add_argument("--hidden", type=int, default=512, help="hidden width H of the random model (default 512, paper size)")
+    g.add_argument(
+        "--hidden", type=int, default=512, help="hidden width H of the random model (default 512, paper size)"
+    )
     g.add_argument("--threads", type=int, default=2, help="intra-op threads for onnxruntime and torch (default 2)")
     g.add_argument("--iters", type=int, default=1000, help="timed calls per latency measurement (default 1000)")
-    g.add_argument("--train-steps", type=int, default=200, help="optimiser steps timed for training throughput, 0 skips (default 200)")
-    g.add_argument("--train-batch", type=int, default=256, help="batch size of the training throughput test (default 256)")
-    g.add_argument("--data", help="dataset folder to time batch reading from (default: a temporary memmap of random rows)")
+    g.add_argument(
+        "--train-steps",
+        type=int,
+        default=200,
+        help="optimiser steps timed for training throughput, 0 skips (default 200)",
+    )
+    g.add_argument(
+        "--train-batch", type=int, default=256, help="batch size of the training throughput test (default 256)"
+    )
+    g.add_argument(
+        "--data", help="dataset folder to time batch reading from (default: a temporary memmap of random rows)"
+    )
     g.add_argument("--json", metavar="PATH", help="also write the results as JSON to PATH")
     o = parser.add_argument_group("other sections")
-    o.add_argument("--sim", action="store_true", help="also time the whole simulation step for 1 and 2 fighters on the shipped models "
-                                                     "(--models), against the generator and locomotion calls alone, and again with both "
-                                                     "networks' outputs replayed (the step without its network calls)")
+    o.add_argument(
+        "--sim",
+        action="store_true",
+        help="also time the whole simulation step for 1 and 2 fighters on the shipped models "
+        "(--models), against the generator and locomotion calls alone, and again with both "
+        "networks' outputs replayed (the step without its network calls)",
+    )
     o.add_argument("--models", help="models folder for --sim (default: models/)")
-    o.add_argument("--sim-rounds", type=int, default=6, help="alternating rounds of 150 steps per fighter count for --sim (default 6)")
-    o.add_argument("--render", action="store_true", help="also time rendering two skinned fighters at 1280x720 offscreen (EGL)")
+    o.add_argument(
+        "--sim-rounds",
+        type=int,
+        default=6,
+        help="alternating rounds of 150 steps per fighter count for --sim (default 6)",
+    )
+    o.add_argument(
+        "--render", action="store_true", help="also time rendering two skinned fighters at 1280x720 offscreen (EGL)"
+    )
     o.add_argument("--only", choices=["sim", "render"], help="run only this section (skip the generator benchmark)")
 
 
@@ -95,8 +120,15 @@ def bench_latency(model: str | None, experts: int, hidden: int, threads: int, it
             rt = GeneratorRuntime(path, threads)
         gen.eval()
         rng = np.random.default_rng(0)
-        res = {"model": model or f"random {kind} K={experts} H={hidden}", "kind": kind, "experts": experts, "hidden": hidden,
-               "parameters": gen.sizes()["parameters"], "threads": threads, "batches": {}}
+        res = {
+            "model": model or f"random {kind} K={experts} H={hidden}",
+            "kind": kind,
+            "experts": experts,
+            "hidden": hidden,
+            "parameters": gen.sizes()["parameters"],
+            "threads": threads,
+            "batches": {},
+        }
         for b in (1, 2):
             x = rng.standard_normal((b, gen.x_mean.numel())).astype(np.float32)
             xt = torch.from_numpy(x)
@@ -135,8 +167,15 @@ def bench_training(experts: int, hidden: int, threads: int, steps: int, batch: i
     for _ in range(steps):
         step()
     dt = time.perf_counter() - t0
-    return {"experts": experts, "hidden": hidden, "batch": batch, "steps": steps, "samples_per_s": steps * batch / dt,
-            "ms_per_step": dt / steps * 1e3, "fused_adamw": bool(opt.defaults.get("fused"))}
+    return {
+        "experts": experts,
+        "hidden": hidden,
+        "batch": batch,
+        "steps": steps,
+        "samples_per_s": steps * batch / dt,
+        "ms_per_step": dt / steps * 1e3,
+        "fused_adamw": bool(opt.defaults.get("fused")),
+    }
 
 
 def bench_reading(data_dir: str | None, batch: int, batches: int = 200) -> dict:
@@ -154,7 +193,10 @@ def bench_reading(data_dir: str | None, batch: int, batches: int = 200) -> dict:
                 a[:] = 1.0
                 a.flush()
                 del a
-            X, Y = np.load(os.path.join(tmp, "X.npy"), mmap_mode="r"), np.load(os.path.join(tmp, "Y.npy"), mmap_mode="r")
+            X, Y = (
+                np.load(os.path.join(tmp, "X.npy"), mmap_mode="r"),
+                np.load(os.path.join(tmp, "Y.npy"), mmap_mode="r"),
+            )
             ds = D.GeneratorData(Path(tmp), X, Y, {"clips": []})
         n = ds.X.shape[0]
         rows = np.arange(n, dtype=np.int64)
@@ -163,32 +205,49 @@ def bench_reading(data_dir: str | None, batch: int, batches: int = 200) -> dict:
         count = sum(len(xb) for xb, _ in D.batches(ds, rows, order, batch, prefetch=0))
         dt = time.perf_counter() - t0
         del ds
-    return {"source": data_dir or "temporary random memmap (page cache)", "rows_per_s": count / dt, "ms_per_batch": dt / max(1, len(order) // batch) * 1e3}
+    return {
+        "source": data_dir or "temporary random memmap (page cache)",
+        "rows_per_s": count / dt,
+        "ms_per_batch": dt / max(1, len(order) // batch) * 1e3,
+    }
 
 
 def format_results(r: dict) -> str:
     lines = []
     if "latency" in r:
         lat = r["latency"]
-        lines += [f"generator latency: {lat['model']}, {lat['parameters']:,} parameters, {lat['threads']} threads",
-                  f"{'batch':>5}  {'ort median':>10}  {'ort p95':>8}  {'torch median':>12}  {'torch p95':>9}  {'ort/torch':>9}"]
+        lines += [
+            f"generator latency: {lat['model']}, {lat['parameters']:,} parameters, {lat['threads']} threads",
+            f"{'batch':>5}  {'ort median':>10}  {'ort p95':>8}  {'torch median':>12}  {'torch p95':>9}  "
+            f"{'ort/torch':>9}",
+        ]
         for b, v in lat["batches"].items():
-            lines.append(f"{b:>5}  {v['ort']['median_ms']:>8.3f}ms  {v['ort']['p95_ms']:>6.3f}ms  {v['torch']['median_ms']:>10.3f}ms  "
-                         f"{v['torch']['p95_ms']:>7.3f}ms  {v['ratio']:>9.2f}")
+            lines.append(
+                f"{b:>5}  {v['ort']['median_ms']:>8.3f}ms  {v['ort']['p95_ms']:>6.3f}ms  "
+                f"{v['torch']['median_ms']:>10.3f}ms  "
+                f"{v['torch']['p95_ms']:>7.3f}ms  {v['ratio']:>9.2f}"
+            )
         b2 = lat["batches"][2]["ort"]["median_ms"]
-        lines.append(f"budget: two fighters <= {BUDGET_MS} ms median -> {b2:.3f} ms ({'ok' if b2 <= BUDGET_MS else 'OVER'})")
+        lines.append(
+            f"budget: two fighters <= {BUDGET_MS} ms median -> {b2:.3f} ms ({'ok' if b2 <= BUDGET_MS else 'OVER'})"
+        )
     if "training" in r:
         t = r["training"]
-        lines.append(f"training: K={t['experts']} H={t['hidden']} batch {t['batch']}: {t['samples_per_s']:,.0f} samples/s "
-                     f"({t['ms_per_step']:.1f} ms/step over {t['steps']} steps, fused AdamW {t['fused_adamw']})")
+        lines.append(
+            f"training: K={t['experts']} H={t['hidden']} batch {t['batch']}: {t['samples_per_s']:,.0f} samples/s "
+            f"({t['ms_per_step']:.1f} ms/step over {t['steps']} steps, fused AdamW {t['fused_adamw']})"
+        )
     if "reading" in r:
         d = r["reading"]
-        lines.append(f"batch reading: {d['rows_per_s']:,.0f} rows/s ({d['ms_per_batch']:.2f} ms per batch) from {d['source']}")
+        lines.append(
+            f"batch reading: {d['rows_per_s']:,.0f} rows/s ({d['ms_per_batch']:.2f} ms per batch) from {d['source']}"
+        )
     return "\n".join(lines)
 
 
 def run_bench(args: argparse.Namespace) -> int:
-    """Run the generator benchmark section (and the simulation / render sections asked for); prints tables, writes JSON if asked."""
+    """Run the generator benchmark section (and the simulation / render sections asked for); prints tables, writes JSON
+    if asked."""
     r: dict = {}
     if not args.only:
         r["latency"] = bench_latency(args.model, args.experts, args.hidden, args.threads, args.iters)

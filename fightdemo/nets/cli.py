@@ -1,4 +1,5 @@
-"""CLI wiring of the network commands: ``train NETWORK`` (generator, locomotion), ``eval generator``, ``export``, ``bench``.
+"""CLI wiring of the network commands: ``train NETWORK`` (generator, locomotion), ``eval generator``, ``export``,
+``bench``.
 
 ``register(subparsers)`` adds them to the main parser; every handler is ``func(args) -> int``.
 Heavy imports (torch) happen inside the handlers, so ``fightdemo --help`` stays fast.
@@ -14,7 +15,8 @@ from fightdemo.nets.bench import add_bench_args, run_bench
 
 
 class _FMT(argparse.ArgumentDefaultsHelpFormatter):
-    """Every option's default in its help, except where the help states its own or there is none (None, a flag's False)."""
+    """Every option's default in its help, except where the help states its own or there is none (None, a flag's
+    False)."""
 
     def _get_help_string(self, action: argparse.Action) -> str:
         text = action.help or ""
@@ -26,12 +28,30 @@ class _FMT(argparse.ArgumentDefaultsHelpFormatter):
 def _train(args: argparse.Namespace) -> int:
     from fightdemo.nets.train import TrainConfig, train_network
 
-    cfg = TrainConfig(data=args.data, out=args.out, model=args.model, experts=args.experts, hidden=args.hidden,
-                      gating_hidden=args.gating_hidden, dropout=args.dropout, window=args.window, epochs=args.epochs,
-                      batch=args.batch, lr=args.lr, weight_decay=args.weight_decay, restart_period=args.restart_period,
-                      restart_mult=args.restart_mult, seed=args.seed, val_fraction=args.val_fraction, max_samples=args.max_samples,
-                      subset=args.subset, threads=args.threads, resume=args.resume, progress=not args.no_progress,
-                      network=args.what)
+    cfg = TrainConfig(
+        data=args.data,
+        out=args.out,
+        model=args.model,
+        experts=args.experts,
+        hidden=args.hidden,
+        gating_hidden=args.gating_hidden,
+        dropout=args.dropout,
+        window=args.window,
+        epochs=args.epochs,
+        batch=args.batch,
+        lr=args.lr,
+        weight_decay=args.weight_decay,
+        restart_period=args.restart_period,
+        restart_mult=args.restart_mult,
+        seed=args.seed,
+        val_fraction=args.val_fraction,
+        max_samples=args.max_samples,
+        subset=args.subset,
+        threads=args.threads,
+        resume=args.resume,
+        progress=not args.no_progress,
+        network=args.what,
+    )
     r = train_network(cfg)
     if r["rank"] == 0:
         print(f"done: best validation loss {r['best_val']:.5f}; checkpoints in {r['out']} (best.pt, last.pt)")
@@ -41,9 +61,21 @@ def _train(args: argparse.Namespace) -> int:
 def _eval_generator(args: argparse.Namespace) -> int:
     from fightdemo.nets.evaluate import EvalConfig, evaluate_generators
 
-    cfg = EvalConfig(data=args.data, models=args.models, out=args.out, clips=args.clips or [], heldout=args.heldout,
-                     mirrored=args.mirrored, max_frames=args.max_frames, threads=args.threads, plot_clip=args.plot_clip,
-                     walk_clip=args.walk_clip, punch_clip=args.punch_clip, combo_clip=args.combo_clip, table2=args.table2)
+    cfg = EvalConfig(
+        data=args.data,
+        models=args.models,
+        out=args.out,
+        clips=args.clips or [],
+        heldout=args.heldout,
+        mirrored=args.mirrored,
+        max_frames=args.max_frames,
+        threads=args.threads,
+        plot_clip=args.plot_clip,
+        walk_clip=args.walk_clip,
+        punch_clip=args.punch_clip,
+        combo_clip=args.combo_clip,
+        table2=args.table2,
+    )
     evaluate_generators(cfg)
     print(f"wrote {args.out}/README.md, results.json and plots")
     return 0
@@ -69,8 +101,10 @@ def _eval_layering(args: argparse.Namespace) -> int:
     results = evaluate_layering(args.clips, load_model(args.model, "generator"), args.out, frames=args.frames)
     for name, r in results.items():
         o, n = r["ours"], r["naive"]
-        print(f"{name}: skating {o['foot_skating_cm_per_s']:.1f} vs {n['foot_skating_cm_per_s']:.1f} cm/s, "
-              f"jitter {o['jitter_m_per_s3']:.0f} vs {n['jitter_m_per_s3']:.0f} m/s^3 (ours vs naive)")
+        print(
+            f"{name}: skating {o['foot_skating_cm_per_s']:.1f} vs {n['foot_skating_cm_per_s']:.1f} cm/s, "
+            f"jitter {o['jitter_m_per_s3']:.0f} vs {n['jitter_m_per_s3']:.0f} m/s^3 (ours vs naive)"
+        )
     print(f"wrote {args.out}/README.md, results.json and layering.png")
     return 0
 
@@ -78,25 +112,41 @@ def _eval_layering(args: argparse.Namespace) -> int:
 def _export(args: argparse.Namespace) -> int:
     from fightdemo.nets.export import export_checkpoint, sidecar_path
 
-    meta = export_checkpoint(args.checkpoint, args.out, check=not args.no_check, half_weights=args.half_weights, int8=args.int8, int4=args.int4)
+    meta = export_checkpoint(
+        args.checkpoint,
+        args.out,
+        check=not args.no_check,
+        half_weights=args.half_weights,
+        int8=args.int8,
+        int4=args.int4,
+    )
     m = meta["model"]
-    print(f"wrote {args.out} ({meta['network']} {m['kind']}, {m['parameters']:,} parameters, sha256 {meta['sha256'][:12]}) and {sidecar_path(args.out)}")
+    print(
+        f"wrote {args.out} ({meta['network']} {m['kind']}, {m['parameters']:,} parameters, sha256 "
+        f"{meta['sha256'][:12]}) and {sidecar_path(args.out)}"
+    )
     if "export_parity_max_abs" in meta:
         print(f"onnxruntime vs torch max |diff| on random inputs: {meta['export_parity_max_abs']:.2e}")
     if "half_weights_deviation_max_abs" in meta:
         print(f"float16 weight storage vs the float32 model: max |diff| {meta['half_weights_deviation_max_abs']:.2e}")
     if "quantised_deviation_mean_abs" in meta:
-        print(f"{meta['weights']} vs the float32 model: mean |diff| {meta['quantised_deviation_mean_abs']:.2e} "
-              f"(max {meta['export_parity_max_abs']:.2e})")
+        print(
+            f"{meta['weights']} vs the float32 model: mean |diff| {meta['quantised_deviation_mean_abs']:.2e} "
+            f"(max {meta['export_parity_max_abs']:.2e})"
+        )
     return 0
 
 
 _TRAIN_HELP = {
-    "generator": ("train the motion generator (MoE) or a baseline (MLP, LSTM)",
-                  "Train the motion generator on a dataset from `fightdemo data build`"),
-    "locomotion": ("train the locomotion module (MoE, paper appendix A.1) or a baseline (MLP, LSTM)",
-                   "Train the locomotion module (the generator's expert architecture, gated by the feet's motion phases) on a "
-                   "locomotion dataset"),
+    "generator": (
+        "train the motion generator (MoE) or a baseline (MLP, LSTM)",
+        "Train the motion generator on a dataset from `fightdemo data build`",
+    ),
+    "locomotion": (
+        "train the locomotion module (MoE, paper appendix A.1) or a baseline (MLP, LSTM)",
+        "Train the locomotion module (the generator's expert architecture, gated by the feet's motion phases) on a "
+        "locomotion dataset",
+    ),
 }
 
 
@@ -104,25 +154,45 @@ def add_train_args(g: argparse.ArgumentParser) -> None:
     """The options of every ``train NETWORK`` command."""
     g.add_argument("--data", required=True, help="dataset folder (X.npy, Y.npy, meta.json)")
     g.add_argument("--out", required=True, help="run folder for checkpoints, config.json and log.jsonl, e.g. runs/moe")
-    g.add_argument("--model", choices=("moe", "mlp", "lstm"), default="moe",
-                   help="moe: mixture of experts (the paper's generator); mlp, lstm: Table 1 baselines")
+    g.add_argument(
+        "--model",
+        choices=("moe", "mlp", "lstm"),
+        default="moe",
+        help="moe: mixture of experts (the paper's generator); mlp, lstm: Table 1 baselines",
+    )
     g.add_argument("--experts", type=int, default=8, help="number of experts K (moe)")
-    g.add_argument("--hidden", type=int, default=512, help="hidden width H of the expert / MLP layers and the LSTM state")
+    g.add_argument(
+        "--hidden", type=int, default=512, help="hidden width H of the expert / MLP layers and the LSTM state"
+    )
     g.add_argument("--gating-hidden", type=int, default=128, help="hidden width of the gating network (moe)")
     g.add_argument("--dropout", type=float, default=0.3, help="dropout rate before every layer")
     g.add_argument("--window", type=int, default=16, help="consecutive frames per training sequence (lstm)")
     g.add_argument("--epochs", type=int, default=30, help="passes over the training rows")
     g.add_argument("--batch", type=int, default=256, help="rows per optimiser step, summed over all processes")
     g.add_argument("--lr", type=float, default=1e-4, help="peak learning rate of each cosine cycle")
-    g.add_argument("--weight-decay", type=float, default=2.5e-3, help="AdamW weight decay (torch convention: scaled by the lr)")
-    g.add_argument("--restart-period", type=int, default=10, help="epochs in the first cosine cycle (warm restart after it)")
+    g.add_argument(
+        "--weight-decay", type=float, default=2.5e-3, help="AdamW weight decay (torch convention: scaled by the lr)"
+    )
+    g.add_argument(
+        "--restart-period", type=int, default=10, help="epochs in the first cosine cycle (warm restart after it)"
+    )
     g.add_argument("--restart-mult", type=int, default=2, help="each following cycle is this many times longer")
     g.add_argument("--seed", type=int, default=0, help="seed of initialisation, shuffling, dropout and subsetting")
-    g.add_argument("--val-fraction", type=float, default=0.08,
-                   help="share of source clips held out for validation (chosen by a hash of the clip's file; mirrors go along)")
-    g.add_argument("--max-samples", type=int, help="train on at most this many rows (windows for lstm), a fixed random subset")
-    g.add_argument("--subset", type=float, help="train on this fraction of the rows (windows for lstm), a fixed random subset")
-    g.add_argument("--threads", type=int, help="torch intra-op threads (default: torch's choice; cores / processes under torchrun)")
+    g.add_argument(
+        "--val-fraction",
+        type=float,
+        default=0.08,
+        help="share of source clips held out for validation (chosen by a hash of the clip's file; mirrors go along)",
+    )
+    g.add_argument(
+        "--max-samples", type=int, help="train on at most this many rows (windows for lstm), a fixed random subset"
+    )
+    g.add_argument(
+        "--subset", type=float, help="train on this fraction of the rows (windows for lstm), a fixed random subset"
+    )
+    g.add_argument(
+        "--threads", type=int, help="torch intra-op threads (default: torch's choice; cores / processes under torchrun)"
+    )
     g.add_argument("--resume", action="store_true", help="continue from OUT/last.pt exactly where it stopped")
     g.add_argument("--no-progress", action="store_true", help="no progress bar (one line per epoch only)")
 
@@ -132,27 +202,48 @@ def register(subparsers) -> None:
     train = subparsers.add_parser("train", help="train networks", description="Train a network on a built dataset.")
     tsub = train.add_subparsers(dest="what", required=True, metavar="NETWORK")
     for name in NETWORKS:
-        short, desc = _TRAIN_HELP.get(name, (f"train the {name} network (MoE) or a baseline (MLP, LSTM)", f"Train the {name} network"))
-        g = tsub.add_parser(name, formatter_class=_FMT, help=short,
-                            description=f"{desc}: inputs and outputs normalised by the training set's mean/std, MSE loss, AdamW with "
-                                        "cosine warm restarts, a checkpoint every epoch (last.pt) and the best by validation loss on "
-                                        "held-out clips (best.pt). The dataset's meta.json must be for this network. "
-                                        "Also runs under `torchrun --nproc_per_node N` (DistributedDataParallel).")
+        short, desc = _TRAIN_HELP.get(
+            name, (f"train the {name} network (MoE) or a baseline (MLP, LSTM)", f"Train the {name} network")
+        )
+        g = tsub.add_parser(
+            name,
+            formatter_class=_FMT,
+            help=short,
+            description=f"{desc}: inputs and outputs normalised by the training set's mean/std, MSE loss, AdamW with "
+            "cosine warm restarts, a checkpoint every epoch (last.pt) and the best by validation loss on "
+            "held-out clips (best.pt). The dataset's meta.json must be for this network. "
+            "Also runs under `torchrun --nproc_per_node N` (DistributedDataParallel).",
+        )
         add_train_args(g)
         g.set_defaults(func=_train)
 
     ev = subparsers.add_parser("eval", help="evaluate networks", description="Evaluate trained networks.")
     esub = ev.add_subparsers(dest="what", required=True, metavar="WHAT")
-    e = esub.add_parser("generator", formatter_class=_FMT, help="autoregressive tracking error of generators (paper Tables 1 and 2)",
-                        description="Run each model autoregressively along reference clips (pose input = its own previous "
-                                    "prediction, control series = the reference's) and report joint position (cm) and rotation "
-                                    "(deg) deviation per category (locomotion, punch, kick, other) as a markdown table, with "
-                                    "trajectory and gating-weight plots.")
+    e = esub.add_parser(
+        "generator",
+        formatter_class=_FMT,
+        help="autoregressive tracking error of generators (paper Tables 1 and 2)",
+        description="Run each model autoregressively along reference clips (pose input = its own previous "
+        "prediction, control series = the reference's) and report joint position (cm) and rotation "
+        "(deg) deviation per category (locomotion, punch, kick, other) as a markdown table, with "
+        "trajectory and gating-weight plots.",
+    )
     e.add_argument("--data", required=True, help="dataset folder")
-    e.add_argument("--models", nargs="+", required=True, help="run folders (their best.pt) or checkpoint files, e.g. runs/moe runs/mlp")
+    e.add_argument(
+        "--models",
+        nargs="+",
+        required=True,
+        help="run folders (their best.pt) or checkpoint files, e.g. runs/moe runs/mlp",
+    )
     e.add_argument("--out", default="docs/generator_eval", help="folder for README.md, results.json and the plots")
-    e.add_argument("--clips", nargs="*", help="evaluate clips whose names match these patterns (fnmatch, e.g. 'punch*') instead of a split")
-    e.add_argument("--heldout", action="store_true", help="evaluate the validation (held-out) clips: Table 2 style, unseen motion")
+    e.add_argument(
+        "--clips",
+        nargs="*",
+        help="evaluate clips whose names match these patterns (fnmatch, e.g. 'punch*') instead of a split",
+    )
+    e.add_argument(
+        "--heldout", action="store_true", help="evaluate the validation (held-out) clips: Table 2 style, unseen motion"
+    )
     e.add_argument("--mirrored", action="store_true", help="include mirrored copies of the clips")
     e.add_argument("--max-frames", type=int, default=600, help="frames per clip from its start (0: whole clips)")
     e.add_argument("--threads", type=int, default=2, help="torch threads")
@@ -160,56 +251,90 @@ def register(subparsers) -> None:
     e.add_argument("--walk-clip", help="walking clip of the gating plot (default: the first locomotion clip)")
     e.add_argument("--punch-clip", help="punch clip of the gating plot (default: the first punch clip)")
     e.add_argument("--combo-clip", help="combined-action clip for the gating plot (left out if not given)")
-    e.add_argument("--table2", action="store_true", help="also the paper's Table 2: within (held-out clips of seen labels), "
-                                                        "between (layered combinations such as walk legs + punch arms) and outside "
-                                                        "(held-out clips of labels absent from training)")
+    e.add_argument(
+        "--table2",
+        action="store_true",
+        help="also the paper's Table 2: within (held-out clips of seen labels), "
+        "between (layered combinations such as walk legs + punch arms) and outside "
+        "(held-out clips of labels absent from training)",
+    )
     e.set_defaults(func=_eval_generator)
 
-    beh = esub.add_parser("behaviours", formatter_class=_FMT, help="each behaviour of one fighter on the shipped models, measured",
-                          description="Command one fighter from standing (walk, run, sprint, sidestep, turn on the spot, stop, idle, "
-                                      "punch, kick, walk punch, low kick, aimed punch) and print what it did: root speeds against the "
-                                      "commanded ones, foot skating, jitter, punch reach, kick height, the right stick's offsets.")
+    beh = esub.add_parser(
+        "behaviours",
+        formatter_class=_FMT,
+        help="each behaviour of one fighter on the shipped models, measured",
+        description="Command one fighter from standing (walk, run, sprint, sidestep, turn on the spot, stop, idle, "
+        "punch, kick, walk punch, low kick, aimed punch) and print what it did: root speeds against the "
+        "commanded ones, foot skating, jitter, punch reach, kick height, the right stick's offsets.",
+    )
     beh.add_argument("--models", default=None, help="folder with the models (default: models/)")
     beh.add_argument("--json", default=None, help="also write the rows as JSON here")
     beh.set_defaults(func=_eval_behaviours)
 
-    lay = esub.add_parser("layering", formatter_class=_FMT, help="neural layering vs naive pose-level layering (the paper's claim)",
-                          description="Combine pairs of behaviours (walk + punch, kick legs + punch arms, idle + punch, punch + "
-                                      "height offset) through the generator and by per-bone override of joint rotations, and "
-                                      "report foot skating, ground penetration, jitter and tracking of the layered channels.")
+    lay = esub.add_parser(
+        "layering",
+        formatter_class=_FMT,
+        help="neural layering vs naive pose-level layering (the paper's claim)",
+        description="Combine pairs of behaviours (walk + punch, kick legs + punch arms, idle + punch, punch + "
+        "height offset) through the generator and by per-bone override of joint rotations, and "
+        "report foot skating, ground penetration, jitter and tracking of the layered channels.",
+    )
     lay.add_argument("--clips", required=True, help="clip library made by 'fightdemo data import'")
-    lay.add_argument("--model", default="models/generator.onnx", help="exported generator (default: models/generator.onnx)")
+    lay.add_argument(
+        "--model", default="models/generator.onnx", help="exported generator (default: models/generator.onnx)"
+    )
     lay.add_argument("--out", default="docs/layering_eval", help="folder for README.md, results.json and layering.png")
     lay.add_argument("--frames", type=int, default=150, help="frames per pair at 30 Hz (default 150)")
     lay.set_defaults(func=_eval_layering)
 
-    x = subparsers.add_parser("export", formatter_class=_FMT, help="export a trained network to ONNX + JSON sidecar",
-                              description="Write a trained network (generator, locomotion) as ONNX (raw inputs in, raw outputs out: "
-                                          "normalisation is inside the graph; MoE also outputs its gating weights) and a JSON sidecar next "
-                                          "to it with the network's name and layouts, skeleton, sizes, training data summary, data licence "
-                                          "and the file's sha256.")
+    x = subparsers.add_parser(
+        "export",
+        formatter_class=_FMT,
+        help="export a trained network to ONNX + JSON sidecar",
+        description="Write a trained network (generator, locomotion) as ONNX (raw inputs in, raw outputs out: "
+        "normalisation is inside the graph; MoE also outputs its gating weights) and a JSON sidecar next "
+        "to it with the network's name and layouts, skeleton, sizes, training data summary, data licence "
+        "and the file's sha256.",
+    )
     x.add_argument("--checkpoint", required=True, help="checkpoint file or run folder (its best.pt)")
     x.add_argument("--out", default="models/generator.onnx", help="ONNX path; the sidecar goes next to it with .json")
     x.add_argument("--no-check", action="store_true", help="skip the onnxruntime-vs-torch parity check after export")
-    x.add_argument("--half-weights", action="store_true",
-                   help="store the weights as float16 (half the file; arithmetic stays float32)")
-    x.add_argument("--int8", action="store_true",
-                   help="store the weight matrices as int8 (onnxruntime dynamic quantisation: a quarter of the file, about twice as fast "
-                        "per call)")
-    x.add_argument("--int4", action="store_true",
-                   help="store the weight matrices as 4-bit blocks of 32 with a scale each (onnxruntime MatMulNBits: an eighth of the "
-                        "file, faster again than int8 at batch 1-2), as the shipped models do; needs the onnx_ir package")
+    x.add_argument(
+        "--half-weights",
+        action="store_true",
+        help="store the weights as float16 (half the file; arithmetic stays float32)",
+    )
+    x.add_argument(
+        "--int8",
+        action="store_true",
+        help="store the weight matrices as int8 (onnxruntime dynamic quantisation: a quarter of the file, "
+        "about twice as fast "
+        "per call)",
+    )
+    x.add_argument(
+        "--int4",
+        action="store_true",
+        help="store the weight matrices as 4-bit blocks of 32 with a scale each (onnxruntime MatMulNBits: an "
+        "eighth of the "
+        "file, faster again than int8 at batch 1-2), as the shipped models do; needs the onnx_ir package",
+    )
     x.set_defaults(func=_export)
 
-    b = subparsers.add_parser("bench", formatter_class=_FMT, help="measure performance against the design budgets",
-                              description="Generator latency at batch 1 and 2 in onnxruntime vs torch eager (median, p95, ratio) "
-                                          "and training throughput; prints a table, --json writes it.")
+    b = subparsers.add_parser(
+        "bench",
+        formatter_class=_FMT,
+        help="measure performance against the design budgets",
+        description="Generator latency at batch 1 and 2 in onnxruntime vs torch eager (median, p95, ratio) "
+        "and training throughput; prints a table, --json writes it.",
+    )
     add_bench_args(b)
     b.set_defaults(func=run_bench)
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Stand-alone entry (``python -m fightdemo.nets.cli``, or ``torchrun -m fightdemo.nets.cli``) with just these commands."""
+    """Stand-alone entry (``python -m fightdemo.nets.cli``, or ``torchrun -m fightdemo.nets.cli``) with just these
+    commands."""
     parser = argparse.ArgumentParser(prog="fightdemo-nets", description="fightdemo network commands")
     register(parser.add_subparsers(dest="command", required=True, metavar="COMMAND"))
     args = parser.parse_args(argv)

@@ -88,7 +88,9 @@ def open_dataset(path: str | Path, network: str | None = None) -> NetworkData:
             raise DataError(f"{root}/meta.json: no layouts.{key}")
         why = layout_mismatch(lay, found)
         if why:
-            raise DataError(f"{root}: dataset layout differs from the code's {name} layout ({why}); rebuild the dataset")
+            raise DataError(
+                f"{root}: dataset layout differs from the code's {name} layout ({why}); rebuild the dataset"
+            )
     X = np.load(root / "X.npy", mmap_mode="r")
     Y = np.load(root / "Y.npy", mmap_mode="r")
     if X.shape[0] != Y.shape[0] or X.shape[1] != net.input.size or Y.shape[1] != net.output.size:
@@ -153,7 +155,7 @@ def moments(A: np.ndarray, rows: np.ndarray, chunk: int = 4096) -> tuple[np.ndar
     """Mean and std (float32) of ``A[rows]``, read in chunks, accumulated in float64 (Chan's merge)."""
     n, mean, m2 = 0, np.zeros(A.shape[1]), np.zeros(A.shape[1])
     for i in range(0, len(rows), chunk):
-        a = np.asarray(A[rows[i:i + chunk]], dtype=np.float64)
+        a = np.asarray(A[rows[i : i + chunk]], dtype=np.float64)
         k, mu = len(a), a.mean(0)
         d = mu - mean
         m2 += ((a - mu) ** 2).sum(0) + d * d * n * k / (n + k)
@@ -172,11 +174,12 @@ def gather(A: np.ndarray, idx: np.ndarray, window: int = 0) -> np.ndarray:
     return np.asarray(A[idx])
 
 
-def batches(data: NetworkData, samples: np.ndarray, order: Iterable[int], batch: int, window: int = 0,
-            prefetch: int = 2) -> Iterator[tuple[np.ndarray, np.ndarray]]:
+def batches(
+    data: NetworkData, samples: np.ndarray, order: Iterable[int], batch: int, window: int = 0, prefetch: int = 2
+) -> Iterator[tuple[np.ndarray, np.ndarray]]:
     """(X, Y) batches of ``samples[order]`` read on a background thread; each batch is read in sorted row order."""
     order = np.fromiter(order, dtype=np.int64)
-    chunks = [np.sort(samples[order[i:i + batch]]) for i in range(0, len(order), batch)]
+    chunks = [np.sort(samples[order[i : i + batch]]) for i in range(0, len(order), batch)]
 
     def read(idx):
         return gather(data.X, idx, window), gather(data.Y, idx, window)

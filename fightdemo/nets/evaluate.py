@@ -74,7 +74,10 @@ class Rollout:
 def rollout(gen: Generator, data: D.GeneratorData, clip_ids: list[int], max_frames: int = 0) -> list[Rollout]:
     """Run the generator ``gen`` autoregressively over each clip (all clips batched, one frame per step)."""
     if gen.network != "generator" or data.network.name != "generator":
-        raise ValueError(f"rollout needs a generator and a generator dataset (got a {gen.network} model, a {data.network.name} dataset)")
+        raise ValueError(
+            f"rollout needs a generator and a generator dataset (got a {gen.network} model, a {data.network.name} "
+            "dataset)"
+        )
     gen.eval()
     pin, pout = GENERATOR_INPUT.part("pose"), GENERATOR_OUTPUT.part("pose")
     if pin.shape != pout.shape or pin.fields != pout.fields:
@@ -110,7 +113,7 @@ def rollout(gen: Generator, data: D.GeneratorData, clip_ids: list[int], max_fram
     out = []
     for i, c in enumerate(order):
         n = lens[i]
-        ref = np.asarray(data.Y[starts[i]:starts[i] + n])
+        ref = np.asarray(data.Y[starts[i] : starts[i] + n])
         out.append(Rollout(c, preds[i, :n], ref, None if gates is None else gates[i, :n]))
     return sorted(out, key=lambda r: r.clip)
 
@@ -118,8 +121,12 @@ def rollout(gen: Generator, data: D.GeneratorData, clip_ids: list[int], max_fram
 ARM_JOINTS = ("Shoulder", "UpperArm", "LowerArm", "Hand")
 LEG_JOINTS = ("UpperLeg", "LowerLeg", "Foot", "Toes")
 # Between-class combinations (Table 2): (name, base clip pattern, donor clip pattern, limbs taken from the donor).
-COMBINATIONS = (("walk + punch arms", "*_walk_*", "*punch*", ARM_JOINTS), ("run + punch arms", "*_run_*", "*punch*", ARM_JOINTS),
-                ("walk + kick legs", "*_walk_*", "*kick*", LEG_JOINTS), ("idle + punch arms", "Idle*", "*punch*", ARM_JOINTS))
+COMBINATIONS = (
+    ("walk + punch arms", "*_walk_*", "*punch*", ARM_JOINTS),
+    ("run + punch arms", "*_run_*", "*punch*", ARM_JOINTS),
+    ("walk + kick legs", "*_walk_*", "*kick*", LEG_JOINTS),
+    ("idle + punch arms", "Idle*", "*punch*", ARM_JOINTS),
+)
 
 
 def _parts_of(limbs: tuple[str, ...]) -> tuple[list[int], list[int]]:
@@ -131,7 +138,9 @@ def _parts_of(limbs: tuple[str, ...]) -> tuple[list[int], list[int]]:
 
 
 @torch.no_grad()
-def layered_rollout(gen: Generator, data: D.GeneratorData, base: int, donor: int, limbs: tuple[str, ...], frames: int) -> Rollout:
+def layered_rollout(
+    gen: Generator, data: D.GeneratorData, base: int, donor: int, limbs: tuple[str, ...], frames: int
+) -> Rollout:
     """Follow a control series layered from two clips: the donor's channels of ``limbs`` over the base clip's.
 
     The reference pose is the base clip's with the donor's limbs (each in its own root space): a motion
@@ -140,12 +149,12 @@ def layered_rollout(gen: Generator, data: D.GeneratorData, base: int, donor: int
     keys_idx, pose_idx = _parts_of(limbs)
     n = min(frames, data.clips[base]["rows"], data.clips[donor]["rows"])
     sa, sb = data.clips[base]["start"], data.clips[donor]["start"]
-    xa, xb = np.array(data.X[sa:sa + n], np.float32), np.array(data.X[sb:sb + n], np.float32)
-    ref = np.array(data.Y[sa:sa + n], np.float32)
+    xa, xb = np.array(data.X[sa : sa + n], np.float32), np.array(data.X[sb : sb + n], np.float32)
+    ref = np.array(data.Y[sa : sa + n], np.float32)
     ka, kb = GENERATOR_INPUT.get(xa, "control_keys"), GENERATOR_INPUT.get(xb, "control_keys")
     ka[:, :, keys_idx] = kb[:, :, keys_idx]
     GENERATOR_INPUT.set(xa, "gating", gating_of(ka))
-    pa, pb = GENERATOR_OUTPUT.get(ref, "pose"), GENERATOR_OUTPUT.get(np.array(data.Y[sb:sb + n], np.float32), "pose")
+    pa, pb = GENERATOR_OUTPUT.get(ref, "pose"), GENERATOR_OUTPUT.get(np.array(data.Y[sb : sb + n], np.float32), "pose")
     pa[:, pose_idx] = pb[:, pose_idx]
     pin, pout = GENERATOR_INPUT.part("pose"), GENERATOR_OUTPUT.part("pose")
     pi = GENERATOR_INPUT.get(xa[:1], "pose")
@@ -153,7 +162,7 @@ def layered_rollout(gen: Generator, data: D.GeneratorData, base: int, donor: int
     gen.eval()
     preds, gates, prev, state = np.zeros_like(ref), [], None, None
     for k in range(n):
-        x = xa[k:k + 1].copy()
+        x = xa[k : k + 1].copy()
         if prev is not None:
             x[:, pin.slice] = prev[:, pout.slice]
         if gen.stateful:
@@ -175,14 +184,19 @@ def gating_of(keys: np.ndarray) -> np.ndarray:
     return gating(keys)
 
 
-def table2(data: D.GeneratorData, cks: list[dict], names: list[str], val_fraction: float, max_frames: int) -> tuple[dict, str]:
+def table2(
+    data: D.GeneratorData, cks: list[dict], names: list[str], val_fraction: float, max_frames: int
+) -> tuple[dict, str]:
     """Within (held-out clips of labels seen in training), between (layered combinations of training clips)
     and outside (held-out clips whose label never occurs in training): mean deviation per class and model."""
     train, val = D.split_clips(data.clips, val_fraction)
     train = [i for i in train if not data.clips[i].get("mirrored")]
     val = [i for i in val if not data.clips[i].get("mirrored")]
     seen = {data.clips[i]["label"] for i in train}
-    groups = {"within": [i for i in val if data.clips[i]["label"] in seen], "outside": [i for i in val if data.clips[i]["label"] not in seen]}
+    groups = {
+        "within": [i for i in val if data.clips[i]["label"] in seen],
+        "outside": [i for i in val if data.clips[i]["label"] not in seen],
+    }
     results: dict[str, dict] = {}
     detail: list[str] = []
     for name, ck in zip(names, cks, strict=True):
@@ -216,9 +230,16 @@ def table2(data: D.GeneratorData, cks: list[dict], names: list[str], val_fractio
             cells = " | ".join(f"{results[n][g]['cm']:.2f} | {results[n][g]['deg']:.2f}" for n in names)
             rows.append(f"| {g} | {first['clips']} | {first['frames']} | {cells} |")
     outside = ", ".join(f"`{data.clips[i]['name']}` ({data.clips[i]['label']})" for i in groups["outside"]) or "none"
-    text = "\n".join(rows + ["", "Outside-class clips (labels absent from training): " + outside + ".",
-                              "Between-class combinations (layered control series; the reference takes the donor's limbs): "
-                              + "; ".join(detail) + "."])
+    text = "\n".join(
+        rows
+        + [
+            "",
+            "Outside-class clips (labels absent from training): " + outside + ".",
+            "Between-class combinations (layered control series; the reference takes the donor's limbs): "
+            + "; ".join(detail)
+            + ".",
+        ]
+    )
     return results, text
 
 
@@ -264,7 +285,10 @@ def summarise(data: D.GeneratorData, rolls: list[Rollout]) -> dict:
             a[1] += float(deg.sum())
             a[2] += len(cm)
             a[3] += 1
-    return {c: {"cm": a[0] / a[2], "deg": a[1] / a[2], "frames": a[2], "clips": a[3]} if a[2] else None for c, a in acc.items()}
+    return {
+        c: {"cm": a[0] / a[2], "deg": a[1] / a[2], "frames": a[2], "clips": a[3]} if a[2] else None
+        for c, a in acc.items()
+    }
 
 
 def markdown_table(results: dict[str, dict]) -> str:
@@ -296,6 +320,7 @@ def _pick(data: D.GeneratorData, ids: list[int], name: str | None, cat: str | No
 def plot_trajectories(path: Path, data: D.GeneratorData, clip: int, rolls: dict[str, Rollout]) -> None:
     """Reference vs generated hand/foot positions (root space) over one clip (cf. the paper's Fig. 12)."""
     import matplotlib
+
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
@@ -324,6 +349,7 @@ def plot_trajectories(path: Path, data: D.GeneratorData, clip: int, rolls: dict[
 def plot_gating(path: Path, data: D.GeneratorData, named: dict[str, Rollout]) -> None:
     """Gating weights over time for a few clips (cf. the paper's Fig. 17)."""
     import matplotlib
+
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
@@ -348,7 +374,9 @@ def evaluate_generators(cfg: EvalConfig) -> dict:
     cks = [load_checkpoint(m) for m in cfg.models]
     for ck in cks:
         if checkpoint_network(ck) != "generator":
-            raise ValueError(f"{ck['path']} is a {checkpoint_network(ck)} model; `eval generator` evaluates generators only")
+            raise ValueError(
+                f"{ck['path']} is a {checkpoint_network(ck)} model; `eval generator` evaluates generators only"
+            )
     val_fraction = float((cks[0].get("dataset") or {}).get("val_fraction", 0.08))
     ids = select_clips(data, cfg, val_fraction)
     out = Path(cfg.out)
@@ -362,9 +390,16 @@ def evaluate_generators(cfg: EvalConfig) -> dict:
         timing[name] = time.perf_counter() - t0
         rolls_by_model[name] = {r.clip: r for r in rolls}
         results[name] = summarise(data, rolls)
-        results[name]["_model"] = {"checkpoint": ck["path"], **gen.sizes(), "epoch": ck.get("epoch"), "val_loss": ck.get("val_loss")}
-        print(f"{name}: total {results[name]['total']['cm']:.2f} cm {results[name]['total']['deg']:.2f} deg "
-              f"over {results[name]['total']['frames']} frames ({timing[name]:.1f} s)")
+        results[name]["_model"] = {
+            "checkpoint": ck["path"],
+            **gen.sizes(),
+            "epoch": ck.get("epoch"),
+            "val_loss": ck.get("val_loss"),
+        }
+        print(
+            f"{name}: total {results[name]['total']['cm']:.2f} cm {results[name]['total']['deg']:.2f} deg "
+            f"over {results[name]['total']['frames']} frames ({timing[name]:.1f} s)"
+        )
     table = markdown_table({n: {k: v for k, v in r.items() if not k.startswith("_")} for n, r in results.items()})
     plots = []
     pc = _pick(data, ids, cfg.plot_clip, "punch")
@@ -372,7 +407,11 @@ def evaluate_generators(cfg: EvalConfig) -> dict:
     by_name = dict(zip(results, cks, strict=True))
 
     def roll_of(n: str, c: int) -> Rollout:
-        return rolls_by_model[n][c] if c in rolls_by_model[n] else rollout(generator_from_state(by_name[n]), data, [c], cfg.max_frames)[0]
+        return (
+            rolls_by_model[n][c]
+            if c in rolls_by_model[n]
+            else rollout(generator_from_state(by_name[n]), data, [c], cfg.max_frames)[0]
+        )
 
     plot_trajectories(out / "trajectories.png", data, pc, {n: roll_of(n, pc) for n in results})
     plots.append("trajectories.png")
@@ -380,38 +419,81 @@ def evaluate_generators(cfg: EvalConfig) -> dict:
     if moe:
         n = moe[0][0]
         named = {}
-        wanted = (("walk", cfg.walk_clip, "locomotion"), ("punch", cfg.punch_clip, "punch"), ("combination", cfg.combo_clip, None))
+        wanted = (
+            ("walk", cfg.walk_clip, "locomotion"),
+            ("punch", cfg.punch_clip, "punch"),
+            ("combination", cfg.combo_clip, None),
+        )
         for title, nm, cat in wanted:
             c = None if title == "combination" and not nm else _pick(data, ids, nm, cat)
             if c is not None:
                 named[title] = roll_of(n, c)
         if "combination" not in named and "walk" in named and "punch" in named:
             # the paper's Fig. 17 combination: the walk's control series with the punch's arm channels layered over it
-            named["walk + punch arms (layered)"] = layered_rollout(generator_from_state(by_name[n]), data, named["walk"].clip,
-                                                                   named["punch"].clip, ARM_JOINTS, cfg.max_frames)
+            named["walk + punch arms (layered)"] = layered_rollout(
+                generator_from_state(by_name[n]),
+                data,
+                named["walk"].clip,
+                named["punch"].clip,
+                ARM_JOINTS,
+                cfg.max_frames,
+            )
         if named:
             plot_gating(out / "gating.png", data, named)
             plots.append("gating.png")
-    split = "clips matching " + ", ".join(cfg.clips) if cfg.clips else ("held-out (validation) clips" if cfg.heldout else "training clips")
-    text = [f"# Generator evaluation ({'Table 2 style, unseen motion' if cfg.heldout else 'Table 1 style'})", "",
-            f"Autoregressive tracking of {split} of `{cfg.data}` ({len(ids)} clips, {'with' if cfg.mirrored else 'without'} "
-            f"mirrored copies, at most {cfg.max_frames or 'all'} frames each): each model's pose input is its own previous "
-            "prediction, the control series is the reference's. Mean per frame over joints: position deviation in cm "
-            "(root space), rotation deviation in degrees (angle between the joint frames built from the forward and up axes).", "",
-            table, "", "Models:", ""]
+    split = (
+        "clips matching " + ", ".join(cfg.clips)
+        if cfg.clips
+        else ("held-out (validation) clips" if cfg.heldout else "training clips")
+    )
+    text = [
+        f"# Generator evaluation ({'Table 2 style, unseen motion' if cfg.heldout else 'Table 1 style'})",
+        "",
+        f"Autoregressive tracking of {split} of `{cfg.data}` ({len(ids)} clips, "
+        f"{'with' if cfg.mirrored else 'without'} "
+        f"mirrored copies, at most {cfg.max_frames or 'all'} frames each): each model's pose input is its own previous "
+        "prediction, the control series is the reference's. Mean per frame over joints: position deviation in cm "
+        "(root space), rotation deviation in degrees (angle between the joint frames built from the forward and up "
+        "axes).",
+        "",
+        table,
+        "",
+        "Models:",
+        "",
+    ]
     for n, r in results.items():
         mi = r["_model"]
-        text.append(f"- {n}: `{mi['checkpoint']}`, {mi['parameters']:,} parameters, epoch {mi['epoch']}, val loss {mi['val_loss']}")
+        text.append(
+            f"- {n}: `{mi['checkpoint']}`, {mi['parameters']:,} parameters, epoch {mi['epoch']}, val loss "
+            f"{mi['val_loss']}"
+        )
     text += [""] + [f"![{p}]({p})" for p in plots] + [""]
     if cfg.table2:
         t2, t2_text = table2(data, cks, list(results), val_fraction, cfg.max_frames)
         for n in results:
             results[n]["_table2"] = t2[n]
-        text += ["## Table 2: unseen motion", "", "Mean deviation on motion outside the training set: held-out clips of "
-                 "labels seen in training (within), control series layered from two training clips (between), held-out "
-                 "clips of labels never seen in training (outside).", "", t2_text, ""]
+        text += [
+            "## Table 2: unseen motion",
+            "",
+            "Mean deviation on motion outside the training set: held-out clips of "
+            "labels seen in training (within), control series layered from two training clips (between), held-out "
+            "clips of labels never seen in training (outside).",
+            "",
+            t2_text,
+            "",
+        ]
         print(t2_text)
     (out / "README.md").write_text("\n".join(text))
-    (out / "results.json").write_text(json.dumps({"config": cfg.__dict__, "clips": [data.clips[i]["name"] for i in ids], "results": results,
-                                                  "seconds": timing}, indent=1, default=str))
+    (out / "results.json").write_text(
+        json.dumps(
+            {
+                "config": cfg.__dict__,
+                "clips": [data.clips[i]["name"] for i in ids],
+                "results": results,
+                "seconds": timing,
+            },
+            indent=1,
+            default=str,
+        )
+    )
     return results

@@ -71,17 +71,34 @@ def export_onnx(gen: Generator, path: str | os.PathLike, opset: int = OPSET) -> 
     if gen.kind == "lstm":
         hs = gen.config["hidden"]
         module, args = _Step(gen), (x, torch.zeros(1, 2, hs), torch.zeros(1, 2, hs))
-        axes = {"x": {0: "batch"}, "h": {1: "batch"}, "c": {1: "batch"}, "y": {0: "batch"}, "h_out": {1: "batch"}, "c_out": {1: "batch"}}
+        axes = {
+            "x": {0: "batch"},
+            "h": {1: "batch"},
+            "c": {1: "batch"},
+            "y": {0: "batch"},
+            "h_out": {1: "batch"},
+            "c_out": {1: "batch"},
+        }
     else:
         module, args = _Frame(gen), (x,)
         axes = {n: {0: "batch"} for n in ins + outs}
-    module.eval()  # torch.onnx.export restores the wrapper's mode afterwards, recursively: a new module is in training mode
+    # torch.onnx.export restores the wrapper's mode afterwards, recursively: a new module is in training mode
+    module.eval()
     fd, tmp = tempfile.mkstemp(prefix=path.name + ".", suffix=".tmp", dir=path.parent)
     os.close(fd)
     try:
         with warnings.catch_warnings(), torch.no_grad():
             warnings.simplefilter("ignore")
-            torch.onnx.export(module, args, tmp, input_names=ins, output_names=outs, dynamic_axes=axes, opset_version=opset, dynamo=False)
+            torch.onnx.export(
+                module,
+                args,
+                tmp,
+                input_names=ins,
+                output_names=outs,
+                dynamic_axes=axes,
+                opset_version=opset,
+                dynamo=False,
+            )
         os.chmod(tmp, 0o644)
         os.replace(tmp, path)
     finally:
@@ -106,7 +123,9 @@ def halve_weights(path: Path, min_size: int = 4096) -> int:
             name = init.name
             half = numpy_helper.from_array(numpy_helper.to_array(init).astype(np.float16), name + "__fp16")
             init.CopyFrom(half)
-            casts.append(helper.make_node("Cast", [name + "__fp16"], [name], to=TensorProto.FLOAT, name=name + "__cast"))
+            casts.append(
+                helper.make_node("Cast", [name + "__fp16"], [name], to=TensorProto.FLOAT, name=name + "__cast")
+            )
     for k, node in enumerate(casts):
         graph.node.insert(k, node)
     onnx.checker.check_model(model)
@@ -132,7 +151,9 @@ def quantize_int8(path: Path) -> int:
         os.replace(tmp, path)
     finally:
         tmp.unlink(missing_ok=True)
-    return sum(n.op_type in ("MatMulInteger", "DynamicQuantizeMatMul", "MatMulIntegerToFloat") for n in model.graph.node)
+    return sum(
+        n.op_type in ("MatMulInteger", "DynamicQuantizeMatMul", "MatMulIntegerToFloat") for n in model.graph.node
+    )
 
 
 def quantize_int4(path: Path, block: int = 32) -> int:
@@ -186,8 +207,13 @@ def sidecar(gen: Generator, onnx_path: Path, ck: dict | None = None) -> dict:
         "skeleton": list(CANONICAL.names),
         "fps": int(ds.get("fps", FPS)),
         "window": {"step": WINDOW_STEP, "samples": WINDOW_SAMPLES, "future": FUTURE_SAMPLES, "present": PRESENT},
-        "training": {"checkpoint": ck.get("path"), "epoch": ck.get("epoch"), "val_loss": ck.get("val_loss"),
-                     "config": ck.get("train"), "data_summary": ds.get("summary")},
+        "training": {
+            "checkpoint": ck.get("path"),
+            "epoch": ck.get("epoch"),
+            "val_loss": ck.get("val_loss"),
+            "config": ck.get("train"),
+            "data_summary": ds.get("summary"),
+        },
         "licence": DATA_LICENCE,
         "fightdemo_version": fightdemo.__version__,
     }
@@ -212,8 +238,14 @@ def parity(gen: Generator, onnx_path: Path, batch: int = 3, seed: int = 0, stat:
     return float(diff.max() if stat == "max" else diff.mean())
 
 
-def export_checkpoint(checkpoint: str | os.PathLike, out: str | os.PathLike, check: bool = True, half_weights: bool = False,
-                      int8: bool = False, int4: bool = False) -> dict:
+def export_checkpoint(
+    checkpoint: str | os.PathLike,
+    out: str | os.PathLike,
+    check: bool = True,
+    half_weights: bool = False,
+    int8: bool = False,
+    int4: bool = False,
+) -> dict:
     """Checkpoint (or run folder) of any network -> ``out`` ONNX + ``out`` with .json sidecar; returns the sidecar.
 
     ``half_weights`` stores the weights as float16 (half the file, float32 arithmetic); the parity check
@@ -234,8 +266,15 @@ def export_checkpoint(checkpoint: str | os.PathLike, out: str | os.PathLike, che
     if int4:
         quantize_int4(out)
     meta = sidecar(gen, out, ck)
-    meta["weights"] = ("float16 storage, float32 arithmetic" if half_weights else "int8 weights (dynamic quantisation)" if int8
-                       else "int4 weight blocks of 32 (MatMulNBits)" if int4 else "float32")
+    meta["weights"] = (
+        "float16 storage, float32 arithmetic"
+        if half_weights
+        else "int8 weights (dynamic quantisation)"
+        if int8
+        else "int4 weight blocks of 32 (MatMulNBits)"
+        if int4
+        else "float32"
+    )
     if check:
         meta["export_parity_max_abs"] = parity(round_weights_to_half(gen) if half_weights else gen, out)
         if half_weights:

@@ -1,4 +1,5 @@
-"""A trained network (the motion generator, the locomotion module, ...) with its normalisation, and its checkpoint format.
+"""A trained network (the motion generator, the locomotion module, ...) with its normalisation, and its checkpoint
+format.
 
 :class:`Generator` wraps one network (MoE, MLP or LSTM) with the mean/std of the training
 inputs and outputs as buffers, so ``forward`` maps raw inputs to raw outputs and the ONNX
@@ -47,16 +48,31 @@ def build_net(kind: str, config: dict) -> nn.Module:
 class Generator(nn.Module):
     """Network plus normalisation. ``forward(x_raw, state=None)`` -> (y_raw, gating or None, state or None)."""
 
-    def __init__(self, kind: str, config: dict, x_mean: np.ndarray, x_std: np.ndarray, y_mean: np.ndarray, y_std: np.ndarray,
-                 network: str = DEFAULT_NETWORK):
+    def __init__(
+        self,
+        kind: str,
+        config: dict,
+        x_mean: np.ndarray,
+        x_std: np.ndarray,
+        y_mean: np.ndarray,
+        y_std: np.ndarray,
+        network: str = DEFAULT_NETWORK,
+    ):
         super().__init__()
         net = get_network(network)
         if (np.size(x_mean), np.size(y_mean)) != (net.input.size, net.output.size):
-            raise ValueError(f"{network} takes {net.input.size} inputs and gives {net.output.size} outputs; the normalisation "
-                             f"has {np.size(x_mean)} and {np.size(y_mean)}")
+            raise ValueError(
+                f"{network} takes {net.input.size} inputs and gives {net.output.size} outputs; the normalisation "
+                f"has {np.size(x_mean)} and {np.size(y_mean)}"
+            )
         self.kind, self.config, self.network = kind, dict(config), network
         self.net = build_net(kind, config)
-        for name, v in (("x_mean", x_mean), ("x_std", floor_std(x_std)), ("y_mean", y_mean), ("y_std", floor_std(y_std))):
+        for name, v in (
+            ("x_mean", x_mean),
+            ("x_std", floor_std(x_std)),
+            ("y_mean", y_mean),
+            ("y_std", floor_std(y_std)),
+        ):
             self.register_buffer(name, torch.as_tensor(np.asarray(v, dtype=np.float32)).clone())
 
     @property
@@ -106,19 +122,33 @@ def atomic_save(obj, path: str | os.PathLike) -> None:
 
 def generator_state(gen: Generator, **extra) -> dict:
     """What a checkpoint needs to rebuild ``gen``: kind, network config and state (normalisation included)."""
-    return {"format": "fightdemo.generator/1", "network": gen.network, "kind": gen.kind, "config": gen.config,
-            "model": {k: v.detach().cpu() for k, v in gen.state_dict().items()}, **extra}
+    return {
+        "format": "fightdemo.generator/1",
+        "network": gen.network,
+        "kind": gen.kind,
+        "config": gen.config,
+        "model": {k: v.detach().cpu() for k, v in gen.state_dict().items()},
+        **extra,
+    }
 
 
 def checkpoint_network(ck: dict) -> str:
-    """Network name of a checkpoint: its ``network``, else its training config's, else the generator (older checkpoints)."""
+    """Network name of a checkpoint: its ``network``, else its training config's, else the generator (older
+    checkpoints)."""
     return ck.get("network") or (ck.get("train") or {}).get("network") or DEFAULT_NETWORK
 
 
 def generator_from_state(ck: dict) -> Generator:
     sd = ck["model"]
-    gen = Generator(ck["kind"], ck["config"], sd["x_mean"].numpy(), sd["x_std"].numpy(), sd["y_mean"].numpy(), sd["y_std"].numpy(),
-                    network=checkpoint_network(ck))
+    gen = Generator(
+        ck["kind"],
+        ck["config"],
+        sd["x_mean"].numpy(),
+        sd["x_std"].numpy(),
+        sd["y_mean"].numpy(),
+        sd["y_std"].numpy(),
+        network=checkpoint_network(ck),
+    )
     gen.load_state_dict(sd)
     return gen.eval()
 

@@ -75,14 +75,21 @@ class MoE(nn.Module):
         self.cfg = cfg
         g0, g1 = cfg.gating_slice
         self.g0, self.g1 = g0, g1
-        self.gating = nn.ModuleList([nn.Linear(g1 - g0, cfg.gating_hidden), nn.Linear(cfg.gating_hidden, cfg.gating_hidden),
-                                     nn.Linear(cfg.gating_hidden, cfg.experts)])
+        self.gating = nn.ModuleList(
+            [
+                nn.Linear(g1 - g0, cfg.gating_hidden),
+                nn.Linear(cfg.gating_hidden, cfg.gating_hidden),
+                nn.Linear(cfg.gating_hidden, cfg.experts),
+            ]
+        )
         sizes = (cfg.n_in, cfg.hidden, cfg.hidden, cfg.n_out)
-        self.layers = nn.ModuleList([ExpertLinear(a, c, cfg.experts, cfg.blend) for a, c in zip(sizes[:-1], sizes[1:], strict=True)])
+        self.layers = nn.ModuleList(
+            [ExpertLinear(a, c, cfg.experts, cfg.blend) for a, c in zip(sizes[:-1], sizes[1:], strict=True)]
+        )
         self.drop = Dropout(cfg.dropout)
 
     def gate(self, x: torch.Tensor) -> torch.Tensor:
-        h = x[:, self.g0:self.g1]
+        h = x[:, self.g0 : self.g1]
         for i, lin in enumerate(self.gating):
             h = lin(self.drop(h))
             if i < len(self.gating) - 1:

@@ -1,4 +1,5 @@
-"""onnxruntime wrapper for an exported network (generator, locomotion, ...): numpy in, numpy out, a batch of fighters per call.
+"""onnxruntime wrapper for an exported network (generator, locomotion, ...): numpy in, numpy out, a batch of fighters
+per call.
 
 Never imports torch. Loading checks the sidecar (present, for the network asked for, same layouts
 and skeleton as this code, sha256 of the ONNX file) and the ONNX itself, and refuses with
@@ -57,21 +58,32 @@ def read_sidecar(onnx_path: str | os.PathLike, check_hash: bool = True, network:
     except (OSError, ValueError) as e:
         raise ModelError(side, f"sidecar is not readable JSON ({e})") from None
     if not isinstance(meta, dict) or meta.get("format") != SIDECAR_FORMAT:
-        raise ModelError(side, f"sidecar format {meta.get('format') if isinstance(meta, dict) else None!r}, expected {SIDECAR_FORMAT!r}")
+        raise ModelError(
+            side,
+            f"sidecar format {meta.get('format') if isinstance(meta, dict) else None!r}, expected {SIDECAR_FORMAT!r}",
+        )
     found = meta.get("network") or DEFAULT_NETWORK
     if found != net.name:
-        raise ModelError(onnx_path, f"this is a {found} model, not a {net.name} model (sidecar network {found!r}, expected {net.name!r})")
+        raise ModelError(
+            onnx_path,
+            f"this is a {found} model, not a {net.name} model (sidecar network {found!r}, expected {net.name!r})",
+        )
     for key, lay in (("input", net.input), ("output", net.output)):
         why = layout_mismatch(lay, (meta.get("layouts") or {}).get(key) or {})
         if why:
-            raise ModelError(onnx_path, f"{key} layout differs from this code's ({why}); retrain or re-export the model")
+            raise ModelError(
+                onnx_path, f"{key} layout differs from this code's ({why}); retrain or re-export the model"
+            )
     if meta.get("skeleton") != list(CANONICAL.names):
         raise ModelError(onnx_path, "skeleton joint names differ from this code's canonical skeleton")
     if check_hash:
         digest = sha256_file(onnx_path)
         if digest != meta.get("sha256"):
-            raise ModelError(onnx_path, f"sha256 {digest[:12]}... does not match the sidecar's {str(meta.get('sha256'))[:12]}... "
-                                        "(file changed or truncated)")
+            raise ModelError(
+                onnx_path,
+                f"sha256 {digest[:12]}... does not match the sidecar's {str(meta.get('sha256'))[:12]}... "
+                "(file changed or truncated)",
+            )
     return meta
 
 
@@ -111,7 +123,11 @@ class ModelRuntime:
         names = [i.name for i in self.session.get_inputs()]
         outs = [o.name for o in self.session.get_outputs()]
         if names != self.meta.get("inputs") or outs != self.meta.get("outputs"):
-            raise ModelError(path, f"graph inputs/outputs {names}/{outs} differ from the sidecar's {self.meta.get('inputs')}/{self.meta.get('outputs')}")
+            raise ModelError(
+                path,
+                f"graph inputs/outputs {names}/{outs} differ from the sidecar's "
+                f"{self.meta.get('inputs')}/{self.meta.get('outputs')}",
+            )
         self.kind = self.meta["model"]["kind"]
         self.n_in, self.n_out = self.input.size, self.output.size
         self.experts = self.meta["model"].get("experts") if self.kind == "moe" else None
@@ -153,8 +169,11 @@ class GeneratorRuntime(ModelRuntime):
         super().__init__(path, "generator", threads, check_hash)
 
 
-def load_model(path: str | os.PathLike, network: str, threads: int = DEFAULT_THREADS, check_hash: bool = True) -> ModelRuntime:
-    """Load an exported model of ``network`` (a name in ``NETWORKS``; ``.onnx`` with its ``.json`` sidecar) for inference."""
+def load_model(
+    path: str | os.PathLike, network: str, threads: int = DEFAULT_THREADS, check_hash: bool = True
+) -> ModelRuntime:
+    """Load an exported model of ``network`` (a name in ``NETWORKS``; ``.onnx`` with its ``.json`` sidecar) for
+    inference."""
     if network == "generator":
         return GeneratorRuntime(path, threads, check_hash)
     return ModelRuntime(path, network, threads, check_hash)

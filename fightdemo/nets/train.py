@@ -62,8 +62,15 @@ def net_config(cfg: TrainConfig, network: Network | str | None = None) -> dict:
     n_in, n_out = network.input.size, network.output.size
     if cfg.model == "moe":
         g = network.input.part(network.gating)
-        return {"n_in": n_in, "n_out": n_out, "gating_slice": [g.start, g.stop], "experts": cfg.experts, "hidden": cfg.hidden,
-                "gating_hidden": cfg.gating_hidden, "dropout": cfg.dropout}
+        return {
+            "n_in": n_in,
+            "n_out": n_out,
+            "gating_slice": [g.start, g.stop],
+            "experts": cfg.experts,
+            "hidden": cfg.hidden,
+            "gating_hidden": cfg.gating_hidden,
+            "dropout": cfg.dropout,
+        }
     if cfg.model == "mlp":
         return {"n_in": n_in, "n_out": n_out, "hidden": cfg.hidden, "dropout": cfg.dropout}
     if cfg.model == "lstm":
@@ -125,10 +132,12 @@ class _Normalised(torch.nn.Module):
 
 
 @torch.no_grad()
-def validate(gen: Generator, data: D.NetworkData, samples: np.ndarray, window: int, d: Dist, batch: int = 2048) -> float:
+def validate(
+    gen: Generator, data: D.NetworkData, samples: np.ndarray, window: int, d: Dist, batch: int = 2048
+) -> float:
     """Mean squared normalised error over ``samples`` (sharded over ranks)."""
     gen.eval()
-    mine = samples[d.rank::d.world]
+    mine = samples[d.rank :: d.world]
     per = max(1, batch // max(1, window))
     total, count = 0.0, 0.0
     for xb, yb in D.batches(data, mine, range(len(mine)), per, window):
@@ -142,7 +151,10 @@ def validate(gen: Generator, data: D.NetworkData, samples: np.ndarray, window: i
 
 
 def _rng_states(d: Dist) -> list:
-    state = {"cpu": torch.get_rng_state(), "cuda": torch.cuda.get_rng_state(d.device) if d.device.type == "cuda" else None}
+    state = {
+        "cpu": torch.get_rng_state(),
+        "cuda": torch.cuda.get_rng_state(d.device) if d.device.type == "cuda" else None,
+    }
     if d.world == 1:
         return [state]
     out = [None] * d.world
@@ -186,7 +198,9 @@ def train_network(cfg: TrainConfig) -> dict:
     if cfg.resume and (out / "last.pt").exists():
         ck = torch.load(out / "last.pt", map_location="cpu", weights_only=False)
         if checkpoint_network(ck) != network.name:
-            raise D.DataError(f"{out}/last.pt is a {checkpoint_network(ck)} run; {cfg.data} is a {network.name} dataset")
+            raise D.DataError(
+                f"{out}/last.pt is a {checkpoint_network(ck)} run; {cfg.data} is a {network.name} dataset"
+            )
     # Normalisation from the training clips (rank 0 computes, the others receive it; a resumed run has it).
     stats = None
     if ck is not None:
@@ -203,7 +217,9 @@ def train_network(cfg: TrainConfig) -> dict:
     gen.train()
     model = _Normalised(gen)
     if d.world > 1:
-        model = torch.nn.parallel.DistributedDataParallel(model, device_ids=[d.local_rank] if d.device.type == "cuda" else None)
+        model = torch.nn.parallel.DistributedDataParallel(
+            model, device_ids=[d.local_rank] if d.device.type == "cuda" else None
+        )
     opt = make_optimizer(gen.net.parameters(), cfg.lr, cfg.weight_decay)
     sched = torch.optim.lr_scheduler.CosineAnnealingWarmRestarts(opt, T_0=cfg.restart_period, T_mult=cfg.restart_mult)
     torch.manual_seed(cfg.seed * 1000 + d.rank + 1)  # dropout stream, one per rank
@@ -227,24 +243,37 @@ def train_network(cfg: TrainConfig) -> dict:
         (out / "log.jsonl").write_text("")
 
     per_rank = max(1, cfg.batch // d.world // max(1, window))
-    dataset_info = {"path": str(Path(cfg.data).resolve()), "network": network.name, "fps": data.fps, "summary": data.meta.get("summary"),
-                    "train_clips": len(train_ids), "val_clips": [clips[i]["name"] for i in val_ids],
-                    "train_rows": int(len(train_rows)), "val_fraction": cfg.val_fraction}
+    dataset_info = {
+        "path": str(Path(cfg.data).resolve()),
+        "network": network.name,
+        "fps": data.fps,
+        "summary": data.meta.get("summary"),
+        "train_clips": len(train_ids),
+        "val_clips": [clips[i]["name"] for i in val_ids],
+        "train_rows": int(len(train_rows)),
+        "val_fraction": cfg.val_fraction,
+    }
     if d.main:
-        print(f"{network.name} {cfg.model}: {gen.sizes()['parameters']:,} parameters, {n_train:,} training {'windows' if window else 'rows'} "
-              f"from {len(train_ids)} clips, {len(val_samples):,} validation from {len(val_ids)} clips, "
-              f"{d.world} process(es) on {d.device}, {torch.get_num_threads()} threads each")
+        print(
+            f"{network.name} {cfg.model}: {gen.sizes()['parameters']:,} parameters, {n_train:,} training "
+            f"{'windows' if window else 'rows'} "
+            f"from {len(train_ids)} clips, {len(val_samples):,} validation from {len(val_ids)} clips, "
+            f"{d.world} process(es) on {d.device}, {torch.get_num_threads()} threads each"
+        )
     t_run = time.perf_counter()
     for epoch in range(start, cfg.epochs):
         t0 = time.perf_counter()
         samples = D.subset(samples_for(train_ids, epoch), cfg.seed, cfg.max_samples, cfg.subset)
-        sampler = DistributedSampler(range(len(samples)), num_replicas=d.world, rank=d.rank, shuffle=True, seed=cfg.seed)
+        sampler = DistributedSampler(
+            range(len(samples)), num_replicas=d.world, rank=d.rank, shuffle=True, seed=cfg.seed
+        )
         sampler.set_epoch(epoch)
         order = list(sampler)
         steps = math.ceil(len(order) / per_rank)
         bar = None
         if d.main and cfg.progress:
             from tqdm import tqdm
+
             bar = tqdm(total=steps, desc=f"epoch {epoch + 1}/{cfg.epochs}", unit="step", dynamic_ncols=True, leave=True)
         run_loss, sum_loss, n_seen = None, 0.0, 0
         for i, (xb, yb) in enumerate(D.batches(data, samples, order, per_rank, window)):
@@ -263,7 +292,9 @@ def train_network(cfg: TrainConfig) -> dict:
                 bar.update(1)
                 done = (epoch - start) + (i + 1) / steps
                 eta = (time.perf_counter() - t_run) / done * (cfg.epochs - start - done)
-                bar.set_postfix_str(f"loss {run_loss:.4f} lr {sched.get_last_lr()[0]:.2e} total ETA {eta / 60:.1f} min", refresh=False)
+                bar.set_postfix_str(
+                    f"loss {run_loss:.4f} lr {sched.get_last_lr()[0]:.2e} total ETA {eta / 60:.1f} min", refresh=False
+                )
         if bar is not None:
             bar.close()
         t_train = time.perf_counter() - t0
@@ -273,19 +304,43 @@ def train_network(cfg: TrainConfig) -> dict:
         rng = _rng_states(d)
         improved = val < best
         best = min(best, val)
-        rec = {"epoch": epoch + 1, "train_loss": train_loss, "val_loss": val, "lr": sched.get_last_lr()[0],
-               "seconds": time.perf_counter() - t0, "samples_per_s": n_seen * d.world / t_train}
+        rec = {
+            "epoch": epoch + 1,
+            "train_loss": train_loss,
+            "val_loss": val,
+            "lr": sched.get_last_lr()[0],
+            "seconds": time.perf_counter() - t0,
+            "samples_per_s": n_seen * d.world / t_train,
+        }
         history.append(rec)
         if d.main:
-            extra = {"epoch": epoch + 1, "val_loss": val, "train": asdict(cfg), "dataset": dataset_info, "version": fightdemo.__version__}
+            extra = {
+                "epoch": epoch + 1,
+                "val_loss": val,
+                "train": asdict(cfg),
+                "dataset": dataset_info,
+                "version": fightdemo.__version__,
+            }
             if improved:
                 atomic_save(generator_state(gen, **extra), out / "best.pt")
-            atomic_save({**generator_state(gen, **extra), "optimizer": opt.state_dict(), "scheduler": sched.state_dict(),
-                         "rng": rng, "best_val": best, "history": history}, out / "last.pt")
+            atomic_save(
+                {
+                    **generator_state(gen, **extra),
+                    "optimizer": opt.state_dict(),
+                    "scheduler": sched.state_dict(),
+                    "rng": rng,
+                    "best_val": best,
+                    "history": history,
+                },
+                out / "last.pt",
+            )
             with open(out / "log.jsonl", "a") as f:
                 f.write(json.dumps(rec) + "\n")
-            print(f"epoch {epoch + 1}: train {train_loss:.5f} val {val:.5f}{' (best)' if improved else ''} "
-                  f"({rec['samples_per_s']:,.0f} rows/s)", flush=True)
+            print(
+                f"epoch {epoch + 1}: train {train_loss:.5f} val {val:.5f}{' (best)' if improved else ''} "
+                f"({rec['samples_per_s']:,.0f} rows/s)",
+                flush=True,
+            )
     if d.world > 1:
         dist.barrier()
     return {"out": str(out), "best_val": best, "epochs": cfg.epochs, "history": history, "rank": d.rank}

@@ -28,12 +28,21 @@ def previous_settings(ctx: moderngl.Context, size: tuple[int, int], samples: int
 def _summary(times: list[float], cpu: list[float]) -> dict:
     ms = np.array(times) * 1e3
     med = float(np.median(ms))
-    return {"median_ms": round(med, 3), "p95_ms": round(float(np.percentile(ms, 95)), 3), "fps": round(1000.0 / med, 1),
-            "cpu_ms": round(float(np.median(cpu)) * 1e3, 3)}  # process CPU time per frame, all llvmpipe threads
+    return {
+        "median_ms": round(med, 3),
+        "p95_ms": round(float(np.percentile(ms, 95)), 3),
+        "fps": round(1000.0 / med, 1),
+        "cpu_ms": round(float(np.median(cpu)) * 1e3, 3),
+    }  # process CPU time per frame, all llvmpipe threads
 
 
-def bench_render(frames: int = 120, size: tuple[int, int] = (1280, 720), samples: int | None = None, warmup: int = 10,
-                 baseline: bool = True) -> dict:
+def bench_render(
+    frames: int = 120,
+    size: tuple[int, int] = (1280, 720),
+    samples: int | None = None,
+    warmup: int = 10,
+    baseline: bool = True,
+) -> dict:
     """Median / p95 wall milliseconds per frame and fps: camera framing, bone upload, shadow pass, main pass,
     MSAA resolve (when on) and ``ctx.finish()``; poses are computed outside the timed region.
 
@@ -53,19 +62,33 @@ def bench_render(frames: int = 120, size: tuple[int, int] = (1280, 720), samples
             fighters = two_fighters(t=i / 60.0, separation=1.6 + 0.6 * np.sin(i / 40.0))
             for name, r in renderers.items():
                 t0, c0 = time.perf_counter(), time.process_time()
-                cams[name] = frame_fighters(cams[name], all_joint_positions(fighters), aspect, dt=None if i == 0 else 1 / 60)
+                cams[name] = frame_fighters(
+                    cams[name], all_joint_positions(fighters), aspect, dt=None if i == 0 else 1 / 60
+                )
                 r.draw(fighters, cams[name])
                 ctx.finish()
                 if i >= warmup:
                     times[name].append(time.perf_counter() - t0)
                     cpu[name].append(time.process_time() - c0)
         r = renderers["default"]
-        out = {"frames": frames, "size": list(size), "samples": r.samples, "triangles_per_fighter": r.n_triangles, "shadow_size": r.shadow_size,
-               "vertex_lighting": r.vertex_lighting, **_summary(times["default"], cpu["default"]), "renderer": ctx.info.get("GL_RENDERER", "?")}
+        out = {
+            "frames": frames,
+            "size": list(size),
+            "samples": r.samples,
+            "triangles_per_fighter": r.n_triangles,
+            "shadow_size": r.shadow_size,
+            "vertex_lighting": r.vertex_lighting,
+            **_summary(times["default"], cpu["default"]),
+            "renderer": ctx.info.get("GL_RENDERER", "?"),
+        }
         if baseline:
             prev = _summary(times["previous"], cpu["previous"])
-            out["previous"] = {**prev, "triangles_per_fighter": renderers["previous"].n_triangles,
-                              "shadow_size": renderers["previous"].shadow_size, "vertex_lighting": renderers["previous"].vertex_lighting}
+            out["previous"] = {
+                **prev,
+                "triangles_per_fighter": renderers["previous"].n_triangles,
+                "shadow_size": renderers["previous"].shadow_size,
+                "vertex_lighting": renderers["previous"].vertex_lighting,
+            }
             out["speedup"] = round(prev["median_ms"] / out["median_ms"], 2)
         return out
     finally:
@@ -74,12 +97,20 @@ def bench_render(frames: int = 120, size: tuple[int, int] = (1280, 720), samples
 
 def format_render(rr: dict) -> str:
     """One or two lines for ``fightdemo bench``."""
-    lines = [f"render two skinned fighters {rr['size'][0]}x{rr['size'][1]} ({rr['renderer']}): median {rr['median_ms']:.2f} ms "
-             f"(CPU {rr['cpu_ms']:.2f} ms, all threads), p95 {rr['p95_ms']:.2f} ms, {rr['fps']:.1f} fps, {rr['fps'] / 60:.2f}x the 60 fps budget"
-             f" [{rr['triangles_per_fighter']} tris/fighter, shadow map {rr['shadow_size']}, MSAA {rr['samples'] or 'off'}, "
-             f"{'vertex' if rr['vertex_lighting'] else 'pixel'} lighting]"]
+    lines = [
+        f"render two skinned fighters {rr['size'][0]}x{rr['size'][1]} ({rr['renderer']}): median "
+        f"{rr['median_ms']:.2f} ms "
+        f"(CPU {rr['cpu_ms']:.2f} ms, all threads), p95 {rr['p95_ms']:.2f} ms, {rr['fps']:.1f} fps, "
+        f"{rr['fps'] / 60:.2f}x the 60 fps budget"
+        f" [{rr['triangles_per_fighter']} tris/fighter, shadow map {rr['shadow_size']}, MSAA {rr['samples'] or 'off'}, "
+        f"{'vertex' if rr['vertex_lighting'] else 'pixel'} lighting]"
+    ]
     if "previous" in rr:
         p = rr["previous"]
-        lines.append(f"  previous settings, same run [{p['triangles_per_fighter']} tris/fighter, shadow map {p['shadow_size']}, pixel lighting]: "
-                     f"median {p['median_ms']:.2f} ms (CPU {p['cpu_ms']:.2f} ms), {p['fps']:.1f} fps; defaults are {rr['speedup']:.2f}x faster")
+        lines.append(
+            f"  previous settings, same run [{p['triangles_per_fighter']} tris/fighter, shadow map "
+            f"{p['shadow_size']}, pixel lighting]: "
+            f"median {p['median_ms']:.2f} ms (CPU {p['cpu_ms']:.2f} ms), {p['fps']:.1f} fps; defaults are "
+            f"{rr['speedup']:.2f}x faster"
+        )
     return "\n".join(lines)

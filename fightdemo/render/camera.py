@@ -69,7 +69,9 @@ def orthographic(left: float, right: float, bottom: float, top: float, near: flo
     return m
 
 
-def required_distance(camera: Camera, points: np.ndarray, aspect: float, margin: float = 1.1, pad: float = 0.3) -> float:
+def required_distance(
+    camera: Camera, points: np.ndarray, aspect: float, margin: float = 1.1, pad: float = 0.3
+) -> float:
     """Smallest distance from ``camera.target`` at which every point (padded by ``pad`` metres) is in view."""
     back = _back(camera.yaw, camera.pitch)
     right = np.cross(np.array([0.0, 1.0, 0.0]), back)
@@ -84,8 +86,15 @@ def required_distance(camera: Camera, points: np.ndarray, aspect: float, margin:
     return float(max(need_h.max(), need_v.max()))
 
 
-def frame_fighters(camera: Camera, points: np.ndarray, aspect: float, dt: float | None = None, time_constant: float = 0.3,
-                   min_distance: float = 3.0, margin: float = 1.1) -> Camera:
+def frame_fighters(
+    camera: Camera,
+    points: np.ndarray,
+    aspect: float,
+    dt: float | None = None,
+    time_constant: float = 0.3,
+    min_distance: float = 3.0,
+    margin: float = 1.1,
+) -> Camera:
     """Camera looking at the middle of ``points`` (all fighters' joints, (N, 3)) from far enough to see them all.
 
     Keeps yaw, pitch and zoom (user orbit controls). ``dt`` None snaps; otherwise target and distance follow
@@ -107,7 +116,9 @@ def frame_fighters(camera: Camera, points: np.ndarray, aspect: float, dt: float 
 def orbit(camera: Camera, d_yaw: float = 0.0, d_pitch: float = 0.0, zoom_factor: float = 1.0) -> Camera:
     """Mouse/pad orbit and zoom; pitch kept between -5 and 80 degrees, zoom between 0.3 and 4."""
     pitch = float(np.clip(camera.pitch + d_pitch, np.radians(-5), np.radians(80)))
-    return replace(camera, yaw=camera.yaw + d_yaw, pitch=pitch, zoom=float(np.clip(camera.zoom * zoom_factor, 0.3, 4.0)))
+    return replace(
+        camera, yaw=camera.yaw + d_yaw, pitch=pitch, zoom=float(np.clip(camera.zoom * zoom_factor, 0.3, 4.0))
+    )
 
 
 def side_on_yaw(a: np.ndarray, b: np.ndarray) -> float:
@@ -116,7 +127,9 @@ def side_on_yaw(a: np.ndarray, b: np.ndarray) -> float:
     return float(np.arctan2(-d[2], d[0]))
 
 
-def follow_side_on(camera: Camera, a: np.ndarray, b: np.ndarray, dt: float | None, time_constant: float = 1.0) -> Camera:
+def follow_side_on(
+    camera: Camera, a: np.ndarray, b: np.ndarray, dt: float | None, time_constant: float = 1.0
+) -> Camera:
     """Turn the camera's yaw smoothly towards the side-on view of fighters at ``a`` and ``b`` (whichever side it is
     nearer, so it never swings round when they swap places); ``dt`` None snaps."""
     want = side_on_yaw(a, b)

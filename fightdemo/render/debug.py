@@ -37,7 +37,9 @@ class DebugLines:
     def point(self, pts: np.ndarray, color: Color = (1, 1, 1)) -> None:
         self.points.append((np.asarray(pts, float).reshape(-1, 3), _rgba(color)))
 
-    def circle(self, center: np.ndarray, normal: np.ndarray, radius: float, color: Color = (1, 1, 0), n: int = 24) -> None:
+    def circle(
+        self, center: np.ndarray, normal: np.ndarray, radius: float, color: Color = (1, 1, 0), n: int = 24
+    ) -> None:
         u, v = _basis(np.asarray(normal, float))
         t = np.linspace(0, 2 * np.pi, n + 1)
         self.polyline(np.asarray(center, float) + radius * (np.cos(t)[:, None] * u + np.sin(t)[:, None] * v), color)
@@ -60,11 +62,16 @@ class DebugLines:
 
     def vertex_arrays(self) -> tuple[np.ndarray, np.ndarray]:
         """Interleaved float32 (N, 7) line vertices (xyz rgba) and point vertices."""
+
         def pack(items: list[tuple[np.ndarray, tuple]]) -> np.ndarray:
             if not items:
                 return np.zeros((0, 7), np.float32)
-            rows = [np.concatenate([p.reshape(-1, 3), np.broadcast_to(c, (p.reshape(-1, 3).shape[0], 4))], axis=1) for p, c in items]
+            rows = [
+                np.concatenate([p.reshape(-1, 3), np.broadcast_to(c, (p.reshape(-1, 3).shape[0], 4))], axis=1)
+                for p, c in items
+            ]
             return np.concatenate(rows).astype(np.float32)
+
         return pack(self.segments), pack(self.points)
 
 

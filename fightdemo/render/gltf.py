@@ -57,8 +57,8 @@ def read_gltf(path: str | Path) -> tuple[dict, list[bytes]]:
             raise GltfError(f"{path}: not a glTF 2.0 binary (version {version})")
         i, doc = 12, None
         while i < min(length, len(data)):
-            n, kind = struct.unpack("<II", data[i:i + 8])
-            body = data[i + 8:i + 8 + n]
+            n, kind = struct.unpack("<II", data[i : i + 8])
+            body = data[i + 8 : i + 8 + n]
             if kind == CHUNK_JSON:
                 doc = json.loads(body.decode("utf-8"))
             elif kind == CHUNK_BIN:
@@ -108,19 +108,21 @@ def _node_parents(doc: dict) -> dict[int, int]:
 
 
 def load_bone_map(path: str | Path) -> SkeletonMap:
-    """The bone-name map: TOML ``[joints]`` (as fightdemo/mocap/skeletons/*.toml) or JSON ``{"joints": {canonical: bone}}``."""
+    """The bone-name map: TOML ``[joints]`` (as fightdemo/mocap/skeletons/*.toml) or JSON ``{"joints": {canonical:
+    bone}}``."""
     path = Path(path)
     if path.suffix.lower() == ".json":
         try:
             joints = json.loads(path.read_text())["joints"]
         except (OSError, ValueError, KeyError, TypeError) as e:
-            raise ValueError(f"{path}: a bone map needs {{\"joints\": {{canonical: bone}}}}: {e}") from e
+            raise ValueError(f'{path}: a bone map needs {{"joints": {{canonical: bone}}}}: {e}') from e
         return skeleton_map(path, joints, path.stem)
     return load_map(path)
 
 
 def load_character(path: str | Path, bone_map: SkeletonMap | dict[str, str], skel: Skeleton = CANONICAL) -> Character:
-    """The first skinned mesh of a glTF file, bound to the canonical skeleton through ``bone_map`` (canonical -> bone)."""
+    """The first skinned mesh of a glTF file, bound to the canonical skeleton through ``bone_map`` (canonical ->
+    bone)."""
     path = Path(path)
     doc, buffers = read_gltf(path)
     joints_map = bone_map.joints if isinstance(bone_map, SkeletonMap) else dict(bone_map)
@@ -132,7 +134,11 @@ def load_character(path: str | Path, bone_map: SkeletonMap | dict[str, str], ske
     skin = doc["skins"][node["skin"]]
     joint_nodes = skin["joints"]
     names = [nodes[j].get("name", f"node{j}") for j in joint_nodes]
-    ibm = accessor(doc, buffers, skin["inverseBindMatrices"]) if "inverseBindMatrices" in skin else np.tile(np.eye(4), (len(joint_nodes), 1, 1))
+    ibm = (
+        accessor(doc, buffers, skin["inverseBindMatrices"])
+        if "inverseBindMatrices" in skin
+        else np.tile(np.eye(4), (len(joint_nodes), 1, 1))
+    )
     bind = np.linalg.inv(ibm.astype(float))  # bind global transform of each skin joint
     missing = [bone for bone in joints_map.values() if bone not in names]
     if missing:
@@ -156,8 +162,13 @@ def load_character(path: str | Path, bone_map: SkeletonMap | dict[str, str], ske
     vertex_joints = follows[jidx]
     inverse_bind = _binding(bind, names, joints_map, skel)
     scale = float(np.linalg.norm(inverse_bind[skel.index(skel.names[0]), :3, 0]))
-    mesh = Mesh(positions.astype(np.float32), normals.astype(np.float32), vertex_joints.astype(np.uint8), weights.astype(np.float32),
-                indices.astype(np.uint32))
+    mesh = Mesh(
+        positions.astype(np.float32),
+        normals.astype(np.float32),
+        vertex_joints.astype(np.uint8),
+        weights.astype(np.float32),
+        indices.astype(np.uint32),
+    )
     return Character(mesh, inverse_bind, scale, {names[k]: skel.names[follows[k]] for k in range(len(names))})
 
 
@@ -171,7 +182,11 @@ def _primitives(doc: dict, buffers: list[bytes], mesh: dict, path: Path) -> tupl
         if "JOINTS_0" not in att or "WEIGHTS_0" not in att:
             raise GltfError(f"{path}: primitive {k} has no JOINTS_0 / WEIGHTS_0 (not skinned)")
         p = accessor(doc, buffers, att["POSITION"]).astype(float)
-        i = accessor(doc, buffers, prim["indices"]).reshape(-1, 3).astype(np.int64) if "indices" in prim else np.arange(len(p)).reshape(-1, 3)
+        i = (
+            accessor(doc, buffers, prim["indices"]).reshape(-1, 3).astype(np.int64)
+            if "indices" in prim
+            else np.arange(len(p)).reshape(-1, 3)
+        )
         n = accessor(doc, buffers, att["NORMAL"]).astype(float) if "NORMAL" in att else vertex_normals(p, i)
         w = accessor(doc, buffers, att["WEIGHTS_0"]).astype(float)
         w = w / np.maximum(w.sum(1, keepdims=True), 1e-12)
@@ -213,4 +228,3 @@ def _binding(bind: np.ndarray, names: list[str], joints_map: dict[str, str], ske
         m[:3, 3] = -(m[:3, :3] @ theirs[name])
         out[j] = m
     return out
-

@@ -23,5 +23,6 @@ def interpolate_poses(a: Sequence[FighterPose], b: Sequence[FighterPose], t: flo
 
 
 def interpolation_fraction(time_since_step: float, sim_dt: float = 1.0 / 30.0) -> float:
-    """Fraction between the previous and the latest simulation state for a display frame ``time_since_step`` after the latest step."""
+    """Fraction between the previous and the latest simulation state for a display frame ``time_since_step`` after the
+    latest step."""
     return float(np.clip(time_since_step / sim_dt, 0.0, 1.0))

@@ -65,32 +65,68 @@ def _left_parts(rest: dict[str, np.ndarray]) -> tuple[list[_Part], list[_Part]]:
     arm, leg, foot = rest["UpperArm_L"], rest["UpperLeg_L"], rest["Foot_L"]
     rel = lambda name, base, k: float(rest[name][k] - base[k])  # noqa: E731
     torso = _Part(
-        origin=tuple(hips), axis=(0, 1, 0), u=(1, 0, 0),
-        stations=((-0.10, 0.140, 0.095, 0.0), (-0.03, 0.165, 0.108, 0.0), (0.05, 0.155, 0.104, 0.0), (0.14, 0.130, 0.092, 0.0), (0.23, 0.140, 0.098, 0.0),
-                  (0.32, 0.160, 0.104, 0.0), (0.375, 0.150, 0.092, 0.0), (0.405, 0.100, 0.070, 0.0), (0.43, 0.055, 0.055, 0.0),
-                  (0.48, 0.047, 0.050, 0.0)),
+        origin=tuple(hips),
+        axis=(0, 1, 0),
+        u=(1, 0, 0),
+        stations=(
+            (-0.10, 0.140, 0.095, 0.0),
+            (-0.03, 0.165, 0.108, 0.0),
+            (0.05, 0.155, 0.104, 0.0),
+            (0.14, 0.130, 0.092, 0.0),
+            (0.23, 0.140, 0.098, 0.0),
+            (0.32, 0.160, 0.104, 0.0),
+            (0.375, 0.150, 0.092, 0.0),
+            (0.405, 0.100, 0.070, 0.0),
+            (0.43, 0.055, 0.055, 0.0),
+            (0.48, 0.047, 0.050, 0.0),
+        ),
         caps=(0.045, 0.03),
         chain=("Hips", "Spine", "Chest", "Neck"),
         bounds=(rel("Spine", hips, 1), rel("Chest", hips, 1), rel("Neck", hips, 1)),
         blends=(0.05, 0.04, 0.04),
     )
     head_part = _Part(
-        origin=(head[0], head[1], head[2] + 0.01), axis=(0, 1, 0), u=(1, 0, 0),
-        stations=((0.02, 0.050, 0.055, 0.0), (0.06, 0.074, 0.086, -0.005), (0.11, 0.088, 0.100, 0.0), (0.15, 0.086, 0.098, 0.0)),
+        origin=(head[0], head[1], head[2] + 0.01),
+        axis=(0, 1, 0),
+        u=(1, 0, 0),
+        stations=(
+            (0.02, 0.050, 0.055, 0.0),
+            (0.06, 0.074, 0.086, -0.005),
+            (0.11, 0.088, 0.100, 0.0),
+            (0.15, 0.086, 0.098, 0.0),
+        ),
         caps=(0.025, 0.058),
-        chain=("Neck", "Head"), bounds=(0.015,), blends=(0.025,),
+        chain=("Neck", "Head"),
+        bounds=(0.015,),
+        blends=(0.025,),
     )
     nose = _Part(
-        origin=(head[0], head[1] + 0.085, head[2] + 0.075), axis=(0, 0, 1), u=(1, 0, 0),
+        origin=(head[0], head[1] + 0.085, head[2] + 0.075),
+        axis=(0, 0, 1),
+        u=(1, 0, 0),
         stations=((0.0, 0.016, 0.022, 0.0), (0.03, 0.014, 0.018, 0.0)),
-        caps=(0.01, 0.015), chain=("Head",), bounds=(), blends=(),
+        caps=(0.01, 0.015),
+        chain=("Head",),
+        bounds=(),
+        blends=(),
     )
     ex = lambda name: rel(name, arm, 0)  # noqa: E731
     arm_part = _Part(
-        origin=(0.0, arm[1], arm[2]), axis=(1, 0, 0), u=(0, 1, 0),
-        stations=((0.10, 0.052, 0.054, 0.0), (0.17, 0.058, 0.056, 0.0), (0.26, 0.047, 0.046, 0.0), (0.36, 0.039, 0.040, 0.0),
-                  (arm[0] + ex("LowerArm_L"), 0.036, 0.038, 0.0), (0.46, 0.040, 0.043, 0.0), (0.58, 0.029, 0.034, 0.0),
-                  (arm[0] + ex("Hand_L"), 0.025, 0.033, 0.0), (0.665, 0.024, 0.044, 0.0), (0.695, 0.021, 0.042, 0.0)),
+        origin=(0.0, arm[1], arm[2]),
+        axis=(1, 0, 0),
+        u=(0, 1, 0),
+        stations=(
+            (0.10, 0.052, 0.054, 0.0),
+            (0.17, 0.058, 0.056, 0.0),
+            (0.26, 0.047, 0.046, 0.0),
+            (0.36, 0.039, 0.040, 0.0),
+            (arm[0] + ex("LowerArm_L"), 0.036, 0.038, 0.0),
+            (0.46, 0.040, 0.043, 0.0),
+            (0.58, 0.029, 0.034, 0.0),
+            (arm[0] + ex("Hand_L"), 0.025, 0.033, 0.0),
+            (0.665, 0.024, 0.044, 0.0),
+            (0.695, 0.021, 0.042, 0.0),
+        ),
         caps=(0.03, 0.026),
         chain=("Chest", "Shoulder_L", "UpperArm_L", "LowerArm_L", "Hand_L"),
         bounds=(0.085, float(arm[0]), arm[0] + ex("LowerArm_L"), arm[0] + ex("Hand_L")),
@@ -99,22 +135,41 @@ def _left_parts(rest: dict[str, np.ndarray]) -> tuple[list[_Part], list[_Part]]:
     knee = -rel("LowerLeg_L", leg, 1)
     ankle = -rel("Foot_L", leg, 1)
     leg_part = _Part(
-        origin=tuple(leg), axis=(0, -1, 0), u=(1, 0, 0),
-        stations=((-0.05, 0.066, 0.074, 0.0), (0.05, 0.078, 0.086, 0.0), (0.20, 0.072, 0.076, 0.0), (knee - 0.04, 0.058, 0.060, 0.0),
-                  (knee, 0.055, 0.058, 0.0), (knee + 0.08, 0.058, 0.063, -0.006), (knee + 0.23, 0.045, 0.046, 0.0),
-                  (ankle - 0.04, 0.036, 0.038, 0.0), (ankle - 0.01, 0.035, 0.038, 0.0)),
+        origin=tuple(leg),
+        axis=(0, -1, 0),
+        u=(1, 0, 0),
+        stations=(
+            (-0.05, 0.066, 0.074, 0.0),
+            (0.05, 0.078, 0.086, 0.0),
+            (0.20, 0.072, 0.076, 0.0),
+            (knee - 0.04, 0.058, 0.060, 0.0),
+            (knee, 0.055, 0.058, 0.0),
+            (knee + 0.08, 0.058, 0.063, -0.006),
+            (knee + 0.23, 0.045, 0.046, 0.0),
+            (ankle - 0.04, 0.036, 0.038, 0.0),
+            (ankle - 0.01, 0.035, 0.038, 0.0),
+        ),
         caps=(0.03, 0.036),
         chain=("Hips", "UpperLeg_L", "LowerLeg_L", "Foot_L"),
-        bounds=(0.0, knee, ankle), blends=(0.06, 0.05, 0.03),
+        bounds=(0.0, knee, ankle),
+        blends=(0.06, 0.05, 0.03),
     )
     toes_z = rel("Toes_L", foot, 2)
     floor = float(rest["Toes_L"][1]) - 0.025 - foot[1]  # floor height relative to the ankle
     foot_part = _Part(
-        origin=(foot[0], foot[1] + floor + 0.036, foot[2]), axis=(0, 0, 1), u=(1, 0, 0),
-        stations=((-0.035, 0.036, 0.034, 0.0), (0.02, 0.043, 0.037, 0.001), (toes_z - 0.015, 0.047, 0.030, -0.006),
-                  (toes_z + 0.035, 0.043, 0.021, -0.014)),
+        origin=(foot[0], foot[1] + floor + 0.036, foot[2]),
+        axis=(0, 0, 1),
+        u=(1, 0, 0),
+        stations=(
+            (-0.035, 0.036, 0.034, 0.0),
+            (0.02, 0.043, 0.037, 0.001),
+            (toes_z - 0.015, 0.047, 0.030, -0.006),
+            (toes_z + 0.035, 0.043, 0.021, -0.014),
+        ),
         caps=(0.032, 0.025),
-        chain=("Foot_L", "Toes_L"), bounds=(toes_z,), blends=(0.03,),
+        chain=("Foot_L", "Toes_L"),
+        bounds=(toes_z,),
+        blends=(0.03,),
     )
     return [torso, head_part, nose], [arm_part, leg_part, foot_part]
 
@@ -128,8 +183,12 @@ def _hermite(s: np.ndarray, xs: np.ndarray, ys: np.ndarray) -> np.ndarray:
     h = (xs[k + 1] - xs[k])[:, None]
     t = ((s - xs[k])[:, None] / h).clip(0, 1)
     t2, t3 = t * t, t * t * t
-    return ((2 * t3 - 3 * t2 + 1) * ys[k] + (t3 - 2 * t2 + t) * h * m[k]
-            + (-2 * t3 + 3 * t2) * ys[k + 1] + (t3 - t2) * h * m[k + 1])
+    return (
+        (2 * t3 - 3 * t2 + 1) * ys[k]
+        + (t3 - 2 * t2 + t) * h * m[k]
+        + (-2 * t3 + 3 * t2) * ys[k + 1]
+        + (t3 - t2) * h * m[k + 1]
+    )
 
 
 def _profile(part: _Part, params: MannequinParams) -> np.ndarray:
@@ -140,8 +199,19 @@ def _profile(part: _Part, params: MannequinParams) -> np.ndarray:
     s = np.linspace(s0, s1, n)
     body = np.concatenate([s[:, None], _hermite(s, st[:, 0], st[:, 1:])], axis=1)
     phi = np.linspace(0, np.pi / 2, params.cap_rings + 1)[1:]
-    start = np.stack([s0 - part.caps[0] * np.sin(phi), st[0, 1] * np.cos(phi), st[0, 2] * np.cos(phi), np.full_like(phi, st[0, 3])], 1)
-    end = np.stack([s1 + part.caps[1] * np.sin(phi), st[-1, 1] * np.cos(phi), st[-1, 2] * np.cos(phi), np.full_like(phi, st[-1, 3])], 1)
+    start = np.stack(
+        [s0 - part.caps[0] * np.sin(phi), st[0, 1] * np.cos(phi), st[0, 2] * np.cos(phi), np.full_like(phi, st[0, 3])],
+        1,
+    )
+    end = np.stack(
+        [
+            s1 + part.caps[1] * np.sin(phi),
+            st[-1, 1] * np.cos(phi),
+            st[-1, 2] * np.cos(phi),
+            np.full_like(phi, st[-1, 3]),
+        ],
+        1,
+    )
     return np.concatenate([start[::-1], body, end])
 
 
@@ -153,8 +223,13 @@ def _lathe(part: _Part, params: MannequinParams) -> tuple[np.ndarray, np.ndarray
     seg = params.segments
     theta = 2 * np.pi * np.arange(seg) / seg
     rings = prof[1:-1]
-    ring_pts = (np.array(part.origin) + rings[:, None, 0:1] * a + rings[:, None, 3:4] * v
-                + rings[:, None, 1:2] * np.cos(theta)[None, :, None] * u + rings[:, None, 2:3] * np.sin(theta)[None, :, None] * v)
+    ring_pts = (
+        np.array(part.origin)
+        + rings[:, None, 0:1] * a
+        + rings[:, None, 3:4] * v
+        + rings[:, None, 1:2] * np.cos(theta)[None, :, None] * u
+        + rings[:, None, 2:3] * np.sin(theta)[None, :, None] * v
+    )
     poles = np.array(part.origin) + prof[[0, -1], 0:1] * a + prof[[0, -1], 3:4] * v
     pos = np.concatenate([poles[:1], ring_pts.reshape(-1, 3), poles[1:]])
     s = np.concatenate([prof[:1, 0], np.repeat(rings[:, 0], seg), prof[-1:, 0]])
@@ -178,7 +253,11 @@ def _smoothstep(e0: float, e1: float, x: np.ndarray) -> np.ndarray:
 def _chain_weights(part: _Part, s: np.ndarray, skel: Skeleton) -> np.ndarray:
     """Dense (V, J) weights: segment k of the chain, ramped in and out over each bound's blend."""
     w = np.zeros((len(s), len(skel.names)))
-    ramps = [np.ones_like(s)] + [_smoothstep(b - d, b + d, s) for b, d in zip(part.bounds, part.blends, strict=True)] + [np.zeros_like(s)]
+    ramps = (
+        [np.ones_like(s)]
+        + [_smoothstep(b - d, b + d, s) for b, d in zip(part.bounds, part.blends, strict=True)]
+        + [np.zeros_like(s)]
+    )
     for k, name in enumerate(part.chain):
         w[:, skel.index(name)] += np.clip(ramps[k] - ramps[k + 1], 0.0, None)
     return w

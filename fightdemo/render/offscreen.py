@@ -25,12 +25,20 @@ def all_joint_positions(fighters: Sequence[FighterPose]) -> np.ndarray:
     return np.concatenate([np.asarray(f.positions, float) for f in fighters])
 
 
-def render_frames(poses_per_frame: Iterable[Sequence[FighterPose]], size: tuple[int, int] = (1280, 720), camera: Camera | None = None,
-                  follow: bool = True, fps: float = 30.0, samples: int | None = None, debug_per_frame: Iterable[DebugLines | None] | None = None,
-                  ctx: moderngl.Context | None = None) -> Iterator[np.ndarray]:
+def render_frames(
+    poses_per_frame: Iterable[Sequence[FighterPose]],
+    size: tuple[int, int] = (1280, 720),
+    camera: Camera | None = None,
+    follow: bool = True,
+    fps: float = 30.0,
+    samples: int | None = None,
+    debug_per_frame: Iterable[DebugLines | None] | None = None,
+    ctx: moderngl.Context | None = None,
+) -> Iterator[np.ndarray]:
     """Render each frame's fighters and yield (H, W, 3) uint8 images.
 
-    ``follow`` frames the fighters with the smooth-follow camera (snapped on the first frame); otherwise ``camera`` is fixed.
+    ``follow`` frames the fighters with the smooth-follow camera (snapped on the first frame); otherwise ``camera`` is
+    fixed.
     """
     own = ctx is None
     ctx = ctx or create_context()

@@ -27,8 +27,10 @@ from fightdemo.render.series_view import SeriesView, channel_curves
 from fightdemo.skeleton import CANONICAL
 
 LAYER_COLORS = {
-    "idle": (0.55, 0.55, 0.60), "locomotion": (0.20, 0.85, 0.35), "punch": (1.00, 0.55, 0.10), "kick": (0.95, 0.20, 0.75),
-    "signature": (1.00, 0.90, 0.10), "advanced_l": (0.10, 0.85, 0.95), "advanced_r": (0.35, 0.55, 1.00), "avoid": (0.60, 0.35, 1.00),
+    "idle": (0.55, 0.55, 0.60), "locomotion": (0.20, 0.85, 0.35), "punch": (1.00, 0.55, 0.10),
+     "kick": (0.95, 0.20, 0.75),
+    "signature": (1.00, 0.90, 0.10), "advanced_l": (0.10, 0.85, 0.95), "advanced_r": (0.35, 0.55, 1.00),
+     "avoid": (0.60, 0.35, 1.00),
     "targeting": (1.00, 0.30, 0.30), "reaction": (0.80, 0.80, 0.20),
 }  # fmt: skip
 MIXED_COLOR = (1.0, 1.0, 1.0)
@@ -67,7 +69,8 @@ def layer_color(name: str) -> tuple[float, float, float]:
 
 
 def owned_channels(models: Models, name: str) -> tuple[str, ...]:
-    """Channels whose series a behaviour contributes: the ones its mask owns, or (additive mode) the ones with a gain."""
+    """Channels whose series a behaviour contributes: the ones its mask owns, or (additive mode) the ones with a
+    gain."""
     b = models.layers.behaviours.get(name)
     if b is None:
         return CHANNELS
@@ -91,14 +94,21 @@ def draw_contacts(lines: DebugLines, fighters: Sequence[Fighter]) -> None:
         feet = f.character.feet
         for side, joint in enumerate(("Foot_L", "Foot_R")):
             if feet.locked[side]:
-                lines.circle(feet.target[side] * np.array([1.0, 0.0, 1.0]) + np.array([0.0, 0.01, 0.0]), np.array([0.0, 1.0, 0.0]), 0.09, (1.0, 0.9, 0.1))
+                lines.circle(
+                    feet.target[side] * np.array([1.0, 0.0, 1.0]) + np.array([0.0, 0.01, 0.0]),
+                    np.array([0.0, 1.0, 0.0]),
+                    0.09,
+                    (1.0, 0.9, 0.1),
+                )
             else:
                 lines.point(f.character.positions[CANONICAL.index(joint)], (0.3, 0.8, 1.0))
 
 
 def draw_colliders(lines: DebugLines, fighters: Sequence[Fighter]) -> None:
     for f in fighters:
-        for (pa, pb), r in zip(colliders.capsules(f.character.rotations, f.character.positions), colliders.RADII, strict=True):
+        for (pa, pb), r in zip(
+            colliders.capsules(f.character.rotations, f.character.positions), colliders.RADII, strict=True
+        ):
             lines.capsule(pa, pb, float(r), (0.2, 1.0, 0.3, 0.7))
 
 
@@ -131,7 +141,9 @@ def draw_redirected(lines: DebugLines, fighters: Sequence[Fighter]) -> None:
         lines.line(base, me + np.array([0.0, 0.02, 0.0]), (1.0, 0.4, 0.4, 0.5))
 
 
-def draw_gating(lines: DebugLines, fighters: Sequence[Fighter], gating: np.ndarray | None, camera_right: np.ndarray) -> None:
+def draw_gating(
+    lines: DebugLines, fighters: Sequence[Fighter], gating: np.ndarray | None, camera_right: np.ndarray
+) -> None:
     if gating is None:
         return
     right = np.asarray(camera_right, float)
@@ -148,9 +160,17 @@ def draw_gating(lines: DebugLines, fighters: Sequence[Fighter], gating: np.ndarr
         lines.line(head - right * (k / 2) * width, head + right * (k / 2) * width, (0.1, 0.1, 0.1))
 
 
-def build_overlays(flags: Overlays, fighters: Sequence[Fighter], info: object | None, views: Sequence[SeriesView] | None, models: Models,
-                   camera_yaw: float = 0.0, lines: DebugLines | None = None) -> DebugLines:
-    """DebugLines with the switched-on overlays for this step (``views`` from :func:`step_views`, needed for ``series``)."""
+def build_overlays(
+    flags: Overlays,
+    fighters: Sequence[Fighter],
+    info: object | None,
+    views: Sequence[SeriesView] | None,
+    models: Models,
+    camera_yaw: float = 0.0,
+    lines: DebugLines | None = None,
+) -> DebugLines:
+    """DebugLines with the switched-on overlays for this step (``views`` from :func:`step_views`, needed for
+    ``series``)."""
     lines = lines or DebugLines(on_top=True, point_size=4.0)
     if flags.series and views:
         draw_series(lines, views, models)

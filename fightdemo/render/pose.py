@@ -19,7 +19,9 @@ class FighterPose:
     color: tuple[float, float, float] = RED  # sRGB in 0..1
 
 
-def pose_from_local(local_rot: np.ndarray, root_pos: np.ndarray, color: tuple[float, float, float] = RED, skel: Skeleton = CANONICAL) -> FighterPose:
+def pose_from_local(
+    local_rot: np.ndarray, root_pos: np.ndarray, color: tuple[float, float, float] = RED, skel: Skeleton = CANONICAL
+) -> FighterPose:
     """FighterPose from local joint rotations (J, 4) and the hips position (3,) via forward kinematics."""
     grot, gpos = fk(skel.parents, skel.offsets, np.asarray(local_rot, float), np.asarray(root_pos, float))
     return FighterPose(grot, gpos, color)

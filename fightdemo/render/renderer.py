@@ -27,8 +27,12 @@ from fightdemo.render.pose import FighterPose
 from fightdemo.render.skinning import skin_matrices
 
 SHADOW_MESH = MannequinParams(segments=12, ring_step=0.05, cap_rings=3)
-NEAR_GROUND = 7.0  # metres either side of the eye drawn without fog: there it would shift the colour by at most 3/255 (measured)
-SOFTWARE_MESH = MannequinParams(segments=16, ring_step=0.04, cap_rings=4)  # 5,344 triangles instead of 8,680: llvmpipe bins per triangle
+NEAR_GROUND = (
+    7.0  # metres either side of the eye drawn without fog: there it would shift the colour by at most 3/255 (measured)
+)
+SOFTWARE_MESH = MannequinParams(
+    segments=16, ring_step=0.04, cap_rings=4
+)  # 5,344 triangles instead of 8,680: llvmpipe bins per triangle
 
 
 def srgb_to_linear(c: Sequence[float]) -> tuple[float, ...]:
@@ -74,7 +78,8 @@ class ShadowFit:
 
 
 def fit_shadow(points: np.ndarray, light_dir: np.ndarray, shadow_size: int, pad: float = 0.35) -> ShadowFit:
-    """Orthographic light frustum around ``points`` (all fighters' joints), square, snapped to texels against shimmer."""
+    """Orthographic light frustum around ``points`` (all fighters' joints), square, snapped to texels against
+    shimmer."""
     pts = np.asarray(points, float).reshape(-1, 3)
     d = light_dir / np.linalg.norm(light_dir)
     center = (pts.min(0) + pts.max(0)) / 2
@@ -89,14 +94,17 @@ def fit_shadow(points: np.ndarray, light_dir: np.ndarray, shadow_size: int, pad:
 
 
 def ground_patch(points: np.ndarray, light_dir: np.ndarray, pad: float = 0.35) -> np.ndarray:
-    """(4, 3) corners on y = 0 of the world-axis rectangle holding every point's shadow (projected along the light), padded.
+    """(4, 3) corners on y = 0 of the world-axis rectangle holding every point's shadow (projected along the light),
+    padded.
 
     The shadow receiver only shades this patch, which is a fraction of the shadow map's ground footprint.
     """
     d = light_dir / np.linalg.norm(light_dir)
     pts = np.asarray(points, float).reshape(-1, 3)
     y = np.maximum(pts[:, 1:2], 0.0)
-    ground = pts[:, [0, 2]] - d[[0, 2]] * (y / max(d[1], 0.05))  # where each point's shadow falls (and the point's foot)
+    ground = pts[:, [0, 2]] - d[[0, 2]] * (
+        y / max(d[1], 0.05)
+    )  # where each point's shadow falls (and the point's foot)
     xz = np.concatenate([ground, pts[:, [0, 2]]])
     lo, hi = xz.min(0) - pad, xz.max(0) + pad
     return np.array([[lo[0], 0.0, lo[1]], [lo[0], 0.0, hi[1]], [hi[0], 0.0, hi[1]], [hi[0], 0.0, lo[1]]])
@@ -145,20 +153,33 @@ class Renderer:
 
     ``samples``, ``shadow_size``, ``shadow_taps`` and the mesh default by rasteriser: on a GPU 4x MSAA, a 2048 map,
     4 PCF taps, per-pixel lighting and the 8,680-triangle mannequin; on llvmpipe no MSAA, a 512 map (the map is fitted
-    to the fighters: 9-11 mm texels 1.6-2.2 m apart), one bilinear compare tap (2x2 PCF), per-vertex lighting and self-shadowing
+    to the fighters: 9-11 mm texels 1.6-2.2 m apart), one bilinear compare tap (2x2 PCF), per-vertex lighting and
+    self-shadowing
     (``vertex_lighting``; ground shadows stay per pixel) and a 5,344-triangle mannequin, to hold 60 fps at 1280x720.
     The shadow pass draws a coarser mesh with the same skinning (``shadow_mesh``).
     """
 
-    def __init__(self, ctx: moderngl.Context, size: tuple[int, int] = (1280, 720), samples: int | None = None, shadow_size: int | None = None,
-                 shadow_taps: int | None = None, mesh: Mesh | None = None, lighting: Lighting | None = None, ground_extent: float = 60.0,
-                 vertex_lighting: bool | None = None, inverse_bind: np.ndarray | None = None) -> None:
+    def __init__(
+        self,
+        ctx: moderngl.Context,
+        size: tuple[int, int] = (1280, 720),
+        samples: int | None = None,
+        shadow_size: int | None = None,
+        shadow_taps: int | None = None,
+        mesh: Mesh | None = None,
+        lighting: Lighting | None = None,
+        ground_extent: float = 60.0,
+        vertex_lighting: bool | None = None,
+        inverse_bind: np.ndarray | None = None,
+    ) -> None:
         self.ctx = ctx
         soft = is_software(ctx)
         self.lighting = lighting or Lighting()
         self.mesh = mesh or build_mannequin(params=SOFTWARE_MESH if soft else MannequinParams())
         self.shadow_mesh = build_mannequin(params=SHADOW_MESH) if mesh is None else mesh
-        self.inverse_bind = inverse_bind_matrices() if inverse_bind is None else np.asarray(inverse_bind, float)  # a glTF character's binding
+        self.inverse_bind = (
+            inverse_bind_matrices() if inverse_bind is None else np.asarray(inverse_bind, float)
+        )  # a glTF character's binding
         self.shadow_size = shadow_size or (512 if soft else 2048)
         self.shadow_taps = shadow_taps or (1 if soft else 4)
         self.vertex_lighting = soft if vertex_lighting is None else vertex_lighting
@@ -176,10 +197,18 @@ class Renderer:
         self.vao_shadow = self._skinned_vao(self.p_shadow, self.shadow_mesh, normals=False)
         self._ground_buf = ctx.buffer(reserve=16 * 3 * 4, dynamic=True)
         _, near_idx, far_idx = ground_split(np.zeros(3), ground_extent, NEAR_GROUND)
-        self.vao_ground = ctx.vertex_array(self.p_ground, [(self._ground_buf, "3f", "in_position")],
-                                           index_buffer=ctx.buffer(far_idx.tobytes()), index_element_size=4)
-        self.vao_ground_near = ctx.vertex_array(self.p_ground_near, [(self._ground_buf, "3f", "in_position")],
-                                                index_buffer=ctx.buffer(near_idx.tobytes()), index_element_size=4)
+        self.vao_ground = ctx.vertex_array(
+            self.p_ground,
+            [(self._ground_buf, "3f", "in_position")],
+            index_buffer=ctx.buffer(far_idx.tobytes()),
+            index_element_size=4,
+        )
+        self.vao_ground_near = ctx.vertex_array(
+            self.p_ground_near,
+            [(self._ground_buf, "3f", "in_position")],
+            index_buffer=ctx.buffer(near_idx.tobytes()),
+            index_element_size=4,
+        )
         self._patch_buf = ctx.buffer(reserve=4 * 3 * 4, dynamic=True)
         self.vao_receiver = ctx.vertex_array(self.p_receiver, [(self._patch_buf, "3f", "in_position")])
         self.shadow_map = ctx.depth_texture((self.shadow_size, self.shadow_size))
@@ -199,11 +228,17 @@ class Renderer:
         content = [(ctx.buffer(mesh.positions.astype("f4").tobytes()), "3f", "in_position")]
         if normals:
             content.append((ctx.buffer(mesh.normals.astype("f4").tobytes()), "3f", "in_normal"))
-        content += [(ctx.buffer(mesh.joints.astype("u1").tobytes()), "4u1", "in_joints"), (ctx.buffer(mesh.weights.astype("f4").tobytes()), "4f", "in_weights")]
-        return ctx.vertex_array(prog, content, index_buffer=ctx.buffer(mesh.indices.astype("u4").tobytes()), index_element_size=4)
+        content += [
+            (ctx.buffer(mesh.joints.astype("u1").tobytes()), "4u1", "in_joints"),
+            (ctx.buffer(mesh.weights.astype("f4").tobytes()), "4f", "in_weights"),
+        ]
+        return ctx.vertex_array(
+            prog, content, index_buffer=ctx.buffer(mesh.indices.astype("u4").tobytes()), index_element_size=4
+        )
 
     def resize(self, size: tuple[int, int], samples: int | None = None) -> None:
-        """(Re)create the framebuffers for ``size``; ``samples`` is clamped to what the context supports (0 or 1 = off)."""
+        """(Re)create the framebuffers for ``size``; ``samples`` is clamped to what the context supports (0 or 1 =
+        off)."""
         samples = self.samples if samples is None else samples
         samples = min(int(samples), self.ctx.max_samples) if samples > 1 else 0
         size = (int(size[0]), int(size[1]))
@@ -231,14 +266,27 @@ class Renderer:
         L = self.lighting
         light = np.array(srgb_to_linear(L.light_color)) * L.light_intensity
         up_ndl = max(float(L.direction()[1]), 0.0)
-        return dict(u_light_dir=L.direction(), u_light_color=light, u_sky_color=srgb_to_linear(L.ambient_sky),
-                    u_ground_color=srgb_to_linear(L.ambient_ground), u_shadow_texel=1.0 / self.shadow_size, u_shadow_strength=L.shadow_strength,
-                    u_light_view_proj=light_vp, u_eye=eye, u_shadow_map=0, u_ambient=srgb_to_linear(L.ambient_sky), u_direct=light * up_ndl)
+        return dict(
+            u_light_dir=L.direction(),
+            u_light_color=light,
+            u_sky_color=srgb_to_linear(L.ambient_sky),
+            u_ground_color=srgb_to_linear(L.ambient_ground),
+            u_shadow_texel=1.0 / self.shadow_size,
+            u_shadow_strength=L.shadow_strength,
+            u_light_view_proj=light_vp,
+            u_eye=eye,
+            u_shadow_map=0,
+            u_ambient=srgb_to_linear(L.ambient_sky),
+            u_direct=light * up_ndl,
+        )
 
     def draw(self, fighters: Sequence[FighterPose], camera: Camera, debug: DebugLines | None = None) -> None:
         """Render one frame into ``self.output`` (resolved)."""
         ctx, L = self.ctx, self.lighting
-        bones = [_mat(skin_matrices(np.asarray(f.rotations, float), np.asarray(f.positions, float), self.inverse_bind)) for f in fighters]
+        bones = [
+            _mat(skin_matrices(np.asarray(f.rotations, float), np.asarray(f.positions, float), self.inverse_bind))
+            for f in fighters
+        ]
         pts = np.concatenate([np.asarray(f.positions, float) for f in fighters]) if fighters else np.zeros((1, 3))
         fit = fit_shadow(pts, L.direction(), self.shadow_size)
         eye = camera.eye()
@@ -267,8 +315,14 @@ class Renderer:
 
         light = np.array(srgb_to_linear(L.light_color)) * L.light_intensity
         lit_up = np.array(srgb_to_linear(L.ambient_sky)) + light * max(float(L.direction()[1]), 0.0)
-        ground = dict(u_view_proj=view_proj, u_eye=eye, u_inv_fog2=1.0 / L.fog_distance ** 2, u_fog_color=L.sky_color,
-                      u_base=to_display(np.array(srgb_to_linear(L.ground_albedo)) * lit_up), u_line=to_display(np.array(srgb_to_linear(L.grid_color)) * lit_up))
+        ground = dict(
+            u_view_proj=view_proj,
+            u_eye=eye,
+            u_inv_fog2=1.0 / L.fog_distance**2,
+            u_fog_color=L.sky_color,
+            u_base=to_display(np.array(srgb_to_linear(L.ground_albedo)) * lit_up),
+            u_line=to_display(np.array(srgb_to_linear(L.grid_color)) * lit_up),
+        )
         _set(self.p_ground, **ground)
         _set(self.p_ground_near, **ground)
         self._ground_buf.write(ground_split(eye, self.ground_extent, self.near_ground)[0].tobytes())
@@ -282,7 +336,9 @@ class Renderer:
             _set(self.p_fighter, u_color=srgb_to_linear(f.color))
             self.vao_fighter.render(moderngl.TRIANGLES)
 
-        if shadows:  # ground shadows: multiply the lit ground over the patch where shadows fall; depth-tested (offset) so fighters stay untouched
+        # ground shadows: multiply the lit ground over the patch where shadows fall; depth-tested (offset) so fighters
+        # stay untouched
+        if shadows:
             self._patch_buf.write(fit.ground_patch.astype("f4").tobytes())
             _set(self.p_receiver, u_view_proj=view_proj, **lit)
             ctx.disable(moderngl.CULL_FACE)

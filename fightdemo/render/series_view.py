@@ -32,12 +32,15 @@ class SeriesView:
 
 def step_views(fighters_before: list[Fighter], info: StepInfo) -> list[SeriesView]:
     """The views of a step that started from ``fighters_before`` and reported ``info``."""
-    return [SeriesView(m, mixed, np.array(f.character.root_pos, float), float(f.character.root_yaw))
-            for f, m, mixed in zip(fighters_before, info.modules, info.mixed, strict=True)]
+    return [
+        SeriesView(m, mixed, np.array(f.character.root_pos, float), float(f.character.root_yaw))
+        for f, m, mixed in zip(fighters_before, info.modules, info.mixed, strict=True)
+    ]
 
 
 def control_series(fighters: list[Fighter], commands: list[Command], models: Models) -> list[SeriesView]:
-    """The module series and the mixed series the next ``sim.step`` would feed the generator (the fighters are left untouched)."""
+    """The module series and the mixed series the next ``sim.step`` would feed the generator (the fighters are left
+    untouched)."""
     fs = [copy.deepcopy(f) for f in fighters]  # the step draws from the fighters' rngs: leave the real ones alone
     _, info = step(fs, commands, models)
     return step_views(fighters, info)
@@ -50,7 +53,8 @@ def to_world(view: SeriesView, local: np.ndarray) -> np.ndarray:
 
 
 def channel_curves(view: SeriesView, series: Series, channels: tuple[str, ...] = CHANNELS) -> dict[str, np.ndarray]:
-    """World-space polylines (7, 3) of the future samples per channel: the root on the ground, key joints at their positions."""
+    """World-space polylines (7, 3) of the future samples per channel: the root on the ground, key joints at their
+    positions."""
     out = {}
     for c in channels:
         if c == "root":

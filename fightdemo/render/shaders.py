@@ -25,8 +25,14 @@ def with_defines(source: str, defines: dict[str, object] | None) -> str:
     return "\n".join([head, *(f"#define {k} {v}" for k, v in defines.items()), rest])
 
 
-def program(ctx: moderngl.Context, vertex: str, fragment: str | None = None, varyings: tuple[str, ...] = (),
-            defines: dict[str, object] | None = None, shader_dir: Path = SHADER_DIR) -> moderngl.Program:
+def program(
+    ctx: moderngl.Context,
+    vertex: str,
+    fragment: str | None = None,
+    varyings: tuple[str, ...] = (),
+    defines: dict[str, object] | None = None,
+    shader_dir: Path = SHADER_DIR,
+) -> moderngl.Program:
     """A program from shader file names; ``varyings`` with no fragment shader gives a transform-feedback program."""
     return ctx.program(
         vertex_shader=with_defines(load_source(vertex, shader_dir), defines),

@@ -22,7 +22,9 @@ def skin_matrices(rotations: np.ndarray, positions: np.ndarray, inverse_bind: np
     return joint_matrices(rotations, positions) @ inverse_bind
 
 
-def skin(positions: np.ndarray, normals: np.ndarray, joints: np.ndarray, weights: np.ndarray, skin_mats: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def skin(
+    positions: np.ndarray, normals: np.ndarray, joints: np.ndarray, weights: np.ndarray, skin_mats: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
     """Skinned positions and unit normals (V, 3) of bind-pose vertices under skin matrices (J, 4, 4)."""
     m = np.einsum("vk,vkij->vij", weights.astype(float), skin_mats[joints.astype(np.intp)])
     p = np.einsum("vij,vj->vi", m[:, :3, :3], positions) + m[:, :3, 3]
@@ -30,6 +32,10 @@ def skin(positions: np.ndarray, normals: np.ndarray, joints: np.ndarray, weights
     return p, n / np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-12)
 
 
-def skin_mesh(mesh: Mesh, rotations: np.ndarray, positions: np.ndarray, inverse_bind: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def skin_mesh(
+    mesh: Mesh, rotations: np.ndarray, positions: np.ndarray, inverse_bind: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
     """Skinned positions and normals of ``mesh`` for one pose (global rotations (J, 4), positions (J, 3))."""
-    return skin(mesh.positions, mesh.normals, mesh.joints, mesh.weights, skin_matrices(rotations, positions, inverse_bind))
+    return skin(
+        mesh.positions, mesh.normals, mesh.joints, mesh.weights, skin_matrices(rotations, positions, inverse_bind)
+    )
