@@ -7,6 +7,7 @@ import argparse
 import sys
 
 from fightdemo import __version__
+from fightdemo.interrupt import complete_lines, keep, run_command
 
 EPILOG = """\
 play:
@@ -39,7 +40,12 @@ def _cmd_import(args: argparse.Namespace) -> int:
 
 def _cmd_build(args: argparse.Namespace) -> int:
     from fightdemo.dataset import build_dataset, dataset_stats
+    from fightdemo.mocap.library import library_status
 
+    status = library_status(args.clips)
+    if status:
+        print(status, file=sys.stderr)
+    keep(f"nothing usable: {args.out} is half-written; run the command again")
     build_dataset(
         args.clips,
         args.out,
@@ -104,6 +110,10 @@ def _cmd_run(args: argparse.Namespace) -> int:
         raise ValueError("give either --script FILE or --random SECONDS")
     script = ScriptInput(args.script) if args.script else ScriptInput(random_script(args.random, seed=args.seed))
     models = load_models(args.models, layers=args.layers)
+    if args.out:
+        keep(lambda: f"{complete_lines(args.out)} complete JSON lines in {args.out} (the frames so far)")
+    else:
+        keep("nothing (without --out the results are printed at the end)")
     summary = run(
         script,
         models,
@@ -125,6 +135,7 @@ def _cmd_soak(args: argparse.Namespace) -> int:
     from fightdemo.game.models import load_models
     from fightdemo.game.soak import soak
 
+    keep("nothing (the report is written at the end)")
     r = soak(load_models(args.models), args.seconds, fighters=args.fighters, seed=args.seed, progress=True)
     ok = r["finite"] and r["min_head_above_hips_m"] > 0 and r["max_bone_length_error_m"] < 1e-6
     print(
@@ -309,7 +320,7 @@ def main(argv: list[str] | None = None) -> int:
         parser.print_help()
         return 0
     try:
-        return int(args.func(args) or 0)
+        return run_command(args.func, args)
     except (FileNotFoundError, ValueError) as e:
         print(f"fightdemo: error: {e}", file=sys.stderr)
         return 2

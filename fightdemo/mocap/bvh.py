@@ -1,15 +1,26 @@
 """BVH reading and writing: any channel and rotation order, 3- or 6-channel joints,
-End Sites, CRLF or tabs. Errors name the file and the line or frame."""
+End Sites, CRLF or tabs. Errors name the file and the line or frame.
+
+Reading is bounded (see docs/robustness.md): Frame Time within 1/1000..1 s, at most MAX_JOINTS joints, 6 distinct
+channels a joint, MAX_FRAMES frames and MAX_VALUES motion values; beyond that a :class:`BvhError` says which.
+"""
 
 from __future__ import annotations
 
 import math
+import re
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
 from fightdemo import quat
+
+MIN_FRAME_TIME, MAX_FRAME_TIME = 1e-3, 1.0  # seconds per frame: 1000 fps down to 1 fps
+MAX_JOINTS = 512
+MAX_FRAMES = 1_000_000  # 9 hours at 30 fps, 2.3 at 120
+MAX_VALUES = 100_000_000  # frames x channels: 800 MB as float64
+_INT = re.compile(r"[0-9]+")
 
 _POS = {"Xposition": 0, "Yposition": 1, "Zposition": 2}
 _ROT = {"Xrotation": "X", "Yrotation": "Y", "Zrotation": "Z"}
@@ -149,12 +160,18 @@ def _parse_hierarchy(path: Path, head: str) -> Bvh:
             if ctok != "CHANNELS":
                 raise BvhError(path, f"joint {name!r}: expected CHANNELS, found {ctok!r}", line=cline)
             nline, ntok = take("channel count")
-            if not ntok.isdigit():
+            if not _INT.fullmatch(ntok):
                 raise BvhError(path, f"joint {name!r}: channel count {ntok!r} is not an integer", line=nline)
+            if int(ntok) > 6:
+                raise BvhError(path, f"joint {name!r}: {ntok} channels, at most 6", line=nline)
             chans = tuple(take("channel name")[1] for _ in range(int(ntok)))
             bad = [c for c in chans if c not in _POS and c not in _ROT]
             if bad:
                 raise BvhError(path, f"joint {name!r}: unknown channel {bad[0]!r}", line=nline)
+            if len(set(chans)) < len(chans):
+                raise BvhError(path, f"joint {name!r}: a channel appears twice in {chans}", line=nline)
+            if len(names) >= MAX_JOINTS:
+                raise BvhError(path, f"more than {MAX_JOINTS} joints", line=line)
             if sum(c in _ROT for c in chans) not in (0, 3):
                 raise BvhError(path, f"joint {name!r}: needs 0 or 3 rotation channels, has {chans}", line=nline)
             names.append(name)
@@ -195,6 +212,8 @@ def _parse_motion(path: Path, bvh: Bvh, body: str, first_line: int) -> None:
         key, _, value = s.partition(":")
         try:
             if key.strip() == "Frames":
+                if not _INT.fullmatch(value.strip()):
+                    raise ValueError(value)
                 n_frames = int(value)
             elif key.strip() == "Frame Time":
                 frame_time = float(value)
@@ -207,9 +226,22 @@ def _parse_motion(path: Path, bvh: Bvh, body: str, first_line: int) -> None:
             raise BvhError(path, f"{what} {s[:40]!r}", line=first_line + k - 1) from None
     if n_frames is None or frame_time is None:
         raise BvhError(path, "truncated: missing Frames or Frame Time", line=first_line + k)
-    if not (frame_time > 0 and math.isfinite(frame_time)):
-        raise BvhError(path, f"Frame Time must be positive, is {frame_time}", line=first_line + k - 1)
+    ft_line = first_line + next(i for i in range(k) if lines[i].strip().startswith("Frame Time"))
+    if not MIN_FRAME_TIME <= frame_time <= MAX_FRAME_TIME:
+        raise BvhError(
+            path,
+            f"Frame Time {frame_time:g} s is outside {MIN_FRAME_TIME:g}..{MAX_FRAME_TIME:g} s per frame "
+            f"({1 / MAX_FRAME_TIME:g} to {1 / MIN_FRAME_TIME:g} fps); is it a typo?",
+            line=ft_line,
+        )
     n_channels = sum(len(c) for c in bvh.channels)
+    if n_frames > MAX_FRAMES or n_frames * n_channels > MAX_VALUES:
+        raise BvhError(
+            path,
+            f"{n_frames:,} frames x {n_channels} channels is over the limit ({MAX_FRAMES:,} frames, "
+            f"{MAX_VALUES:,} values)",
+            line=first_line + next(i for i in range(k) if lines[i].strip().startswith("Frames")),
+        )
     rows = [(first_line + k + i, ln) for i, ln in enumerate(lines[k:]) if ln.strip()]
     if len(rows) < n_frames:
         raise BvhError(path, f"truncated: header says {n_frames} frames, file has {len(rows)}", frame=len(rows))
@@ -228,10 +260,10 @@ def _parse_motion(path: Path, bvh: Bvh, body: str, first_line: int) -> None:
         for f, toks in enumerate(split):
             for t in toks:
                 try:
-                    float(t)
+                    np.array(t, dtype=float)
                 except ValueError:
-                    raise BvhError(path, f"{t!r} is not a number", line=rows[f][0], frame=f) from None
-        raise
+                    raise BvhError(path, f"{t[:40]!r} is not a number", line=rows[f][0], frame=f) from None
+        raise BvhError(path, "the motion values are not numbers") from None
     bad = ~np.isfinite(motion)
     if bad.any():
         f, c = (int(v[0]) for v in np.nonzero(bad))
