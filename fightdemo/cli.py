@@ -320,7 +320,7 @@ def main(argv: list[str] | None = None) -> int:
         parser.print_help()
         return 0
     try:
-        return run_command(args.func, args)
+        return run_command(args.func, args, exit_now=argv is None)
     except (FileNotFoundError, ValueError) as e:
         print(f"fightdemo: error: {e}", file=sys.stderr)
         return 2

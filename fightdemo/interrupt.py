@@ -19,7 +19,8 @@ import signal
 import sys
 import threading
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from pathlib import Path
 
 EXIT_INTERRUPTED = 130  # 128 + SIGINT, the shell's convention
@@ -50,6 +51,20 @@ def keep(what: Kept) -> None:
     at the interruption, after the command's own cleanup has run)."""
     global _kept
     _kept = what
+
+
+@contextmanager
+def deferred() -> Iterator[None]:
+    """Hold SIGINT and SIGTERM back during a short critical section (a video frame handed to ffmpeg, an epoch's
+    checkpoint files); a signal that came meanwhile acts when it ends."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    old = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT, signal.SIGTERM})
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, old)
 
 
 def _kept_line() -> str:
@@ -140,6 +155,12 @@ def _report(signame: str) -> None:
         if _reported:
             return
         _reported = True
+    if "tqdm" in sys.modules:  # end open progress bars' lines first, so the line stands on its own
+        for bar in list(getattr(sys.modules["tqdm"].tqdm, "_instances", ())):
+            try:
+                bar.close()
+            except Exception:
+                pass
     print(f"fightdemo: interrupted ({signame}); kept: {_kept_line()}", file=sys.stderr, flush=True)
 
 
@@ -189,8 +210,14 @@ def _raise(signum: int, frame) -> None:
     raise Interrupted(signum)
 
 
-def run_command(func: Callable[[argparse.Namespace], int | None], args: argparse.Namespace) -> int:
-    """``func(args)`` with SIGINT/SIGTERM turned into a clean stop: exit status 130 and one line of what was kept."""
+def run_command(
+    func: Callable[[argparse.Namespace], int | None], args: argparse.Namespace, exit_now: bool = False
+) -> int:
+    """``func(args)`` with SIGINT/SIGTERM turned into a clean stop: exit status 130 and one line of what was kept.
+
+    With ``exit_now`` (the command line) an interrupted process ends right after that line (``os._exit`` once the
+    output is flushed): the interpreter's own shutdown with torch loaded takes about a second more.
+    """
     global _kept, _reported
     _kept, _reported = NOTHING, False
     main = threading.current_thread() is threading.main_thread()
@@ -205,6 +232,13 @@ def run_command(func: Callable[[argparse.Namespace], int | None], args: argparse
         signal.signal(signal.SIGTERM, signal.SIG_IGN)
         stop_children()
         _report(e.name if isinstance(e, Interrupted) else "SIGINT")
+        if exit_now:
+            for f in (sys.stdout, sys.stderr):
+                try:
+                    f.flush()
+                except (OSError, ValueError):
+                    pass
+            os._exit(EXIT_INTERRUPTED)
         return EXIT_INTERRUPTED
     finally:
         watchdog.close()

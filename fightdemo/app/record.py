@@ -12,8 +12,9 @@ from pathlib import Path
 import moderngl
 import numpy as np
 
+from fightdemo import interrupt
 from fightdemo.app.session import Session
-from fightdemo.app.writers import open_writer
+from fightdemo.app.writers import kept, open_writer
 from fightdemo.game.models import Models
 from fightdemo.input.script import ScriptInput
 from fightdemo.render.camera import Camera, follow_side_on, frame_fighters, side_on_yaw
@@ -68,6 +69,7 @@ def record(
     steps = frames or src.frames
     ctx = create_context()
     writer = open_writer(out, size, fps)
+    interrupt.keep(lambda: kept(writer, out))
     t_sim = t_render = 0.0
     reported = ""
     try:

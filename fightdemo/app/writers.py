@@ -8,6 +8,7 @@ from typing import Protocol
 
 import numpy as np
 
+from fightdemo.interrupt import deferred
 from fightdemo.render.offscreen import save_png
 
 VIDEO_SUFFIXES = (".mp4", ".mkv", ".mov", ".webm")
@@ -28,8 +29,9 @@ class PngFolder:
         self.count = 0
 
     def write(self, image: np.ndarray) -> None:
-        save_png(self.folder / f"frame_{self.count:05d}.png", image)
-        self.count += 1
+        with deferred():  # no half-written PNG on Ctrl-C
+            save_png(self.folder / f"frame_{self.count:05d}.png", image)
+            self.count += 1
 
     def close(self) -> None:
         pass
@@ -66,13 +68,28 @@ class Video:
         )
         self._gen.send(None)
         self.count = 0
+        self.closed = False
 
     def write(self, image: np.ndarray) -> None:
-        self._gen.send(np.ascontiguousarray(image, dtype=np.uint8))
-        self.count += 1
+        # a signal inside imageio's generator would make it kill ffmpeg (an unplayable file); so it waits for the send
+        with deferred():
+            self._gen.send(np.ascontiguousarray(image, dtype=np.uint8))
+            self.count += 1
 
     def close(self) -> None:
         self._gen.close()
+        self.closed = True
+
+
+def kept(writer: FrameWriter, out: str | Path) -> str:
+    """What an interrupted recording leaves: a playable video of the frames so far, PNG frames, or nothing (an
+    unfinished or empty video is removed)."""
+    if isinstance(writer, Video):
+        if writer.closed and writer.count:
+            return f"a playable video of the {writer.count} frames so far: {out}"
+        Path(out).unlink(missing_ok=True)
+        return f"nothing ({out} was not finished and is removed)"
+    return f"{getattr(writer, 'count', 0)} PNG frames in {out}"
 
 
 def open_writer(out: str | Path, size: tuple[int, int], fps: float) -> FrameWriter:

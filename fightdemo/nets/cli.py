@@ -10,6 +10,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from fightdemo.interrupt import keep
 from fightdemo.layout import NETWORKS
 from fightdemo.nets.bench import add_bench_args, run_bench
 
@@ -52,6 +53,11 @@ def _train(args: argparse.Namespace) -> int:
         progress=not args.no_progress,
         network=args.what,
     )
+    last = Path(args.out) / "last.pt"
+    if args.resume and last.exists():
+        keep(f"{last} as it was (no further epoch finished); continue with the same command and --resume")
+    else:
+        keep("nothing (no epoch finished)")
     r = train_network(cfg)
     if r["rank"] == 0:
         print(f"done: best validation loss {r['best_val']:.5f}; checkpoints in {r['out']} (best.pt, last.pt)")

@@ -24,6 +24,7 @@ import torch.distributed as dist
 from torch.utils.data import DistributedSampler
 
 import fightdemo
+from fightdemo import interrupt
 from fightdemo.layout import Network
 from fightdemo.nets import data as D
 from fightdemo.nets.generator import KINDS, Generator, atomic_save, checkpoint_network, generator_state
@@ -314,32 +315,38 @@ def train_network(cfg: TrainConfig) -> dict:
         }
         history.append(rec)
         if d.main:
-            extra = {
-                "epoch": epoch + 1,
-                "val_loss": val,
-                "train": asdict(cfg),
-                "dataset": dataset_info,
-                "version": fightdemo.__version__,
-            }
-            if improved:
-                atomic_save(generator_state(gen, **extra), out / "best.pt")
-            atomic_save(
-                {
-                    **generator_state(gen, **extra),
-                    "optimizer": opt.state_dict(),
-                    "scheduler": sched.state_dict(),
-                    "rng": rng,
-                    "best_val": best,
-                    "history": history,
-                },
-                out / "last.pt",
-            )
-            with open(out / "log.jsonl", "a") as f:
-                f.write(json.dumps(rec) + "\n")
-            print(
-                f"epoch {epoch + 1}: train {train_loss:.5f} val {val:.5f}{' (best)' if improved else ''} "
-                f"({rec['samples_per_s']:,.0f} rows/s)",
-                flush=True,
+            # one epoch's files as a unit: a signal waits until they are written (the watchdog bounds the wait)
+            with interrupt.deferred():
+                extra = {
+                    "epoch": epoch + 1,
+                    "val_loss": val,
+                    "train": asdict(cfg),
+                    "dataset": dataset_info,
+                    "version": fightdemo.__version__,
+                }
+                if improved:
+                    atomic_save(generator_state(gen, **extra), out / "best.pt")
+                atomic_save(
+                    {
+                        **generator_state(gen, **extra),
+                        "optimizer": opt.state_dict(),
+                        "scheduler": sched.state_dict(),
+                        "rng": rng,
+                        "best_val": best,
+                        "history": history,
+                    },
+                    out / "last.pt",
+                )
+                with open(out / "log.jsonl", "a") as f:
+                    f.write(json.dumps(rec) + "\n")
+                print(
+                    f"epoch {epoch + 1}: train {train_loss:.5f} val {val:.5f}{' (best)' if improved else ''} "
+                    f"({rec['samples_per_s']:,.0f} rows/s)",
+                    flush=True,
+                )
+            interrupt.keep(
+                f"{out / 'last.pt'}, the checkpoint of epoch {epoch + 1} of {cfg.epochs}; continue with the same "
+                "command and --resume"
             )
     if d.world > 1:
         dist.barrier()
