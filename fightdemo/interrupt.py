@@ -32,6 +32,8 @@ Kept = str | Callable[[], str]
 _kept: Kept = NOTHING
 _lock = threading.Lock()
 _reported = False
+_deferring = 0  # depth of deferred() sections
+_pending: int | None = None  # a signal that came during one
 
 
 class Interrupted(KeyboardInterrupt):
@@ -56,15 +58,16 @@ def keep(what: Kept) -> None:
 @contextmanager
 def deferred() -> Iterator[None]:
     """Hold SIGINT and SIGTERM back during a short critical section (a video frame handed to ffmpeg, an epoch's
-    checkpoint files); a signal that came meanwhile acts when it ends."""
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
-    old = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT, signal.SIGTERM})
+    checkpoint files); a signal that came meanwhile acts when it ends (the watchdog still bounds the wait)."""
+    global _deferring, _pending
+    _deferring += 1
     try:
         yield
     finally:
-        signal.pthread_sigmask(signal.SIG_SETMASK, old)
+        _deferring -= 1
+        if not _deferring and _pending is not None:
+            signum, _pending = _pending, None
+            _raise(signum, None)
 
 
 def _kept_line() -> str:
@@ -204,6 +207,10 @@ class _Watchdog:
 
 
 def _raise(signum: int, frame) -> None:
+    global _pending
+    if _deferring:
+        _pending = signum
+        return
     # later signals while the first one's cleanup runs are ignored; the watchdog bounds that cleanup
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_IGN)
@@ -218,8 +225,8 @@ def run_command(
     With ``exit_now`` (the command line) an interrupted process ends right after that line (``os._exit`` once the
     output is flushed): the interpreter's own shutdown with torch loaded takes about a second more.
     """
-    global _kept, _reported
-    _kept, _reported = NOTHING, False
+    global _kept, _reported, _pending
+    _kept, _reported, _pending = NOTHING, False, None
     main = threading.current_thread() is threading.main_thread()
     if not main:
         return int(func(args) or 0)
