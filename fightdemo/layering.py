@@ -335,9 +335,16 @@ class LayerConfig:
 _BEHAVIOUR_KEYS = ("priority", "gains", "blend_in", "blend_out", "mode")
 
 
+def _finite(v: int | float) -> bool:
+    try:
+        return math.isfinite(v)
+    except OverflowError:  # an int too large for a float (tomllib reads integers of any size)
+        return False
+
+
 def _number(path: Path, key: str, v, minimum: float | None = None) -> float:
-    if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
-        raise LayerConfigError(path, key, f"expected a finite number, got {v!r}")
+    if isinstance(v, bool) or not isinstance(v, int | float) or not _finite(v):
+        raise LayerConfigError(path, key, f"expected a finite number, got {str(v)[:40]}")
     if minimum is not None and v < minimum:
         raise LayerConfigError(path, key, f"must be >= {minimum}, got {v!r}")
     return float(v)
@@ -406,8 +413,8 @@ def load_config(path: str | Path = DEFAULT_PATH) -> LayerConfig:
         data = tomllib.loads(path.read_text())
     except OSError as e:
         raise LayerConfigError(path, "", f"cannot read file: {e.strerror or e}") from e
-    except tomllib.TOMLDecodeError as e:
-        raise LayerConfigError(path, "", f"invalid TOML: {e}") from e
+    except ValueError as e:  # TOMLDecodeError, UnicodeDecodeError, or an integer of over 4300 digits
+        raise LayerConfigError(path, "", f"invalid TOML: {str(e)[:200]}") from e
     return parse_config(data, path, mtime)
 
 

@@ -43,6 +43,8 @@ from fightdemo.input.command import BUTTONS, Command
 SCRIPTS_DIR = Path(__file__).resolve().parents[2] / "assets" / "scripts"
 FIGHTERS = (1, 2)
 DEFAULT_FPS = 30
+MAX_FPS = 1000
+MAX_SECONDS = 24 * 3600.0  # a script (and any event time) at most a day long
 TOP_KEYS = ("name", "description", "fps", "duration", "fighter1", "fighter2")
 EVENT_KEYS = ("at", "frame", "move", "aim", "press", "hold", "release", "ai")
 ACTION_KEYS = ("move", "aim", "press", "hold", "release", "ai")
@@ -54,7 +56,12 @@ class ScriptError(ValueError):
 
 
 def _is_number(v: Any) -> bool:
-    return isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v)
+    if not isinstance(v, int | float) or isinstance(v, bool):
+        return False
+    try:
+        return math.isfinite(v)
+    except OverflowError:  # an int too large for a float (TOML integers have no limit in tomllib)
+        return False
 
 
 @dataclass(frozen=True)
@@ -123,12 +130,13 @@ class _Checker:
                 where, "needs exactly one of 'at' (seconds) or 'frame'" + (", not both" if "at" in e else "")
             )
         if "at" in e:
-            if not (_is_number(e["at"]) and e["at"] >= 0):
-                raise self.fail(where, f"'at' must be a number of seconds >= 0, got {e['at']!r}")
+            if not (_is_number(e["at"]) and 0 <= e["at"] <= MAX_SECONDS):
+                raise self.fail(where, f"'at' must be a number of seconds in 0..{MAX_SECONDS:g}, got {e['at']!r}")
             t = e["at"] * fps
         else:
-            if not (isinstance(e["frame"], int) and not isinstance(e["frame"], bool) and e["frame"] >= 0):
-                raise self.fail(where, f"'frame' must be an integer >= 0, got {e['frame']!r}")
+            last = math.floor(MAX_SECONDS * fps)
+            if not (isinstance(e["frame"], int) and not isinstance(e["frame"], bool) and 0 <= e["frame"] <= last):
+                raise self.fail(where, f"'frame' must be an integer in 0..{last}, got {e['frame']!r}")
             t = float(e["frame"])
         if not any(k in e for k in ACTION_KEYS):
             raise self.fail(where, f"event has no action (one of: {', '.join(ACTION_KEYS)})")
@@ -151,8 +159,8 @@ def _read(path: Path) -> dict:
             return tomllib.load(f)
     except OSError as e:
         raise ScriptError(f"{path}: cannot read input script: {e.strerror or e}") from e
-    except tomllib.TOMLDecodeError as e:
-        raise ScriptError(f"{path}: not valid TOML: {e}") from e
+    except ValueError as e:  # TOMLDecodeError, UnicodeDecodeError, or an integer of over 4300 digits
+        raise ScriptError(f"{path}: not valid TOML: {str(e)[:200]}") from e
 
 
 class ScriptInput:
@@ -180,16 +188,16 @@ class ScriptInput:
         if not isinstance(self.name, str):
             raise check.fail("name", f"must be a string, got {self.name!r}")
         self.fps = data.get("fps", DEFAULT_FPS)
-        if not (_is_number(self.fps) and self.fps > 0):
-            raise check.fail("fps", f"must be a number > 0, got {self.fps!r}")
+        if not (_is_number(self.fps) and 0 < self.fps <= MAX_FPS):
+            raise check.fail("fps", f"must be a number in (0, {MAX_FPS}], got {self.fps!r}")
         self._timelines = {f: self._compile(check, f, data.get(f"fighter{f}", [])) for f in FIGHTERS}
         last = max((tl[0][-1] for tl in self._timelines.values() if tl[0]), default=-1)
         duration = data.get("duration")
         if duration is None:
             self.frames = last + 1 + int(round(self.fps))
         else:
-            if not (_is_number(duration) and duration > 0):
-                raise check.fail("duration", f"must be a number of seconds > 0, got {duration!r}")
+            if not (_is_number(duration) and 0 < duration <= MAX_SECONDS):
+                raise check.fail("duration", f"must be a number of seconds in (0, {MAX_SECONDS:g}], got {duration!r}")
             self.frames = math.ceil(duration * self.fps - 1e-9)
             if self.frames <= last:
                 raise check.fail(
