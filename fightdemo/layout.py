@@ -177,7 +177,9 @@ def layout_mismatch(expected: Layout, found: dict) -> str | None:
         return None
     if found.get("size") != mine["size"]:
         return f"{expected.name}: size {found.get('size')} in file, {mine['size']} in code"
-    theirs = {p["name"]: p for p in found.get("parts", [])}
+    parts = found.get("parts")
+    parts = parts if isinstance(parts, list) else []
+    theirs = {p["name"]: p for p in parts if isinstance(p, dict) and isinstance(p.get("name"), str)}
     for p in mine["parts"]:
         q = theirs.get(p["name"])
         if q is None:
@@ -187,4 +189,4 @@ def layout_mismatch(expected: Layout, found: dict) -> str | None:
                 f"{expected.name}.{p['name']}: file has start={q.get('start')} shape={q.get('shape')}, "
                 f"code has start={p['start']} shape={p['shape']}"
             )
-    return f"{expected.name}: parts differ ({[p['name'] for p in found.get('parts', [])]})"
+    return f"{expected.name}: parts differ ({list(theirs)})"

@@ -113,7 +113,12 @@ def bt_crc_ok(report: bytes) -> bool:
 
 
 def _payload(report: bytes | Sequence[int], frames: dict, model: str, check_crc: bool) -> tuple[bytes, int]:
-    data = bytes(report)
+    try:
+        data = bytes(report) if not isinstance(report, int) else None
+    except (ValueError, TypeError):
+        data = None
+    if data is None:
+        raise ReportError(f"{model}: a report is bytes or a sequence of ints in 0..255, got {str(report)[:60]}")
     if not data:
         raise ReportError(f"{model}: empty report")
     key = (data[0], len(data))

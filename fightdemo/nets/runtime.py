@@ -68,14 +68,19 @@ def read_sidecar(onnx_path: str | os.PathLike, check_hash: bool = True, network:
             onnx_path,
             f"this is a {found} model, not a {net.name} model (sidecar network {found!r}, expected {net.name!r})",
         )
+    layouts = meta.get("layouts")
     for key, lay in (("input", net.input), ("output", net.output)):
-        why = layout_mismatch(lay, (meta.get("layouts") or {}).get(key) or {})
+        found = layouts.get(key) if isinstance(layouts, dict) else None
+        why = layout_mismatch(lay, found) if isinstance(found, dict) else f"no {key} layout table in the sidecar"
         if why:
             raise ModelError(
                 onnx_path, f"{key} layout differs from this code's ({why}); retrain or re-export the model"
             )
     if meta.get("skeleton") != list(CANONICAL.names):
         raise ModelError(onnx_path, "skeleton joint names differ from this code's canonical skeleton")
+    why = _model_problem(meta)
+    if why:
+        raise ModelError(side, why)
     if check_hash:
         digest = sha256_file(onnx_path)
         if digest != meta.get("sha256"):
@@ -85,6 +90,27 @@ def read_sidecar(onnx_path: str | os.PathLike, check_hash: bool = True, network:
                 "(file changed or truncated)",
             )
     return meta
+
+
+def _model_problem(meta: dict) -> str | None:
+    """What is wrong with the sidecar's graph names and ``model`` table for running it, or None."""
+
+    def names(v) -> bool:
+        return isinstance(v, list) and bool(v) and all(isinstance(n, str) for n in v)
+
+    def count(v) -> bool:
+        return isinstance(v, int) and not isinstance(v, bool) and v >= 1
+
+    if not (names(meta.get("inputs")) and names(meta.get("outputs"))):
+        return "sidecar 'inputs' and 'outputs' must be lists of graph names"
+    model = meta.get("model")
+    if not isinstance(model, dict) or not isinstance(model.get("kind"), str):
+        return "sidecar 'model' must be a table with a 'kind'"
+    if model["kind"] == "moe" and not count(model.get("experts")):
+        return f"sidecar model.experts must be a positive integer, is {model.get('experts')!r}"
+    if model["kind"] == "lstm" and not count(model.get("hidden")):
+        return f"sidecar model.hidden must be a positive integer, is {model.get('hidden')!r}"
+    return None
 
 
 def session_options(threads: int = DEFAULT_THREADS):

@@ -15,6 +15,7 @@ position. So the mesh follows canonical poses with its own proportions kept alon
 from __future__ import annotations
 
 import base64
+import functools
 import json
 import struct
 from dataclasses import dataclass
@@ -46,6 +47,23 @@ class Character:
     bones: dict[str, str]  # their bone -> canonical joint it follows
 
 
+def _malformed_as_gltf_error(fn):
+    """Malformed content (a missing key, an index out of range, a wrong type, a short buffer, bad JSON) raises
+    GltfError naming the file and what failed, not whichever exception the lookup happened to raise."""
+
+    @functools.wraps(fn)
+    def wrapper(path, *args, **kwargs):
+        try:
+            return fn(path, *args, **kwargs)
+        except GltfError:
+            raise
+        except (KeyError, IndexError, TypeError, ValueError, AttributeError, struct.error, RecursionError) as e:
+            raise GltfError(f"{path}: malformed glTF ({type(e).__name__}: {str(e)[:200]})") from None
+
+    return wrapper
+
+
+@_malformed_as_gltf_error
 def read_gltf(path: str | Path) -> tuple[dict, list[bytes]]:
     """The glTF JSON and its buffers (GLB binary chunk, data URIs or files next to a .gltf)."""
     path = Path(path)
@@ -78,7 +96,10 @@ def read_gltf(path: str | Path) -> tuple[dict, list[bytes]]:
         elif uri.startswith("data:"):
             buffers.append(base64.b64decode(uri.split(",", 1)[1]))
         else:
-            buffers.append((path.parent / uri).read_bytes())
+            file = path.parent / uri
+            if not file.is_file():  # also keeps out devices (/dev/zero reads forever)
+                raise GltfError(f"{path}: buffer {k}: {uri!r} is not a file next to it")
+            buffers.append(file.read_bytes())
     return doc, buffers
 
 
@@ -88,6 +109,8 @@ def accessor(doc: dict, buffers: list[bytes], index: int) -> np.ndarray:
     dtype = np.dtype(_COMPONENTS[a["componentType"]]).newbyteorder("<")
     width, count = _WIDTH[a["type"]], a["count"]
     if "bufferView" not in a:
+        if count * width * dtype.itemsize > sum(len(b) for b in buffers):  # zeros, sized by the file's own data
+            raise ValueError(f"accessor {index}: {count} zero values without a bufferView, more than the file's data")
         out = np.zeros((count, width), dtype)
     else:
         view = doc["bufferViews"][a["bufferView"]]
@@ -120,6 +143,7 @@ def load_bone_map(path: str | Path) -> SkeletonMap:
     return load_map(path)
 
 
+@_malformed_as_gltf_error
 def load_character(path: str | Path, bone_map: SkeletonMap | dict[str, str], skel: Skeleton = CANONICAL) -> Character:
     """The first skinned mesh of a glTF file, bound to the canonical skeleton through ``bone_map`` (canonical ->
     bone)."""
@@ -187,6 +211,8 @@ def _primitives(doc: dict, buffers: list[bytes], mesh: dict, path: Path) -> tupl
             if "indices" in prim
             else np.arange(len(p)).reshape(-1, 3)
         )
+        if i.size and not 0 <= i.min() <= i.max() < len(p):  # the GPU would read past the vertices
+            raise GltfError(f"{path}: primitive {k}: vertex index {int(i.max())} out of range ({len(p)} vertices)")
         n = accessor(doc, buffers, att["NORMAL"]).astype(float) if "NORMAL" in att else vertex_normals(p, i)
         w = accessor(doc, buffers, att["WEIGHTS_0"]).astype(float)
         w = w / np.maximum(w.sum(1, keepdims=True), 1e-12)
