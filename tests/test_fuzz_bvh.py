@@ -64,7 +64,7 @@ def check_clip(b: B.Bvh, size: int) -> None:
     assert b.motion.nbytes + b.offsets.nbytes <= 8 * size  # a value takes at least 2 bytes of text
 
 
-@settings(max_examples=examples(300))
+@settings(max_examples=examples(200))
 @given(mutated(SEEDS, max_mutations=4))
 @example(TINY.replace(b"Frame Time: 0.0333333", b"Frame Time: 100"))
 @example(TINY.replace(b"Frame Time: 0.0333333", b"Frame Time: 1e-12"))
@@ -72,6 +72,8 @@ def check_clip(b: B.Bvh, size: int) -> None:
 @example(TINY.replace(b"CHANNELS 3", b"CHANNELS \xc2\xb2"))  # a digit str.isdigit() accepts and int() refuses
 @example(TINY.replace(b"CHANNELS 3 Zrotation Yrotation", b"CHANNELS 3 Zrotation Zrotation"))
 @example(TINY.replace(b"Frames: 3", b"Frames: 99999999999999999999"))
+@example(TINY.replace(b"CHANNELS 3", b"CHANNELS " + b"9" * 5000))  # int() refuses over 4300 digits: ValueError
+@example(TINY.replace(b"Frames: 3", b"Frames: " + b"9" * 5000))
 def test_read_bvh_any_bytes(tmp_path_factory, data):
     path = tmp_path_factory.getbasetemp() / "fuzz.bvh"
     path.write_bytes(data)

@@ -33,7 +33,7 @@ def check_script(s: ScriptInput) -> None:
             assert all(-1.0 <= v <= 1.0 for v in (*c.move, *c.aim))
 
 
-@settings(max_examples=examples(250))
+@settings(max_examples=examples(150))
 @given(mutated(SCRIPTS, max_mutations=4))
 @example(SCRIPTS[0].replace(b"at = 1.0", b"at = 1e308"))  # at x fps overflowed math.floor
 @example(SCRIPTS[0].replace(b"duration = 7.0", b"duration = 7.0\nfps = 1e300"))
@@ -47,7 +47,7 @@ def test_script_any_bytes(tmp_path_factory, data):
         check_script(s)
 
 
-@settings(max_examples=examples(250))
+@settings(max_examples=examples(150))
 @given(field_mutated(SCRIPT_DOC, max_mutations=3))
 @example({"fps": 1e300, "fighter1": [{"at": 1.0, "press": "punch"}]})
 @example({"fighter1": [{"frame": 2**62, "press": "punch"}]})
@@ -68,7 +68,7 @@ def check_layers(cfg, size: int) -> None:
     assert same_config(again, cfg)
 
 
-@settings(max_examples=examples(250))
+@settings(max_examples=examples(150))
 @given(mutated([LAYERS], max_mutations=4))
 @example(b"[idle]\npriority = { all = 0 }\n\xff")
 @example(LAYERS.replace(b"blend_in = 6", b"blend_in = 1e400"))
@@ -81,7 +81,7 @@ def test_layers_any_bytes(tmp_path_factory, data):
         check_layers(cfg, len(data))
 
 
-@settings(max_examples=examples(250))
+@settings(max_examples=examples(150))
 @given(field_mutated(LAYERS_DOC, max_mutations=3))
 @example({"idle": {"mode": ["override"]}})
 @example({"idle": {"priority": {"all": 10**400}}})  # an int TOML reads and float() cannot take

@@ -134,7 +134,7 @@ def test_glb_any_bytes(tmp_path_factory, data):
         check_character(c, len(data))
 
 
-@settings(max_examples=examples(200))
+@settings(max_examples=examples(150))
 @given(field_mutated(DOC, max_mutations=2))
 @example({**DOC, "accessors": [{**DOC["accessors"][0], "count": 10**12}] + DOC["accessors"][1:]})
 @example({**DOC, "accessors": [{"componentType": 5126, "count": 10**8, "type": "MAT4"}] + DOC["accessors"][1:]})

@@ -162,8 +162,8 @@ def _parse_hierarchy(path: Path, head: str) -> Bvh:
             nline, ntok = take("channel count")
             if not _INT.fullmatch(ntok):
                 raise BvhError(path, f"joint {name!r}: channel count {ntok!r} is not an integer", line=nline)
-            if int(ntok) > 6:
-                raise BvhError(path, f"joint {name!r}: {ntok} channels, at most 6", line=nline)
+            if len(ntok) > 2 or int(ntok) > 6:  # (int() refuses over 4300 digits)
+                raise BvhError(path, f"joint {name!r}: {ntok[:12]} channels, at most 6", line=nline)
             chans = tuple(take("channel name")[1] for _ in range(int(ntok)))
             bad = [c for c in chans if c not in _POS and c not in _ROT]
             if bad:
