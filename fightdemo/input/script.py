@@ -4,8 +4,8 @@ Format (also in ``assets/scripts/README.md``)::
 
     name = "showcase"           # optional, shown in logs
     description = "..."         # optional
-    fps = 30                    # optional (default 30): converts `at` seconds to simulation frames
-    duration = 25.0             # optional, seconds; default: one second past the last event
+    fps = 30                    # optional (default 30, at most 1000): converts `at` seconds to simulation frames
+    duration = 25.0             # optional, seconds (at most a day); default: one second past the last event
 
     [[fighter1]]                # fighter 1's events in time order (fighter2 likewise; either may be absent)
     at = 0.0                    # when, in seconds (rounded to the nearest frame) - or `frame = 0`, not both
