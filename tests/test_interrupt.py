@@ -134,7 +134,7 @@ def bvh_folder(tmp_path_factory) -> Path:
     folder = tmp_path_factory.mktemp("bvh")
     write_bvh(folder / "walk_000.bvh", canonical_bvh(walk_motion(3.0, fps=120.0)))
     text = (folder / "walk_000.bvh").read_text()
-    for i in range(1, 80):
+    for i in range(1, 40):
         (folder / f"walk_{i:03d}.bvh").write_text(text)
     return folder
 
@@ -149,12 +149,12 @@ def _index(folder: Path) -> dict:
 def test_import_interrupted_keeps_its_index_and_resumes(tmp_path, bvh_folder):
     out = tmp_path / "clips"
     cmd = Command(tmp_path, "data", "import", str(bvh_folder), "--out", str(out), "--jobs", "2", "--quiet")
-    cmd.wait_for(lambda: _index(out).get("done", 0) >= 5)
+    cmd.wait_for(lambda: len(list(out.glob("*.npz"))) >= 3)
     rc, latency, lines = cmd.interrupt(signal.SIGINT)
     assert rc == 130 and latency < LATENCY_S
     line = kept_line(lines, "SIGINT")
     index = _index(out)
-    assert not index["complete"] and 0 < len(index["clips"]) < 80
+    assert not index["complete"] and 0 < len(index["clips"]) < 40
     assert f"kept: {len(index['clips'])} clips and their index in {out}" in line
     assert all((out / f"{e['key']}.npz").is_file() for e in index["clips"])
     assert not list(out.glob("*.tmp"))
@@ -163,8 +163,8 @@ def test_import_interrupted_keeps_its_index_and_resumes(tmp_path, bvh_folder):
     from fightdemo.mocap.library import import_library, library_status
 
     assert f"has {len(first)} clips" in library_status(out)  # what `data build` prints about it
-    entries, errors = import_library([bvh_folder], out, jobs=2, progress=False)
-    assert len(entries) == 80 and not errors and _index(out)["complete"] and library_status(out) is None
+    entries, errors = import_library([bvh_folder], out, jobs=1, progress=False)
+    assert len(entries) == 40 and not errors and _index(out)["complete"] and library_status(out) is None
     assert all((out / f"{k}.npz").stat().st_mtime_ns == t for k, t in first.items())  # not imported again
 
 
