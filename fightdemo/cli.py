@@ -118,27 +118,6 @@ def _cmd_run(args: argparse.Namespace) -> int:
     return 0 if summary["finite"] else 1
 
 
-def _cmd_soak(args: argparse.Namespace) -> int:
-    import json
-    from pathlib import Path
-
-    from fightdemo.game.models import load_models
-    from fightdemo.game.soak import soak
-
-    r = soak(load_models(args.models), args.seconds, fighters=args.fighters, seed=args.seed, progress=True)
-    ok = r["finite"] and r["min_head_above_hips_m"] > 0 and r["max_bone_length_error_m"] < 1e-6
-    print(
-        f"{r['frames']:,} frames ({r['seconds']:.0f} s) x {r['fighters']} fighter(s) in {r['wall_s']:.0f} s: "
-        f"{'no NaN' if r['finite'] else 'NaN found'}, head at least {r['min_head_above_hips_m']:.2f} m above the hips, "
-        f"bone lengths within {r['max_bone_length_error_m']:.1e} m, memory {r['rss_mb'][0]:.0f} -> "
-        f"{r['rss_mb'][-1]:.0f} MB "
-        f"(growth after the first minute {r['rss_growth_mb']:+.1f} MB)"
-    )
-    if args.json:
-        Path(args.json).write_text(json.dumps(r, indent=1))
-    return 0 if ok else 1
-
-
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="fightdemo", description=__doc__, epilog=EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter
@@ -273,32 +252,15 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--seed", type=int, default=0, help="seed of the fighters' random choices (idle clips, strikes)")
     run.set_defaults(func=_cmd_run)
 
-    soak = sub.add_parser(
-        "soak",
-        help="minutes of random input through the whole step: no NaN, upright, exact bones, flat memory",
-        description="Drive the fighters with a seeded random input script (sticks, sprints, aim offsets, every "
-        "attack button) for --seconds of simulated time and report the invariants' worst values: NaN, "
-        "head above hips, bone-length error, and the resident memory sampled every simulated minute.",
-    )
-    soak.add_argument("--seconds", type=float, default=600.0, help="simulated seconds (default 600: ten minutes)")
-    soak.add_argument(
-        "--fighters", type=int, choices=(1, 2), default=1, help="fighters on the random input (default 1)"
-    )
-    soak.add_argument("--seed", type=int, default=0, help="seed of the random script (default 0)")
-    soak.add_argument("--models", default=None, help="folder with the models (default: models/)")
-    soak.add_argument("--json", default=None, help="also write the report as JSON here")
-    soak.set_defaults(func=_cmd_soak)
-
     from fightdemo.app.cli import register as register_app
 
     register_app(sub)
 
-    try:
-        from fightdemo.nets.cli import register
-    except ImportError:
-        register = None
-    if register is not None:
-        register(sub)
+    from fightdemo.evals.cli import register as register_evals
+    from fightdemo.nets.cli import register as register_nets
+
+    register_nets(sub)
+    register_evals(sub)
     return parser
 
 

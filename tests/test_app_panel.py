@@ -73,11 +73,11 @@ def test_panel_edit_save_reload_and_hot_reload(layers_file):
 
 
 def test_changed_mask_changes_the_next_steps_mixed_series(layers_file):
+    from fightdemo.app.overlays import Overlays
+    from fightdemo.app.series_view import control_series
     from fightdemo.app.session import Session
     from fightdemo.game.models import load_models
     from fightdemo.input.command import Command
-    from fightdemo.render.overlays import Overlays
-    from fightdemo.render.series_view import control_series
 
     models = load_models(threads=1, layers=layers_file)
     session = Session.start(models, n=1, overlays=Overlays(series=True))
@@ -130,8 +130,8 @@ def test_hud_lines():
 def test_panel_and_hud_draw_without_a_window(layers_file):
     """The imgui code runs headless (no renderer backend needed to build the draw lists); clicks are not simulated."""
     imgui = pytest.importorskip("imgui_bundle").imgui
+    from fightdemo.app.overlays import Overlays
     from fightdemo.app.ui import draw_hud, draw_panel
-    from fightdemo.render.overlays import Overlays
 
     ctx = imgui.create_context()
     try:
@@ -157,12 +157,12 @@ def test_panel_and_hud_draw_without_a_window(layers_file):
 def test_series_view_is_what_the_step_feeds_the_generator(layers_file):
     """control_series (what the next step would mix) must give exactly the generator input sim.step builds (the
     generator is wrapped to capture it), so the overlay and the panel test see the real thing."""
+    from fightdemo.app.series_view import control_series
     from fightdemo.character import generator_input
     from fightdemo.game.fighter import start_fighters
     from fightdemo.game.models import load_models
     from fightdemo.game.sim import step
     from fightdemo.input.command import Command
-    from fightdemo.render.series_view import control_series
 
     models = load_models(threads=1, layers=layers_file)
     fighters = start_fighters(models, 2)

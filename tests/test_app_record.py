@@ -39,8 +39,8 @@ def test_record_png_frames_interpolated(tmp_path, models, egl):
 
 def test_record_mp4(tmp_path, models, egl):
     pytest.importorskip("imageio_ffmpeg")
+    from fightdemo.app.overlays import Overlays
     from fightdemo.app.record import record
-    from fightdemo.render.overlays import Overlays
 
     out = tmp_path / "fight.mp4"
     s = record(
@@ -66,11 +66,11 @@ def test_record_rejects_bad_outputs(tmp_path, models):
 
 
 def test_overlays_draw_what_is_switched_on(models):
+    from fightdemo.app.overlays import Overlays, build_overlays
     from fightdemo.app.session import Session
     from fightdemo.game import colliders as game_colliders
     from fightdemo.input.command import Command
     from fightdemo.render.debug import DebugLines
-    from fightdemo.render.overlays import Overlays, build_overlays
 
     with pytest.raises(ValueError, match="unknown debug overlay"):
         Overlays.from_names(["serie"])
@@ -109,8 +109,8 @@ def test_ground_patch_holds_every_shadow():
 def test_hit_positions_from_what_the_game_reports():
     from types import SimpleNamespace
 
+    from fightdemo.app.overlays import draw_hits
     from fightdemo.render.debug import DebugLines
-    from fightdemo.render.overlays import draw_hits
 
     lines = DebugLines()
     events = [

@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 
 from fightdemo.control.spring import DEFAULT_SPEEDS
-from fightdemo.game.behaviour_eval import reach, root_space, simulate, speed, turn_commands
-from fightdemo.game.layering_eval import foot_skating
+from fightdemo.evals.behaviours import reach, root_space, simulate, speed, turn_commands
+from fightdemo.evals.layering import foot_skating
 from fightdemo.game.models import load_models
 from fightdemo.input.command import Command
 from fightdemo.skeleton import CANONICAL
@@ -129,7 +129,7 @@ def test_right_stick_aims_the_punch(models):
 
 def test_random_input_keeps_the_fighter_finite_upright_and_exact(models):
     """90 simulated seconds of the soak (``fightdemo soak`` runs ten minutes): no NaN, upright, bone lengths exact."""
-    from fightdemo.game.soak import soak
+    from fightdemo.evals.soak import soak
 
     r = soak(models, 90.0, fighters=1, seed=3)
     assert r["frames"] == 2700 and r["finite"]

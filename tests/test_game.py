@@ -135,7 +135,7 @@ def test_cli_refuses_a_corrupt_model_with_a_message(tmp_path, capsys):
 
 
 def test_sim_bench_alternates_rounds_and_reports_every_stage():
-    from fightdemo.game.bench import bench_sims, format_sim
+    from fightdemo.evals.bench_sim import bench_sims, format_sim
     from fightdemo.game.models import load_models
     from fightdemo.game.sim import STAGES
 

@@ -1,6 +1,6 @@
 import numpy as np
 
-from fightdemo.game.layering_eval import ARMS, PAIRS, _joints, foot_skating, jitter, naive, penetration
+from fightdemo.evals.layering import ARMS, PAIRS, _joints, foot_skating, jitter, naive, penetration
 from fightdemo.skeleton import CANONICAL
 from tests.synthetic import punch_motion, walk_motion
 

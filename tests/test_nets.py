@@ -16,10 +16,10 @@ import numpy as np
 import pytest
 import torch
 
+from fightdemo.cli import build_parser
+from fightdemo.evals.generator import EvalConfig, axes_to_matrix, category, evaluate_generators, pose_deviation
 from fightdemo.layout import GENERATOR_INPUT, GENERATOR_OUTPUT, LOCOMOTION_INPUT, LOCOMOTION_OUTPUT, NETWORKS
 from fightdemo.nets import data as D
-from fightdemo.nets.cli import register
-from fightdemo.nets.evaluate import EvalConfig, axes_to_matrix, category, evaluate_generators, pose_deviation
 from fightdemo.nets.export import export_checkpoint, export_generator
 from fightdemo.nets.generator import atomic_save, load_checkpoint, load_generator
 from fightdemo.nets.moe import ExpertLinear, MoE, MoEConfig
@@ -365,9 +365,7 @@ def test_evaluate_writes_table_and_plots(dataset, runs, tmp_path):
 
 
 def _parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="fightdemo")
-    register(p.add_subparsers(dest="command", required=True))
-    return p
+    return build_parser()
 
 
 def test_cli_export_and_bench(runs, tmp_path, capsys):
@@ -560,7 +558,7 @@ def test_cli_train_commands():
 
 
 def test_layered_rollout_takes_the_donors_limbs(dataset, runs):
-    from fightdemo.nets.evaluate import ARM_JOINTS, _parts_of, layered_rollout
+    from fightdemo.evals.generator import ARM_JOINTS, _parts_of, layered_rollout
 
     data = D.open_dataset(dataset)
     gen = load_generator(runs["moe"])

@@ -40,9 +40,9 @@ def _character_args(p: argparse.ArgumentParser) -> None:
 def _cmd_record(args: argparse.Namespace) -> int:
     import json
 
+    from fightdemo.app.overlays import Overlays
     from fightdemo.app.record import record
     from fightdemo.game.models import load_models
-    from fightdemo.render.overlays import Overlays
 
     overlays = Overlays.from_names(args.debug.split(",") if args.debug else [])
     models = load_models(args.models, layers=args.layers)
@@ -68,8 +68,8 @@ def _cmd_record(args: argparse.Namespace) -> int:
 
 
 def _cmd_play(args: argparse.Namespace) -> int:
+    from fightdemo.app.overlays import Overlays
     from fightdemo.app.play import play
-    from fightdemo.render.overlays import Overlays
 
     return play(
         models_dir=args.models,

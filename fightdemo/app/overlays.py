@@ -18,12 +18,12 @@ from dataclasses import dataclass
 import numpy as np
 
 from fightdemo import quat
+from fightdemo.app.series_view import SeriesView, channel_curves
 from fightdemo.game import colliders
 from fightdemo.game.fighter import Fighter
 from fightdemo.game.models import Models
 from fightdemo.layering import CHANNELS
 from fightdemo.render.debug import DebugLines
-from fightdemo.render.series_view import SeriesView, channel_curves
 from fightdemo.skeleton import CANONICAL
 
 LAYER_COLORS = {

@@ -121,6 +121,7 @@ def _run(
 
     from fightdemo.app.clock import FixedStep
     from fightdemo.app.hud import Timings
+    from fightdemo.app.overlays import build_overlays
     from fightdemo.app.record import character_renderer, opening_camera
     from fightdemo.app.session import Session
     from fightdemo.app.ui import draw_hud, draw_panel
@@ -131,7 +132,6 @@ def _run(
     from fightdemo.render.camera import follow_side_on, frame_fighters, orbit
     from fightdemo.render.interpolate import interpolate_poses
     from fightdemo.render.offscreen import all_joint_positions
-    from fightdemo.render.overlays import build_overlays
 
     ctx = moderngl.create_context(require=330)
     models = load_models(models_dir, layers=layers)

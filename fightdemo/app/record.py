@@ -12,6 +12,7 @@ from pathlib import Path
 import moderngl
 import numpy as np
 
+from fightdemo.app.overlays import Overlays, build_overlays
 from fightdemo.app.session import Session
 from fightdemo.app.writers import open_writer
 from fightdemo.game.models import Models
@@ -20,7 +21,6 @@ from fightdemo.render.camera import Camera, follow_side_on, frame_fighters, side
 from fightdemo.render.gltf import Character
 from fightdemo.render.interpolate import interpolate_poses
 from fightdemo.render.offscreen import all_joint_positions, create_context
-from fightdemo.render.overlays import Overlays, build_overlays
 from fightdemo.render.renderer import Renderer
 from fightdemo.skeleton import CANONICAL
 

@@ -10,15 +10,15 @@ from __future__ import annotations
 import time
 from dataclasses import dataclass, field
 
+from fightdemo.app.overlays import Overlays
 from fightdemo.app.panel_state import PanelState
+from fightdemo.app.scene import fighter_poses
+from fightdemo.app.series_view import SeriesView, step_views
 from fightdemo.game.fighter import Fighter, start_fighters
 from fightdemo.game.models import Models
 from fightdemo.game.sim import StepInfo, step
 from fightdemo.input.command import Command
-from fightdemo.render.overlays import Overlays
 from fightdemo.render.pose import FighterPose
-from fightdemo.render.scene import fighter_poses
-from fightdemo.render.series_view import SeriesView, step_views
 
 
 @dataclass

@@ -14,9 +14,9 @@ import numpy as np
 from imgui_bundle import imgui
 
 from fightdemo.app.hud import Timings, hud_lines
+from fightdemo.app.overlays import Overlays, layer_color
 from fightdemo.app.panel_state import PANEL_GROUPS, PanelState
 from fightdemo.layering import MODES
-from fightdemo.render.overlays import Overlays, layer_color
 
 PRIORITY_RANGE = (0.0, 10.0)
 GAIN_RANGE = (-2.0, 2.0)

@@ -11,8 +11,8 @@ import numpy as np
 
 from fightdemo.control.attacks import Attack, Strike
 from fightdemo.control.spring import DEFAULT_SPEEDS
+from fightdemo.evals.layering import foot_skating, jitter
 from fightdemo.game.fighter import new_fighter
-from fightdemo.game.layering_eval import foot_skating, jitter
 from fightdemo.game.models import Models
 from fightdemo.game.sim import step
 from fightdemo.input.command import Command

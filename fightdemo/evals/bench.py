@@ -256,14 +256,14 @@ def run_bench(args: argparse.Namespace) -> int:
             r["reading"] = bench_reading(args.data, args.train_batch)
         print(format_results(r))
     if args.sim or args.only == "sim":
-        from fightdemo.game.bench import bench_sims, format_sim
+        from fightdemo.evals.bench_sim import bench_sims, format_sim
         from fightdemo.game.models import load_models
 
         models = load_models(args.models)  # as the game runs them, whatever --threads says
         r["simulation"] = bench_sims(models, (1, 2), rounds=args.sim_rounds)
         print(format_sim(r["simulation"]))
     if args.render or args.only == "render":
-        from fightdemo.render.bench import bench_render, format_render
+        from fightdemo.evals.bench_render import bench_render, format_render
 
         r["render"] = bench_render()
         print(format_render(r["render"]))

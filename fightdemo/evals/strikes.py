@@ -1,7 +1,7 @@
 """Strike trials: one fighter strikes at a standing opponent placed at a random distance and bearing in front of it.
 
 Measures the hit rate with targeting on and off, and with the opponent avoiding (pressing avoid one frame after the
-launch) or not. ``python -m fightdemo.game.strike_eval --trials 20`` prints the table; every trial is seeded.
+launch) or not. ``python -m fightdemo.evals.strikes --trials 20`` prints the table; every trial is seeded.
 """
 
 from __future__ import annotations

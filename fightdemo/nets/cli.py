@@ -1,5 +1,4 @@
-"""CLI wiring of the network commands: ``train NETWORK`` (generator, locomotion), ``eval generator``, ``export``,
-``bench``.
+"""CLI wiring of the network commands: ``train NETWORK`` (generator, locomotion) and ``export``.
 
 ``register(subparsers)`` adds them to the main parser; every handler is ``func(args) -> int``.
 Heavy imports (torch) happen inside the handlers, so ``fightdemo --help`` stays fast.
@@ -8,13 +7,11 @@ Heavy imports (torch) happen inside the handlers, so ``fightdemo --help`` stays 
 from __future__ import annotations
 
 import argparse
-from pathlib import Path
 
 from fightdemo.layout import NETWORKS
-from fightdemo.nets.bench import add_bench_args, run_bench
 
 
-class _FMT(argparse.ArgumentDefaultsHelpFormatter):
+class HelpFormatter(argparse.ArgumentDefaultsHelpFormatter):
     """Every option's default in its help, except where the help states its own or there is none (None, a flag's
     False)."""
 
@@ -55,57 +52,6 @@ def _train(args: argparse.Namespace) -> int:
     r = train_network(cfg)
     if r["rank"] == 0:
         print(f"done: best validation loss {r['best_val']:.5f}; checkpoints in {r['out']} (best.pt, last.pt)")
-    return 0
-
-
-def _eval_generator(args: argparse.Namespace) -> int:
-    from fightdemo.nets.evaluate import EvalConfig, evaluate_generators
-
-    cfg = EvalConfig(
-        data=args.data,
-        models=args.models,
-        out=args.out,
-        clips=args.clips or [],
-        heldout=args.heldout,
-        mirrored=args.mirrored,
-        max_frames=args.max_frames,
-        threads=args.threads,
-        plot_clip=args.plot_clip,
-        walk_clip=args.walk_clip,
-        punch_clip=args.punch_clip,
-        combo_clip=args.combo_clip,
-        table2=args.table2,
-    )
-    evaluate_generators(cfg)
-    print(f"wrote {args.out}/README.md, results.json and plots")
-    return 0
-
-
-def _eval_behaviours(args: argparse.Namespace) -> int:
-    import json
-
-    from fightdemo.game.behaviour_eval import evaluate_behaviours, format_behaviours
-    from fightdemo.game.models import load_models
-
-    rows = evaluate_behaviours(load_models(args.models))
-    print(format_behaviours(rows))
-    if args.json:
-        Path(args.json).write_text(json.dumps(rows, indent=1))
-    return 0
-
-
-def _eval_layering(args: argparse.Namespace) -> int:
-    from fightdemo.game.layering_eval import evaluate_layering
-    from fightdemo.nets.runtime import load_model
-
-    results = evaluate_layering(args.clips, load_model(args.model, "generator"), args.out, frames=args.frames)
-    for name, r in results.items():
-        o, n = r["ours"], r["naive"]
-        print(
-            f"{name}: skating {o['foot_skating_cm_per_s']:.1f} vs {n['foot_skating_cm_per_s']:.1f} cm/s, "
-            f"jitter {o['jitter_m_per_s3']:.0f} vs {n['jitter_m_per_s3']:.0f} m/s^3 (ours vs naive)"
-        )
-    print(f"wrote {args.out}/README.md, results.json and layering.png")
     return 0
 
 
@@ -198,7 +144,7 @@ def add_train_args(g: argparse.ArgumentParser) -> None:
 
 
 def register(subparsers) -> None:
-    """Add ``train``, ``eval``, ``export`` and ``bench`` to an argparse subparsers object."""
+    """Add ``train`` and ``export`` to an argparse subparsers object."""
     train = subparsers.add_parser("train", help="train networks", description="Train a network on a built dataset.")
     tsub = train.add_subparsers(dest="what", required=True, metavar="NETWORK")
     for name in NETWORKS:
@@ -207,7 +153,7 @@ def register(subparsers) -> None:
         )
         g = tsub.add_parser(
             name,
-            formatter_class=_FMT,
+            formatter_class=HelpFormatter,
             help=short,
             description=f"{desc}: inputs and outputs normalised by the training set's mean/std, MSE loss, AdamW with "
             "cosine warm restarts, a checkpoint every epoch (last.pt) and the best by validation loss on "
@@ -217,80 +163,9 @@ def register(subparsers) -> None:
         add_train_args(g)
         g.set_defaults(func=_train)
 
-    ev = subparsers.add_parser("eval", help="evaluate networks", description="Evaluate trained networks.")
-    esub = ev.add_subparsers(dest="what", required=True, metavar="WHAT")
-    e = esub.add_parser(
-        "generator",
-        formatter_class=_FMT,
-        help="autoregressive tracking error of generators (paper Tables 1 and 2)",
-        description="Run each model autoregressively along reference clips (pose input = its own previous "
-        "prediction, control series = the reference's) and report joint position (cm) and rotation "
-        "(deg) deviation per category (locomotion, punch, kick, other) as a markdown table, with "
-        "trajectory and gating-weight plots.",
-    )
-    e.add_argument("--data", required=True, help="dataset folder")
-    e.add_argument(
-        "--models",
-        nargs="+",
-        required=True,
-        help="run folders (their best.pt) or checkpoint files, e.g. runs/moe runs/mlp",
-    )
-    e.add_argument("--out", default="docs/generator_eval", help="folder for README.md, results.json and the plots")
-    e.add_argument(
-        "--clips",
-        nargs="*",
-        help="evaluate clips whose names match these patterns (fnmatch, e.g. 'punch*') instead of a split",
-    )
-    e.add_argument(
-        "--heldout", action="store_true", help="evaluate the validation (held-out) clips: Table 2 style, unseen motion"
-    )
-    e.add_argument("--mirrored", action="store_true", help="include mirrored copies of the clips")
-    e.add_argument("--max-frames", type=int, default=600, help="frames per clip from its start (0: whole clips)")
-    e.add_argument("--threads", type=int, default=2, help="torch threads")
-    e.add_argument("--plot-clip", help="clip for the trajectory plot (default: the first punch clip)")
-    e.add_argument("--walk-clip", help="walking clip of the gating plot (default: the first locomotion clip)")
-    e.add_argument("--punch-clip", help="punch clip of the gating plot (default: the first punch clip)")
-    e.add_argument("--combo-clip", help="combined-action clip for the gating plot (left out if not given)")
-    e.add_argument(
-        "--table2",
-        action="store_true",
-        help="also the paper's Table 2: within (held-out clips of seen labels), "
-        "between (layered combinations such as walk legs + punch arms) and outside "
-        "(held-out clips of labels absent from training)",
-    )
-    e.set_defaults(func=_eval_generator)
-
-    beh = esub.add_parser(
-        "behaviours",
-        formatter_class=_FMT,
-        help="each behaviour of one fighter on the shipped models, measured",
-        description="Command one fighter from standing (walk, run, sprint, sidestep, turn on the spot, stop, idle, "
-        "punch, kick, walk punch, low kick, aimed punch) and print what it did: root speeds against the "
-        "commanded ones, foot skating, jitter, punch reach, kick height, the right stick's offsets.",
-    )
-    beh.add_argument("--models", default=None, help="folder with the models (default: models/)")
-    beh.add_argument("--json", default=None, help="also write the rows as JSON here")
-    beh.set_defaults(func=_eval_behaviours)
-
-    lay = esub.add_parser(
-        "layering",
-        formatter_class=_FMT,
-        help="neural layering vs naive pose-level layering (the paper's claim)",
-        description="Combine pairs of behaviours (walk + punch, kick legs + punch arms, idle + punch, punch + "
-        "height offset) through the generator and by per-bone override of joint rotations, and "
-        "report foot skating, ground penetration, jitter and tracking of the layered channels.",
-    )
-    lay.add_argument("--clips", required=True, help="clip library made by 'fightdemo data import'")
-    lay.add_argument(
-        "--model", default="models/generator.onnx", help="exported generator (default: models/generator.onnx)"
-    )
-    lay.add_argument("--out", default="docs/layering_eval", help="folder for README.md, results.json and layering.png")
-    lay.add_argument("--frames", type=int, default=150, help="frames per pair at 30 Hz (default 150)")
-    lay.set_defaults(func=_eval_layering)
-
     x = subparsers.add_parser(
         "export",
-        formatter_class=_FMT,
+        formatter_class=HelpFormatter,
         help="export a trained network to ONNX + JSON sidecar",
         description="Write a trained network (generator, locomotion) as ONNX (raw inputs in, raw outputs out: "
         "normalisation is inside the graph; MoE also outputs its gating weights) and a JSON sidecar next "
@@ -320,16 +195,6 @@ def register(subparsers) -> None:
         "file, faster again than int8 at batch 1-2), as the shipped models do; needs the onnx_ir package",
     )
     x.set_defaults(func=_export)
-
-    b = subparsers.add_parser(
-        "bench",
-        formatter_class=_FMT,
-        help="measure performance against the design budgets",
-        description="Generator latency at batch 1 and 2 in onnxruntime vs torch eager (median, p95, ratio) "
-        "and training throughput; prints a table, --json writes it.",
-    )
-    add_bench_args(b)
-    b.set_defaults(func=run_bench)
 
 
 def main(argv: list[str] | None = None) -> int:
