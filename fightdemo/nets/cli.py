@@ -184,15 +184,13 @@ def register(subparsers) -> None:
         "--int8",
         action="store_true",
         help="store the weight matrices as int8 (onnxruntime dynamic quantisation: a quarter of the file, "
-        "about twice as fast "
-        "per call)",
+        "about twice as fast per call), as the shipped models do",
     )
     x.add_argument(
         "--int4",
         action="store_true",
         help="store the weight matrices as 4-bit blocks of 32 with a scale each (onnxruntime MatMulNBits: an "
-        "eighth of the "
-        "file, faster again than int8 at batch 1-2), as the shipped models do; needs the onnx_ir package",
+        "eighth of the file, faster again than int8 at batch 1-2); needs the onnx_ir package",
     )
     x.set_defaults(func=_export)
 
