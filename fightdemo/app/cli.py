@@ -44,6 +44,7 @@ def _cmd_record(args: argparse.Namespace) -> int:
     from fightdemo.app.record import record
     from fightdemo.game.models import load_models
 
+    character = _character(args)  # a bad file fails before the models load
     overlays = Overlays.from_names(args.debug.split(",") if args.debug else [])
     models = load_models(args.models, layers=args.layers)
     summary = record(
@@ -56,7 +57,7 @@ def _cmd_record(args: argparse.Namespace) -> int:
         overlays=overlays,
         seed=args.seed,
         progress=not args.quiet,
-        character=_character(args),
+        character=character,
     )
     if args.gif:
         from fightdemo.app.writers import make_gif
