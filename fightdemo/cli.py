@@ -12,6 +12,7 @@ EPILOG = """\
 play:
   fightdemo play                                            # the game window (fighter 2 is the AI; --players 2)
   fightdemo run --script assets/scripts/showcase.toml       # the same game headless: JSON lines, --export-bvh
+  fightdemo run --script showcase --export-gltf fight.glb   # the fight as skinned, animated glTF for Blender
   fightdemo record --script assets/scripts/showcase.toml --out fight.mp4
 train your own:
   fightdemo data import ../shared/data --out data/clips     # BVH -> canonical skeleton, 30 Hz
@@ -102,7 +103,10 @@ def _cmd_run(args: argparse.Namespace) -> int:
 
     if (args.script is None) == (args.random is None):
         raise ValueError("give either --script FILE or --random SECONDS")
+    if args.character and not args.export_gltf:
+        raise ValueError("--character only changes the body of --export-gltf; give --export-gltf FILE.glb")
     script = ScriptInput(args.script) if args.script else ScriptInput(random_script(args.random, seed=args.seed))
+    export = _gltf_export(args) if args.export_gltf else None  # a bad --character fails before the run
     models = load_models(args.models, layers=args.layers)
     summary = run(
         script,
@@ -113,12 +117,28 @@ def _cmd_run(args: argparse.Namespace) -> int:
         seed=args.seed,
         targeting=not args.no_targeting,
         ai_both=args.ai_both,
+        on_motion=export,
     )
+    if args.export_gltf:
+        summary["gltf"] = args.export_gltf
     print(json.dumps(summary, indent=1))
     return 0 if summary["finite"] else 1
 
 
+def _gltf_export(args: argparse.Namespace):
+    """The ``on_motion`` callback of ``run --export-gltf``: the mannequin, or the --character, as the body."""
+    from fightdemo.app.cli import character_from_args
+    from fightdemo.render.gltf_export import write_fight_glb
+    from fightdemo.render.mannequin import build_mannequin
+
+    character = character_from_args(args)
+    mesh, inverse_bind = (character.mesh, character.inverse_bind) if character else (build_mannequin(), None)
+    return lambda motions: write_fight_glb(args.export_gltf, motions, mesh, inverse_bind)
+
+
 def build_parser() -> argparse.ArgumentParser:
+    from fightdemo.app.cli import add_character_args
+
     parser = argparse.ArgumentParser(
         prog="fightdemo", description=__doc__, epilog=EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter
     )
@@ -245,6 +265,13 @@ def build_parser() -> argparse.ArgumentParser:
         help="write the generated motion as BVH on the canonical skeleton, 30 fps, cm "
         "(one file per fighter, suffixed _fighter1/_fighter2 when two fight)",
     )
+    run.add_argument(
+        "--export-gltf",
+        metavar="FILE.glb",
+        help="write both fighters as skinned meshes with their animation (30 fps) as one glTF 2.0 binary, for "
+        "Blender, three.js and other tools (the mannequin, or --character)",
+    )
+    add_character_args(run)
     run.add_argument(
         "--models", default=None, help="folder with generator.onnx, locomotion.onnx, clips.npz (default: models/)"
     )

@@ -15,7 +15,7 @@ def _size(text: str) -> tuple[int, int]:
     return w, h
 
 
-def _character(args: argparse.Namespace):
+def character_from_args(args: argparse.Namespace):
     """The glTF character of --character/--bone-map, or None for the procedural mannequin."""
     if not args.character:
         return None
@@ -28,7 +28,7 @@ def _character(args: argparse.Namespace):
     return load_character(args.character, load_bone_map(args.bone_map))
 
 
-def _character_args(p: argparse.ArgumentParser) -> None:
+def add_character_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--character", help="your own skinned glTF/GLB character instead of the procedural mannequin")
     p.add_argument(
         "--bone-map",
@@ -44,7 +44,7 @@ def _cmd_record(args: argparse.Namespace) -> int:
     from fightdemo.app.record import record
     from fightdemo.game.models import load_models
 
-    character = _character(args)  # a bad file fails before the models load
+    character = character_from_args(args)  # a bad file fails before the models load
     overlays = Overlays.from_names(args.debug.split(",") if args.debug else [])
     models = load_models(args.models, layers=args.layers)
     summary = record(
@@ -81,7 +81,7 @@ def _cmd_play(args: argparse.Namespace) -> int:
         vsync=not args.no_vsync,
         frames=args.frames,
         screenshot=args.screenshot,
-        character=_character(args),
+        character=character_from_args(args),
         overlays=Overlays.from_names(args.debug.split(",") if args.debug else []),
         players=args.players,
     )
@@ -119,7 +119,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     play.add_argument(
         "--screenshot", help="with --frames: save the last frame of the window (panel and HUD included) as PNG"
     )
-    _character_args(play)
+    add_character_args(play)
     play.set_defaults(func=_cmd_play)
 
     rec = sub.add_parser(
@@ -150,5 +150,5 @@ def register(sub: argparse._SubParsersAction) -> None:
     rec.add_argument("--layers", default=None, help="layer mask config (default: assets/layers.toml)")
     rec.add_argument("--seed", type=int, default=0, help="seed of the fighters' random choices")
     rec.add_argument("--quiet", action="store_true", help="no progress line")
-    _character_args(rec)
+    add_character_args(rec)
     rec.set_defaults(func=_cmd_record)

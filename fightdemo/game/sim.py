@@ -11,6 +11,7 @@ import hashlib
 import json
 import sys
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
@@ -231,8 +232,10 @@ def run(
     seed: int = 0,
     targeting: bool = True,
     ai_both: bool = False,
+    on_motion: Callable[[list[tuple[np.ndarray, np.ndarray]]], None] | None = None,
 ) -> dict:
-    """Run ``script`` (a ScriptInput) headless; JSON lines to ``out``; one BVH per fighter with ``export_bvh``.
+    """Run ``script`` (a ScriptInput) headless; JSON lines to ``out``; one BVH per fighter with ``export_bvh``;
+    ``on_motion`` gets each fighter's global rotations (T, 21, 4) and positions (T, 21, 3) (e.g. the glTF export).
 
     ``targeting=False`` plays strikes as cut from their clips (no redirect onto the opponent); ``ai_both`` hands both
     fighters to the opponent AI whatever the script says. Two fighters add the combat summary (:func:`combat_summary`).
@@ -279,6 +282,8 @@ def run(
                 export_bvh if n == 1 else export_bvh.with_name(f"{export_bvh.stem}_fighter{k + 1}{export_bvh.suffix}")
             )
             write_bvh(path, to_bvh((rot, pos), scale=100.0), precision=7)
+    if on_motion:
+        on_motion([(np.stack([r for r, _ in m]), np.stack([p for _, p in m])) for m in motion])
     finite = all(np.isfinite(f.character.positions).all() for f in fs)
     digest = hashlib.sha256(b"".join(np.ascontiguousarray(p).tobytes() for m in motion for _, p in m)).hexdigest()
     summary = {
