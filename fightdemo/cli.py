@@ -6,7 +6,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from fightdemo import __version__
+from fightdemo import __version__, resources
 
 EPILOG = """\
 play:
@@ -22,6 +22,9 @@ train your own:
   fightdemo export --checkpoint runs/moe/best.pt --out models/generator.onnx --int8
 measure:
   fightdemo eval behaviours | eval layering --clips data/clips | soak | bench
+your own files (over the shipped models, layer masks, scripts, gamepad mappings):
+  --models / --layers / --script FILE, else $FIGHTDEMO_HOME (default ~/.config/fightdemo): models/, layers.toml,
+  scripts/NAME.toml, gamecontrollerdb.txt
 """
 
 
@@ -105,7 +108,11 @@ def _cmd_run(args: argparse.Namespace) -> int:
         raise ValueError("give either --script FILE or --random SECONDS")
     if args.character and not args.export_gltf:
         raise ValueError("--character only changes the body of --export-gltf; give --export-gltf FILE.glb")
-    script = ScriptInput(args.script) if args.script else ScriptInput(random_script(args.random, seed=args.seed))
+    script = (
+        ScriptInput(resources.script_path(args.script))
+        if args.script
+        else ScriptInput(random_script(args.random, seed=args.seed))
+    )
     export = _gltf_export(args) if args.export_gltf else None  # a bad --character fails before the run
     models = load_models(args.models, layers=args.layers)
     summary = run(
@@ -240,7 +247,7 @@ def build_parser() -> argparse.ArgumentParser:
         "(assets/scripts/*.toml: timelines of stick and button events per fighter), "
         "writing per-frame JSON lines and optionally the generated motion as BVH.",
     )
-    run.add_argument("--script", help="input script (TOML), e.g. assets/scripts/walk_punch.toml")
+    run.add_argument("--script", help="input script: a TOML file, or a shipped script by name (showcase, walk_punch)")
     run.add_argument(
         "--random",
         type=float,
@@ -273,9 +280,15 @@ def build_parser() -> argparse.ArgumentParser:
     )
     add_character_args(run)
     run.add_argument(
-        "--models", default=None, help="folder with generator.onnx, locomotion.onnx, clips.npz (default: models/)"
+        "--models",
+        default=None,
+        help="models folder (default: ~/.config/fightdemo/models/ if it holds a whole set, else the shipped models)",
     )
-    run.add_argument("--layers", default=None, help="layer mask config (default: assets/layers.toml)")
+    run.add_argument(
+        "--layers",
+        default=None,
+        help="layer mask config (default: ~/.config/fightdemo/layers.toml if present, else the shipped one)",
+    )
     run.add_argument("--seed", type=int, default=0, help="seed of the fighters' random choices (idle clips, strikes)")
     run.set_defaults(func=_cmd_run)
 

@@ -18,12 +18,12 @@ from pathlib import Path
 
 import numpy as np
 
-from fightdemo import quat, rotmat
+from fightdemo import quat, resources, rotmat
 from fightdemo.evolve import evolve
 from fightdemo.layout import FPS, FUTURE_SAMPLES, FWD, GENERATOR_INPUT, POS, PRESENT, UP, VEL
 from fightdemo.skeleton import KEY_JOINTS
 
-DEFAULT_PATH = Path(__file__).resolve().parents[1] / "assets" / "layers.toml"
+DEFAULT_PATH = resources.data_dir("assets") / "layers.toml"  # the shipped masks
 
 CHANNELS: tuple[str, ...] = ("root",) + KEY_JOINTS  # channel 0 is the root, channel 1 + k is key joint k
 GROUPS: dict[str, tuple[str, ...]] = {
@@ -399,8 +399,10 @@ def parse_config(data: dict, path: str | Path = "<memory>", mtime_ns: int = 0) -
     return LayerConfig(behaviours, str(path), mtime_ns)
 
 
-def load_config(path: str | Path = DEFAULT_PATH) -> LayerConfig:
-    path = Path(path)
+def load_config(path: str | Path | None = None) -> LayerConfig:
+    """The layer masks of ``path``, default the user folder's layers.toml or the shipped one
+    (:func:`fightdemo.resources.layers_path`)."""
+    path = resources.layers_path(path)
     try:
         mtime = os.stat(path).st_mtime_ns
         data = tomllib.loads(path.read_text())

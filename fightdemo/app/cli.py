@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import argparse
 
+from fightdemo import resources
+
 
 def _size(text: str) -> tuple[int, int]:
     try:
@@ -48,7 +50,7 @@ def _cmd_record(args: argparse.Namespace) -> int:
     overlays = Overlays.from_names(args.debug.split(",") if args.debug else [])
     models = load_models(args.models, layers=args.layers)
     summary = record(
-        args.script,
+        resources.script_path(args.script),
         args.out,
         models,
         frames=args.frames,
@@ -76,7 +78,7 @@ def _cmd_play(args: argparse.Namespace) -> int:
         models_dir=args.models,
         layers=args.layers,
         size=args.size,
-        script=args.script,
+        script=resources.script_path(args.script) if args.script else None,
         fullscreen=args.fullscreen,
         vsync=not args.no_vsync,
         frames=args.frames,
@@ -96,10 +98,20 @@ def register(sub: argparse._SubParsersAction) -> None:
         "keyboard for two players and any gamepads, mouse orbit/zoom, the designer panel (layer masks, "
         "gains, blend times; save/reload assets/layers.toml) and the HUD. F1 panel, F2 HUD, F3 pause.",
     )
-    play.add_argument("--models", default=None, help="models folder (default: models/)")
-    play.add_argument("--layers", default=None, help="layer mask config to edit (default: assets/layers.toml)")
+    play.add_argument(
+        "--models",
+        default=None,
+        help="models folder (default: ~/.config/fightdemo/models/ if it holds a whole set, else the shipped models)",
+    )
+    play.add_argument(
+        "--layers",
+        default=None,
+        help="layer mask config to edit (default: ~/.config/fightdemo/layers.toml if present, else the shipped one)",
+    )
     play.add_argument("--size", type=_size, default=(1280, 720), help="window size WIDTHxHEIGHT (default 1280x720)")
-    play.add_argument("--script", help="drive the fighters from an input script instead of keyboard/gamepads")
+    play.add_argument(
+        "--script", help="drive the fighters from an input script (a TOML file or a shipped name: showcase)"
+    )
     play.add_argument(
         "--players",
         type=int,
@@ -129,7 +141,9 @@ def register(sub: argparse._SubParsersAction) -> None:
         "(EGL, no display needed) to an MP4 (imageio-ffmpeg) or, when --out has no video suffix, "
         "to numbered PNG frames in that folder.",
     )
-    rec.add_argument("--script", required=True, help="input script (TOML), e.g. assets/scripts/showcase.toml")
+    rec.add_argument(
+        "--script", required=True, help="input script: a TOML file, or a shipped script by name (showcase, walk_punch)"
+    )
     rec.add_argument("--out", required=True, help="fight.mp4 (or .mkv/.mov/.webm) or a folder for PNG frames")
     rec.add_argument("--frames", type=int, help="30 Hz steps to simulate (default: the script's length)")
     rec.add_argument("--size", type=_size, default=(960, 540), help="image size WIDTHxHEIGHT (default 960x540)")
@@ -146,8 +160,16 @@ def register(sub: argparse._SubParsersAction) -> None:
     rec.add_argument("--gif-start", type=float, default=0.0, help="GIF start time in seconds (default 0)")
     rec.add_argument("--gif-seconds", type=float, default=None, help="GIF length in seconds (default: all)")
     rec.add_argument("--gif-width", type=int, default=400, help="GIF width in pixels (default 400)")
-    rec.add_argument("--models", default=None, help="models folder (default: models/)")
-    rec.add_argument("--layers", default=None, help="layer mask config (default: assets/layers.toml)")
+    rec.add_argument(
+        "--models",
+        default=None,
+        help="models folder (default: ~/.config/fightdemo/models/ if it holds a whole set, else the shipped models)",
+    )
+    rec.add_argument(
+        "--layers",
+        default=None,
+        help="layer mask config (default: ~/.config/fightdemo/layers.toml if present, else the shipped one)",
+    )
     rec.add_argument("--seed", type=int, default=0, help="seed of the fighters' random choices")
     rec.add_argument("--quiet", action="store_true", help="no progress line")
     add_character_args(rec)

@@ -9,6 +9,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from fightdemo import resources
 from fightdemo.evals.bench import add_bench_args, run_bench
 from fightdemo.nets.cli import HelpFormatter
 
@@ -53,7 +54,12 @@ def _eval_layering(args: argparse.Namespace) -> int:
     from fightdemo.evals.layering import evaluate_layering
     from fightdemo.nets.runtime import load_model
 
-    results = evaluate_layering(args.clips, load_model(args.model, "generator"), args.out, frames=args.frames)
+    results = evaluate_layering(
+        args.clips,
+        load_model(args.model or resources.models_dir() / "generator.onnx", "generator"),
+        args.out,
+        frames=args.frames,
+    )
     for name, r in results.items():
         o, n = r["ours"], r["naive"]
         print(
@@ -151,7 +157,7 @@ def register(subparsers) -> None:
     )
     lay.add_argument("--clips", required=True, help="clip library made by 'fightdemo data import'")
     lay.add_argument(
-        "--model", default="models/generator.onnx", help="exported generator (default: models/generator.onnx)"
+        "--model", default=None, help="exported generator (default: generator.onnx of the models folder in use)"
     )
     lay.add_argument("--out", default="docs/layering_eval", help="folder for README.md, results.json and layering.png")
     lay.add_argument("--frames", type=int, default=150, help="frames per pair at 30 Hz (default 150)")

@@ -5,6 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
+from fightdemo import resources
 from fightdemo.control.attacks import Strike, find_strikes
 from fightdemo.control.clipdb import ClipDB, load_clipdb, precompute
 from fightdemo.game.avoidance import avoidance_db
@@ -14,8 +15,6 @@ from fightdemo.game.targeting import strikes_at_an_opponent
 from fightdemo.layering import LayerConfig, load_config
 from fightdemo.nets.runtime import ModelRuntime, load_model
 
-ROOT = Path(__file__).resolve().parents[2]
-MODELS = ROOT / "models"
 FILES = {"generator": "generator.onnx", "locomotion": "locomotion.onnx", "clips": "clips.npz"}
 
 
@@ -31,13 +30,14 @@ class Models:
 
 
 def load_models(folder: str | Path | None = None, layers: str | Path | None = None, threads: int = 2) -> Models:
-    """Load the shipped set (or another folder with the same file names); errors name the file and the reason.
+    """Load the shipped set (or ``folder``, or the user folder's models/, see :mod:`fightdemo.resources`); errors name
+    the file and the reason.
 
     ``threads``: onnxruntime intra-op threads of the generator (the small locomotion network runs on one). Two
     measured faster on this 2-core machine when it is otherwise idle (int8 generator, batch 1: 0.58 against
     1.05 ms, the one-fighter step 3.4 against 3.9 ms in the same run).
     """
-    folder = Path(folder) if folder else MODELS
+    folder = resources.models_dir(folder)
     missing = [n for n in FILES.values() if not (folder / n).is_file()]
     if missing:
         raise FileNotFoundError(
@@ -51,7 +51,7 @@ def load_models(folder: str | Path | None = None, layers: str | Path | None = No
         locomotion=load_model(folder / FILES["locomotion"], "locomotion", threads=1),
         clips=clips,
         strikes=strikes_at_an_opponent(clips, find_strikes(clips)),
-        layers=load_config(layers) if layers else load_config(),
+        layers=load_config(layers),
         avoidance=avoidance_db(clips),
         reactions=reaction_db(clips),
     )

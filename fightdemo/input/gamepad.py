@@ -18,6 +18,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Protocol
 
+from fightdemo import resources
 from fightdemo.input.command import STICK_DEADZONE, TRIGGER_THRESHOLD, Command, apply_deadzone, clamp01
 
 # glfw's GLFW_GAMEPAD_* indices (stable since glfw 3.3; tests check them against the glfw module)
@@ -28,7 +29,7 @@ BUTTON_DPAD_UP, BUTTON_DPAD_RIGHT, BUTTON_DPAD_DOWN, BUTTON_DPAD_LEFT = 11, 12, 
 AXIS_LEFT_X, AXIS_LEFT_Y, AXIS_RIGHT_X, AXIS_RIGHT_Y, AXIS_LEFT_TRIGGER, AXIS_RIGHT_TRIGGER = 0, 1, 2, 3, 4, 5
 MAX_JOYSTICKS = 16  # GLFW_JOYSTICK_1 .. GLFW_JOYSTICK_16
 
-MAPPINGS_PATH = Path(__file__).resolve().parents[2] / "assets" / "gamepads" / "gamecontrollerdb.txt"
+MAPPINGS_PATH = resources.data_dir("assets") / "gamepads" / "gamecontrollerdb.txt"  # the shipped mappings
 
 
 class GamepadStateLike(Protocol):
@@ -163,13 +164,14 @@ def mapping_lines(text: str) -> list[str]:
     return [s for s in (line.strip() for line in text.splitlines()) if s and not s.startswith("#")]
 
 
-def load_mappings(path: str | Path = MAPPINGS_PATH, update: Callable[[str], Any] | None = None) -> int:
-    """Pass the mapping file to ``glfw.update_gamepad_mappings``; returns how many mapping lines it passed.
+def load_mappings(path: str | Path | None = None, update: Callable[[str], Any] | None = None) -> int:
+    """Pass the mapping file (default: the user folder's gamecontrollerdb.txt, else the shipped one) to
+    ``glfw.update_gamepad_mappings``; returns how many mapping lines it passed.
 
     A missing file passes nothing and returns 0 (glfw's built-in mappings stay). glfw itself skips
     lines for other platforms and replaces mappings with the same GUID. Call after ``glfw.init()``.
     """
-    path = Path(path)
+    path = Path(path) if path else resources.gamepad_mappings()
     if not path.is_file():
         return 0
     text = path.read_text(encoding="utf-8")

@@ -38,9 +38,10 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
+from fightdemo import resources
 from fightdemo.input.command import BUTTONS, Command
 
-SCRIPTS_DIR = Path(__file__).resolve().parents[2] / "assets" / "scripts"
+SCRIPTS_DIR = resources.scripts_dir()
 FIGHTERS = (1, 2)
 DEFAULT_FPS = 30
 TOP_KEYS = ("name", "description", "fps", "duration", "fighter1", "fighter2")

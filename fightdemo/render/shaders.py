@@ -7,7 +7,9 @@ from pathlib import Path
 
 import moderngl
 
-SHADER_DIR = Path(__file__).resolve().parents[2] / "shaders"
+from fightdemo import resources
+
+SHADER_DIR = resources.shader_dir()
 _INCLUDE = re.compile(r'^\s*#include\s+"([^"]+)"\s*$', re.MULTILINE)
 
 
