@@ -23,14 +23,18 @@ REPO = Path(__file__).resolve().parents[1]  # the clone's root, where the folder
 MODEL_FILES = ("generator.onnx", "locomotion.onnx", "clips.npz")
 
 
+def packaged_root() -> Path | None:
+    """The installed package's data folder (fightdemo/_data), or None in a clone."""
+    packaged = resources.files("fightdemo") / "_data"
+    return Path(str(packaged)) if packaged.is_dir() else None
+
+
 def data_dir(name: str) -> Path:
     """The shipped folder ``name`` (models, shaders or assets): the wheel's package data, else the clone's folder."""
     if name not in DATA_FOLDERS:
         raise ValueError(f"unknown data folder {name!r} (one of {', '.join(DATA_FOLDERS)})")
-    packaged = resources.files("fightdemo") / "_data" / name
-    if packaged.is_dir():
-        return Path(str(packaged))
-    return REPO / name
+    root = packaged_root()
+    return root / name if root is not None else REPO / name
 
 
 def user_home() -> Path:
@@ -58,6 +62,15 @@ def layers_path(override: str | Path | None = None) -> Path:
         return Path(override)
     mine = user_home() / "layers.toml"
     return mine if mine.is_file() else data_dir("assets") / "layers.toml"
+
+
+def layers_save_path(path: str | Path) -> Path:
+    """Where the designer panel saves an edit of the masks read from ``path``: that file, except the installed
+    package's own copy, whose edits go to the user folder's layers.toml (read first from then on)."""
+    path, root = Path(path), packaged_root()
+    if root is not None and path.resolve().is_relative_to(root.resolve()):
+        return user_home() / "layers.toml"
+    return path
 
 
 def scripts_dir() -> Path:

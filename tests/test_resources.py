@@ -104,3 +104,21 @@ def test_the_wheel_carries_the_data(tmp_path):
     assert {"fightdemo/resources.py", "fightdemo/mocap/skeletons/bandai.toml"} <= names
     assert not any(n.startswith(("models/", "assets/", "shaders/", "tests/")) for n in names)
     assert 5e6 < wheel.stat().st_size < 30e6  # the networks are ~17 MB unpacked
+
+
+def test_an_installed_game_saves_layer_edits_to_the_user_folder(home, tmp_path, monkeypatch):
+    from fightdemo.app.panel_state import PanelState
+    from fightdemo.layering import load_config
+
+    shipped = tmp_path / "site" / "fightdemo" / "_data"
+    shutil.copytree(ROOT / "assets", shipped / "assets")
+    monkeypatch.setattr(resources, "packaged_root", lambda: shipped)
+    assert resources.layers_path() == shipped / "assets" / "layers.toml"
+    state = PanelState.from_config(load_config())
+    state.set_gain("kick", "leg_r", 0.5)
+    assert state.save() == home / "layers.toml"
+    assert (shipped / "assets" / "layers.toml").read_text() == (ROOT / "assets" / "layers.toml").read_text()
+    assert resources.layers_path() == home / "layers.toml"  # read first from now on
+    assert PanelState.from_config(load_config()).gain("kick", "leg_r") == 0.5
+    assert (home / "layers.toml").read_text().count("#") == (ROOT / "assets" / "layers.toml").read_text().count("#")
+    assert resources.layers_save_path(tmp_path / "mine.toml") == tmp_path / "mine.toml"  # anyone else's file: itself

@@ -12,6 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
+from fightdemo import resources
 from fightdemo.app.layers_toml import same_config, to_toml
 from fightdemo.layering import (
     CHANNELS,
@@ -107,12 +108,13 @@ class PanelState:
         return to_toml(self.config, template)
 
     def save(self, path: str | Path | None = None) -> Path:
-        """Write the edited config to its file (or ``path``); the new mtime is recorded so the save does not hot-reload
-        itself."""
-        path = Path(path or self.config.path)
-        text = to_toml(
-            self.config, path.read_text() if path.is_file() else ""
-        )  # the target file's comments and order kept
+        """Write the edited config to its file (or ``path``; an installed game's shipped file is saved to the user
+        folder instead, see :func:`fightdemo.resources.layers_save_path`); the new mtime is recorded so the save does
+        not hot-reload itself."""
+        path = resources.layers_save_path(path or self.config.path)
+        source = path if path.is_file() else Path(self.config.path)
+        text = to_toml(self.config, source.read_text() if source.is_file() else "")  # comments and order kept
+        path.parent.mkdir(parents=True, exist_ok=True)
         tmp = path.with_name(path.name + ".tmp")
         tmp.write_text(text)
         os.replace(tmp, path)
