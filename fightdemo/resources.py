@@ -95,6 +95,32 @@ def script_path(name: str | Path) -> Path:
     )
 
 
+def character_path(name: str | Path) -> Path:
+    """A glTF character: a file path as given, else ``NAME.glb`` / ``NAME.gltf`` from the user folder's
+    ``characters/`` or the shipped ``assets/characters/``."""
+    path = Path(name)
+    if path.is_file():
+        return path
+    folders = (user_home() / "characters", data_dir("assets") / "characters")
+    if len(path.parts) == 1:
+        for folder in folders:
+            for suffix in (".glb", ".gltf"):
+                if (folder / f"{path.name}{suffix}").is_file():
+                    return folder / f"{path.name}{suffix}"
+    names = sorted({p.stem for d in folders if d.is_dir() for p in d.iterdir() if p.suffix in (".glb", ".gltf")})
+    raise FileNotFoundError(
+        f"{name}: no such character file, and no character of that name (named: {', '.join(names) or 'none'})"
+    )
+
+
+def bone_map_beside(character: Path) -> Path | None:
+    """The bone map that sits next to a character file under the same name (.toml, else .json), if any."""
+    for suffix in (".toml", ".json"):
+        if character.with_suffix(suffix).is_file():
+            return character.with_suffix(suffix)
+    return None
+
+
 def shader_dir() -> Path:
     """The GLSL sources."""
     return data_dir("shaders")

@@ -122,3 +122,24 @@ def test_an_installed_game_saves_layer_edits_to_the_user_folder(home, tmp_path, 
     assert PanelState.from_config(load_config()).gain("kick", "leg_r") == 0.5
     assert (home / "layers.toml").read_text().count("#") == (ROOT / "assets" / "layers.toml").read_text().count("#")
     assert resources.layers_save_path(tmp_path / "mine.toml") == tmp_path / "mine.toml"  # anyone else's file: itself
+
+
+def test_characters_by_name_with_their_bone_map_beside(home, tmp_path):
+    from tests.gltf_synth import write_glb
+
+    (home / "characters").mkdir(parents=True)
+    bones, _ = write_glb(home / "characters" / "rig.glb", root="z_up_cm")
+    (home / "characters" / "rig.toml").write_text("[joints]\n" + "".join(f'{c} = "{b}"\n' for c, b in bones.items()))
+    assert resources.character_path("rig") == home / "characters" / "rig.glb"
+    assert resources.bone_map_beside(home / "characters" / "rig.glb") == home / "characters" / "rig.toml"
+    with pytest.raises(FileNotFoundError, match=r"named: rig\)"):
+        resources.character_path("nobody")
+    from argparse import Namespace
+
+    from fightdemo.app.cli import character_from_args
+
+    char = character_from_args(Namespace(character="rig", bone_map=None))
+    assert char.scale == pytest.approx(1.0, rel=1e-5)
+    (home / "characters" / "rig.toml").unlink()
+    with pytest.raises(ValueError, match="needs --bone-map"):
+        character_from_args(Namespace(character="rig", bone_map=None))

@@ -21,21 +21,28 @@ def character_from_args(args: argparse.Namespace):
     """The glTF character of --character/--bone-map, or None for the procedural mannequin."""
     if not args.character:
         return None
-    if not args.bone_map:
+    path = resources.character_path(args.character)
+    bone_map = args.bone_map or resources.bone_map_beside(path)
+    if not bone_map:
         raise ValueError(
-            '--character needs --bone-map (TOML [joints] table of canonical = "bone name", or JSON {"joints": {...}})'
+            f'{path}: --character needs --bone-map (TOML [joints] table of canonical = "bone name", or JSON '
+            f'{{"joints": {{...}}}}), or a map beside it named {path.stem}.toml'
         )
     from fightdemo.render.gltf import load_bone_map, load_character
 
-    return load_character(args.character, load_bone_map(args.bone_map))
+    return load_character(path, load_bone_map(bone_map))
 
 
 def add_character_args(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--character", help="your own skinned glTF/GLB character instead of the procedural mannequin")
+    p.add_argument(
+        "--character",
+        help="your own skinned glTF/GLB character instead of the procedural mannequin: a file, or a NAME from "
+        "~/.config/fightdemo/characters/ (NAME.glb with NAME.toml beside it); see docs/characters.md",
+    )
     p.add_argument(
         "--bone-map",
         help='bone-name map for --character: TOML [joints] canonical = "bone" (as '
-        "fightdemo/mocap/skeletons/*.toml) or JSON",
+        "fightdemo/mocap/skeletons/*.toml) or JSON (default: the .toml/.json beside the character)",
     )
 
 
