@@ -106,6 +106,7 @@ FAULTS = {
     "joint index": (lambda d: d["skins"][0].update(joints=[0, 1, 999]), "skin 0 joints refers to nodes 999"),
     "no skinned mesh": (lambda d: d["nodes"][-1].pop("skin"), "no skinned mesh"),
     "cycle": (lambda d: d["nodes"][1].setdefault("children", []).append(0), "has a cycle|another parent"),
+    "upside down": (lambda d: d["nodes"][-2].update(rotation=[1.0, 0, 0, 0]), "feet are not below the hips"),
 }
 
 
