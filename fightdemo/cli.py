@@ -134,10 +134,15 @@ def _cmd_run(args: argparse.Namespace) -> int:
 
 def _gltf_export(args: argparse.Namespace):
     """The ``on_motion`` callback of ``run --export-gltf``: the mannequin, or the --character, as the body."""
+    from pathlib import Path
+
     from fightdemo.app.cli import character_from_args
     from fightdemo.render.gltf_export import write_fight_glb
     from fightdemo.render.mannequin import build_mannequin
 
+    folder = Path(args.export_gltf).parent
+    if not folder.is_dir():
+        raise FileNotFoundError(f"{args.export_gltf}: the folder {folder} does not exist")
     character = character_from_args(args)
     mesh, inverse_bind = (character.mesh, character.inverse_bind) if character else (build_mannequin(), None)
     return lambda motions: write_fight_glb(args.export_gltf, motions, mesh, inverse_bind)

@@ -80,7 +80,7 @@ def read_gltf(path: str | Path) -> tuple[dict, list[bytes]]:
             doc = _glb_json(path, data, chunks)
         else:
             doc = json.loads(data.decode("utf-8"))
-    except (UnicodeDecodeError, json.JSONDecodeError) as e:
+    except (UnicodeDecodeError, json.JSONDecodeError, RecursionError) as e:
         raise GltfError(f"{path}: not glTF JSON or GLB: {e}") from None
     if not isinstance(doc, dict):
         raise GltfError(f"{path}: the glTF JSON is not an object")
