@@ -171,3 +171,30 @@ def test_character_renders(glb):
         assert red_mask(r.read_pixels()).sum() > 500
     finally:
         ctx.release()
+
+
+def test_gltf_with_side_by_side_or_embedded_buffers_and_normalized_weights(tmp_path):
+    """The .gltf forms exporters write: a .bin beside the JSON or a data URI; weights as normalized uint16."""
+    import base64
+
+    doc, bin_, mesh = character_gltf(root="z_up_cm")
+    w = np.frombuffer(bin_, "<f4", count=mesh.n_vertices * 4, offset=doc["bufferViews"][3]["byteOffset"])
+    packed = np.round(w.reshape(-1, 4) * 65535).astype("<u2").tobytes()
+    doc["bufferViews"].append({"buffer": 0, "byteOffset": len(bin_), "byteLength": len(packed)})
+    doc["accessors"][3] = {**doc["accessors"][3], "bufferView": len(doc["bufferViews"]) - 1, "componentType": 5123}
+    doc["accessors"][3]["normalized"] = True
+    bin_ += packed
+    doc["buffers"] = [{"byteLength": len(bin_), "uri": "body.bin"}]
+    (tmp_path / "body.bin").write_bytes(bin_)
+    (tmp_path / "side.gltf").write_text(json.dumps(doc))
+    doc["buffers"] = [
+        {"byteLength": len(bin_), "uri": "data:application/octet-stream;base64," + base64.b64encode(bin_).decode()}
+    ]
+    (tmp_path / "embedded.gltf").write_text(json.dumps(doc))
+    for name in ("side.gltf", "embedded.gltf"):
+        char = load_character(tmp_path / name, bone_map())
+        assert char.scale == pytest.approx(1.0, rel=1e-5)
+        _check_follows(char, mesh)
+    (tmp_path / "body.bin").unlink()
+    with pytest.raises(GltfError, match="buffer 0: cannot read body.bin"):
+        load_character(tmp_path / "side.gltf", bone_map())
