@@ -153,15 +153,15 @@ def accessor(doc: dict, buffers: list[bytes], index: int, path: str | Path = "<g
     fault.
     """
     path = Path(path)
-    what = what or f"accessor {index}"
-    a = _item(path, doc, "accessors", index, what)
-    where = f"accessor {index} ({what})"
+    a = _item(path, doc, "accessors", index, what or "a reference")
+    where = f"accessor {index} ({what})" if what else f"accessor {index}"
     if "sparse" in a:
         raise GltfError(f"{path}: {where} is sparse, which this loader does not read (re-export without sparse data)")
-    if a.get("componentType") not in _COMPONENTS or a.get("type") not in _WIDTH:
+    ct, kind = a.get("componentType"), a.get("type")
+    if not (isinstance(ct, int) and ct in _COMPONENTS and isinstance(kind, str) and kind in _WIDTH):
         raise GltfError(f"{path}: {where}: unknown componentType {a.get('componentType')!r} or type {a.get('type')!r}")
     count = a.get("count")
-    if not isinstance(count, int) or count < 0:
+    if not isinstance(count, int) or isinstance(count, bool) or count < 0:
         raise GltfError(f"{path}: {where}: count must be a whole number, got {count!r}")
     if "bufferView" not in a:
         raise GltfError(f"{path}: {where} has no bufferView (no data)")
@@ -211,14 +211,17 @@ def world_matrices(path: Path, doc: dict) -> tuple[np.ndarray, dict[int, int]]:
     nodes = _list(path, doc, "nodes")
     parents: dict[int, int] = {}
     for i, n in enumerate(nodes):
-        for c in n.get("children", []) if isinstance(n, dict) else []:
+        children = n.get("children", []) if isinstance(n, dict) else []
+        if not isinstance(children, list):
+            raise GltfError(f"{path}: node {i}: children must be a list of node indices")
+        for c in children:
             if not isinstance(c, int) or not 0 <= c < len(nodes) or c in parents:
                 raise GltfError(f"{path}: node {i} lists child {c!r}, which is missing or has another parent")
             parents[c] = i
     local = []
     for i, n in enumerate(nodes):
         try:
-            local.append(node_matrix(n))
+            local.append(node_matrix(n if isinstance(n, dict) else {}))
         except (TypeError, ValueError, AttributeError) as e:
             raise GltfError(f"{path}: node {i}: bad matrix/translation/rotation/scale: {e}") from None
     world: dict[int, np.ndarray] = {}
