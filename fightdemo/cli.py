@@ -6,12 +6,13 @@ from __future__ import annotations
 import argparse
 import sys
 
-from fightdemo import __version__
+from fightdemo import __version__, resources
 
 EPILOG = """\
 play:
   fightdemo play                                            # the game window (fighter 2 is the AI; --players 2)
   fightdemo run --script assets/scripts/showcase.toml       # the same game headless: JSON lines, --export-bvh
+  fightdemo run --script showcase --export-gltf fight.glb   # the fight as skinned, animated glTF for Blender
   fightdemo record --script assets/scripts/showcase.toml --out fight.mp4
 train your own:
   fightdemo data import ../shared/data --out data/clips     # BVH -> canonical skeleton, 30 Hz
@@ -21,6 +22,9 @@ train your own:
   fightdemo export --checkpoint runs/moe/best.pt --out models/generator.onnx --int8
 measure:
   fightdemo eval behaviours | eval layering --clips data/clips | soak | bench
+your own files (over the shipped models, layer masks, scripts, gamepad mappings):
+  --models / --layers / --script FILE, else $FIGHTDEMO_HOME (default ~/.config/fightdemo): models/, layers.toml,
+  scripts/NAME.toml, gamecontrollerdb.txt
 """
 
 
@@ -102,7 +106,14 @@ def _cmd_run(args: argparse.Namespace) -> int:
 
     if (args.script is None) == (args.random is None):
         raise ValueError("give either --script FILE or --random SECONDS")
-    script = ScriptInput(args.script) if args.script else ScriptInput(random_script(args.random, seed=args.seed))
+    if args.character and not args.export_gltf:
+        raise ValueError("--character only changes the body of --export-gltf; give --export-gltf FILE.glb")
+    script = (
+        ScriptInput(resources.script_path(args.script))
+        if args.script
+        else ScriptInput(random_script(args.random, seed=args.seed))
+    )
+    export = _gltf_export(args) if args.export_gltf else None  # a bad --character fails before the run
     models = load_models(args.models, layers=args.layers)
     summary = run(
         script,
@@ -113,12 +124,33 @@ def _cmd_run(args: argparse.Namespace) -> int:
         seed=args.seed,
         targeting=not args.no_targeting,
         ai_both=args.ai_both,
+        on_motion=export,
     )
+    if args.export_gltf:
+        summary["gltf"] = args.export_gltf
     print(json.dumps(summary, indent=1))
     return 0 if summary["finite"] else 1
 
 
+def _gltf_export(args: argparse.Namespace):
+    """The ``on_motion`` callback of ``run --export-gltf``: the mannequin, or the --character, as the body."""
+    from pathlib import Path
+
+    from fightdemo.app.cli import character_from_args
+    from fightdemo.render.gltf_export import write_fight_glb
+    from fightdemo.render.mannequin import build_mannequin
+
+    folder = Path(args.export_gltf).parent
+    if not folder.is_dir():
+        raise FileNotFoundError(f"{args.export_gltf}: the folder {folder} does not exist")
+    character = character_from_args(args)
+    mesh, inverse_bind = (character.mesh, character.inverse_bind) if character else (build_mannequin(), None)
+    return lambda motions: write_fight_glb(args.export_gltf, motions, mesh, inverse_bind)
+
+
 def build_parser() -> argparse.ArgumentParser:
+    from fightdemo.app.cli import add_character_args
+
     parser = argparse.ArgumentParser(
         prog="fightdemo", description=__doc__, epilog=EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter
     )
@@ -220,7 +252,7 @@ def build_parser() -> argparse.ArgumentParser:
         "(assets/scripts/*.toml: timelines of stick and button events per fighter), "
         "writing per-frame JSON lines and optionally the generated motion as BVH.",
     )
-    run.add_argument("--script", help="input script (TOML), e.g. assets/scripts/walk_punch.toml")
+    run.add_argument("--script", help="input script: a TOML file, or a shipped script by name (showcase, walk_punch)")
     run.add_argument(
         "--random",
         type=float,
@@ -246,9 +278,22 @@ def build_parser() -> argparse.ArgumentParser:
         "(one file per fighter, suffixed _fighter1/_fighter2 when two fight)",
     )
     run.add_argument(
-        "--models", default=None, help="folder with generator.onnx, locomotion.onnx, clips.npz (default: models/)"
+        "--export-gltf",
+        metavar="FILE.glb",
+        help="write both fighters as skinned meshes with their animation (30 fps) as one glTF 2.0 binary, for "
+        "Blender, three.js and other tools (the mannequin, or --character)",
     )
-    run.add_argument("--layers", default=None, help="layer mask config (default: assets/layers.toml)")
+    add_character_args(run)
+    run.add_argument(
+        "--models",
+        default=None,
+        help="models folder (default: ~/.config/fightdemo/models/ if it holds a whole set, else the shipped models)",
+    )
+    run.add_argument(
+        "--layers",
+        default=None,
+        help="layer mask config (default: ~/.config/fightdemo/layers.toml if present, else the shipped one)",
+    )
     run.add_argument("--seed", type=int, default=0, help="seed of the fighters' random choices (idle clips, strikes)")
     run.set_defaults(func=_cmd_run)
 
