@@ -6,13 +6,14 @@ from __future__ import annotations
 import argparse
 import sys
 
-from fightdemo import __version__
+from fightdemo import __version__, resources
 from fightdemo.interrupt import complete_lines, keep, run_command
 
 EPILOG = """\
 play:
   fightdemo play                                            # the game window (fighter 2 is the AI; --players 2)
   fightdemo run --script assets/scripts/showcase.toml       # the same game headless: JSON lines, --export-bvh
+  fightdemo run --script showcase --export-gltf fight.glb   # the fight as skinned, animated glTF for Blender
   fightdemo record --script assets/scripts/showcase.toml --out fight.mp4
 train your own:
   fightdemo data import ../shared/data --out data/clips     # BVH -> canonical skeleton, 30 Hz
@@ -22,6 +23,9 @@ train your own:
   fightdemo export --checkpoint runs/moe/best.pt --out models/generator.onnx --int8
 measure:
   fightdemo eval behaviours | eval layering --clips data/clips | soak | bench
+your own files (over the shipped models, layer masks, scripts, gamepad mappings):
+  --models / --layers / --script FILE, else $FIGHTDEMO_HOME (default ~/.config/fightdemo): models/, layers.toml,
+  scripts/NAME.toml, gamecontrollerdb.txt
 """
 
 
@@ -108,7 +112,14 @@ def _cmd_run(args: argparse.Namespace) -> int:
 
     if (args.script is None) == (args.random is None):
         raise ValueError("give either --script FILE or --random SECONDS")
-    script = ScriptInput(args.script) if args.script else ScriptInput(random_script(args.random, seed=args.seed))
+    if args.character and not args.export_gltf:
+        raise ValueError("--character only changes the body of --export-gltf; give --export-gltf FILE.glb")
+    script = (
+        ScriptInput(resources.script_path(args.script))
+        if args.script
+        else ScriptInput(random_script(args.random, seed=args.seed))
+    )
+    export = _gltf_export(args) if args.export_gltf else None  # a bad --character fails before the run
     models = load_models(args.models, layers=args.layers)
     if args.out:
         keep(lambda: f"{complete_lines(args.out)} complete JSON lines in {args.out} (the frames so far)")
@@ -123,34 +134,33 @@ def _cmd_run(args: argparse.Namespace) -> int:
         seed=args.seed,
         targeting=not args.no_targeting,
         ai_both=args.ai_both,
+        on_motion=export,
     )
+    if args.export_gltf:
+        summary["gltf"] = args.export_gltf
     print(json.dumps(summary, indent=1))
     return 0 if summary["finite"] else 1
 
 
-def _cmd_soak(args: argparse.Namespace) -> int:
-    import json
+def _gltf_export(args: argparse.Namespace):
+    """The ``on_motion`` callback of ``run --export-gltf``: the mannequin, or the --character, as the body."""
     from pathlib import Path
 
-    from fightdemo.game.models import load_models
-    from fightdemo.game.soak import soak
+    from fightdemo.app.cli import character_from_args
+    from fightdemo.render.gltf_export import write_fight_glb
+    from fightdemo.render.mannequin import build_mannequin
 
-    keep("nothing (the report is written at the end)")
-    r = soak(load_models(args.models), args.seconds, fighters=args.fighters, seed=args.seed, progress=True)
-    ok = r["finite"] and r["min_head_above_hips_m"] > 0 and r["max_bone_length_error_m"] < 1e-6
-    print(
-        f"{r['frames']:,} frames ({r['seconds']:.0f} s) x {r['fighters']} fighter(s) in {r['wall_s']:.0f} s: "
-        f"{'no NaN' if r['finite'] else 'NaN found'}, head at least {r['min_head_above_hips_m']:.2f} m above the hips, "
-        f"bone lengths within {r['max_bone_length_error_m']:.1e} m, memory {r['rss_mb'][0]:.0f} -> "
-        f"{r['rss_mb'][-1]:.0f} MB "
-        f"(growth after the first minute {r['rss_growth_mb']:+.1f} MB)"
-    )
-    if args.json:
-        Path(args.json).write_text(json.dumps(r, indent=1))
-    return 0 if ok else 1
+    folder = Path(args.export_gltf).parent
+    if not folder.is_dir():
+        raise FileNotFoundError(f"{args.export_gltf}: the folder {folder} does not exist")
+    character = character_from_args(args)
+    mesh, inverse_bind = (character.mesh, character.inverse_bind) if character else (build_mannequin(), None)
+    return lambda motions: write_fight_glb(args.export_gltf, motions, mesh, inverse_bind)
 
 
 def build_parser() -> argparse.ArgumentParser:
+    from fightdemo.app.cli import add_character_args
+
     parser = argparse.ArgumentParser(
         prog="fightdemo", description=__doc__, epilog=EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter
     )
@@ -252,7 +262,7 @@ def build_parser() -> argparse.ArgumentParser:
         "(assets/scripts/*.toml: timelines of stick and button events per fighter), "
         "writing per-frame JSON lines and optionally the generated motion as BVH.",
     )
-    run.add_argument("--script", help="input script (TOML), e.g. assets/scripts/walk_punch.toml")
+    run.add_argument("--script", help="input script: a TOML file, or a shipped script by name (showcase, walk_punch)")
     run.add_argument(
         "--random",
         type=float,
@@ -278,38 +288,34 @@ def build_parser() -> argparse.ArgumentParser:
         "(one file per fighter, suffixed _fighter1/_fighter2 when two fight)",
     )
     run.add_argument(
-        "--models", default=None, help="folder with generator.onnx, locomotion.onnx, clips.npz (default: models/)"
+        "--export-gltf",
+        metavar="FILE.glb",
+        help="write both fighters as skinned meshes with their animation (30 fps) as one glTF 2.0 binary, for "
+        "Blender, three.js and other tools (the mannequin, or --character)",
     )
-    run.add_argument("--layers", default=None, help="layer mask config (default: assets/layers.toml)")
+    add_character_args(run)
+    run.add_argument(
+        "--models",
+        default=None,
+        help="models folder (default: ~/.config/fightdemo/models/ if it holds a whole set, else the shipped models)",
+    )
+    run.add_argument(
+        "--layers",
+        default=None,
+        help="layer mask config (default: ~/.config/fightdemo/layers.toml if present, else the shipped one)",
+    )
     run.add_argument("--seed", type=int, default=0, help="seed of the fighters' random choices (idle clips, strikes)")
     run.set_defaults(func=_cmd_run)
-
-    soak = sub.add_parser(
-        "soak",
-        help="minutes of random input through the whole step: no NaN, upright, exact bones, flat memory",
-        description="Drive the fighters with a seeded random input script (sticks, sprints, aim offsets, every "
-        "attack button) for --seconds of simulated time and report the invariants' worst values: NaN, "
-        "head above hips, bone-length error, and the resident memory sampled every simulated minute.",
-    )
-    soak.add_argument("--seconds", type=float, default=600.0, help="simulated seconds (default 600: ten minutes)")
-    soak.add_argument(
-        "--fighters", type=int, choices=(1, 2), default=1, help="fighters on the random input (default 1)"
-    )
-    soak.add_argument("--seed", type=int, default=0, help="seed of the random script (default 0)")
-    soak.add_argument("--models", default=None, help="folder with the models (default: models/)")
-    soak.add_argument("--json", default=None, help="also write the report as JSON here")
-    soak.set_defaults(func=_cmd_soak)
 
     from fightdemo.app.cli import register as register_app
 
     register_app(sub)
 
-    try:
-        from fightdemo.nets.cli import register
-    except ImportError:
-        register = None
-    if register is not None:
-        register(sub)
+    from fightdemo.evals.cli import register as register_evals
+    from fightdemo.nets.cli import register as register_nets
+
+    register_nets(sub)
+    register_evals(sub)
     return parser
 
 

@@ -209,7 +209,7 @@ def test_soak_interrupted_says_nothing_was_kept(tmp_path):
     cmd.wait_for(lambda: "frame/s" in cmd.err.read_text(errors="replace"))
     rc, latency, lines = cmd.interrupt(signal.SIGINT)
     assert rc == 130 and latency < LATENCY_S
-    assert kept_line(lines, "SIGINT").endswith("kept: nothing (the report is written at the end)")
+    assert kept_line(lines, "SIGINT").endswith("kept: nothing complete (the command had not finished)")  # the default
 
 
 def test_record_interrupted_leaves_a_playable_video(tmp_path):

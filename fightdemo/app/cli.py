@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import argparse
 
+from fightdemo import resources
+
 
 def _size(text: str) -> tuple[int, int]:
     try:
@@ -15,39 +17,47 @@ def _size(text: str) -> tuple[int, int]:
     return w, h
 
 
-def _character(args: argparse.Namespace):
+def character_from_args(args: argparse.Namespace):
     """The glTF character of --character/--bone-map, or None for the procedural mannequin."""
     if not args.character:
         return None
-    if not args.bone_map:
+    path = resources.character_path(args.character)
+    bone_map = args.bone_map or resources.bone_map_beside(path)
+    if not bone_map:
         raise ValueError(
-            '--character needs --bone-map (TOML [joints] table of canonical = "bone name", or JSON {"joints": {...}})'
+            f'{path}: --character needs --bone-map (TOML [joints] table of canonical = "bone name", or JSON '
+            f'{{"joints": {{...}}}}), or a map beside it named {path.stem}.toml'
         )
     from fightdemo.render.gltf import load_bone_map, load_character
 
-    return load_character(args.character, load_bone_map(args.bone_map))
+    return load_character(path, load_bone_map(bone_map))
 
 
-def _character_args(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--character", help="your own skinned glTF/GLB character instead of the procedural mannequin")
+def add_character_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--character",
+        help="your own skinned glTF/GLB character instead of the procedural mannequin: a file, or a NAME from "
+        "~/.config/fightdemo/characters/ (NAME.glb with NAME.toml beside it); see docs/characters.md",
+    )
     p.add_argument(
         "--bone-map",
         help='bone-name map for --character: TOML [joints] canonical = "bone" (as '
-        "fightdemo/mocap/skeletons/*.toml) or JSON",
+        "fightdemo/mocap/skeletons/*.toml) or JSON (default: the .toml/.json beside the character)",
     )
 
 
 def _cmd_record(args: argparse.Namespace) -> int:
     import json
 
+    from fightdemo.app.overlays import Overlays
     from fightdemo.app.record import record
     from fightdemo.game.models import load_models
-    from fightdemo.render.overlays import Overlays
 
+    character = character_from_args(args)  # a bad file fails before the models load
     overlays = Overlays.from_names(args.debug.split(",") if args.debug else [])
     models = load_models(args.models, layers=args.layers)
     summary = record(
-        args.script,
+        resources.script_path(args.script),
         args.out,
         models,
         frames=args.frames,
@@ -56,7 +66,7 @@ def _cmd_record(args: argparse.Namespace) -> int:
         overlays=overlays,
         seed=args.seed,
         progress=not args.quiet,
-        character=_character(args),
+        character=character,
     )
     if args.gif:
         from fightdemo.app.writers import make_gif
@@ -68,19 +78,19 @@ def _cmd_record(args: argparse.Namespace) -> int:
 
 
 def _cmd_play(args: argparse.Namespace) -> int:
+    from fightdemo.app.overlays import Overlays
     from fightdemo.app.play import play
-    from fightdemo.render.overlays import Overlays
 
     return play(
         models_dir=args.models,
         layers=args.layers,
         size=args.size,
-        script=args.script,
+        script=resources.script_path(args.script) if args.script else None,
         fullscreen=args.fullscreen,
         vsync=not args.no_vsync,
         frames=args.frames,
         screenshot=args.screenshot,
-        character=_character(args),
+        character=character_from_args(args),
         overlays=Overlays.from_names(args.debug.split(",") if args.debug else []),
         players=args.players,
     )
@@ -95,10 +105,20 @@ def register(sub: argparse._SubParsersAction) -> None:
         "keyboard for two players and any gamepads, mouse orbit/zoom, the designer panel (layer masks, "
         "gains, blend times; save/reload assets/layers.toml) and the HUD. F1 panel, F2 HUD, F3 pause.",
     )
-    play.add_argument("--models", default=None, help="models folder (default: models/)")
-    play.add_argument("--layers", default=None, help="layer mask config to edit (default: assets/layers.toml)")
+    play.add_argument(
+        "--models",
+        default=None,
+        help="models folder (default: ~/.config/fightdemo/models/ if it holds a whole set, else the shipped models)",
+    )
+    play.add_argument(
+        "--layers",
+        default=None,
+        help="layer mask config to edit (default: ~/.config/fightdemo/layers.toml if present, else the shipped one)",
+    )
     play.add_argument("--size", type=_size, default=(1280, 720), help="window size WIDTHxHEIGHT (default 1280x720)")
-    play.add_argument("--script", help="drive the fighters from an input script instead of keyboard/gamepads")
+    play.add_argument(
+        "--script", help="drive the fighters from an input script (a TOML file or a shipped name: showcase)"
+    )
     play.add_argument(
         "--players",
         type=int,
@@ -118,7 +138,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     play.add_argument(
         "--screenshot", help="with --frames: save the last frame of the window (panel and HUD included) as PNG"
     )
-    _character_args(play)
+    add_character_args(play)
     play.set_defaults(func=_cmd_play)
 
     rec = sub.add_parser(
@@ -128,7 +148,9 @@ def register(sub: argparse._SubParsersAction) -> None:
         "(EGL, no display needed) to an MP4 (imageio-ffmpeg) or, when --out has no video suffix, "
         "to numbered PNG frames in that folder.",
     )
-    rec.add_argument("--script", required=True, help="input script (TOML), e.g. assets/scripts/showcase.toml")
+    rec.add_argument(
+        "--script", required=True, help="input script: a TOML file, or a shipped script by name (showcase, walk_punch)"
+    )
     rec.add_argument("--out", required=True, help="fight.mp4 (or .mkv/.mov/.webm) or a folder for PNG frames")
     rec.add_argument("--frames", type=int, help="30 Hz steps to simulate (default: the script's length)")
     rec.add_argument("--size", type=_size, default=(960, 540), help="image size WIDTHxHEIGHT (default 960x540)")
@@ -145,9 +167,17 @@ def register(sub: argparse._SubParsersAction) -> None:
     rec.add_argument("--gif-start", type=float, default=0.0, help="GIF start time in seconds (default 0)")
     rec.add_argument("--gif-seconds", type=float, default=None, help="GIF length in seconds (default: all)")
     rec.add_argument("--gif-width", type=int, default=400, help="GIF width in pixels (default 400)")
-    rec.add_argument("--models", default=None, help="models folder (default: models/)")
-    rec.add_argument("--layers", default=None, help="layer mask config (default: assets/layers.toml)")
+    rec.add_argument(
+        "--models",
+        default=None,
+        help="models folder (default: ~/.config/fightdemo/models/ if it holds a whole set, else the shipped models)",
+    )
+    rec.add_argument(
+        "--layers",
+        default=None,
+        help="layer mask config (default: ~/.config/fightdemo/layers.toml if present, else the shipped one)",
+    )
     rec.add_argument("--seed", type=int, default=0, help="seed of the fighters' random choices")
     rec.add_argument("--quiet", action="store_true", help="no progress line")
-    _character_args(rec)
+    add_character_args(rec)
     rec.set_defaults(func=_cmd_record)
