@@ -178,12 +178,14 @@ def _worker_init() -> None:
         pass
 
 
-def _work(args: tuple[str, str | None]) -> tuple[str, Motion | None, str | None]:
+def _work(args: tuple[str, str | None]) -> tuple[str, Motion | None, str | None, str | None]:
+    """(path, clip or None, error or None, content sha256) of one file, in a worker."""
     path, map_path = args
     try:
-        return path, import_file(path, load_map(map_path) if map_path else None), None
+        digest = sha256_file(path)
+        return path, import_file(path, load_map(map_path) if map_path else None), None, digest
     except (BvhError, ValueError, OSError) as e:
-        return path, None, str(e)
+        return path, None, str(e), None
 
 
 def _stop_pool(pool: ProcessPoolExecutor) -> None:
@@ -264,11 +266,9 @@ def import_library(
     index = _Index(out, files, map_sha256)
     used: set[str] = set()
     work: list[tuple[str, str | None]] = []
-    digests: dict[str, str] = {}
-    for f in files:
-        digests[str(f)] = digest = sha256_file(f)
+    for f in files:  # an earlier clip is hashed here (to reuse it); a new file in its worker
         e = previous.get(str(f))
-        if e is not None and e.get("source_sha256") == digest and e["key"] not in used:
+        if e is not None and e["key"] not in used and e.get("source_sha256") == sha256_file(f):
             index.clips[str(f)] = e
             used.add(e["key"])
         else:
@@ -284,7 +284,7 @@ def import_library(
     bar = tqdm(total=len(files), initial=len(files) - len(work), desc="import", unit="file", disable=not progress)
     pool = ProcessPoolExecutor(max_workers=jobs, initializer=_worker_init) if jobs > 1 and len(work) > 1 else None
     try:
-        for path, motion, err in pool.map(_work, work, chunksize=1) if pool else map(_work, work):
+        for path, motion, err, digest in pool.map(_work, work, chunksize=1) if pool else map(_work, work):
             bar.update()
             if motion is None:
                 index.errors[path] = ImportError_(path, err or "unknown error")
@@ -294,7 +294,7 @@ def import_library(
             while key in used:
                 key += "_"
             used.add(key)
-            index.clips[path] = save_motion(out, motion, key) | {"source_sha256": digests[path]}
+            index.clips[path] = save_motion(out, motion, key) | {"source_sha256": digest}
             index.write(force=False)
     except BaseException:
         if pool:
