@@ -19,7 +19,8 @@ from typing import Any
 from hypothesis import HealthCheck, settings
 from hypothesis import strategies as st
 
-CASE_LIMIT_S = 5.0  # per case, generous for a loaded CI machine: a hang, not a slow case, is what it catches
+CASE_LIMIT_S = 5.0  # CPU seconds per case: a hang, not a slow case, is what it catches
+CASE_WALL_S = 60.0  # wall seconds per case, for a hang that does not spin (a shared CI machine may be slow)
 MEMORY_FACTOR, MEMORY_BASE = 64, 4 << 20  # peak traced allocation <= 64 x the input + 4 MB
 
 _checks = [HealthCheck.too_slow, HealthCheck.data_too_large, HealthCheck.filter_too_much]
@@ -40,23 +41,29 @@ class CaseTimeout(Exception):
 
 
 @contextmanager
-def time_limit(seconds: float = CASE_LIMIT_S):
-    def fire(signum, frame):
-        raise CaseTimeout(f"case still running after {seconds} s")
+def time_limit(cpu_s: float = CASE_LIMIT_S, wall_s: float = CASE_WALL_S):
+    """Fail a case after ``cpu_s`` of CPU time (a loop that never ends; a loaded machine does not count) or
+    ``wall_s`` of wall time (a read that never returns)."""
 
-    old = signal.signal(signal.SIGALRM, fire)
-    signal.setitimer(signal.ITIMER_REAL, seconds)
+    def fire(signum, frame):
+        raise CaseTimeout(f"case still running after {cpu_s} s of CPU or {wall_s} s")
+
+    old = {s: signal.signal(s, fire) for s in (signal.SIGPROF, signal.SIGALRM)}
+    signal.setitimer(signal.ITIMER_PROF, cpu_s)
+    signal.setitimer(signal.ITIMER_REAL, wall_s)
     try:
         yield
     finally:
+        signal.setitimer(signal.ITIMER_PROF, 0)
         signal.setitimer(signal.ITIMER_REAL, 0)
-        signal.signal(signal.SIGALRM, old)
+        for s, h in old.items():
+            signal.signal(s, h)
 
 
 def parse_or_refuse(parse: Callable[[], Any], error: type[Exception], names: str, size: int) -> Any:
     """``parse()`` -> its result, or None when it raised ``error`` with a message naming ``names`` (the file) and a
-    reason; any other exception propagates (a crash). Bounded: CASE_LIMIT_S, and a traced peak of MEMORY_FACTOR x
-    ``size`` + MEMORY_BASE."""
+    reason; any other exception propagates (a crash). Bounded: CASE_LIMIT_S of CPU time (CASE_WALL_S of wall
+    time), and a traced peak of MEMORY_FACTOR x ``size`` + MEMORY_BASE."""
     tracemalloc.start()
     try:
         with time_limit():
