@@ -105,8 +105,9 @@ def _glb() -> tuple[bytes, dict, dict, bytes]:
 GLB, BONE_MAP, DOC, BIN = _glb()
 
 
-def pack(doc: dict, bin_: bytes = BIN) -> bytes:
-    js = json.dumps(doc).encode()
+def pack(doc: dict | bytes, bin_: bytes = BIN) -> bytes:
+    """A GLB of ``doc`` (or of JSON text) and the binary chunk."""
+    js = doc if isinstance(doc, bytes) else json.dumps(doc).encode()
     js += b" " * ((-len(js)) % 4)
     head = struct.pack("<III", 0x46546C67, 2, 12 + 8 + len(js) + 8 + len(bin_))
     return head + struct.pack("<II", len(js), 0x4E4F534A) + js + struct.pack("<II", len(bin_), 0x004E4942) + bin_
@@ -126,6 +127,7 @@ def check_character(c, size: int) -> None:
 @given(mutated([GLB], max_mutations=3))
 @example(GLB[:15])  # a header cut short: struct.error before
 @example(GLB[:12] + struct.pack("<II", 4, 0x4E4F534A) + b"[1,]")  # JSON that does not parse
+@example(pack(json.dumps(DOC).replace('"scene": 0', '"scene": ' + "9" * 5000).encode()))  # over int()'s digits
 def test_glb_any_bytes(tmp_path_factory, data):
     path = tmp_path_factory.getbasetemp() / "fuzz.glb"
     path.write_bytes(data)
@@ -140,6 +142,7 @@ def test_glb_any_bytes(tmp_path_factory, data):
 @example({**DOC, "accessors": [{"componentType": 5126, "count": 10**8, "type": "MAT4"}] + DOC["accessors"][1:]})
 @example({**DOC, "skins": [{**DOC["skins"][0], "joints": [10**6]}]})
 @example({**DOC, "buffers": [{"uri": "/dev/zero"}]})  # a device file: read forever
+@example({**DOC, "nodes": [{**DOC["nodes"][0], "translation": [10**400, 0, 0]}] + DOC["nodes"][1:]})  # OverflowError
 def test_gltf_any_values(tmp_path_factory, doc):
     path = tmp_path_factory.getbasetemp() / "fuzz_fields.glb"
     data = pack(doc)

@@ -80,8 +80,8 @@ def read_gltf(path: str | Path) -> tuple[dict, list[bytes]]:
             doc = _glb_json(path, data, chunks)
         else:
             doc = json.loads(data.decode("utf-8"))
-    except (UnicodeDecodeError, json.JSONDecodeError, RecursionError) as e:
-        raise GltfError(f"{path}: not glTF JSON or GLB: {e}") from None
+    except (ValueError, RecursionError) as e:  # bad UTF-8 or JSON, or an integer of over 4300 digits
+        raise GltfError(f"{path}: not glTF JSON or GLB: {str(e)[:200]}") from None
     if not isinstance(doc, dict):
         raise GltfError(f"{path}: the glTF JSON is not an object")
     buffers = []
@@ -225,7 +225,7 @@ def world_matrices(path: Path, doc: dict) -> tuple[np.ndarray, dict[int, int]]:
     for i, n in enumerate(nodes):
         try:
             local.append(node_matrix(n if isinstance(n, dict) else {}))
-        except (TypeError, ValueError, AttributeError) as e:
+        except (TypeError, ValueError, AttributeError, OverflowError) as e:  # (an integer beyond a float)
             raise GltfError(f"{path}: node {i}: bad matrix/translation/rotation/scale: {e}") from None
     world: dict[int, np.ndarray] = {}
     for i in range(len(nodes)):
@@ -264,7 +264,7 @@ def load_character(path: str | Path, bone_map: SkeletonMap | dict[str, str], ske
         return _load(path, doc, buffers, joints_map, skel)
     except GltfError:
         raise
-    except (KeyError, IndexError, TypeError, AttributeError, ValueError, np.linalg.LinAlgError) as e:
+    except (KeyError, IndexError, TypeError, AttributeError, ValueError, OverflowError, np.linalg.LinAlgError) as e:
         raise GltfError(f"{path}: malformed glTF ({type(e).__name__}: {e})") from None
 
 
