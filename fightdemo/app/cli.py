@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 
 from fightdemo import resources
+from fightdemo.interrupt import keep
 
 
 def _size(text: str) -> tuple[int, int]:
@@ -81,6 +82,7 @@ def _cmd_play(args: argparse.Namespace) -> int:
     from fightdemo.app.overlays import Overlays
     from fightdemo.app.play import play
 
+    keep("layer masks as last saved from the panel (a game keeps nothing else)")
     return play(
         models_dir=args.models,
         layers=args.layers,
