@@ -7,6 +7,7 @@ import argparse
 import sys
 
 from fightdemo import __version__, resources
+from fightdemo.interrupt import complete_lines, keep, run_command
 
 EPILOG = """\
 play:
@@ -43,7 +44,12 @@ def _cmd_import(args: argparse.Namespace) -> int:
 
 def _cmd_build(args: argparse.Namespace) -> int:
     from fightdemo.dataset import build_dataset, dataset_stats
+    from fightdemo.mocap.library import library_status
 
+    status = library_status(args.clips)
+    if status:
+        print(status, file=sys.stderr)
+    keep(f"nothing usable: {args.out} is half-written; run the command again")
     build_dataset(
         args.clips,
         args.out,
@@ -115,6 +121,10 @@ def _cmd_run(args: argparse.Namespace) -> int:
     )
     export = _gltf_export(args) if args.export_gltf else None  # a bad --character fails before the run
     models = load_models(args.models, layers=args.layers)
+    if args.out:
+        keep(lambda: f"{complete_lines(args.out)} complete JSON lines in {args.out} (the frames so far)")
+    else:
+        keep("nothing (without --out the results are printed at the end)")
     summary = run(
         script,
         models,
@@ -316,7 +326,7 @@ def main(argv: list[str] | None = None) -> int:
         parser.print_help()
         return 0
     try:
-        return int(args.func(args) or 0)
+        return run_command(args.func, args, exit_now=argv is None)
     except (FileNotFoundError, ValueError) as e:
         print(f"fightdemo: error: {e}", file=sys.stderr)
         return 2
