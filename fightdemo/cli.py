@@ -11,7 +11,8 @@ from fightdemo import __version__
 EPILOG = """\
 play:
   fightdemo play                                            # the game window (fighter 2 is the AI; --players 2)
-  fightdemo run --script assets/scripts/showcase.toml       # the same game headless: JSON lines, --export-bvh
+  fightdemo run --script assets/scripts/showcase.toml       # the same game headless: a match, JSON lines, a replay
+  fightdemo run --random 300 --ai-both --difficulty hard,easy   # AI against AI until the match is over
   fightdemo record --script assets/scripts/showcase.toml --out fight.mp4
 train your own:
   fightdemo data import ../shared/data --out data/clips     # BVH -> canonical skeleton, 30 Hz
@@ -97,12 +98,15 @@ def _cmd_run(args: argparse.Namespace) -> int:
     from pathlib import Path
 
     from fightdemo.game.models import load_models
+    from fightdemo.game.rules import load_rules
     from fightdemo.game.sim import run
     from fightdemo.input.script import ScriptInput, random_script
 
     if (args.script is None) == (args.random is None):
         raise ValueError("give either --script FILE or --random SECONDS")
     script = ScriptInput(args.script) if args.script else ScriptInput(random_script(args.random, seed=args.seed))
+    rules = None if args.no_rules else load_rules(args.rules)
+    levels = tuple(v.strip() for v in args.difficulty.split(",")) if args.difficulty else ()
     models = load_models(args.models, layers=args.layers)
     summary = run(
         script,
@@ -113,8 +117,15 @@ def _cmd_run(args: argparse.Namespace) -> int:
         seed=args.seed,
         targeting=not args.no_targeting,
         ai_both=args.ai_both,
+        rules=rules,
+        replay=None if args.no_replay else Path(args.save_replay),
+        ai_levels=levels,
     )
     print(json.dumps(summary, indent=1))
+    if "match" in summary:
+        print(f"result: {summary['match']['result']}")
+    if not args.no_replay:
+        print(f"replay: {args.save_replay} (fightdemo run --script {args.save_replay} plays it again)", file=sys.stderr)
     return 0 if summary["finite"] else 1
 
 
@@ -250,6 +261,26 @@ def build_parser() -> argparse.ArgumentParser:
     )
     run.add_argument("--layers", default=None, help="layer mask config (default: assets/layers.toml)")
     run.add_argument("--seed", type=int, default=0, help="seed of the fighters' random choices (idle clips, strikes)")
+    run.add_argument(
+        "--rules",
+        default=None,
+        help="match rules (TOML: health, rounds, timer, damage, hit-stop; default: assets/rules.toml). Two fighters "
+        "play a best-of-three match that ends the run when it is over; the summary's 'match' and the last line say who "
+        "won",
+    )
+    run.add_argument("--no-rules", action="store_true", help="no match: the plain fight, as long as the script")
+    run.add_argument(
+        "--difficulty",
+        help="opponent AI difficulty per fighter, easy|normal|hard, comma-separated (e.g. hard,easy with --ai-both)",
+    )
+    run.add_argument(
+        "--save-replay",
+        default="replays/last_run.toml",
+        metavar="FILE",
+        help="input script of both fighters' commands per frame, the AI's included, written after the run: "
+        "'fightdemo run --script FILE' reproduces it bit for bit (default: replays/last_run.toml)",
+    )
+    run.add_argument("--no-replay", action="store_true", help="write no replay")
     run.set_defaults(func=_cmd_run)
 
     from fightdemo.app.cli import register as register_app

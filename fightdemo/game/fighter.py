@@ -75,6 +75,7 @@ class Fighter:
     attacks: dict[str, Attack] = field(default_factory=dict)  # behaviour name -> strike being played
     command: Command = field(default_factory=Command.idle)
     rng: np.random.Generator = field(default_factory=lambda: np.random.default_rng(0))
+    ai_rng: np.random.Generator = field(default_factory=lambda: np.random.default_rng([0, 1]))  # the AI's own draws
     goal_velocity: np.ndarray = field(default_factory=lambda: np.zeros(3))
     engaged: dict[str, Engagement] = field(default_factory=dict)  # behaviour -> its strike's record
     finished: tuple[Engagement, ...] = ()  # strikes that ended this step
@@ -85,6 +86,7 @@ class Fighter:
     since_hit: int = 10**6
     ai: AIState = field(default_factory=AIState)
     lock_on: bool = True  # face the opponent (turning towards it while standing, attacking and moving)
+    knocked_out: bool = False  # the fall reaction holds its last frame (no get-up) until the round ends
 
     @property
     def stunned(self) -> bool:
@@ -102,7 +104,12 @@ def new_fighter(models: Models, root_pos: np.ndarray | None = None, yaw: float =
         models.clips.start_poses[clip], root_pos=root_pos, root_yaw=yaw
     )  # the stance the idle clip starts in
     return Fighter(
-        character, LocomotionState(facing_goal=yaw), BlendState({"idle": 1.0}, ("idle",)), Idle(clip), rng=rng
+        character,
+        LocomotionState(facing_goal=yaw),
+        BlendState({"idle": 1.0}, ("idle",)),
+        Idle(clip),
+        rng=rng,
+        ai_rng=np.random.default_rng([seed, 1]),
     )
 
 
@@ -160,9 +167,9 @@ def _in_range(kind: str, me: CharacterState, opp: Opponent | None) -> bool:
 def _advance_plays(f: Fighter, db) -> tuple[Play | None, Play | None, Play | None]:
     avoid = None if f.avoid is None or f.avoid.done else f.avoid.advance()
     reaction, pending = f.reaction, f.pending
-    if reaction is not None:
+    if reaction is not None and not (f.knocked_out and reaction.done):
         reaction = reaction.advance()
-        if reaction.done:
+        if reaction.done and not f.knocked_out:
             reaction, pending = (pending, None) if pending is not None else (None, None)
     return avoid, reaction, pending
 

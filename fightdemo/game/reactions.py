@@ -63,12 +63,13 @@ def falls_for(region: str, speed: float) -> bool:
     return speed >= (FALL_SPEED_HEAD if region == "head" else FALL_SPEED)
 
 
-def choose_reaction(rdb: ReactionDB, region: str, impact_local: np.ndarray) -> Play:
-    """The reaction for a hit on ``region`` with impact velocity ``impact_local`` (defender's root space, m/s)."""
+def choose_reaction(rdb: ReactionDB, region: str, impact_local: np.ndarray, knockout: bool = False) -> Play:
+    """The reaction for a hit on ``region`` with impact velocity ``impact_local`` (defender's root space, m/s); a
+    ``knockout`` always falls (the match layer then holds the fall's last frame instead of getting up)."""
     v = np.array([impact_local[0], impact_local[2]])
     speed = float(np.linalg.norm(impact_local))
     u = v / max(float(np.linalg.norm(v)), 1e-6)
-    fall = falls_for(region, speed)
+    fall = knockout or falls_for(region, speed)
     fdb, scale = (rdb.falls, rdb.fall_scale) if fall else (rdb.stumbles, rdb.stumble_scale)
     q = np.array([u[0] * scale, u[1] * scale, 0.0, STANDING_HEAD])
     return fdb.play(fdb.query(q, WEIGHTS))

@@ -21,7 +21,7 @@ from fightdemo.character import CharacterState, generator_inputs, to_bvh, update
 from fightdemo.control.locomotion import apply_outputs, locomotion_inputs, spring_trajectories
 from fightdemo.evolve import evolve
 from fightdemo.game import colliders, combat, reactions
-from fightdemo.game.ai import ai_command
+from fightdemo.game.ai import AIState, ai_command, ai_level
 from fightdemo.game.fighter import Fighter, active_behaviours, opponent_view, plan, start_fighters
 from fightdemo.game.models import Models
 from fightdemo.game.summary import combat_summary, stumble_agreement
@@ -63,7 +63,9 @@ def _logic(
         opp = views[1 - k] if n == 2 else None
         if cmd.ai and cmd.connected and opp is not None:
             busy = bool(f.attacks) or f.avoid is not None or f.reaction is not None
-            cmd, ai = ai_command(f.ai, f.character.root_pos, opp.root_pos, opp.strikes, busy, f.rng)
+            cmd, ai = ai_command(
+                f.ai, f.character.root_pos, opp.root_pos, opp.strikes, busy, f.ai_rng, f.character.frame
+            )
             f = evolve(f, ai=ai)
         p = plan(f, cmd, models, opponent=opp, targeting_on=targeting)
         nf = p[0]
@@ -231,14 +233,30 @@ def run(
     seed: int = 0,
     targeting: bool = True,
     ai_both: bool = False,
+    rules=None,
+    replay: Path | None = None,
+    ai_levels: tuple[str, ...] = (),
 ) -> dict:
     """Run ``script`` (a ScriptInput) headless; JSON lines to ``out``; one BVH per fighter with ``export_bvh``.
 
     ``targeting=False`` plays strikes as cut from their clips (no redirect onto the opponent); ``ai_both`` hands both
     fighters to the opponent AI whatever the script says. Two fighters add the combat summary (:func:`combat_summary`).
+    ``rules`` (a :class:`fightdemo.game.rules.Rules`, two fighters) plays a match (:mod:`fightdemo.game.match`) that
+    ends the run when it is over; the summary and JSON lines then carry its health, round, timer and winner.
+    ``replay`` writes every fighter's per-frame commands (the AI's included) as an input script that reproduces the run.
+    ``ai_levels``: the opponent AI's difficulty per fighter (:data:`fightdemo.game.ai.LEVELS`), default normal.
     """
     n = fighters or (2 if 2 in script.fighters() or ai_both else 1)
     fs = start_fighters(models, n, seed)
+    fs = [replace(f, ai=AIState(level=ai_level(lv))) for f, lv in zip(fs, ai_levels, strict=False)] + fs[
+        len(ai_levels) :
+    ]
+    match = None
+    if rules is not None and n == 2:
+        from fightdemo.game import match as mt  # the match layer wraps this module's step
+
+        match = mt.new_match(rules)
+    recorded: list[list[Command]] = []
     frames = frames or script.frames
     motion: list[list[tuple[np.ndarray, np.ndarray]]] = [[] for _ in fs]
     totals, roots, events, pens = [], [], [], []
@@ -257,8 +275,14 @@ def run(
             if ai_both:
                 commands = [replace(c, ai=True) for c in commands]
             t = time.perf_counter()
-            fs, info = step(fs, commands, models, targeting=targeting)
-            totals.append((time.perf_counter() - t) * 1e3)
+            if match is None:
+                fs, info = step(fs, commands, models, targeting=targeting)
+                stepped = True
+            else:
+                match, fs, info, stepped = mt.match_step(match, fs, commands, models, rules, seed, targeting)
+            if stepped:  # a hit-stop frame runs no step
+                totals.append((time.perf_counter() - t) * 1e3)
+            recorded.append([f.command for f in fs] if stepped else commands)
             roots.append([f.character.root_pos.copy() for f in fs])
             events += [{**e, "frame": frame} for e in info.events]
             if info.penetration is not None:
@@ -268,7 +292,12 @@ def run(
             if sink:
                 row = frame_metrics(frame, fs, info)
                 row["events"] = info.events
+                if match is not None:
+                    row["match"] = mt.match_row(match)
                 sink.write(json.dumps(row) + "\n")
+            if match is not None and match.over:
+                frames = frame + 1
+                break
     finally:
         if sink:
             sink.close()
@@ -279,6 +308,10 @@ def run(
                 export_bvh if n == 1 else export_bvh.with_name(f"{export_bvh.stem}_fighter{k + 1}{export_bvh.suffix}")
             )
             write_bvh(path, to_bvh((rot, pos), scale=100.0), precision=7)
+    if replay:
+        from fightdemo.input.replay import write_replay
+
+        write_replay(replay, recorded, name=f"replay of {script.source}")
     finite = all(np.isfinite(f.character.positions).all() for f in fs)
     digest = hashlib.sha256(b"".join(np.ascontiguousarray(p).tobytes() for m in motion for _, p in m)).hexdigest()
     summary = {
@@ -308,6 +341,8 @@ def run(
         summary["targeting"] = targeting
         summary |= combat_summary(strikes, hits, [e for e in events if e["type"] == "avoid"], agree, pens)
         summary["bone_length_error_max_m"] = bone_length_error(motion)
+    if match is not None:
+        summary["match"] = mt.match_summary(match)
     return summary
 
 
