@@ -43,8 +43,10 @@ def _cmd_record(args: argparse.Namespace) -> int:
     from fightdemo.app.overlays import Overlays
     from fightdemo.app.record import record
     from fightdemo.game.models import load_models
+    from fightdemo.game.rules import load_rules
 
     overlays = Overlays.from_names(args.debug.split(",") if args.debug else [])
+    rules = None if args.no_rules else load_rules(args.rules)
     models = load_models(args.models, layers=args.layers)
     summary = record(
         args.script,
@@ -57,6 +59,9 @@ def _cmd_record(args: argparse.Namespace) -> int:
         seed=args.seed,
         progress=not args.quiet,
         character=_character(args),
+        rules=rules,
+        hud=not args.no_hud,
+        slowmo=not args.no_slowmo,
     )
     if args.gif:
         from fightdemo.app.writers import make_gif
@@ -126,7 +131,9 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="render an input script offscreen (EGL) to MP4 or PNG frames",
         description="Simulate an input script with the game's 30 Hz step and render every frame offscreen "
         "(EGL, no display needed) to an MP4 (imageio-ffmpeg) or, when --out has no video suffix, "
-        "to numbered PNG frames in that folder.",
+        "to numbered PNG frames in that folder. Two fighters play the match (assets/rules.toml) with the player HUD "
+        "and the fighting-game camera; a replay written by 'fightdemo run' or 'play --save-replay' records the same "
+        "match bit for bit (the summary's motion_sha256 equals the run's).",
     )
     rec.add_argument("--script", required=True, help="input script (TOML), e.g. assets/scripts/showcase.toml")
     rec.add_argument("--out", required=True, help="fight.mp4 (or .mkv/.mov/.webm) or a folder for PNG frames")
@@ -149,5 +156,15 @@ def register(sub: argparse._SubParsersAction) -> None:
     rec.add_argument("--layers", default=None, help="layer mask config (default: assets/layers.toml)")
     rec.add_argument("--seed", type=int, default=0, help="seed of the fighters' random choices")
     rec.add_argument("--quiet", action="store_true", help="no progress line")
+    rec.add_argument(
+        "--rules",
+        default=None,
+        help="match rules (default: assets/rules.toml); the recording ends a second after the match",
+    )
+    rec.add_argument("--no-rules", action="store_true", help="no match (no health, rounds, HUD): the plain fight")
+    rec.add_argument("--no-hud", action="store_true", help="the match without the player HUD drawn on it")
+    rec.add_argument(
+        "--no-slowmo", action="store_true", help="no KO slow-down (one image per step at --fps 30, as the step runs)"
+    )
     _character_args(rec)
     rec.set_defaults(func=_cmd_record)

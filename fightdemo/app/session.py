@@ -15,7 +15,9 @@ from fightdemo.app.panel_state import PanelState
 from fightdemo.app.scene import fighter_poses
 from fightdemo.app.series_view import SeriesView, step_views
 from fightdemo.game.fighter import Fighter, start_fighters
+from fightdemo.game.match import MatchState, match_step, new_match, restart_fighters
 from fightdemo.game.models import Models
+from fightdemo.game.rules import Rules
 from fightdemo.game.sim import StepInfo, step
 from fightdemo.input.command import Command
 from fightdemo.render.pose import FighterPose
@@ -33,9 +35,16 @@ class Session:
     current: list[FighterPose] = field(default_factory=list)
     step_ms: float = 0.0
     frame: int = 0
+    rules: Rules | None = None  # a match (two fighters) when set
+    match: MatchState | None = None
+    seed: int = 0
+    commands: list[list[Command]] = field(default_factory=list)  # per frame, what the step acted on (the replay)
+    restarted: bool = False  # the last advance put the fighters back on their start marks (a new round)
 
     @classmethod
-    def start(cls, models: Models, n: int = 2, seed: int = 0, overlays: Overlays | None = None) -> Session:
+    def start(
+        cls, models: Models, n: int = 2, seed: int = 0, overlays: Overlays | None = None, rules: Rules | None = None
+    ) -> Session:
         fighters = start_fighters(models, n, seed)
         poses = fighter_poses(fighters)
         return cls(
@@ -45,17 +54,41 @@ class Session:
             overlays or Overlays(),
             previous=poses,
             current=poses,
+            rules=rules if n == 2 else None,
+            match=new_match(rules) if rules is not None and n == 2 else None,
+            seed=seed,
         )
 
+    def restart(self) -> None:
+        """A new match (or, without rules, the fight) from the start marks."""
+        if len(self.fighters) == 2:
+            self.fighters = restart_fighters(self.fighters, self.models, self.seed)
+        else:
+            self.fighters = start_fighters(self.models, len(self.fighters), self.seed)
+        self.match = new_match(self.rules) if self.match is not None else None
+        self.previous = self.current = fighter_poses(self.fighters)
+        self.commands, self.frame, self.restarted = [], 0, True
+
     def advance(self, commands: list[Command]) -> StepInfo:
-        """Hot-reload the mask file if it changed, hand the panel's masks to the models, and run one ``sim.step``."""
+        """Hot-reload the mask file if it changed, hand the panel's masks to the models, and run one ``sim.step`` (in a
+        match: one :func:`match_step`, which may hold both fighters for hit-stop or start the next round)."""
         self.panel.poll_file()
         self.models.layers = self.panel.config
         before = self.fighters
         t0 = time.perf_counter()
-        self.fighters, self.info = step(self.fighters, commands, self.models)
+        if self.match is None:
+            self.fighters, self.info = step(self.fighters, commands, self.models)
+            stepped, round_before = True, 0
+        else:
+            round_before = self.match.round
+            self.match, self.fighters, self.info, stepped = match_step(
+                self.match, self.fighters, commands, self.models, self.rules, self.seed
+            )
+        self.restarted = self.match is not None and self.match.round != round_before
+        self.commands.append([f.command for f in self.fighters] if stepped else list(commands))
         self.step_ms = (time.perf_counter() - t0) * 1e3
-        self.views = step_views(before, self.info) if self.overlays.series else None
-        self.previous, self.current = self.current, fighter_poses(self.fighters)
+        self.views = step_views(before, self.info) if self.overlays.series and self.info.modules else self.views
+        poses = fighter_poses(self.fighters)
+        self.previous, self.current = (poses if self.restarted else self.current), poses  # no blend across a reset
         self.frame += 1
         return self.info

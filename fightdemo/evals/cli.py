@@ -84,6 +84,23 @@ def _soak(args: argparse.Namespace) -> int:
     return 0 if ok else 1
 
 
+def _eval_difficulty(args: argparse.Namespace) -> int:
+    import json
+
+    from fightdemo.evals.difficulty import difficulty_matches, format_difficulty
+    from fightdemo.game.models import load_models
+    from fightdemo.game.rules import load_rules
+
+    a, b = (v.strip() for v in args.levels.split(","))
+    rows = difficulty_matches(
+        load_models(args.models), load_rules(args.rules), a, b, args.matches, args.seed, args.max_seconds
+    )
+    print(format_difficulty(rows, a, b))
+    if args.json:
+        Path(args.json).write_text(json.dumps(rows, indent=1))
+    return 0
+
+
 def register(subparsers) -> None:
     """Add ``eval``, ``soak`` and ``bench`` to an argparse subparsers object."""
     ev = subparsers.add_parser("eval", help="evaluate networks", description="Evaluate trained networks.")
@@ -140,6 +157,25 @@ def register(subparsers) -> None:
     beh.add_argument("--models", default=None, help="folder with the models (default: models/)")
     beh.add_argument("--json", default=None, help="also write the rows as JSON here")
     beh.set_defaults(func=_eval_behaviours)
+
+    dif = esub.add_parser(
+        "difficulty",
+        formatter_class=HelpFormatter,
+        help="the opponent AI's difficulty levels against each other in seeded headless matches",
+        description="Play seeded AI-vs-AI matches (the shipped rules, sides alternating by seed) between two "
+        "difficulty levels and print every match and the share each level won. One match is "
+        "'fightdemo run --random MAX --ai-both --difficulty A,B --seed K'.",
+    )
+    dif.add_argument("--levels", default="hard,easy", help="two levels, easy|normal|hard (default hard,easy)")
+    dif.add_argument("--matches", type=int, default=20, help="matches, seeds --seed, --seed+1, ... (default 20)")
+    dif.add_argument("--seed", type=int, default=0, help="first seed (default 0)")
+    dif.add_argument(
+        "--max-seconds", type=float, default=300.0, help="a match still going after this long is unfinished (300)"
+    )
+    dif.add_argument("--rules", default=None, help="match rules (default: assets/rules.toml)")
+    dif.add_argument("--models", default=None, help="folder with the models (default: models/)")
+    dif.add_argument("--json", default=None, help="also write the rows as JSON here")
+    dif.set_defaults(func=_eval_difficulty)
 
     lay = esub.add_parser(
         "layering",

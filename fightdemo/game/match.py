@@ -241,7 +241,7 @@ def result_line(state: MatchState) -> str:
         head = "draw match"
     else:
         head = f"player {state.winner} wins"
-    health = "/".join(f"{h:.0f}" for h in state.health)
+    health = "/".join(str(math.ceil(h)) for h in state.health)  # a sliver of health never reads 0
     return f"{head} {w[0]}-{w[1]}; health {health}" + (f"; {rounds}" if rounds else "")
 
 

@@ -140,3 +140,69 @@ def follow_side_on(
         return camera  # too close to say which way the line runs
     alpha = 1.0 if dt is None else 1.0 - np.exp(-dt / time_constant)
     return replace(camera, yaw=float(camera.yaw + alpha * d))
+
+
+FIGHTER_PAD = 0.12  # metres around a fighter's joints that its body (limbs' thickness, head) fills
+
+
+def fighter_boxes(fighters_positions: list[np.ndarray], pad: float = FIGHTER_PAD) -> np.ndarray:
+    """(n, 2, 3) axis-aligned bounding boxes (min, max) of each fighter's joints, ``pad`` metres larger all round."""
+    return np.stack([np.stack([p.min(axis=0) - pad, p.max(axis=0) + pad]) for p in map(np.asarray, fighters_positions)])
+
+
+def box_corners(boxes: np.ndarray) -> np.ndarray:
+    """(n * 8, 3) corners of (n, 2, 3) boxes."""
+    b = np.asarray(boxes, float)
+    ix = np.array([[i, j, k] for i in (0, 1) for j in (0, 1) for k in (0, 1)])
+    return np.concatenate([bx[ix, [0, 1, 2]] for bx in b])
+
+
+def fight_camera(
+    camera: Camera,
+    roots: np.ndarray,
+    boxes: np.ndarray,
+    aspect: float,
+    dt: float | None = None,
+    time_constant: float = 0.25,
+    max_off: float = np.radians(7.0),
+    margin: float = 1.15,
+    min_distance: float = 3.0,
+) -> Camera:
+    """The fighting-game camera: looking perpendicular to the line between the two fighters' roots, both bounding
+    boxes (``boxes`` (2, 2, 3)) in view with a margin, the distance following theirs.
+
+    ``dt`` None snaps, with fighter 1 on the left (a round's start); otherwise the yaw turns smoothly towards the
+    nearer side-on view (it never swings round when the fighters swap places) but never lags it by more than
+    ``max_off`` radians. Pitch and the user's zoom are kept, so the designers' orbit and zoom still apply on top.
+    """
+    a, b = np.asarray(roots[0], float), np.asarray(roots[1], float)
+    apart = float(np.hypot(*(b - a)[[0, 2]]))
+    yaw = camera.yaw
+    if apart >= 0.2:  # closer than that the line has no direction to speak of
+        want = side_on_yaw(a, b)
+        if dt is None:
+            yaw = want
+        else:
+            d = float(np.angle(np.exp(1j * (want - yaw))))
+            if abs(d) > np.pi / 2:  # the view from the other side is nearer
+                d = float(np.angle(np.exp(1j * (want + np.pi - yaw))))
+            alpha = 1.0 - np.exp(-dt / time_constant)
+            d_left = d * (1.0 - alpha)
+            yaw = float(yaw + d - np.clip(d_left, -max_off, max_off))
+    cam = replace(camera, yaw=yaw)
+    return frame_fighters(cam, box_corners(boxes), aspect, dt=dt, margin=margin, min_distance=min_distance)
+
+
+def view_angle_error(camera: Camera, a: np.ndarray, b: np.ndarray) -> float:
+    """Radians between the camera's horizontal viewing direction and the perpendicular of the line from a to b."""
+    d = (np.asarray(b, float) - np.asarray(a, float))[[0, 2]]
+    back = _back(camera.yaw, 0.0)[[0, 2]]
+    c = abs(float(d @ back)) / max(float(np.linalg.norm(d)), 1e-9)
+    return float(np.arcsin(min(c, 1.0)))
+
+
+def in_view(camera: Camera, points: np.ndarray, aspect: float) -> np.ndarray:
+    """(N, 2) normalised device coordinates of ``points`` (N, 3) (x right, y up, -1..1 on screen) for this camera."""
+    p = np.concatenate([np.asarray(points, float).reshape(-1, 3), np.ones((len(points), 1))], axis=1)
+    clip = p @ camera.view_projection(aspect).T
+    return clip[:, :2] / clip[:, 3:4]

@@ -1,0 +1,8 @@
+#version 330 core
+// HUD colour, already sRGB.
+in vec4 v_color;
+out vec4 f_color;
+
+void main() {
+    f_color = v_color;
+}
