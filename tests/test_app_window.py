@@ -96,6 +96,8 @@ def test_play_window_under_xvfb(tmp_path):
         "--frames",
         "12",
         "--no-vsync",
+        "--designer",
+        "--skip-title",
         "--screenshot",
         str(shot),
     ]
@@ -132,15 +134,6 @@ def _read_png(path):
     return raw[:, 1:].reshape(h, w, 3)
 
 
-def test_pause_toggles_on_press_edges():
-    from fightdemo.app.play import toggle_pause
-
-    idle, down = [Command.idle(), Command.idle()], [Command.idle(), Command(pause=True)]
-    assert toggle_pause(False, idle, down) is True
-    assert toggle_pause(True, down, down) is True  # held: no second toggle
-    assert toggle_pause(True, down, idle) is True and toggle_pause(True, idle, down) is False
-
-
 def test_pad_camera_buttons():
     from fightdemo.app.play import pad_camera
     from fightdemo.input.gamepad import GamepadState
@@ -150,3 +143,27 @@ def test_pad_camera_buttons():
     d_yaw, zoom = pad_camera([GamepadState(buttons=tuple(held)), None], dt=0.5)
     assert d_yaw == 0.75 and zoom == 0.5**0.5
     assert pad_camera([GamepadState()], dt=0.5) == (0.0, 1.0)
+
+
+@pytest.mark.skipif(shutil.which("xvfb-run") is None, reason="needs Xvfb (apt install xvfb) for a real glfw window")
+def test_play_shows_the_player_hud_without_the_designer_panel_and_saves_a_replay(tmp_path):
+    import numpy as np
+
+    from fightdemo.input.script import ScriptInput
+
+    shot, replay = tmp_path / "play.png", tmp_path / "replay.toml"
+    cmd = [
+        "xvfb-run", "-a", "-s", "-screen 0 960x540x24", sys.executable, "-m", "fightdemo.cli", "play",
+        "--size", "960x540", "--frames", "14", "--no-vsync", "--skip-title", "--screenshot", str(shot),
+        "--save-replay", str(replay),
+    ]  # fmt: skip
+    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    env = {**os.environ, "PYTHONPATH": root + os.pathsep + os.environ.get("PYTHONPATH", "")}
+    p = subprocess.run(cmd, capture_output=True, text=True, timeout=240, cwd=tmp_path, env=env)
+    assert p.returncode == 0, p.stderr[-2000:]
+    assert "fps (frames after the first 10)" in p.stdout and "per frame (smoothed ms): simulation" in p.stdout
+    img = _read_png(shot).astype(int)
+    bar = np.abs(img[20:50] - [250, 209, 46]).max(axis=2) <= 12  # the health bars' yellow, in the top strip
+    assert bar[:, :480].sum() > 2000 and bar[:, 480:].sum() > 2000
+    assert (img[30:300, 20:300].max(axis=2) < 60).mean() < 0.1  # no designer panel
+    assert ScriptInput(replay).frames >= 1

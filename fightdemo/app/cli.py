@@ -75,7 +75,10 @@ def _cmd_record(args: argparse.Namespace) -> int:
 def _cmd_play(args: argparse.Namespace) -> int:
     from fightdemo.app.overlays import Overlays
     from fightdemo.app.play import play
+    from fightdemo.game.ai import ai_level
+    from fightdemo.game.rules import load_rules
 
+    ai_level(args.difficulty)
     return play(
         models_dir=args.models,
         layers=args.layers,
@@ -88,6 +91,11 @@ def _cmd_play(args: argparse.Namespace) -> int:
         character=_character(args),
         overlays=Overlays.from_names(args.debug.split(",") if args.debug else []),
         players=args.players,
+        designer=args.designer,
+        rules=None if args.no_rules else load_rules(args.rules),
+        difficulty=args.difficulty,
+        skip_title=args.skip_title,
+        save_replay=args.save_replay,
     )
 
 
@@ -95,10 +103,13 @@ def register(sub: argparse._SubParsersAction) -> None:
     """Add ``play`` and ``record`` to the ``fightdemo`` command line."""
     play = sub.add_parser(
         "play",
-        help="open the game window: two fighters, keyboard and gamepads, designer panel, HUD",
-        description="The game in a glfw window (OpenGL 3.3): fixed 30 Hz simulation, display-rate interpolation, "
-        "keyboard for two players and any gamepads, mouse orbit/zoom, the designer panel (layer masks, "
-        "gains, blend times; save/reload assets/layers.toml) and the HUD. F1 panel, F2 HUD, F3 pause.",
+        help="open the game window: a best-of-three match, keyboard and gamepads, player HUD, designer panel",
+        description="The game in a glfw window (OpenGL 3.3): title screen (players, CPU difficulty), a best-of-three "
+        "match (assets/rules.toml) with the player HUD and the fighting-game camera, pause menu (Esc / Start), "
+        "results (rematch, title, quit); fixed 30 Hz simulation, display-rate interpolation, keyboard for two "
+        "players and any gamepads. For designers: F1 the designer panel (layer masks, gains, blend times; save/reload "
+        "assets/layers.toml), F2 the timing HUD (both closed unless --designer), F3 freeze, F4 step, F5 camera back "
+        "to the fight; mouse orbit/zoom while the panel is open. Menus: arrows or W/S, Enter/Space (A) to choose.",
     )
     play.add_argument("--models", default=None, help="models folder (default: models/)")
     play.add_argument("--layers", default=None, help="layer mask config to edit (default: assets/layers.toml)")
@@ -119,7 +130,25 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="overlays switched on at start: series, contacts, colliders, hits, redirected, gating, or all "
         "(the panel toggles them)",
     )
-    play.add_argument("--frames", type=int, help="quit after this many display frames (smoke tests, screenshots)")
+    play.add_argument(
+        "--frames",
+        type=int,
+        help="quit after this many display frames and report the fps over them (after the first 10) and where a "
+        "frame's time goes (smoke tests, screenshots, speed: --frames 600 --no-vsync --skip-title)",
+    )
+    play.add_argument("--designer", action="store_true", help="start with the designer panel and the timing HUD open")
+    play.add_argument("--skip-title", action="store_true", help="straight into the fight, no title screen")
+    play.add_argument(
+        "--difficulty", default="normal", help="the CPU opponent's difficulty, easy|normal|hard (default normal)"
+    )
+    play.add_argument("--rules", default=None, help="match rules (default: assets/rules.toml)")
+    play.add_argument("--no-rules", action="store_true", help="no match, no player HUD: the endless fight")
+    play.add_argument(
+        "--save-replay",
+        metavar="FILE",
+        help="at exit, write the last match's commands of both fighters as an input script (replay it with "
+        "fightdemo run --script FILE or fightdemo record --script FILE)",
+    )
     play.add_argument(
         "--screenshot", help="with --frames: save the last frame of the window (panel and HUD included) as PNG"
     )

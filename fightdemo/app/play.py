@@ -1,18 +1,20 @@
 """``fightdemo play``: the game in a window.
 
-Per display frame: poll events -> the fixed 30 Hz clock says how many simulation steps are due -> each step polls
-the keyboard and gamepads and runs :meth:`Session.advance` (panel masks apply there) -> the poses are interpolated
-to the display time -> camera framing (with the user's mouse orbit and zoom) -> render -> designer panel and HUD
-(imgui) -> swap. Keys: F1 panel, F2 HUD, F3 (or a player's pause: Start, Esc, Numpad Enter) pause, F4 step once while
-paused, F5 camera back to the side-on
-follow; a mouse drag (any button, where the panel does not take the mouse) orbits, the wheel zooms; on a gamepad
-the shoulder buttons orbit and the d-pad up/down zooms.
+Per display frame: poll events -> the menus (:mod:`fightdemo.app.menus`: title, pause, results) -> the fixed 30 Hz
+clock says how many simulation steps are due (slowed by the KO slow-down) -> each step runs :meth:`Session.advance`
+(the match; panel masks apply there) -> the poses are interpolated to the display time -> the fighting-game camera
+(or the designer's orbit and zoom) -> render -> the player HUD and menus (one quad shader) -> designer panel and
+timing HUD (imgui, only while open) -> swap. Keys: F1 designer panel, F2 timing HUD (both closed unless
+``--designer``), F3 freeze, F4 step once while frozen, F5 back to the fighting-game camera; a player's pause (Start,
+Esc, Numpad Enter) opens the pause menu. With the panel or timing HUD open a mouse drag orbits and the wheel zooms;
+on a gamepad the shoulder buttons orbit and the d-pad up/down zooms.
 """
 
 from __future__ import annotations
 
 import sys
 import time
+from dataclasses import replace
 from typing import Any
 
 from fightdemo.app.window import NoDisplay, display_available, open_window
@@ -57,12 +59,6 @@ def pad_camera(states: list[Any], dt: float, speed: float = 1.5) -> tuple[float,
     return d_yaw * speed * dt, 0.5 ** (zoom * dt)
 
 
-def toggle_pause(paused: bool, previous: list[Command], current: list[Command]) -> bool:
-    """Flip ``paused`` when any fighter's pause button goes down this frame."""
-    pressed = any(c.pause and not p.pause for p, c in zip(previous, current, strict=False))
-    return not paused if pressed else paused
-
-
 def no_display_message(reason: str) -> str:
     return (
         f"fightdemo play: cannot open a window: {reason}. Run it on a desktop session, or render offscreen instead: "
@@ -82,10 +78,18 @@ def play(
     character: Any = None,
     overlays: Any = None,
     players: int = 1,
+    designer: bool = False,
+    rules: Any = None,
+    difficulty: str = "normal",
+    skip_title: bool = False,
+    save_replay: str | None = None,
 ) -> int:
     """Open the window and run the game until it is closed (or for ``frames`` display frames, then save the window's
-    last image, panel and HUD included, to ``screenshot``); exit code 3 with a one-line message where no window can
-    open."""
+    last image to ``screenshot``); exit code 3 with a one-line message where no window can open.
+
+    ``designer`` opens the designer panel and the timing HUD (F1 / F2 toggle them); ``rules`` plays matches with the
+    player HUD; ``skip_title`` (and a ``script``) goes straight into the fight; ``save_replay`` writes the last
+    match's commands as an input script at exit."""
     reason = display_available()
     if reason:
         print(no_display_message(reason), file=sys.stderr)
@@ -97,8 +101,16 @@ def play(
         return EXIT_NO_DISPLAY
     import glfw
 
+    opts = dict(
+        players=players,
+        designer=designer,
+        rules=rules,
+        difficulty=difficulty,
+        skip_title=skip_title or script is not None,
+        save_replay=save_replay,
+    )
     try:
-        return _run(window, models_dir, layers, script, frames, screenshot, character, overlays, players)
+        return _run(window, models_dir, layers, script, frames, screenshot, character, overlays, **opts)
     finally:
         glfw.terminate()
 
@@ -113,29 +125,38 @@ def _run(
     character: Any,
     overlays: Any,
     players: int = 1,
+    designer: bool = False,
+    rules: Any = None,
+    difficulty: str = "normal",
+    skip_title: bool = False,
+    save_replay: str | None = None,
 ) -> int:
     import glfw
     import moderngl
-    from imgui_bundle import imgui
-    from imgui_bundle.python_backends.glfw_backend import GlfwRenderer
 
     from fightdemo.app.clock import FixedStep
     from fightdemo.app.hud import Timings
+    from fightdemo.app.menus import MENU_CODES, Flow, flow_step, menu_input, menu_of, pressed_actions
     from fightdemo.app.overlays import build_overlays
-    from fightdemo.app.record import character_renderer, opening_camera
+    from fightdemo.app.player_hud import next_lost, player_hud, spark_lines
+    from fightdemo.app.record import character_renderer, follow_camera, opening_camera
     from fightdemo.app.session import Session
     from fightdemo.app.ui import draw_hud, draw_panel
+    from fightdemo.game.match import player_name, time_scale
     from fightdemo.game.models import load_models
     from fightdemo.input.gamepad import GamepadSlots, load_mappings
     from fightdemo.input.keyboard import KeyboardInput
     from fightdemo.input.script import ScriptInput
-    from fightdemo.render.camera import follow_side_on, frame_fighters, orbit
+    from fightdemo.render.camera import frame_fighters, orbit
+    from fightdemo.render.hud import HudRenderer, PlayerHud
     from fightdemo.render.interpolate import interpolate_poses
     from fightdemo.render.offscreen import all_joint_positions
 
     ctx = moderngl.create_context(require=330)
     models = load_models(models_dir, layers=layers)
-    session = Session.start(models, n=2, overlays=overlays)
+    flow = Flow(screen="fight" if skip_title else "title", players=max(players, 1), difficulty=difficulty)
+    session = Session.start(models, n=2, overlays=overlays, rules=rules)
+    session.set_difficulty(difficulty, players=players)
     source = ScriptInput(script) if script else None
     keyboard = KeyboardInput(window)
     try:
@@ -145,54 +166,87 @@ def _run(
     pads = GamepadSlots()
     fb = glfw.get_framebuffer_size(window)
     renderer = character_renderer(ctx, fb, character)
-    imgui.create_context()
-    imgui.get_io().set_ini_filename("")  # no imgui.ini in the working directory: the panel opens where it always does
-    gui = GlfwRenderer(window)
+    hud_renderer = HudRenderer(ctx)
+    gui = imgui = None
     clock, timings = FixedStep(), Timings()
-    cam = opening_camera(session.fighters)
-    cam = frame_fighters(cam, all_joint_positions(session.current), fb[0] / max(fb[1], 1))
-    show_panel, show_hud, paused, step_once, follow = True, True, False, False, True
+    cam = follow_camera(opening_camera(session.fighters), session.current, fb[0] / max(fb[1], 1), dt=None)
+    show_panel = show_hud = designer
+    frozen, step_once, follow = False, False, True
     debug = None
     keys_down: set[int] = set()
+    menu_prev = menu_input(())
+    lost = (1.0, 1.0)
+    names = _names(players, player_name)
     last = time.perf_counter()
-    shown = 0
-    last_commands = [Command.idle(), Command.idle()]
+    shown, started, steps_total = 0, None, 0
     while not glfw.window_should_close(window) and (frames is None or shown < frames):
         glfw.poll_events()
-        gui.process_inputs()
+        if gui is not None:
+            gui.process_inputs()
         now = time.perf_counter()
         elapsed, last = now - last, now
         timings.frame(elapsed)
-        io = imgui.get_io()
+        if shown == WARMUP_FRAMES:
+            started, steps_total = now, 0
+        want_keyboard = want_mouse = False
+        if imgui is not None and (show_panel or show_hud):
+            io = imgui.get_io()
+            want_keyboard, want_mouse = io.want_capture_keyboard, io.want_capture_mouse
         for key in (glfw.KEY_F1, glfw.KEY_F2, glfw.KEY_F3, glfw.KEY_F4, glfw.KEY_F5):  # toggles on press edges
             down = glfw.get_key(window, key) == glfw.PRESS
             if down and key not in keys_down:
                 show_panel ^= key == glfw.KEY_F1
                 show_hud ^= key == glfw.KEY_F2
-                paused ^= key == glfw.KEY_F3
-                step_once |= key == glfw.KEY_F4 and paused
+                frozen ^= key == glfw.KEY_F3
+                step_once |= key == glfw.KEY_F4 and frozen
                 follow |= key == glfw.KEY_F5
             (keys_down.add if down else keys_down.discard)(key)
+        if (show_panel or show_hud) and gui is None:
+            imgui, gui = _open_imgui(window)
         t0 = time.perf_counter()
+        pad_states = [glfw.get_gamepad_state(j) for j in pads.assignment().values() if j is not None]
         if source is not None:
             source.poll()
             commands = [source.command(k + 1, session.frame) for k in range(2)]
         else:
             keyboard.poll()
             pads.poll()
-            commands = merge_commands(2, keyboard, pads, keyboard_enabled=not io.want_capture_keyboard, players=players)
+            commands = merge_commands(2, keyboard, pads, keyboard_enabled=not want_keyboard, players=players)
+        held_keys = set() if want_keyboard else {c for c in MENU_CODES if glfw.get_key(window, c) == glfw.PRESS}
+        menu_now = menu_input(held_keys, {b for st in pad_states for b, v in enumerate(st.buttons) if v})
+        menu_now = replace(menu_now, pause=menu_now.pause or any(c.pause for c in commands))  # any pad's Start
+        over = session.match is not None and session.match.over and session.match.phase_frame >= RESULTS_AFTER
+        flow, action = flow_step(flow, pressed_actions(menu_prev, menu_now), over)
+        menu_prev = menu_now
+        if action == "quit":
+            break
+        if action == "start":
+            players = flow.players
+            names = _names(players, player_name)
+            session.set_difficulty(flow.difficulty, players=players)
+            session.restart()
+        elif action in ("restart", "title"):
+            session.restart()
+        if action in ("start", "restart", "title"):
+            lost = (1.0, 1.0)
+            cam = follow_camera(cam, session.current, fb[0] / max(fb[1], 1), dt=None)
         input_ms = (time.perf_counter() - t0) * 1e3
-        paused = toggle_pause(paused, last_commands, commands)  # Start / Esc / Numpad Enter, on the press edge
-        last_commands = commands
-        steps, alpha = clock.tick(elapsed, paused)
-        if paused and step_once:
+        running = flow.screen == "fight" and not frozen
+        scale = time_scale(session.match, rules) if session.match is not None else 1.0
+        steps, alpha = clock.tick(elapsed * scale, not running)
+        if frozen and step_once:
             steps, alpha, step_once = 1, 1.0, False
         for _ in range(steps):
             info = session.advance(commands)
+            if session.restarted:
+                cam = follow_camera(cam, session.current, fb[0] / max(fb[1], 1), dt=None)
+            if session.match is not None:
+                lost = next_lost(lost, tuple(h / rules.health for h in session.match.health))
             if source is not None:
                 source.poll()
                 commands = [source.command(k + 1, session.frame) for k in range(2)]
             timings.add_all(info.times_ms)
+        steps_total += steps
         if steps:  # input is read once a frame; the overlays show the last step
             timings.add("input", input_ms)
             debug = (
@@ -200,63 +254,132 @@ def _run(
                 if session.overlays.any()
                 else None
             )
+            if session.match is not None:
+                debug = spark_lines(session.match, rules, debug)
         t0 = time.perf_counter()
         fb = glfw.get_framebuffer_size(window)
         if fb[0] > 0 and fb[1] > 0:
-            if not io.want_capture_mouse:
+            if imgui is not None and not want_mouse and (show_panel or show_hud):
+                io = imgui.get_io()
                 dragging = io.mouse_down[1] or io.mouse_down[2] or io.mouse_down[0]
                 d = io.mouse_delta
                 if dragging and (d.x or d.y):
-                    follow = False  # the user orbits: stop turning side-on until F5
+                    follow = False  # the user orbits: no fighting-game camera until F5
                 cam = orbit(
                     cam,
                     d_yaw=-0.005 * d.x if dragging else 0.0,
                     d_pitch=0.005 * d.y if dragging else 0.0,
                     zoom_factor=0.9**io.mouse_wheel,
                 )
-            pad_yaw, pad_zoom = pad_camera(
-                [glfw.get_gamepad_state(j) for j in pads.assignment().values() if j is not None], elapsed
-            )
-            if pad_yaw:
-                follow = False
-            cam = orbit(cam, d_yaw=pad_yaw, zoom_factor=pad_zoom)
+            if flow.screen == "fight":
+                pad_yaw, pad_zoom = pad_camera(pad_states, elapsed)
+                if pad_yaw:
+                    follow = False
+                cam = orbit(cam, d_yaw=pad_yaw, zoom_factor=pad_zoom)
             poses = interpolate_poses(session.previous, session.current, alpha)
-            if follow and len(poses) >= 2:
-                cam = follow_side_on(cam, poses[0].positions[0], poses[1].positions[0], dt=elapsed)
-            cam = frame_fighters(cam, all_joint_positions(poses), fb[0] / fb[1], dt=elapsed)
+            aspect = fb[0] / fb[1]
+            if follow:
+                cam = follow_camera(cam, poses, aspect, dt=elapsed)
+            else:
+                cam = frame_fighters(cam, all_joint_positions(poses), aspect, dt=elapsed)
             renderer.resize(fb)
             renderer.draw(poses, cam, debug)
             renderer.present(ctx.screen)
-            ctx.finish()  # so the scene's time is not billed to the UI
+            t1 = time.perf_counter()
+            timings.add("render", (t1 - t0) * 1e3)
+            title, items = menu_of(flow)
+            hud = player_hud(session.match, rules, names, lost) if session.match is not None else PlayerHud(timer=None)
+            if items:
+                hud = replace(
+                    hud, banner="", caption="", menu_title=title or hud.banner, menu=items, selected=flow.selected
+                )
+            elif frozen:
+                hud = replace(hud, caption="PAUSED (F3)")
+            if session.match is not None or items:
+                hud_renderer.draw(hud, fb, ctx.screen)
+            timings.add("player HUD", (time.perf_counter() - t1) * 1e3)
         t1 = time.perf_counter()
-        timings.add("render", (t1 - t0) * 1e3)
-        imgui.new_frame()
-        if show_panel:
-            draw_panel(
-                session.panel, session.overlays, session.info.behaviours if session.info else (), expanded=("punch",)
-            )
-        if show_hud:
-            draw_hud(
-                timings, session.info.gating if session.info else None, (io.display_size.x, io.display_size.y), paused
-            )
-        imgui.render()
-        ctx.screen.use()  # the renderer leaves its offscreen framebuffer bound; imgui draws into whatever is bound
-        gui.render(imgui.get_draw_data())
-        ctx.finish()
-        timings.add("ui", (time.perf_counter() - t1) * 1e3)
+        if imgui is not None and (show_panel or show_hud):
+            imgui.new_frame()
+            if show_panel:
+                draw_panel(
+                    session.panel,
+                    session.overlays,
+                    session.info.behaviours if session.info else (),
+                    expanded=("punch",),
+                )
+            if show_hud:
+                io = imgui.get_io()
+                draw_hud(
+                    timings,
+                    session.info.gating if session.info else None,
+                    (io.display_size.x, io.display_size.y),
+                    frozen,
+                )
+            imgui.render()
+            ctx.screen.use()  # the renderer leaves its offscreen framebuffer bound; imgui draws into whatever is bound
+            gui.render(imgui.get_draw_data())
+            timings.add("ui", (time.perf_counter() - t1) * 1e3)
         shown += 1
         if screenshot and frames is not None and shown == frames:
+            ctx.finish()
             _save_screen(ctx, screenshot)
+        t2 = time.perf_counter()
         glfw.swap_buffers(window)
+        timings.add("swap", (time.perf_counter() - t2) * 1e3)
     _ = ctx.error  # clear a pending GL error so PyOpenGL's checks in the imgui backend do not report it as theirs
-    try:
-        gui.shutdown()
-    except Exception as e:  # releasing the UI's textures at exit must not turn a clean quit into a traceback
-        print(f"imgui shutdown: {type(e).__name__}", file=sys.stderr)
+    if gui is not None:
+        try:
+            gui.shutdown()
+        except Exception as e:  # releasing the UI's textures at exit must not turn a clean quit into a traceback
+            print(f"imgui shutdown: {type(e).__name__}", file=sys.stderr)
+    if save_replay and session.commands:
+        from fightdemo.input.replay import write_replay
+
+        write_replay(save_replay, session.commands, name="replay of fightdemo play")
+        print(f"replay: {save_replay} ({len(session.commands)} frames; fightdemo run --script {save_replay})")
+    wall = time.perf_counter() - started if started is not None else 0.0
+    measured = shown - WARMUP_FRAMES
+    fps = measured / wall if wall > 0 and measured > 0 else timings.fps
     print(
-        f"played {shown} frames, {session.frame} simulation steps, {timings.fps:.1f} fps (smoothed) at {fb[0]}x{fb[1]}"
+        f"played {shown} frames, {session.frame} simulation steps, {fps:.1f} fps "
+        f"({'frames after the first ' + str(WARMUP_FRAMES) if measured > 0 else 'smoothed'}) at {fb[0]}x{fb[1]}"
     )
+    print("per frame (smoothed ms): " + frame_breakdown(timings, steps_total / max(measured, 1)))
     return 0
+
+
+WARMUP_FRAMES = 10  # display frames left out of the fps a --frames run reports (shader compiles, first uploads)
+RESULTS_AFTER = 60  # frames of the match's end (the winner's banner) before the results menu opens
+
+
+def _names(players: int, name: Any) -> tuple[str, str]:
+    return (name(1, ai=players < 1), name(2, ai=players < 2))
+
+
+def frame_breakdown(t: Any, steps_per_frame: float) -> str:
+    """Where a display frame's time goes: the simulation steps it ran, the scene, the player HUD, imgui, the swap."""
+    sim = sum(t.ms.get(s, 0.0) for s in ("logic", "modules", "layering", "inference", "character", "collisions"))
+    parts = [f"simulation {sim * steps_per_frame:.1f} ({steps_per_frame:.2f} steps of {sim:.1f})"]
+    for key, label in (
+        ("render", "scene"),
+        ("player HUD", "player HUD"),
+        ("ui", "panel + timing HUD"),
+        ("swap", "swap"),
+    ):
+        if key in t.ms:
+            parts.append(f"{label} {t.ms[key]:.1f}")
+    return ", ".join(parts)
+
+
+def _open_imgui(window: Any) -> tuple[Any, Any]:
+    """Dear ImGui on the window, made the first time the panel or the timing HUD opens."""
+    from imgui_bundle import imgui
+    from imgui_bundle.python_backends.glfw_backend import GlfwRenderer
+
+    imgui.create_context()
+    imgui.get_io().set_ini_filename("")  # no imgui.ini in the working directory: the panel opens where it always does
+    return imgui, GlfwRenderer(window)
 
 
 def _save_screen(ctx: Any, path: str) -> None:

@@ -8,12 +8,13 @@ window runs: panel edits and file changes are handed to the very next ``sim.step
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 from fightdemo.app.overlays import Overlays
 from fightdemo.app.panel_state import PanelState
 from fightdemo.app.scene import fighter_poses
 from fightdemo.app.series_view import SeriesView, step_views
+from fightdemo.game.ai import AIState, ai_level
 from fightdemo.game.fighter import Fighter, start_fighters
 from fightdemo.game.match import MatchState, match_step, new_match, restart_fighters
 from fightdemo.game.models import Models
@@ -58,6 +59,11 @@ class Session:
             match=new_match(rules) if rules is not None and n == 2 else None,
             seed=seed,
         )
+
+    def set_difficulty(self, level: str, players: int = 1) -> None:
+        """The opponent AI's difficulty for the fighters no player controls (those after the first ``players``)."""
+        lv = ai_level(level)
+        self.fighters = [replace(f, ai=AIState(level=lv)) if k >= players else f for k, f in enumerate(self.fighters)]
 
     def restart(self) -> None:
         """A new match (or, without rules, the fight) from the start marks."""
