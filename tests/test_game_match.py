@@ -11,7 +11,7 @@ from fightdemo.game.rules import Rules, RulesError, load_rules, rules_from_dict
 from fightdemo.game.sim import run
 from fightdemo.input.script import ScriptInput
 
-# fighter 1 walks in and punches every 0.6 s; fighter 2 stands: its first punch lands at frame 124 (torso, 8.4 damage)
+# fighter 1 walks in and punches every 0.6 s; fighter 2 stands: its first punch lands at frame 124 (torso, 12 damage)
 ONE_HIT = {
     "duration": 8.0,
     "fighter1": [{"at": 0.0, "move": [0.0, 0.6]}, {"at": 1.2, "move": [0.0, 0.0]}]
@@ -106,7 +106,7 @@ def test_scripted_match_ends_in_ko_with_the_right_winner(models, tmp_path):
 def test_time_out_round_goes_to_more_health(models):
     s = run(ScriptInput(ONE_HIT), models, fighters=2, rules=_rules(health=20.0))
     m = s["match"]
-    assert m["winner"] == 1 and m["rounds"] == [{"winner": 1, "how": "time", "health": [20.0, 11.6]}]
+    assert m["winner"] == 1 and m["rounds"] == [{"winner": 1, "how": "time", "health": [20.0, 8.0]}]
 
 
 def test_equal_health_at_time_out_is_a_draw_round(models):

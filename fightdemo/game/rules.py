@@ -29,10 +29,10 @@ class Rules:
     round_seconds: float = 45.0
     intro_seconds: float = 1.5
     end_seconds: float = 3.0
-    head: float = 22.0
-    torso: float = 14.0
-    arms: float = 8.0
-    legs: float = 9.0
+    head: float = 30.0
+    torso: float = 20.0
+    arms: float = 11.0
+    legs: float = 12.0
     reference_speed: float = 5.0
     min_scale: float = 0.6
     max_scale: float = 1.5
