@@ -62,6 +62,7 @@ def _cmd_record(args: argparse.Namespace) -> int:
         rules=rules,
         hud=not args.no_hud,
         slowmo=not args.no_slowmo,
+        ai_levels=tuple(v.strip() for v in args.difficulty.split(",")) if args.difficulty else (),
     )
     if args.gif:
         from fightdemo.app.writers import make_gif
@@ -191,6 +192,9 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="match rules (default: assets/rules.toml); the recording ends a second after the match",
     )
     rec.add_argument("--no-rules", action="store_true", help="no match (no health, rounds, HUD): the plain fight")
+    rec.add_argument(
+        "--difficulty", help="opponent AI difficulty per fighter, easy|normal|hard, comma-separated (as for run)"
+    )
     rec.add_argument("--no-hud", action="store_true", help="the match without the player HUD drawn on it")
     rec.add_argument(
         "--no-slowmo", action="store_true", help="no KO slow-down (one image per step at --fps 30, as the step runs)"

@@ -85,16 +85,19 @@ def record(
     rules: Rules | None = None,
     hud: bool = True,
     slowmo: bool = True,
+    ai_levels: tuple[str, ...] = (),
 ) -> dict:
     """Simulate ``frames`` 30 Hz steps of ``script`` (default: its length, or until the match is over) and write
     ``frames * fps / 30`` images to ``out`` (more with the KO slow-down); ``rules`` plays the match as ``fightdemo run``
-    does (the same motion hash) and ``hud`` draws the player HUD on it."""
+    does (the same motion hash) and ``hud`` draws the player HUD on it; ``ai_levels`` as ``fightdemo run
+    --difficulty``."""
     if fps % SIM_FPS:
         raise ValueError(f"--fps must be a multiple of {SIM_FPS} (got {fps})")
     sub = fps // SIM_FPS
     src = ScriptInput(script)
     n = 2 if 2 in src.fighters() or rules is not None else 1
     session = Session.start(models, n, seed, overlays or Overlays(), rules=rules)
+    session.set_levels(ai_levels)
     steps = frames or src.frames
     ctx = create_context()
     writer = open_writer(out, size, fps)

@@ -65,6 +65,13 @@ class Session:
         lv = ai_level(level)
         self.fighters = [replace(f, ai=AIState(level=lv)) if k >= players else f for k, f in enumerate(self.fighters)]
 
+    def set_levels(self, levels: tuple[str, ...]) -> None:
+        """The opponent AI's difficulty per fighter, in order (fighters beyond ``levels`` keep theirs)."""
+        self.fighters = [
+            replace(f, ai=AIState(level=ai_level(levels[k]))) if k < len(levels) else f
+            for k, f in enumerate(self.fighters)
+        ]
+
     def restart(self) -> None:
         """A new match (or, without rules, the fight) from the start marks."""
         if len(self.fighters) == 2:

@@ -88,12 +88,13 @@ def _eval_difficulty(args: argparse.Namespace) -> int:
     import json
 
     from fightdemo.evals.difficulty import difficulty_matches, format_difficulty
-    from fightdemo.game.models import load_models
+    from fightdemo.game.ai import ai_level
     from fightdemo.game.rules import load_rules
 
     a, b = (v.strip() for v in args.levels.split(","))
+    ai_level(a), ai_level(b)
     rows = difficulty_matches(
-        load_models(args.models), load_rules(args.rules), a, b, args.matches, args.seed, args.max_seconds
+        args.models, load_rules(args.rules), a, b, args.matches, args.seed, args.max_seconds, args.jobs
     )
     print(format_difficulty(rows, a, b))
     if args.json:
@@ -173,6 +174,7 @@ def register(subparsers) -> None:
         "--max-seconds", type=float, default=300.0, help="a match still going after this long is unfinished (300)"
     )
     dif.add_argument("--rules", default=None, help="match rules (default: assets/rules.toml)")
+    dif.add_argument("--jobs", type=int, default=1, help="matches played at once in worker processes (default 1)")
     dif.add_argument("--models", default=None, help="folder with the models (default: models/)")
     dif.add_argument("--json", default=None, help="also write the rows as JSON here")
     dif.set_defaults(func=_eval_difficulty)
