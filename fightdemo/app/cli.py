@@ -67,7 +67,16 @@ def _cmd_record(args: argparse.Namespace) -> int:
     if args.gif:
         from fightdemo.app.writers import make_gif
 
-        make_gif(args.out, args.gif, start=args.gif_start, seconds=args.gif_seconds, width=args.gif_width)
+        make_gif(
+            args.out,
+            args.gif,
+            start=args.gif_start,
+            seconds=args.gif_seconds,
+            width=args.gif_width,
+            fps=args.gif_fps,
+            colors=args.gif_colors,
+            speed=args.gif_speed,
+        )
         summary["gif"] = args.gif
     print(json.dumps(summary, indent=1))
     return 0 if summary["finite"] else 1
@@ -97,6 +106,7 @@ def _cmd_play(args: argparse.Namespace) -> int:
         difficulty=args.difficulty,
         skip_title=args.skip_title,
         save_replay=args.save_replay,
+        sync_steps=args.sync_steps,
     )
 
 
@@ -136,6 +146,12 @@ def register(sub: argparse._SubParsersAction) -> None:
         type=int,
         help="quit after this many display frames and report the fps over them (after the first 10) and where a "
         "frame's time goes (smoke tests, screenshots, speed: --frames 600 --no-vsync --skip-title)",
+    )
+    play.add_argument(
+        "--sync-steps",
+        action="store_true",
+        help="run each frame's simulation steps before drawing it, not while the previous frame is swapped onto the "
+        "screen (a frame less latency, fewer fps on a 2-core machine; always so while the panel is open)",
     )
     play.add_argument("--designer", action="store_true", help="start with the designer panel and the timing HUD open")
     play.add_argument("--skip-title", action="store_true", help="straight into the fight, no title screen")
@@ -182,6 +198,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     rec.add_argument("--gif-start", type=float, default=0.0, help="GIF start time in seconds (default 0)")
     rec.add_argument("--gif-seconds", type=float, default=None, help="GIF length in seconds (default: all)")
     rec.add_argument("--gif-width", type=int, default=400, help="GIF width in pixels (default 400)")
+    rec.add_argument("--gif-fps", type=float, default=10, help="GIF frame rate (default 10)")
+    rec.add_argument("--gif-colors", type=int, default=48, help="GIF palette size (default 48)")
+    rec.add_argument("--gif-speed", type=float, default=1.0, help="GIF playback speed, e.g. 2.5 (default 1)")
     rec.add_argument("--models", default=None, help="models folder (default: models/)")
     rec.add_argument("--layers", default=None, help="layer mask config (default: assets/layers.toml)")
     rec.add_argument("--seed", type=int, default=0, help="seed of the fighters' random choices")

@@ -1,19 +1,23 @@
 """``fightdemo play``: the game in a window.
 
 Per display frame: poll events -> the menus (:mod:`fightdemo.app.menus`: title, pause, results) -> the fixed 30 Hz
-clock says how many simulation steps are due (slowed by the KO slow-down) -> each step runs :meth:`Session.advance`
-(the match; panel masks apply there) -> the poses are interpolated to the display time -> the fighting-game camera
-(or the designer's orbit and zoom) -> render -> the player HUD and menus (one quad shader) -> designer panel and
-timing HUD (imgui, only while open) -> swap. Keys: F1 designer panel, F2 timing HUD (both closed unless
-``--designer``), F3 freeze, F4 step once while frozen, F5 back to the fighting-game camera; a player's pause (Start,
-Esc, Numpad Enter) opens the pause menu. With the panel or timing HUD open a mouse drag orbits and the wheel zooms;
-on a gamepad the shoulder buttons orbit and the d-pad up/down zooms.
+clock says how many simulation steps are due (slowed by the KO slow-down) -> the poses are interpolated to the
+display time -> the fighting-game camera (or the designer's orbit and zoom) -> render -> the player HUD and menus
+(one quad shader) -> designer panel and timing HUD (imgui, only while open) -> swap. The due steps run
+:meth:`Session.advance` (the match; panel masks apply there): with the panel and timing HUD closed in a worker thread
+while the frame is swapped onto the screen (so a frame shows the steps of the frame before), else before drawing.
+
+Keys: F1 designer panel, F2 timing HUD (both closed unless ``--designer``), F3 freeze, F4 step once while frozen, F5
+back to the fighting-game camera; a player's pause (Start, Esc, Numpad Enter) opens the pause menu. With the panel or
+timing HUD open a mouse drag orbits and the wheel zooms; on a gamepad the shoulder buttons orbit and the d-pad
+up/down zooms.
 """
 
 from __future__ import annotations
 
 import sys
 import time
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import replace
 from typing import Any
 
@@ -83,13 +87,16 @@ def play(
     difficulty: str = "normal",
     skip_title: bool = False,
     save_replay: str | None = None,
+    sync_steps: bool = False,
 ) -> int:
     """Open the window and run the game until it is closed (or for ``frames`` display frames, then save the window's
     last image to ``screenshot``); exit code 3 with a one-line message where no window can open.
 
     ``designer`` opens the designer panel and the timing HUD (F1 / F2 toggle them); ``rules`` plays matches with the
     player HUD; ``skip_title`` (and a ``script``) goes straight into the fight; ``save_replay`` writes the last
-    match's commands as an input script at exit."""
+    match's commands as an input script at exit. The simulation steps due each frame run while the frame is being
+    swapped onto the screen (the frame shows the state of the steps before), unless ``sync_steps`` or the panel or
+    timing HUD is open: then they run before the frame is drawn."""
     reason = display_available()
     if reason:
         print(no_display_message(reason), file=sys.stderr)
@@ -108,6 +115,7 @@ def play(
         difficulty=difficulty,
         skip_title=skip_title or script is not None,
         save_replay=save_replay,
+        sync_steps=sync_steps,
     )
     try:
         return _run(window, models_dir, layers, script, frames, screenshot, character, overlays, **opts)
@@ -130,6 +138,7 @@ def _run(
     difficulty: str = "normal",
     skip_title: bool = False,
     save_replay: str | None = None,
+    sync_steps: bool = False,
 ) -> int:
     import glfw
     import moderngl
@@ -179,6 +188,34 @@ def _run(
     names = _names(players, player_name)
     last = time.perf_counter()
     shown, started, steps_total = 0, None, 0
+
+    def advance(n: int, cam: Any, lost: tuple, commands: list) -> tuple:
+        """Run ``n`` due steps; returns the camera (snapped at a new round), the bars' red stretches, the next
+        commands (a script's) and the last step's info."""
+        for _ in range(n):
+            info = session.advance(commands)
+            if session.restarted:
+                cam = follow_camera(cam, session.current, fb[0] / max(fb[1], 1), dt=None)
+            if session.match is not None:
+                lost = next_lost(lost, tuple(h / rules.health for h in session.match.health))
+            if source is not None:
+                source.poll()
+                commands = [source.command(k + 1, session.frame) for k in range(2)]
+            timings.add_all(info.times_ms)
+        return cam, lost, commands, info
+
+    def step_overlays(info: Any, cam: Any) -> Any:
+        """The debug overlays and hit sparks of the last step (input is read once a frame)."""
+        timings.add("input", input_ms)
+        debug = (
+            build_overlays(session.overlays, session.fighters, info, session.views, models, cam.yaw)
+            if session.overlays.any()
+            else None
+        )
+        return spark_lines(session.match, rules, debug) if session.match is not None else debug
+
+    pool = ThreadPoolExecutor(1, thread_name_prefix="simulation")
+    input_ms = 0.0
     while not glfw.window_should_close(window) and (frames is None or shown < frames):
         glfw.poll_events()
         if gui is not None:
@@ -236,26 +273,11 @@ def _run(
         steps, alpha = clock.tick(elapsed * scale, not running)
         if frozen and step_once:
             steps, alpha, step_once = 1, 1.0, False
-        for _ in range(steps):
-            info = session.advance(commands)
-            if session.restarted:
-                cam = follow_camera(cam, session.current, fb[0] / max(fb[1], 1), dt=None)
-            if session.match is not None:
-                lost = next_lost(lost, tuple(h / rules.health for h in session.match.health))
-            if source is not None:
-                source.poll()
-                commands = [source.command(k + 1, session.frame) for k in range(2)]
-            timings.add_all(info.times_ms)
+        overlap = not (sync_steps or show_panel or show_hud) and steps > 0  # the panel reads the session: in turn
+        if steps and not overlap:
+            cam, lost, commands, info = advance(steps, cam, lost, commands)
+            debug = step_overlays(info, cam)
         steps_total += steps
-        if steps:  # input is read once a frame; the overlays show the last step
-            timings.add("input", input_ms)
-            debug = (
-                build_overlays(session.overlays, session.fighters, info, session.views, models, cam.yaw)
-                if session.overlays.any()
-                else None
-            )
-            if session.match is not None:
-                debug = spark_lines(session.match, rules, debug)
         t0 = time.perf_counter()
         fb = glfw.get_framebuffer_size(window)
         if fb[0] > 0 and fb[1] > 0:
@@ -324,9 +346,14 @@ def _run(
         if screenshot and frames is not None and shown == frames:
             ctx.finish()
             _save_screen(ctx, screenshot)
+        pending = pool.submit(advance, steps, cam, lost, commands) if overlap else None
         t2 = time.perf_counter()
-        glfw.swap_buffers(window)
+        glfw.swap_buffers(window)  # releases the GIL while Mesa finishes the frame: the steps run meanwhile
         timings.add("swap", (time.perf_counter() - t2) * 1e3)
+        if pending is not None:
+            cam, lost, commands, info = pending.result()
+            debug = step_overlays(info, cam)
+    pool.shutdown()
     _ = ctx.error  # clear a pending GL error so PyOpenGL's checks in the imgui backend do not report it as theirs
     if gui is not None:
         try:

@@ -94,10 +94,15 @@ def make_gif(
     start: float = 0.0,
     seconds: float | None = None,
     colors: int = 48,
+    speed: float = 1.0,
 ) -> Path:
-    """A palette-optimised GIF of (part of) ``video``, ``width`` pixels wide, for the README."""
+    """A palette-optimised GIF of (part of) ``video``, ``width`` pixels wide, for the README; ``speed`` > 1 plays it
+    faster (a whole round in a small file)."""
+    if speed <= 0:
+        raise ValueError(f"GIF speed must be > 0, got {speed}")
     vf = (
-        f"fps={fps},scale={width}:-2:flags=lanczos,split[a][b];[a]palettegen=max_colors={colors}:stats_mode=diff[p];"
+        ("" if speed == 1.0 else f"setpts=PTS/{speed:g},")
+        + f"fps={fps},scale={width}:-2:flags=lanczos,split[a][b];[a]palettegen=max_colors={colors}:stats_mode=diff[p];"
         "[b][p]paletteuse=dither=none:diff_mode=rectangle"
     )
     cmd = (
