@@ -24,6 +24,7 @@ from fightdemo.game import colliders, combat, reactions
 from fightdemo.game.ai import AIState, ai_command, ai_level
 from fightdemo.game.fighter import Fighter, active_behaviours, opponent_view, plan, start_fighters
 from fightdemo.game.models import Models
+from fightdemo.game.rules import Rules
 from fightdemo.game.summary import combat_summary, stumble_agreement
 from fightdemo.input.command import Command
 from fightdemo.layering import LayerConfigError, Series, layers_from_state, mix, reload_if_changed, step_blend
@@ -233,7 +234,7 @@ def run(
     seed: int = 0,
     targeting: bool = True,
     ai_both: bool = False,
-    rules=None,
+    rules: Rules | None = None,
     replay: Path | None = None,
     ai_levels: tuple[str, ...] = (),
 ) -> dict:
