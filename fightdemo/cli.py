@@ -104,7 +104,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
 
     if (args.script is None) == (args.random is None):
         raise ValueError("give either --script FILE or --random SECONDS")
-    script = ScriptInput(args.script) if args.script else ScriptInput(random_script(args.random, seed=args.seed))
+    script = ScriptInput(args.script) if args.script else ScriptInput(random_script(args.random, seed=args.seed or 0))
+    seed = args.seed if args.seed is not None else script.seed if script.seed is not None else 0
     rules = None if args.no_rules else load_rules(args.rules)
     levels = tuple(v.strip() for v in args.difficulty.split(",")) if args.difficulty else ()
     models = load_models(args.models, layers=args.layers)
@@ -114,7 +115,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
         frames=args.frames,
         out=Path(args.out) if args.out else None,
         export_bvh=Path(args.export_bvh) if args.export_bvh else None,
-        seed=args.seed,
+        seed=seed,
         targeting=not args.no_targeting,
         ai_both=args.ai_both,
         rules=rules,
@@ -229,7 +230,10 @@ def build_parser() -> argparse.ArgumentParser:
         help="run the game headless from an input script (no window)",
         description="Run the fixed-step 30 Hz simulation headless, driven by an input script "
         "(assets/scripts/*.toml: timelines of stick and button events per fighter), "
-        "writing per-frame JSON lines and optionally the generated motion as BVH.",
+        "writing per-frame JSON lines and optionally the generated motion as BVH. Two fighters play a match "
+        "(assets/rules.toml: health, best of three rounds, timer, KO) that ends the run; the last line is its "
+        "result. Every run writes a replay, an input script of both fighters' commands per frame that reproduces "
+        "it bit for bit.",
     )
     run.add_argument("--script", help="input script (TOML), e.g. assets/scripts/walk_punch.toml")
     run.add_argument(
@@ -260,7 +264,12 @@ def build_parser() -> argparse.ArgumentParser:
         "--models", default=None, help="folder with generator.onnx, locomotion.onnx, clips.npz (default: models/)"
     )
     run.add_argument("--layers", default=None, help="layer mask config (default: assets/layers.toml)")
-    run.add_argument("--seed", type=int, default=0, help="seed of the fighters' random choices (idle clips, strikes)")
+    run.add_argument(
+        "--seed",
+        type=int,
+        default=None,
+        help="seed of the fighters' random choices (idle clips, strikes) (default: the script's 'seed', else 0)",
+    )
     run.add_argument(
         "--rules",
         default=None,

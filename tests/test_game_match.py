@@ -145,7 +145,9 @@ def test_replay_reproduces_the_match_bit_for_bit(models, tmp_path):
     script = {**ONE_HIT, "fighter2": [{"at": 0.0, "ai": True}]}
     rules = _rules(health=30.0, round_seconds=5.0)
     first = run(ScriptInput(script), models, rules=rules, replay=tmp_path / "replay.toml", seed=3)
-    again = run(ScriptInput(tmp_path / "replay.toml"), models, rules=rules, seed=3)
+    replay = ScriptInput(tmp_path / "replay.toml")
+    assert replay.seed == 3  # the run's seed travels with the replay (fightdemo run uses it unless --seed is given)
+    again = run(replay, models, rules=rules, seed=replay.seed)
     assert "ai = true" not in (tmp_path / "replay.toml").read_text()
     assert again["motion_sha256"] == first["motion_sha256"] and again["match"] == first["match"]
     assert again["frames"] == first["frames"]

@@ -56,7 +56,7 @@ def _cmd_record(args: argparse.Namespace) -> int:
         size=args.size,
         fps=args.fps,
         overlays=overlays,
-        seed=args.seed,
+        seed=args.seed,  # None: the script's seed (a replay's), else 0
         progress=not args.quiet,
         character=_character(args),
         rules=rules,
@@ -203,7 +203,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     rec.add_argument("--gif-speed", type=float, default=1.0, help="GIF playback speed, e.g. 2.5 (default 1)")
     rec.add_argument("--models", default=None, help="models folder (default: models/)")
     rec.add_argument("--layers", default=None, help="layer mask config (default: assets/layers.toml)")
-    rec.add_argument("--seed", type=int, default=0, help="seed of the fighters' random choices")
+    rec.add_argument(
+        "--seed", type=int, default=None, help="seed of the fighters' random choices (default: the script's, else 0)"
+    )
     rec.add_argument("--quiet", action="store_true", help="no progress line")
     rec.add_argument(
         "--rules",

@@ -363,7 +363,7 @@ def _run(
     if save_replay and session.commands:
         from fightdemo.input.replay import write_replay
 
-        write_replay(save_replay, session.commands, name="replay of fightdemo play")
+        write_replay(save_replay, session.commands, name="replay of fightdemo play", seed=session.seed)
         print(f"replay: {save_replay} ({len(session.commands)} frames; fightdemo run --script {save_replay})")
     wall = time.perf_counter() - started if started is not None else 0.0
     measured = shown - WARMUP_FRAMES

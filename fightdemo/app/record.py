@@ -79,7 +79,7 @@ def record(
     fps: int = 30,
     overlays: Overlays | None = None,
     samples: int | None = None,
-    seed: int = 0,
+    seed: int | None = None,
     progress: bool = True,
     character: Character | None = None,
     rules: Rules | None = None,
@@ -95,6 +95,7 @@ def record(
         raise ValueError(f"--fps must be a multiple of {SIM_FPS} (got {fps})")
     sub = fps // SIM_FPS
     src = ScriptInput(script)
+    seed = seed if seed is not None else src.seed if src.seed is not None else 0
     n = 2 if 2 in src.fighters() or rules is not None else 1
     session = Session.start(models, n, seed, overlays or Overlays(), rules=rules)
     session.set_levels(ai_levels)

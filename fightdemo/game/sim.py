@@ -312,7 +312,7 @@ def run(
     if replay:
         from fightdemo.input.replay import write_replay
 
-        write_replay(replay, recorded, name=f"replay of {script.source}")
+        write_replay(replay, recorded, name=f"replay of {script.source}", seed=seed)
     finite = all(np.isfinite(f.character.positions).all() for f in fs)
     digest = hashlib.sha256(b"".join(np.ascontiguousarray(p).tobytes() for m in motion for _, p in m)).hexdigest()
     summary = {

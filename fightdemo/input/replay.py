@@ -29,12 +29,17 @@ def _toml_value(v: object) -> str:
     raise TypeError(f"cannot write {type(v).__name__} as TOML")
 
 
-def replay_script(commands: Sequence[Sequence[Command]], name: str = "replay", fps: int = 30) -> dict:
-    """The input script (a dict in the TOML format) of per-frame commands ``commands[frame][fighter]``."""
+def replay_script(
+    commands: Sequence[Sequence[Command]], name: str = "replay", fps: int = 30, seed: int | None = None
+) -> dict:
+    """The input script (a dict in the TOML format) of per-frame commands ``commands[frame][fighter]``; ``seed``, the
+    run's fighter seed, is stored so that a replay run without --seed uses it."""
     if not commands:
         raise ValueError("a replay needs at least one frame")
     n = len(commands[0])
     script: dict = {"name": name, "fps": fps, "duration": len(commands) / fps}
+    if seed is not None:
+        script["seed"] = seed
     for k in range(n):
         events, move, aim, held = [], (0.0, 0.0), (0.0, 0.0), frozenset()
         for frame, row in enumerate(commands):
@@ -66,10 +71,12 @@ def script_toml(script: dict) -> str:
     return "\n".join(lines) + "\n"
 
 
-def write_replay(path: str | Path, commands: Sequence[Sequence[Command]], name: str = "replay") -> Path:
+def write_replay(
+    path: str | Path, commands: Sequence[Sequence[Command]], name: str = "replay", seed: int | None = None
+) -> Path:
     """Write ``commands[frame][fighter]`` to ``path`` as an input script; ``fightdemo run --script`` replays it."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     header = "# A replay written by fightdemo: every fighter's commands per frame (fightdemo/input/replay.py).\n"
-    path.write_text(header + script_toml(replay_script(commands, name)))
+    path.write_text(header + script_toml(replay_script(commands, name, seed=seed)))
     return path

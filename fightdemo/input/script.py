@@ -6,6 +6,7 @@ Format (also in ``assets/scripts/README.md``)::
     description = "..."         # optional
     fps = 30                    # optional (default 30): converts `at` seconds to simulation frames
     duration = 25.0             # optional, seconds; default: one second past the last event
+    seed = 0                    # optional: the fighters' seed a run uses unless --seed is given (replays set it)
 
     [[fighter1]]                # fighter 1's events in time order (fighter2 likewise; either may be absent)
     at = 0.0                    # when, in seconds (rounded to the nearest frame) - or `frame = 0`, not both
@@ -43,7 +44,7 @@ from fightdemo.input.command import BUTTONS, Command
 SCRIPTS_DIR = Path(__file__).resolve().parents[2] / "assets" / "scripts"
 FIGHTERS = (1, 2)
 DEFAULT_FPS = 30
-TOP_KEYS = ("name", "description", "fps", "duration", "fighter1", "fighter2")
+TOP_KEYS = ("name", "description", "fps", "duration", "seed", "fighter1", "fighter2")
 EVENT_KEYS = ("at", "frame", "move", "aim", "press", "hold", "release", "ai")
 ACTION_KEYS = ("move", "aim", "press", "hold", "release", "ai")
 ATTACKS = ("punch", "kick", "signature", "avoid", "advanced_l", "advanced_r")
@@ -179,6 +180,9 @@ class ScriptInput:
         self.name = data.get("name", "")
         if not isinstance(self.name, str):
             raise check.fail("name", f"must be a string, got {self.name!r}")
+        self.seed = data.get("seed")
+        if self.seed is not None and (isinstance(self.seed, bool) or not isinstance(self.seed, int)):
+            raise check.fail("seed", f"must be an integer, got {self.seed!r}")
         self.fps = data.get("fps", DEFAULT_FPS)
         if not (_is_number(self.fps) and self.fps > 0):
             raise check.fail("fps", f"must be a number > 0, got {self.fps!r}")
