@@ -106,7 +106,7 @@ def _cmd_play(args: argparse.Namespace) -> int:
         difficulty=args.difficulty,
         skip_title=args.skip_title,
         save_replay=args.save_replay,
-        sync_steps=args.sync_steps,
+        overlap_steps=args.overlap_steps,
     )
 
 
@@ -148,10 +148,10 @@ def register(sub: argparse._SubParsersAction) -> None:
         "frame's time goes (smoke tests, screenshots, speed: --frames 600 --no-vsync --skip-title)",
     )
     play.add_argument(
-        "--sync-steps",
+        "--overlap-steps",
         action="store_true",
-        help="run each frame's simulation steps before drawing it, not while the previous frame is swapped onto the "
-        "screen (a frame less latency, fewer fps on a 2-core machine; always so while the panel is open)",
+        help="run each frame's simulation steps in a worker thread while the frame is swapped onto the screen (a "
+        "frame more latency; on the shared 2-core host no clear fps gain was measured; not while the panel is open)",
     )
     play.add_argument("--designer", action="store_true", help="start with the designer panel and the timing HUD open")
     play.add_argument("--skip-title", action="store_true", help="straight into the fight, no title screen")

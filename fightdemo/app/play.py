@@ -4,8 +4,9 @@ Per display frame: poll events -> the menus (:mod:`fightdemo.app.menus`: title, 
 clock says how many simulation steps are due (slowed by the KO slow-down) -> the poses are interpolated to the
 display time -> the fighting-game camera (or the designer's orbit and zoom) -> render -> the player HUD and menus
 (one quad shader) -> designer panel and timing HUD (imgui, only while open) -> swap. The due steps run
-:meth:`Session.advance` (the match; panel masks apply there): with the panel and timing HUD closed in a worker thread
-while the frame is swapped onto the screen (so a frame shows the steps of the frame before), else before drawing.
+:meth:`Session.advance` (the match; panel masks apply there) before drawing, or with ``overlap_steps`` (and the panel
+and timing HUD closed) in a worker thread while the frame is swapped onto the screen, so a frame shows the steps of
+the frame before (measured on the shared 2-core host: no clear gain, see docs/game.md).
 
 Keys: F1 designer panel, F2 timing HUD (both closed unless ``--designer``), F3 freeze, F4 step once while frozen, F5
 back to the fighting-game camera; a player's pause (Start, Esc, Numpad Enter) opens the pause menu. With the panel or
@@ -87,16 +88,16 @@ def play(
     difficulty: str = "normal",
     skip_title: bool = False,
     save_replay: str | None = None,
-    sync_steps: bool = False,
+    overlap_steps: bool = False,
 ) -> int:
     """Open the window and run the game until it is closed (or for ``frames`` display frames, then save the window's
     last image to ``screenshot``); exit code 3 with a one-line message where no window can open.
 
     ``designer`` opens the designer panel and the timing HUD (F1 / F2 toggle them); ``rules`` plays matches with the
     player HUD; ``skip_title`` (and a ``script``) goes straight into the fight; ``save_replay`` writes the last
-    match's commands as an input script at exit. The simulation steps due each frame run while the frame is being
-    swapped onto the screen (the frame shows the state of the steps before), unless ``sync_steps`` or the panel or
-    timing HUD is open: then they run before the frame is drawn."""
+    match's commands as an input script at exit. ``overlap_steps`` runs the simulation steps due each frame while the
+    frame is being swapped onto the screen (the frame shows the state of the steps before), unless the panel or timing
+    HUD is open; by default they run before the frame is drawn."""
     reason = display_available()
     if reason:
         print(no_display_message(reason), file=sys.stderr)
@@ -115,7 +116,7 @@ def play(
         difficulty=difficulty,
         skip_title=skip_title or script is not None,
         save_replay=save_replay,
-        sync_steps=sync_steps,
+        overlap_steps=overlap_steps,
     )
     try:
         return _run(window, models_dir, layers, script, frames, screenshot, character, overlays, **opts)
@@ -138,7 +139,7 @@ def _run(
     difficulty: str = "normal",
     skip_title: bool = False,
     save_replay: str | None = None,
-    sync_steps: bool = False,
+    overlap_steps: bool = False,
 ) -> int:
     import glfw
     import moderngl
@@ -273,7 +274,7 @@ def _run(
         steps, alpha = clock.tick(elapsed * scale, not running)
         if frozen and step_once:
             steps, alpha, step_once = 1, 1.0, False
-        overlap = not (sync_steps or show_panel or show_hud) and steps > 0  # the panel reads the session: in turn
+        overlap = overlap_steps and not (show_panel or show_hud) and steps > 0  # the panel reads the session
         if steps and not overlap:
             cam, lost, commands, info = advance(steps, cam, lost, commands)
             debug = step_overlays(info, cam)
