@@ -14,6 +14,7 @@ play:
   fightdemo play                                            # the game window (fighter 2 is the AI; --players 2)
   fightdemo run --script assets/scripts/showcase.toml       # the same game headless: JSON lines, --export-bvh
   fightdemo run --script showcase --export-gltf fight.glb   # the fight as skinned, animated glTF for Blender
+  fightdemo run --random 300 --ai-both --difficulty hard,easy   # AI against AI until the match is over
   fightdemo record --script assets/scripts/showcase.toml --out fight.mp4
 train your own:
   fightdemo data import ../shared/data --out data/clips     # BVH -> canonical skeleton, 30 Hz
@@ -107,6 +108,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
     from pathlib import Path
 
     from fightdemo.game.models import load_models
+    from fightdemo.game.rules import load_rules
     from fightdemo.game.sim import run
     from fightdemo.input.script import ScriptInput, random_script
 
@@ -117,8 +119,11 @@ def _cmd_run(args: argparse.Namespace) -> int:
     script = (
         ScriptInput(resources.script_path(args.script))
         if args.script
-        else ScriptInput(random_script(args.random, seed=args.seed))
+        else ScriptInput(random_script(args.random, seed=args.seed or 0))
     )
+    seed = args.seed if args.seed is not None else script.seed if script.seed is not None else 0
+    rules = None if args.no_rules else load_rules(args.rules)
+    levels = tuple(v.strip() for v in args.difficulty.split(",")) if args.difficulty else ()
     export = _gltf_export(args) if args.export_gltf else None  # a bad --character fails before the run
     models = load_models(args.models, layers=args.layers)
     if args.out:
@@ -131,14 +136,21 @@ def _cmd_run(args: argparse.Namespace) -> int:
         frames=args.frames,
         out=Path(args.out) if args.out else None,
         export_bvh=Path(args.export_bvh) if args.export_bvh else None,
-        seed=args.seed,
+        seed=seed,
         targeting=not args.no_targeting,
         ai_both=args.ai_both,
         on_motion=export,
+        rules=rules,
+        replay=None if args.no_replay else Path(args.save_replay),
+        ai_levels=levels,
     )
     if args.export_gltf:
         summary["gltf"] = args.export_gltf
     print(json.dumps(summary, indent=1))
+    if "match" in summary:
+        print(f"result: {summary['match']['result']}")
+    if not args.no_replay:
+        print(f"replay: {args.save_replay} (fightdemo run --script {args.save_replay} plays it again)", file=sys.stderr)
     return 0 if summary["finite"] else 1
 
 
@@ -260,7 +272,10 @@ def build_parser() -> argparse.ArgumentParser:
         help="run the game headless from an input script (no window)",
         description="Run the fixed-step 30 Hz simulation headless, driven by an input script "
         "(assets/scripts/*.toml: timelines of stick and button events per fighter), "
-        "writing per-frame JSON lines and optionally the generated motion as BVH.",
+        "writing per-frame JSON lines and optionally the generated motion as BVH. Two fighters play a match "
+        "(assets/rules.toml: health, best of three rounds, timer, KO) that ends the run; the last line is its "
+        "result. Every run writes a replay, an input script of both fighters' commands per frame that reproduces "
+        "it bit for bit.",
     )
     run.add_argument("--script", help="input script: a TOML file, or a shipped script by name (showcase, walk_punch)")
     run.add_argument(
@@ -304,7 +319,32 @@ def build_parser() -> argparse.ArgumentParser:
         default=None,
         help="layer mask config (default: ~/.config/fightdemo/layers.toml if present, else the shipped one)",
     )
-    run.add_argument("--seed", type=int, default=0, help="seed of the fighters' random choices (idle clips, strikes)")
+    run.add_argument(
+        "--seed",
+        type=int,
+        default=None,
+        help="seed of the fighters' random choices (idle clips, strikes) (default: the script's 'seed', else 0)",
+    )
+    run.add_argument(
+        "--rules",
+        default=None,
+        help="match rules (TOML: health, rounds, timer, damage, hit-stop; default: assets/rules.toml). Two fighters "
+        "play a best-of-three match that ends the run when it is over; the summary's 'match' and the last line say who "
+        "won",
+    )
+    run.add_argument("--no-rules", action="store_true", help="no match: the plain fight, as long as the script")
+    run.add_argument(
+        "--difficulty",
+        help="opponent AI difficulty per fighter, easy|normal|hard, comma-separated (e.g. hard,easy with --ai-both)",
+    )
+    run.add_argument(
+        "--save-replay",
+        default="replays/last_run.toml",
+        metavar="FILE",
+        help="input script of both fighters' commands per frame, the AI's included, written after the run: "
+        "'fightdemo run --script FILE' reproduces it bit for bit (default: replays/last_run.toml)",
+    )
+    run.add_argument("--no-replay", action="store_true", help="write no replay")
     run.set_defaults(func=_cmd_run)
 
     from fightdemo.app.cli import register as register_app

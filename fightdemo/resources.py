@@ -7,8 +7,8 @@ The user's own files override them, in this order:
 
 1. the command line: ``--models FOLDER``, ``--layers FILE``, ``--script FILE``;
 2. the user folder, ``$FIGHTDEMO_HOME``, else ``$XDG_CONFIG_HOME/fightdemo``, else ``~/.config/fightdemo``:
-   ``models/`` (a whole set: generator.onnx, locomotion.onnx, clips.npz), ``layers.toml``, ``scripts/NAME.toml``,
-   ``gamecontrollerdb.txt``;
+   ``models/`` (a whole set: generator.onnx, locomotion.onnx, clips.npz), ``layers.toml``, ``rules.toml``,
+   ``scripts/NAME.toml``, ``gamecontrollerdb.txt``;
 3. the shipped data.
 """
 
@@ -62,6 +62,14 @@ def layers_path(override: str | Path | None = None) -> Path:
         return Path(override)
     mine = user_home() / "layers.toml"
     return mine if mine.is_file() else data_dir("assets") / "layers.toml"
+
+
+def rules_path(override: str | Path | None = None) -> Path:
+    """The match rules: ``override``, else the user folder's ``rules.toml``, else the shipped one."""
+    if override:
+        return Path(override)
+    mine = user_home() / "rules.toml"
+    return mine if mine.is_file() else data_dir("assets") / "rules.toml"
 
 
 def layers_save_path(path: str | Path) -> Path:

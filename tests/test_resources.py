@@ -56,7 +56,7 @@ def test_scripts_by_name(home, tmp_path):
     given = tmp_path / "given.toml"
     given.write_text("")
     assert resources.script_path(given) == given
-    with pytest.raises(FileNotFoundError, match=r"named: mine, showcase, walk_punch"):
+    with pytest.raises(FileNotFoundError, match=r"named: cpu_match, mine, showcase, walk_punch"):
         resources.script_path("nosuch")
     with pytest.raises(FileNotFoundError, match="no such input script"):
         resources.script_path("some/dir/showcase")  # a path is a path, not a name

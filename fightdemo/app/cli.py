@@ -53,9 +53,11 @@ def _cmd_record(args: argparse.Namespace) -> int:
     from fightdemo.app.overlays import Overlays
     from fightdemo.app.record import record
     from fightdemo.game.models import load_models
+    from fightdemo.game.rules import load_rules
 
     character = character_from_args(args)  # a bad file fails before the models load
     overlays = Overlays.from_names(args.debug.split(",") if args.debug else [])
+    rules = None if args.no_rules else load_rules(args.rules)
     models = load_models(args.models, layers=args.layers)
     summary = record(
         resources.script_path(args.script),
@@ -65,14 +67,27 @@ def _cmd_record(args: argparse.Namespace) -> int:
         size=args.size,
         fps=args.fps,
         overlays=overlays,
-        seed=args.seed,
+        seed=args.seed,  # None: the script's seed (a replay's), else 0
         progress=not args.quiet,
         character=character,
+        rules=rules,
+        hud=not args.no_hud,
+        slowmo=not args.no_slowmo,
+        ai_levels=tuple(v.strip() for v in args.difficulty.split(",")) if args.difficulty else (),
     )
     if args.gif:
         from fightdemo.app.writers import make_gif
 
-        make_gif(args.out, args.gif, start=args.gif_start, seconds=args.gif_seconds, width=args.gif_width)
+        make_gif(
+            args.out,
+            args.gif,
+            start=args.gif_start,
+            seconds=args.gif_seconds,
+            width=args.gif_width,
+            fps=args.gif_fps,
+            colors=args.gif_colors,
+            speed=args.gif_speed,
+        )
         summary["gif"] = args.gif
     print(json.dumps(summary, indent=1))
     return 0 if summary["finite"] else 1
@@ -81,8 +96,11 @@ def _cmd_record(args: argparse.Namespace) -> int:
 def _cmd_play(args: argparse.Namespace) -> int:
     from fightdemo.app.overlays import Overlays
     from fightdemo.app.play import play
+    from fightdemo.game.ai import ai_level
+    from fightdemo.game.rules import load_rules
 
     keep("layer masks as last saved from the panel (a game keeps nothing else)")
+    ai_level(args.difficulty)
     return play(
         models_dir=args.models,
         layers=args.layers,
@@ -95,6 +113,12 @@ def _cmd_play(args: argparse.Namespace) -> int:
         character=character_from_args(args),
         overlays=Overlays.from_names(args.debug.split(",") if args.debug else []),
         players=args.players,
+        designer=args.designer,
+        rules=None if args.no_rules else load_rules(args.rules),
+        difficulty=args.difficulty,
+        skip_title=args.skip_title,
+        save_replay=args.save_replay,
+        overlap_steps=args.overlap_steps,
     )
 
 
@@ -102,10 +126,13 @@ def register(sub: argparse._SubParsersAction) -> None:
     """Add ``play`` and ``record`` to the ``fightdemo`` command line."""
     play = sub.add_parser(
         "play",
-        help="open the game window: two fighters, keyboard and gamepads, designer panel, HUD",
-        description="The game in a glfw window (OpenGL 3.3): fixed 30 Hz simulation, display-rate interpolation, "
-        "keyboard for two players and any gamepads, mouse orbit/zoom, the designer panel (layer masks, "
-        "gains, blend times; save/reload assets/layers.toml) and the HUD. F1 panel, F2 HUD, F3 pause.",
+        help="open the game window: a best-of-three match, keyboard and gamepads, player HUD, designer panel",
+        description="The game in a glfw window (OpenGL 3.3): title screen (players, CPU difficulty), a best-of-three "
+        "match (assets/rules.toml) with the player HUD and the fighting-game camera, pause menu (Esc / Start), "
+        "results (rematch, title, quit); fixed 30 Hz simulation, display-rate interpolation, keyboard for two "
+        "players and any gamepads. For designers: F1 the designer panel (layer masks, gains, blend times; save/reload "
+        "assets/layers.toml), F2 the timing HUD (both closed unless --designer), F3 freeze, F4 step, F5 camera back "
+        "to the fight; mouse orbit/zoom while the panel is open. Menus: arrows or W/S, Enter/Space (A) to choose.",
     )
     play.add_argument(
         "--models",
@@ -136,7 +163,31 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="overlays switched on at start: series, contacts, colliders, hits, redirected, gating, or all "
         "(the panel toggles them)",
     )
-    play.add_argument("--frames", type=int, help="quit after this many display frames (smoke tests, screenshots)")
+    play.add_argument(
+        "--frames",
+        type=int,
+        help="quit after this many display frames and report the fps over them (after the first 10) and where a "
+        "frame's time goes (smoke tests, screenshots, speed: --frames 600 --no-vsync --skip-title)",
+    )
+    play.add_argument(
+        "--overlap-steps",
+        action="store_true",
+        help="run each frame's simulation steps in a worker thread while the frame is swapped onto the screen (a "
+        "frame more latency; on the shared 2-core host no clear fps gain was measured; not while the panel is open)",
+    )
+    play.add_argument("--designer", action="store_true", help="start with the designer panel and the timing HUD open")
+    play.add_argument("--skip-title", action="store_true", help="straight into the fight, no title screen")
+    play.add_argument(
+        "--difficulty", default="normal", help="the CPU opponent's difficulty, easy|normal|hard (default normal)"
+    )
+    play.add_argument("--rules", default=None, help="match rules (default: assets/rules.toml)")
+    play.add_argument("--no-rules", action="store_true", help="no match, no player HUD: the endless fight")
+    play.add_argument(
+        "--save-replay",
+        metavar="FILE",
+        help="at exit, write the last match's commands of both fighters as an input script (replay it with "
+        "fightdemo run --script FILE or fightdemo record --script FILE)",
+    )
     play.add_argument(
         "--screenshot", help="with --frames: save the last frame of the window (panel and HUD included) as PNG"
     )
@@ -148,7 +199,9 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="render an input script offscreen (EGL) to MP4 or PNG frames",
         description="Simulate an input script with the game's 30 Hz step and render every frame offscreen "
         "(EGL, no display needed) to an MP4 (imageio-ffmpeg) or, when --out has no video suffix, "
-        "to numbered PNG frames in that folder.",
+        "to numbered PNG frames in that folder. Two fighters play the match (assets/rules.toml) with the player HUD "
+        "and the fighting-game camera; a replay written by 'fightdemo run' or 'play --save-replay' records the same "
+        "match bit for bit (the summary's motion_sha256 equals the run's).",
     )
     rec.add_argument(
         "--script", required=True, help="input script: a TOML file, or a shipped script by name (showcase, walk_punch)"
@@ -169,6 +222,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     rec.add_argument("--gif-start", type=float, default=0.0, help="GIF start time in seconds (default 0)")
     rec.add_argument("--gif-seconds", type=float, default=None, help="GIF length in seconds (default: all)")
     rec.add_argument("--gif-width", type=int, default=400, help="GIF width in pixels (default 400)")
+    rec.add_argument("--gif-fps", type=float, default=10, help="GIF frame rate (default 10)")
+    rec.add_argument("--gif-colors", type=int, default=48, help="GIF palette size (default 48)")
+    rec.add_argument("--gif-speed", type=float, default=1.0, help="GIF playback speed, e.g. 2.5 (default 1)")
     rec.add_argument(
         "--models",
         default=None,
@@ -179,7 +235,22 @@ def register(sub: argparse._SubParsersAction) -> None:
         default=None,
         help="layer mask config (default: ~/.config/fightdemo/layers.toml if present, else the shipped one)",
     )
-    rec.add_argument("--seed", type=int, default=0, help="seed of the fighters' random choices")
+    rec.add_argument(
+        "--seed", type=int, default=None, help="seed of the fighters' random choices (default: the script's, else 0)"
+    )
     rec.add_argument("--quiet", action="store_true", help="no progress line")
+    rec.add_argument(
+        "--rules",
+        default=None,
+        help="match rules (default: assets/rules.toml); the recording ends a second after the match",
+    )
+    rec.add_argument("--no-rules", action="store_true", help="no match (no health, rounds, HUD): the plain fight")
+    rec.add_argument(
+        "--difficulty", help="opponent AI difficulty per fighter, easy|normal|hard, comma-separated (as for run)"
+    )
+    rec.add_argument("--no-hud", action="store_true", help="the match without the player HUD drawn on it")
+    rec.add_argument(
+        "--no-slowmo", action="store_true", help="no KO slow-down (one image per step at --fps 30, as the step runs)"
+    )
     add_character_args(rec)
     rec.set_defaults(func=_cmd_record)
