@@ -127,7 +127,12 @@ def make_dataset(
         "layouts": {"input": net.input.to_json(), "output": net.output.to_json()},
         "labels": LABELS,
         "clips": meta_clips,
-        "summary": {"clips": len(meta_clips), "rows": start, "sources": {"synthetic": len(meta_clips)}},
+        "summary": {
+            "clips": len(meta_clips),
+            "rows": start,
+            "sources": {"synthetic": len(meta_clips)},
+            "rows_per_label": {lab: sum(c["rows"] for c in meta_clips if c["label"] == lab) for lab in LABELS},
+        },
     }
     if network is not None:
         meta = {"network": network, **meta}

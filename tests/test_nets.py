@@ -17,7 +17,16 @@ import pytest
 import torch
 
 from fightdemo.cli import build_parser
-from fightdemo.evals.generator import EvalConfig, axes_to_matrix, category, evaluate_generators, pose_deviation
+from fightdemo.evals.generator import (
+    EvalConfig,
+    OnnxModel,
+    TorchModel,
+    axes_to_matrix,
+    category,
+    evaluate_generators,
+    pose_deviation,
+    rollout,
+)
 from fightdemo.layout import GENERATOR_INPUT, GENERATOR_OUTPUT, LOCOMOTION_INPUT, LOCOMOTION_OUTPUT, NETWORKS
 from fightdemo.nets import data as D
 from fightdemo.nets.export import export_checkpoint, export_generator
@@ -364,6 +373,61 @@ def test_evaluate_writes_table_and_plots(dataset, runs, tmp_path):
     )
 
 
+def test_evaluate_onnx_beside_its_checkpoint(dataset, runs, tmp_path):
+    """An exported file evaluates through onnxruntime to the checkpoint's numbers (float32 export), LSTM included."""
+    onnx = {}
+    for kind in ("moe", "lstm"):
+        onnx[kind] = tmp_path / f"{kind}.onnx"
+        export_generator(runs[kind], onnx[kind], check=False)
+    data = D.open_dataset(dataset)
+    ids = [i for i in range(len(data.clips)) if not data.clips[i]["mirrored"]][:3]
+    for kind in ("moe", "lstm"):
+        a = rollout(TorchModel(load_checkpoint(runs[kind])), data, ids, 30)
+        b = rollout(OnnxModel(onnx[kind], threads=1), data, ids, 30)
+        assert max(float(np.abs(x.pred - y.pred).max()) for x, y in zip(a, b, strict=True)) < 1e-3
+    res = evaluate_generators(
+        EvalConfig(
+            data=str(dataset),
+            models=[str(runs["moe"]), str(onnx["moe"]), str(onnx["lstm"])],
+            out=str(tmp_path / "ev"),
+            max_frames=30,
+            threads=1,
+            table2=True,
+        )
+    )
+    assert set(res) == {"MOE", "MOE onnx", "LSTM onnx"}
+    assert abs(res["MOE"]["total"]["cm"] - res["MOE onnx"]["total"]["cm"]) < 1e-3
+    assert res["MOE onnx"]["_model"]["source"] == "onnx" and "within" in res["MOE onnx"]["_table2"]
+    assert "| MOE onnx cm | MOE onnx deg |" in (tmp_path / "ev" / "README.md").read_text()
+
+
+def test_evaluate_clips_from_bvh_files(runs, tmp_path, capsys):
+    """``--clips PATH``: BVH files outside any dataset are imported, built and evaluated; labels the model never
+    trained on are the outside class."""
+    from fightdemo.cli import main
+    from fightdemo.mocap.bvh import write_bvh
+    from tests.synthetic import canonical_bvh, punch_motion, walk_motion
+
+    raw = tmp_path / "raw"
+    raw.mkdir()
+    write_bvh(raw / "mine_walk_001.bvh", canonical_bvh(walk_motion(2.0)))
+    write_bvh(raw / "mine_punch_001.bvh", canonical_bvh(punch_motion("R")))
+    write_bvh(raw / "mine_dance_001.bvh", canonical_bvh(walk_motion(1.5, speed=0.5)))
+    onnx = tmp_path / "moe.onnx"
+    export_generator(runs["moe"], onnx, check=False)
+    out = tmp_path / "ev"
+    argv = ["eval", "generator", "--clips", str(raw), "--models", str(onnx), "--out", str(out), "--table2"]
+    assert main([*argv, "--max-frames", "20", "--threads", "1"]) == 0
+    res = json.loads((out / "results.json").read_text())
+    assert sorted(res["clips"]) == ["mine_dance_001", "mine_punch_001", "mine_walk_001"]
+    t1 = res["results"]["MOE onnx"]
+    assert t1["locomotion"]["clips"] == 1 and t1["punch"]["clips"] == 1 and t1["other"]["clips"] == 1
+    t2 = t1["_table2"]  # the synthetic training data has walk and punch, no dance
+    assert t2["within"]["clips"] == 2 and t2["outside"]["clips"] == 1 and np.isfinite(t2["outside"]["cm"])
+    assert main(["eval", "generator", "--clips", str(raw), "*walk*", "--models", str(onnx)]) == 2
+    assert "not both" in capsys.readouterr().err
+
+
 def _parser() -> argparse.ArgumentParser:
     return build_parser()
 
@@ -561,8 +625,7 @@ def test_layered_rollout_takes_the_donors_limbs(dataset, runs):
     from fightdemo.evals.generator import ARM_JOINTS, _parts_of, layered_rollout
 
     data = D.open_dataset(dataset)
-    gen = load_generator(runs["moe"])
-    r = layered_rollout(gen, data, 0, 1, ARM_JOINTS, 20)
+    r = layered_rollout(TorchModel(load_checkpoint(runs["moe"])), data, 0, 1, ARM_JOINTS, 20)
     _, arms = _parts_of(ARM_JOINTS)
     sa, sb = data.clips[0]["start"], data.clips[1]["start"]
     base, donor = (

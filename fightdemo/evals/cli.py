@@ -16,11 +16,21 @@ from fightdemo.nets.cli import HelpFormatter
 def _eval_generator(args: argparse.Namespace) -> int:
     from fightdemo.evals.generator import EvalConfig, evaluate_generators
 
+    clips = args.clips or []
+    paths = [c for c in clips if Path(c).exists()]
+    if paths and len(paths) != len(clips):
+        raise ValueError(
+            "--clips takes either name patterns or paths (BVH files/folders, clip libraries), not both; "
+            f"not found: {', '.join(c for c in clips if c not in paths)}"
+        )
+    if not paths and not args.data:
+        raise ValueError("give --data DATASET, or --clips PATH with BVH files or a clip library to build one from")
     cfg = EvalConfig(
         data=args.data,
         models=args.models,
         out=args.out,
-        clips=args.clips or [],
+        clips=[] if paths else clips,
+        sources=paths,
         heldout=args.heldout,
         mirrored=args.mirrored,
         max_frames=args.max_frames,
@@ -95,27 +105,34 @@ def register(subparsers) -> None:
         description="Run each model autoregressively along reference clips (pose input = its own previous "
         "prediction, control series = the reference's) and report joint position (cm) and rotation "
         "(deg) deviation per category (locomotion, punch, kick, other) as a markdown table, with "
-        "trajectory and gating-weight plots.",
+        "trajectory and gating-weight plots. Models are training checkpoints (run in torch) or exported .onnx "
+        "files (run through onnxruntime, as the game runs them), side by side. Examples: the shipped model on its "
+        "dataset, both tables: --data data/dataset --models models/generator.onnx --table2; a checkpoint against "
+        "its export: --data data/dataset --models runs/moe models/generator.onnx; BVH files the model never saw: "
+        "--clips my_bvh/ --models models/generator.onnx --table2.",
     )
-    e.add_argument("--data", required=True, help="dataset folder")
+    e.add_argument("--data", help="dataset folder (made by 'fightdemo data build'); not needed with --clips PATH")
     e.add_argument(
         "--models",
         nargs="+",
         required=True,
-        help="run folders (their best.pt) or checkpoint files, e.g. runs/moe runs/mlp",
+        help="run folders (their best.pt), checkpoint files or exported .onnx files, e.g. runs/moe "
+        "models/generator.onnx",
     )
     e.add_argument("--out", default="docs/generator_eval", help="folder for README.md, results.json and the plots")
     e.add_argument(
         "--clips",
         nargs="*",
-        help="evaluate clips whose names match these patterns (fnmatch, e.g. 'punch*') instead of a split",
+        help="name patterns (fnmatch, e.g. 'punch*'): evaluate the dataset's clips that match instead of a split; or "
+        "paths (BVH files, folders of them, clip libraries from 'fightdemo data import'): import and build them on "
+        "the fly and evaluate every clip (Table 2: within/outside by the model's training labels)",
     )
     e.add_argument(
         "--heldout", action="store_true", help="evaluate the validation (held-out) clips: Table 2 style, unseen motion"
     )
     e.add_argument("--mirrored", action="store_true", help="include mirrored copies of the clips")
     e.add_argument("--max-frames", type=int, default=600, help="frames per clip from its start (0: whole clips)")
-    e.add_argument("--threads", type=int, default=2, help="torch threads")
+    e.add_argument("--threads", type=int, default=2, help="torch / onnxruntime threads")
     e.add_argument("--plot-clip", help="clip for the trajectory plot (default: the first punch clip)")
     e.add_argument("--walk-clip", help="walking clip of the gating plot (default: the first locomotion clip)")
     e.add_argument("--punch-clip", help="punch clip of the gating plot (default: the first punch clip)")

@@ -15,11 +15,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-import torch
 
 from fightdemo.layout import GENERATOR_INPUT, GENERATOR_OUTPUT
 from fightdemo.nets import data as D
-from fightdemo.nets.generator import Generator, checkpoint_network, generator_from_state, load_checkpoint
 from fightdemo.skeleton import CANONICAL
 
 CATEGORIES = ("locomotion", "punch", "kick", "other")
@@ -70,15 +68,122 @@ class Rollout:
     gating: np.ndarray | None = None  # (T, K) for the MoE
 
 
-@torch.no_grad()
-def rollout(gen: Generator, data: D.GeneratorData, clip_ids: list[int], max_frames: int = 0) -> list[Rollout]:
-    """Run the generator ``gen`` autoregressively over each clip (all clips batched, one frame per step)."""
-    if gen.network != "generator" or data.network.name != "generator":
-        raise ValueError(
-            f"rollout needs a generator and a generator dataset (got a {gen.network} model, a {data.network.name} "
-            "dataset)"
-        )
-    gen.eval()
+class EvalModel:
+    """A generator under evaluation, a torch checkpoint or an exported ONNX file, stepped one frame at a time.
+
+    ``step(x (m, input size))`` -> (y (m, output size), gating (m, K) or None). The batch may only shrink between
+    calls (the clips still running are a prefix); a recurrent model's state follows it. ``reset()`` starts over.
+    """
+
+    name: str
+    kind: str  # moe, mlp or lstm
+    source: str  # "checkpoint" or "onnx"
+    path: str
+    info: dict  # parameters, epoch, val loss, weights: for the report
+    val_fraction: float
+    trained_labels: set[str]  # labels of the training data (empty when the file does not say)
+
+    def reset(self) -> None:
+        self._state = None
+
+    def step(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:
+        raise NotImplementedError
+
+
+class TorchModel(EvalModel):
+    """A training checkpoint (``best.pt`` or a run folder), run in torch eager."""
+
+    def __init__(self, ck: dict):
+        from fightdemo.nets.generator import checkpoint_network, generator_from_state
+
+        if checkpoint_network(ck) != "generator":
+            raise ValueError(
+                f"{ck['path']} is a {checkpoint_network(ck)} model; `eval generator` evaluates generators only"
+            )
+        self.gen = generator_from_state(ck)
+        self.kind, self.source, self.path = self.gen.kind, "checkpoint", ck["path"]
+        self.info = {**self.gen.sizes(), "epoch": ck.get("epoch"), "val_loss": ck.get("val_loss"), "weights": "float32"}
+        self.val_fraction = float((ck.get("dataset") or {}).get("val_fraction", 0.08))
+        summary = (ck.get("dataset") or {}).get("summary") or {}
+        self.trained_labels = {k for k, v in (summary.get("rows_per_label") or {}).items() if v}
+        self._state = None
+
+    def step(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:
+        import torch
+
+        with torch.no_grad():
+            xt = torch.from_numpy(np.ascontiguousarray(x, np.float32))
+            if self.gen.stateful:
+                if self._state is not None:
+                    self._state = tuple(s[:, : len(x)].contiguous() for s in self._state)
+                y, g, self._state = self.gen(xt.unsqueeze(1), self._state)
+                y = y[:, 0]
+            else:
+                y, g, _ = self.gen(xt)
+        return y.numpy(), None if g is None else g.numpy()
+
+
+class OnnxModel(EvalModel):
+    """An exported generator (``.onnx`` + sidecar), run through onnxruntime as the game runs it."""
+
+    def __init__(self, path: str | Path, threads: int):
+        from fightdemo.nets.runtime import load_model
+
+        self.rt = load_model(path, "generator", threads=threads)
+        meta = self.rt.meta
+        training = meta.get("training") or {}
+        config = training.get("config") or {}
+        self.kind, self.source, self.path = self.rt.kind, "onnx", str(path)
+        self.info = {
+            "parameters": meta["model"].get("parameters"),
+            "epoch": training.get("epoch"),
+            "val_loss": training.get("val_loss"),
+            "weights": meta.get("weights", "float32"),
+        }
+        self.val_fraction = float(config.get("val_fraction", 0.08))
+        summary = training.get("data_summary") or {}
+        self.trained_labels = {k for k, v in (summary.get("rows_per_label") or {}).items() if v}
+        self._outs = [o.name for o in self.rt.session.get_outputs()]
+        self._state = None
+
+    def step(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:
+        x = np.ascontiguousarray(x, np.float32)
+        if self.kind != "lstm":
+            return self.rt.run(x)
+        hs = self.rt.meta["model"]["hidden"]
+        if self._state is None:
+            self._state = (np.zeros((1, len(x), hs), np.float32), np.zeros((1, len(x), hs), np.float32))
+        h, c = (np.ascontiguousarray(s[:, : len(x)]) for s in self._state)
+        y, h, c = self.rt.session.run(self._outs, {"x": x, "h": h, "c": c})
+        self._state = (h, c)
+        return y, None
+
+
+def load_eval_model(path: str | Path, threads: int) -> EvalModel:
+    """An ``.onnx`` file (with its sidecar) or a checkpoint / run folder."""
+    if Path(path).suffix in (".onnx", ".json"):
+        return OnnxModel(Path(path).with_suffix(".onnx"), threads)
+    from fightdemo.nets.generator import load_checkpoint
+
+    return TorchModel(load_checkpoint(path))
+
+
+def name_models(models: list[EvalModel]) -> None:
+    """Column names: the kind (MOE, MLP, LSTM), with "onnx" for exported files; the file or run name where two
+    would share one."""
+    base = [m.kind.upper() + (" onnx" if m.source == "onnx" else "") for m in models]
+    for m, b in zip(models, base, strict=True):
+        if base.count(b) == 1:
+            m.name = b
+        else:
+            p = Path(m.path)
+            m.name = f"{b} {p.stem if m.source == 'onnx' else p.parent.name}"
+
+
+def rollout(model: EvalModel, data: D.GeneratorData, clip_ids: list[int], max_frames: int = 0) -> list[Rollout]:
+    """Run ``model`` autoregressively over each clip (all clips batched, one frame per step)."""
+    if data.network.name != "generator":
+        raise ValueError(f"rollout needs a generator dataset (got a {data.network.name} dataset)")
     pin, pout = GENERATOR_INPUT.part("pose"), GENERATOR_OUTPUT.part("pose")
     if pin.shape != pout.shape or pin.fields != pout.fields:
         raise ValueError("generator input and output pose parts differ; cannot feed predictions back")
@@ -90,26 +195,19 @@ def rollout(gen: Generator, data: D.GeneratorData, clip_ids: list[int], max_fram
     T = int(lens.max()) if len(lens) else 0
     preds = np.zeros((len(order), T, GENERATOR_OUTPUT.size), np.float32)
     gates = None
-    prev, state = None, None
+    prev = None
+    model.reset()
     for k in range(T):
         m = int((lens > k).sum())
         x = np.array(data.X[starts[:m] + k], dtype=np.float32)
         if prev is not None:
             x[:, pin.slice] = prev[:m, pout.slice]
-        xt = torch.from_numpy(x)
-        if gen.stateful:
-            if state is not None:
-                state = tuple(s[:, :m].contiguous() for s in state)
-            y, g, state = gen(xt.unsqueeze(1), state)
-            y = y[:, 0]
-        else:
-            y, g, _ = gen(xt)
-        prev = y.numpy()
+        prev, g = model.step(x)
         preds[:m, k] = prev
         if g is not None:
             if gates is None:
                 gates = np.zeros((len(order), T, g.shape[-1]), np.float32)
-            gates[:m, k] = g.numpy()
+            gates[:m, k] = g
     out = []
     for i, c in enumerate(order):
         n = lens[i]
@@ -137,9 +235,8 @@ def _parts_of(limbs: tuple[str, ...]) -> tuple[list[int], list[int]]:
     return [KEY_JOINTS.index(n) for n in names if n in KEY_JOINTS], [CANONICAL.index(n) for n in names]
 
 
-@torch.no_grad()
 def layered_rollout(
-    gen: Generator, data: D.GeneratorData, base: int, donor: int, limbs: tuple[str, ...], frames: int
+    model: EvalModel, data: D.GeneratorData, base: int, donor: int, limbs: tuple[str, ...], frames: int
 ) -> Rollout:
     """Follow a control series layered from two clips: the donor's channels of ``limbs`` over the base clip's.
 
@@ -159,21 +256,16 @@ def layered_rollout(
     pin, pout = GENERATOR_INPUT.part("pose"), GENERATOR_OUTPUT.part("pose")
     pi = GENERATOR_INPUT.get(xa[:1], "pose")
     pi[:, pose_idx] = GENERATOR_INPUT.get(xb[:1], "pose")[:, pose_idx]
-    gen.eval()
-    preds, gates, prev, state = np.zeros_like(ref), [], None, None
+    model.reset()
+    preds, gates, prev = np.zeros_like(ref), [], None
     for k in range(n):
         x = xa[k : k + 1].copy()
         if prev is not None:
             x[:, pin.slice] = prev[:, pout.slice]
-        if gen.stateful:
-            y, g, state = gen(torch.from_numpy(x).unsqueeze(1), state)
-            y = y[:, 0]
-        else:
-            y, g, _ = gen(torch.from_numpy(x))
-        prev = y.numpy()
+        prev, g = model.step(x)
         preds[k] = prev[0]
         if g is not None:
-            gates.append(g.numpy()[0])
+            gates.append(g[0])
     return Rollout(base, preds, ref, np.array(gates) if gates else None)
 
 
@@ -184,44 +276,62 @@ def gating_of(keys: np.ndarray) -> np.ndarray:
     return gating(keys)
 
 
-def table2(
-    data: D.GeneratorData, cks: list[dict], names: list[str], val_fraction: float, max_frames: int
-) -> tuple[dict, str]:
-    """Within (held-out clips of labels seen in training), between (layered combinations of training clips)
-    and outside (held-out clips whose label never occurs in training): mean deviation per class and model."""
+def table2_groups(
+    data: D.GeneratorData, val_fraction: float, trained_labels: set[str] | None = None
+) -> tuple[list[int], dict[str, list[int]]]:
+    """(clips to layer from, {within, outside}): the split's training and held-out clips, or, for clips the model
+    never saw (``trained_labels`` given: the labels of its training data), all of them, within where the label
+    occurs in training."""
+    if trained_labels is not None:
+        ids = [i for i, c in enumerate(data.clips) if not c.get("mirrored")]
+        return ids, {
+            "within": [i for i in ids if data.clips[i]["label"] in trained_labels],
+            "outside": [i for i in ids if data.clips[i]["label"] not in trained_labels],
+        }
     train, val = D.split_clips(data.clips, val_fraction)
     train = [i for i in train if not data.clips[i].get("mirrored")]
     val = [i for i in val if not data.clips[i].get("mirrored")]
     seen = {data.clips[i]["label"] for i in train}
-    groups = {
+    return train, {
         "within": [i for i in val if data.clips[i]["label"] in seen],
         "outside": [i for i in val if data.clips[i]["label"] not in seen],
     }
+
+
+def table2(
+    data: D.GeneratorData,
+    models: list[EvalModel],
+    val_fraction: float,
+    max_frames: int,
+    trained_labels: set[str] | None = None,
+) -> tuple[dict, str]:
+    """Within (unseen clips of labels seen in training), between (layered combinations of clips) and outside
+    (unseen clips whose label never occurs in training): mean deviation per class and model."""
+    layer_from, groups = table2_groups(data, val_fraction, trained_labels)
+    names = [m.name for m in models]
     results: dict[str, dict] = {}
     detail: list[str] = []
-    for name, ck in zip(names, cks, strict=True):
-        gen = generator_from_state(ck)
+    for model in models:
         res = {}
         for g, ids in groups.items():
             if ids:
-                s = summarise(data, rollout(gen, data, ids, max_frames))["total"]
-                res[g] = s
+                res[g] = summarise(data, rollout(model, data, ids, max_frames))["total"]
         cm, deg, frames = [], [], 0
         for title, base_pattern, donor_pattern, limbs in COMBINATIONS:
-            base = next((i for i in train if fnmatch.fnmatch(data.clips[i]["name"], base_pattern)), None)
-            donor = next((i for i in train if fnmatch.fnmatch(data.clips[i]["name"], donor_pattern)), None)
+            base = next((i for i in layer_from if fnmatch.fnmatch(data.clips[i]["name"], base_pattern)), None)
+            donor = next((i for i in layer_from if fnmatch.fnmatch(data.clips[i]["name"], donor_pattern)), None)
             if base is None or donor is None:
                 continue
-            r = layered_rollout(gen, data, base, donor, limbs, max_frames)
+            r = layered_rollout(model, data, base, donor, limbs, max_frames)
             c, d = pose_deviation(r.pred, r.ref)
             cm.append(float(c.sum()))
             deg.append(float(d.sum()))
             frames += len(c)
-            if name == names[0]:
+            if model is models[0]:
                 detail.append(f"{title}: `{data.clips[base]['name']}` + `{data.clips[donor]['name']}`")
         if frames:
             res["between"] = {"cm": sum(cm) / frames, "deg": sum(deg) / frames, "frames": frames, "clips": len(cm)}
-        results[name] = res
+        results[model.name] = res
     head = "| class | clips | frames | " + " | ".join(f"{n} cm | {n} deg" for n in names) + " |"
     rows = [head, "| --- | ---: | ---: | " + " | ".join("---: | ---:" for _ in names) + " |"]
     for g in ("within", "between", "outside"):
@@ -236,7 +346,7 @@ def table2(
             "",
             "Outside-class clips (labels absent from training): " + outside + ".",
             "Between-class combinations (layered control series; the reference takes the donor's limbs): "
-            + "; ".join(detail)
+            + ("; ".join(detail) or "none (no clips match the patterns)")
             + ".",
         ]
     )
@@ -245,10 +355,11 @@ def table2(
 
 @dataclass
 class EvalConfig:
-    data: str
-    models: list[str]
+    data: str | None  # dataset folder; None when ``sources`` are given
+    models: list[str]  # checkpoints / run folders and .onnx files
     out: str = "docs/generator_eval"
     clips: list[str] = field(default_factory=list)  # name patterns (fnmatch); empty: the split
+    sources: list[str] = field(default_factory=list)  # BVH files/folders or clip libraries, built on the fly
     heldout: bool = False
     mirrored: bool = False
     max_frames: int = 600
@@ -258,12 +369,15 @@ class EvalConfig:
     punch_clip: str | None = None
     combo_clip: str | None = None
     table2: bool = False
+    progress: bool = True
 
 
 def select_clips(data: D.GeneratorData, cfg: EvalConfig, val_fraction: float) -> list[int]:
     clips = data.clips
     if cfg.clips:
         ids = [i for i, c in enumerate(clips) if any(fnmatch.fnmatch(c["name"], p) for p in cfg.clips)]
+    elif cfg.sources:
+        ids = list(range(len(clips)))
     else:
         train, val = D.split_clips(clips, val_fraction)
         ids = val if cfg.heldout else train
@@ -272,6 +386,40 @@ def select_clips(data: D.GeneratorData, cfg: EvalConfig, val_fraction: float) ->
     if not ids:
         raise ValueError("no clips to evaluate (check --clips / --heldout)")
     return ids
+
+
+def dataset_from_sources(sources: list[str], work: Path, progress: bool = True) -> Path:
+    """A generator dataset in ``work`` from clip libraries (folders with index.json) and/or BVH files and folders:
+    BVH files are imported first, then every clip is built (no mirrored copies)."""
+    from fightdemo.dataset import build_dataset
+    from fightdemo.mocap.library import INDEX, import_library, read_index
+
+    libraries = [Path(s) for s in sources if (Path(s) / INDEX).is_file()]
+    bvh = [s for s in sources if Path(s) not in libraries]
+    for s in bvh:
+        if not Path(s).exists():
+            raise FileNotFoundError(f"{s}: no such file or folder (give BVH files/folders or a clip library)")
+    if bvh:
+        lib = work / "clips"
+        entries, errors = import_library(bvh, lib, progress=progress)
+        if not entries:
+            reasons = "; ".join(f"{e.path}: {e.reason}" for e in errors[:3])
+            raise ValueError(f"{', '.join(bvh)}: no BVH clip could be imported" + (f" ({reasons})" if reasons else ""))
+        libraries.append(lib)
+    if len(libraries) > 1:  # one library of links to the others' clips
+        merged = work / "merged"
+        merged.mkdir(parents=True, exist_ok=True)
+        entries = []
+        for n, lib in enumerate(libraries):
+            for e in read_index(lib):
+                key = f"{n}_{e['key']}"
+                (merged / f"{key}.npz").symlink_to((lib / f"{e['key']}.npz").resolve())
+                entries.append({**e, "key": key})
+        (merged / INDEX).write_text(json.dumps({"version": 1, "clips": entries}))
+        libraries = [merged]
+    out = work / "dataset"
+    build_dataset(libraries[0], out, mirrored=False, progress=progress)
+    return out
 
 
 def summarise(data: D.GeneratorData, rolls: list[Rollout]) -> dict:
@@ -367,35 +515,44 @@ def plot_gating(path: Path, data: D.GeneratorData, named: dict[str, Rollout]) ->
 
 
 def evaluate_generators(cfg: EvalConfig) -> dict:
-    """Roll out every model over the selected clips; write README.md (table), results.json and plots to ``cfg.out``."""
-    if cfg.threads:
+    """Roll out every model over the selected clips; write README.md (table), results.json and plots to ``cfg.out``.
+
+    With ``cfg.sources`` the clips come from outside the dataset: they are imported and built into a temporary
+    dataset first, every clip is evaluated, and Table 2's classes follow the model's training labels."""
+    if cfg.sources:
+        import tempfile
+
+        with tempfile.TemporaryDirectory(prefix="fightdemo-eval-") as tmp:
+            t0 = time.perf_counter()
+            path = dataset_from_sources(cfg.sources, Path(tmp), cfg.progress)
+            print(f"built {path.name} from {', '.join(cfg.sources)} in {time.perf_counter() - t0:.1f} s")
+            return _evaluate(cfg, str(path))
+    if not cfg.data:
+        raise ValueError("give a dataset (--data) or clips to build one from (--clips PATH)")
+    return _evaluate(cfg, cfg.data)
+
+
+def _evaluate(cfg: EvalConfig, data_path: str) -> dict:
+    if cfg.threads and any(Path(m).suffix not in (".onnx", ".json") for m in cfg.models):
+        import torch
+
         torch.set_num_threads(cfg.threads)
-    data = D.open_dataset(cfg.data, "generator")
-    cks = [load_checkpoint(m) for m in cfg.models]
-    for ck in cks:
-        if checkpoint_network(ck) != "generator":
-            raise ValueError(
-                f"{ck['path']} is a {checkpoint_network(ck)} model; `eval generator` evaluates generators only"
-            )
-    val_fraction = float((cks[0].get("dataset") or {}).get("val_fraction", 0.08))
+    data = D.open_dataset(data_path, "generator")
+    models = [load_eval_model(m, cfg.threads or 2) for m in cfg.models]
+    name_models(models)
+    val_fraction = models[0].val_fraction
     ids = select_clips(data, cfg, val_fraction)
     out = Path(cfg.out)
     out.mkdir(parents=True, exist_ok=True)
     results, rolls_by_model, timing = {}, {}, {}
-    for ck in cks:
-        gen = generator_from_state(ck)
-        name = gen.kind.upper() if sum(c["kind"] == ck["kind"] for c in cks) == 1 else Path(ck["path"]).parent.name
+    for model in models:
+        name = model.name
         t0 = time.perf_counter()
-        rolls = rollout(gen, data, ids, cfg.max_frames)
+        rolls = rollout(model, data, ids, cfg.max_frames)
         timing[name] = time.perf_counter() - t0
         rolls_by_model[name] = {r.clip: r for r in rolls}
         results[name] = summarise(data, rolls)
-        results[name]["_model"] = {
-            "checkpoint": ck["path"],
-            **gen.sizes(),
-            "epoch": ck.get("epoch"),
-            "val_loss": ck.get("val_loss"),
-        }
+        results[name]["_model"] = {"file": model.path, "source": model.source, "kind": model.kind, **model.info}
         print(
             f"{name}: total {results[name]['total']['cm']:.2f} cm {results[name]['total']['deg']:.2f} deg "
             f"over {results[name]['total']['frames']} frames ({timing[name]:.1f} s)"
@@ -404,20 +561,16 @@ def evaluate_generators(cfg: EvalConfig) -> dict:
     plots = []
     pc = _pick(data, ids, cfg.plot_clip, "punch")
     pc = ids[0] if pc is None else pc
-    by_name = dict(zip(results, cks, strict=True))
+    by_name = {m.name: m for m in models}
 
     def roll_of(n: str, c: int) -> Rollout:
-        return (
-            rolls_by_model[n][c]
-            if c in rolls_by_model[n]
-            else rollout(generator_from_state(by_name[n]), data, [c], cfg.max_frames)[0]
-        )
+        return rolls_by_model[n][c] if c in rolls_by_model[n] else rollout(by_name[n], data, [c], cfg.max_frames)[0]
 
     plot_trajectories(out / "trajectories.png", data, pc, {n: roll_of(n, pc) for n in results})
     plots.append("trajectories.png")
-    moe = [(n, ck) for n, ck in zip(results, cks, strict=True) if ck["kind"] == "moe"]
+    moe = [m for m in models if m.kind == "moe"]
     if moe:
-        n = moe[0][0]
+        n = moe[0].name
         named = {}
         wanted = (
             ("walk", cfg.walk_clip, "locomotion"),
@@ -431,30 +584,27 @@ def evaluate_generators(cfg: EvalConfig) -> dict:
         if "combination" not in named and "walk" in named and "punch" in named:
             # the paper's Fig. 17 combination: the walk's control series with the punch's arm channels layered over it
             named["walk + punch arms (layered)"] = layered_rollout(
-                generator_from_state(by_name[n]),
-                data,
-                named["walk"].clip,
-                named["punch"].clip,
-                ARM_JOINTS,
-                cfg.max_frames,
+                moe[0], data, named["walk"].clip, named["punch"].clip, ARM_JOINTS, cfg.max_frames
             )
         if named:
             plot_gating(out / "gating.png", data, named)
             plots.append("gating.png")
-    split = (
-        "clips matching " + ", ".join(cfg.clips)
-        if cfg.clips
-        else ("held-out (validation) clips" if cfg.heldout else "training clips")
-    )
+    if cfg.clips:
+        split = "clips matching " + ", ".join(cfg.clips)
+    elif cfg.sources:
+        split = "every clip of " + ", ".join(f"`{s}`" for s in cfg.sources)
+    else:
+        split = "held-out (validation) clips" if cfg.heldout else "training clips"
+    where = "a dataset built from them" if cfg.sources else f"`{data_path}`"
     text = [
         f"# Generator evaluation ({'Table 2 style, unseen motion' if cfg.heldout else 'Table 1 style'})",
         "",
-        f"Autoregressive tracking of {split} of `{cfg.data}` ({len(ids)} clips, "
+        f"Autoregressive tracking of {split} ({where}; {len(ids)} clips, "
         f"{'with' if cfg.mirrored else 'without'} "
         f"mirrored copies, at most {cfg.max_frames or 'all'} frames each): each model's pose input is its own previous "
         "prediction, the control series is the reference's. Mean per frame over joints: position deviation in cm "
         "(root space), rotation deviation in degrees (angle between the joint frames built from the forward and up "
-        "axes).",
+        "axes). Checkpoints run in torch, `.onnx` files through onnxruntime (as the game runs them).",
         "",
         table,
         "",
@@ -463,20 +613,22 @@ def evaluate_generators(cfg: EvalConfig) -> dict:
     ]
     for n, r in results.items():
         mi = r["_model"]
+        params = f"{mi['parameters']:,} parameters" if mi.get("parameters") else "parameters unknown"
         text.append(
-            f"- {n}: `{mi['checkpoint']}`, {mi['parameters']:,} parameters, epoch {mi['epoch']}, val loss "
+            f"- {n}: `{mi['file']}` ({mi['source']}, {mi['weights']}), {params}, epoch {mi['epoch']}, val loss "
             f"{mi['val_loss']}"
         )
     text += [""] + [f"![{p}]({p})" for p in plots] + [""]
     if cfg.table2:
-        t2, t2_text = table2(data, cks, list(results), val_fraction, cfg.max_frames)
+        trained = (models[0].trained_labels or set()) if cfg.sources else None
+        t2, t2_text = table2(data, models, val_fraction, cfg.max_frames, trained)
         for n in results:
             results[n]["_table2"] = t2[n]
         text += [
             "## Table 2: unseen motion",
             "",
-            "Mean deviation on motion outside the training set: held-out clips of "
-            "labels seen in training (within), control series layered from two training clips (between), held-out "
+            "Mean deviation on motion outside the training set: unseen clips of "
+            "labels seen in training (within), control series layered from two clips (between), unseen "
             "clips of labels never seen in training (outside).",
             "",
             t2_text,
@@ -487,7 +639,7 @@ def evaluate_generators(cfg: EvalConfig) -> dict:
     (out / "results.json").write_text(
         json.dumps(
             {
-                "config": cfg.__dict__,
+                "config": {**cfg.__dict__, "data": data_path if not cfg.sources else None},
                 "clips": [data.clips[i]["name"] for i in ids],
                 "results": results,
                 "seconds": timing,
