@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+from pathlib import Path
 
 from fightdemo import __version__
 
@@ -75,6 +76,23 @@ def _cmd_clipdb(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_moves(args: argparse.Namespace) -> int:
+    import json
+
+    from fightdemo.control.clipdb import load_clipdb
+    from fightdemo.control.moves import format_moves, move_rows
+    from fightdemo.game.models import FILES, MODELS, move_set
+
+    folder = Path(args.models) if args.models else MODELS
+    clips, strikes, error = move_set(load_clipdb(folder / FILES["clips"]), None if args.no_file else args.moves)
+    rows = move_rows(clips, strikes)
+    print(json.dumps(rows, indent=1) if args.json else format_moves(rows))
+    if error:
+        print(f"fightdemo: error: {error} (the game plays the moves above, without that file's)", file=sys.stderr)
+        return 2
+    return 0
+
+
 def _cmd_preview(args: argparse.Namespace) -> int:
     from fightdemo.mocap.preview import render_preview
 
@@ -103,7 +121,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
     if (args.script is None) == (args.random is None):
         raise ValueError("give either --script FILE or --random SECONDS")
     script = ScriptInput(args.script) if args.script else ScriptInput(random_script(args.random, seed=args.seed))
-    models = load_models(args.models, layers=args.layers)
+    models = load_models(args.models, layers=args.layers, moves=args.moves)
     summary = run(
         script,
         models,
@@ -213,6 +231,25 @@ def build_parser() -> argparse.ArgumentParser:
     lay = dsub.add_parser("layout", help="print every named slice of the network input and output vectors")
     lay.set_defaults(func=_cmd_layout)
 
+    from fightdemo.control.moves import DEFAULT_PATH as MOVES_PATH
+
+    mv = sub.add_parser(
+        "moves",
+        help="list the move set: every strike the buttons launch, and the designer's moves from assets/moves.toml",
+        description="List every move the game plays: the strikes cut from the attack clips of the clip database "
+        "(models/clips.npz) that go at an opponent in front, then the moves added in assets/moves.toml. Per move: "
+        "the button (A punch, X kick, B signature, LT/RT advanced), its kind, the striking limb, the source clip "
+        "and frames, the peak frame, the reach (a hand's distance from the chest) or height (a foot's) at the peak, "
+        "and the targeted peak (the limb's position at the peak, in metres in the fighter's root space when it "
+        "launches: x right, y up, z forward), which the targeting moves onto the opponent. A broken moves file is "
+        "an error naming its file and line (exit code 2); the game then plays without it.",
+    )
+    mv.add_argument("--moves", default=str(MOVES_PATH), help="the designer's moves file (default: assets/moves.toml)")
+    mv.add_argument("--no-file", action="store_true", help="only the strikes cut from the clips")
+    mv.add_argument("--models", default=None, help="folder with clips.npz (default: models/)")
+    mv.add_argument("--json", action="store_true", help="one JSON object per move instead of the table")
+    mv.set_defaults(func=_cmd_moves)
+
     run = sub.add_parser(
         "run",
         help="run the game headless from an input script (no window)",
@@ -249,6 +286,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--models", default=None, help="folder with generator.onnx, locomotion.onnx, clips.npz (default: models/)"
     )
     run.add_argument("--layers", default=None, help="layer mask config (default: assets/layers.toml)")
+    run.add_argument("--moves", default=str(MOVES_PATH), help="the designer's moves (default: assets/moves.toml)")
     run.add_argument("--seed", type=int, default=0, help="seed of the fighters' random choices (idle clips, strikes)")
     run.set_defaults(func=_cmd_run)
 

@@ -9,7 +9,15 @@ import numpy as np
 import pytest
 
 from fightdemo.control.spring import DEFAULT_SPEEDS
-from fightdemo.evals.behaviours import reach, root_space, simulate, speed, turn_commands
+from fightdemo.evals.behaviours import (
+    fidelity_summary,
+    reach,
+    root_space,
+    simulate,
+    speed,
+    strike_fidelity,
+    turn_commands,
+)
 from fightdemo.evals.layering import foot_skating
 from fightdemo.game.models import load_models
 from fightdemo.input.command import Command
@@ -73,12 +81,18 @@ def test_releasing_the_stick_stops_and_idle_stands_still(models):
     upright_and_exact(pos)
 
 
-def test_every_punch_reaches_forward_at_least_40_cm_from_the_chest(models):
-    punches = [s for s in models.strikes if s.kind == "punch"]
-    assert len(punches) >= 10
-    for strike in punches:
-        pos, root, yaw, weights = simulate(models, [Command()] * 40, attack=("punch", strike))
-        assert reach(pos, root, yaw).max() > 0.40, strike.name
+def test_every_strike_follows_its_clip(models):
+    """Every punch and arm strike takes the hand at least 75 % as far from the chest as its clip does (measured
+    0.79-1.13, median 0.94); every kick lifts the foot at least 40 % as high as its clip (measured 0.42-0.68: kicks are
+    rare in the training data)."""
+    rows = strike_fidelity(models)
+    s = fidelity_summary(rows)
+    assert s["punch"]["moves"] >= 40 and s["kick"]["moves"] >= 15
+    assert s["punch"]["ratio_min"] >= 0.75 and s["punch"]["ratio_median"] >= 0.9, s["punch"]
+    assert s["kick"]["ratio_min"] >= 0.4, s["kick"]
+
+
+def test_the_a_button_punches(models):
     pos, root, yaw, weights = simulate(models, [Command(punch=f == 10) for f in range(60)])  # the A button
     r = reach(pos, root, yaw)
     assert r[:10].max() < 0.35 < 0.40 < r.max()  # from the guard to a real extension
@@ -94,15 +108,24 @@ def test_kick_lifts_the_kicking_foot(models):
 
 
 def test_walk_punch_keeps_walking_while_the_arms_punch(models):
+    """Two punches while walking, for four seeds (each draws other punches of the A button's 50): the legs and root
+    keep walking (override: the punch owns arms, chest, head; measured 0.89-1.02 m/s), the hands reach out."""
+
+    def out(pos, root, yaw):  # how far a hand gets from the chest, horizontally
+        local = root_space(pos, root, yaw)
+        d = local[:, [J("Hand_L"), J("Hand_R")]] - local[:, [J("Chest")]]
+        return np.hypot(d[..., 0], d[..., 2]).max(axis=1)
+
     cmds = [Command(move=(0.0, 0.6), punch=f in (90, 125)) for f in range(160)]
-    pos, root, yaw, weights = simulate(models, cmds)
-    assert (
-        speed(root, 90, 159) > 0.7 * DEFAULT_SPEEDS.walk
-    )  # the legs and root keep walking (override: punch owns arms, chest, head)
-    walking = reach(*simulate(models, [Command(move=(0.0, 0.6))] * 160)[:3])[90:].max()  # the arms' swing while walking
-    assert reach(pos, root, yaw)[90:].max() > walking + 0.04
-    assert foot_skating(pos[90:]) < SKATING_LIMIT
-    assert any(w.get("punch", 0) == 1.0 and w.get("locomotion", 0) == 1.0 for w in weights)
+    walking = out(*simulate(models, [Command(move=(0.0, 0.6))] * 160)[:3])[90:].max()  # the arms' swing while walking
+    speeds = []
+    for seed in range(4):
+        pos, root, yaw, weights = simulate(models, cmds, seed=seed)
+        speeds.append(speed(root, 90, 159))
+        assert out(pos, root, yaw)[90:].max() > walking + 0.04
+        assert foot_skating(pos[90:]) < SKATING_LIMIT
+        assert any(w.get("punch", 0) == 1.0 and w.get("locomotion", 0) == 1.0 for w in weights)
+    assert min(speeds) > 0.6 * DEFAULT_SPEEDS.walk and np.mean(speeds) > 0.7 * DEFAULT_SPEEDS.walk, speeds
 
 
 def _kick_and_punch(models, kind, limb):

@@ -90,34 +90,59 @@ def precompute(db: ClipDB) -> ClipDB:
     return db
 
 
-def build_clipdb(library: str | Path, labels: tuple[str, ...] = DEFAULT_LABELS) -> ClipDB:
+def _clip_arrays(motion) -> tuple[dict[str, np.ndarray], np.ndarray, int]:
+    """One clip's stored arrays (float32), its first full pose in its root space, and its frame count."""
     from fightdemo.features import KEY_INDEX, pose
 
+    f = world_frames(motion)
+    arrays = {
+        "root_pos": f.root.pos,
+        "root_rot": f.root.rot,
+        "root_vel": f.root_vel,
+        "length": f.length,
+        "key_pos": f.pos[:, KEY_INDEX],
+        "key_fwd": f.fwd[:, KEY_INDEX],
+        "key_up": f.up[:, KEY_INDEX],
+        "key_vel": f.vel[:, KEY_INDEX],
+        "contacts": f.contacts,
+    }
+    return (
+        {n: np.asarray(v, np.float32) for n, v in arrays.items()},
+        pose(f, np.array([0]))[0].astype(np.float32),
+        f.frames,
+    )
+
+
+def build_clipdb(library: str | Path, labels: tuple[str, ...] = DEFAULT_LABELS) -> ClipDB:
     entries = [e for e in read_index(library) if e.get("label") in labels]
     if not entries:
         raise ValueError(f"{library}: no clips labelled {', '.join(labels)}")
     parts: dict[str, list[np.ndarray]] = {n: [] for n in _ARRAYS}
     clips, start, poses = [], 0, []
     for e in entries:
-        f = world_frames(load_motion(library, e))
-        poses.append(pose(f, np.array([0]))[0].astype(np.float32))
-        for n, v in (
-            ("root_pos", f.root.pos),
-            ("root_rot", f.root.rot),
-            ("root_vel", f.root_vel),
-            ("length", f.length),
-            ("key_pos", f.pos[:, KEY_INDEX]),
-            ("key_fwd", f.fwd[:, KEY_INDEX]),
-            ("key_up", f.up[:, KEY_INDEX]),
-            ("key_vel", f.vel[:, KEY_INDEX]),
-            ("contacts", f.contacts),
-        ):
-            parts[n].append(np.asarray(v, np.float32))
-        clips.append(
-            {"name": e["name"], "label": e["label"], "source": e["source"], "start": start, "frames": f.frames}
-        )
-        start += f.frames
+        arrays, first_pose, frames = _clip_arrays(load_motion(library, e))
+        poses.append(first_pose)
+        for n in _ARRAYS:
+            parts[n].append(arrays[n])
+        clips.append({"name": e["name"], "label": e["label"], "source": e["source"], "start": start, "frames": frames})
+        start += frames
     return ClipDB(clips, {n: np.concatenate(v) for n, v in parts.items()}, np.stack(poses))
+
+
+def append_clip(db: ClipDB, motion, label: str) -> ClipDB:
+    """A database with ``motion`` (a clip on the canonical skeleton, e.g. a designer's BVH) added as the last clip;
+    the clips already there keep their indices and cached series."""
+    arrays, first_pose, frames = _clip_arrays(motion)
+    start = sum(c["frames"] for c in db.clips)
+    clip = {"name": motion.name, "label": label, "source": motion.source, "start": start, "frames": frames}
+    return ClipDB(
+        [*db.clips, clip],
+        {n: np.concatenate([db.arrays[n], arrays[n].astype(db.arrays[n].dtype)]) for n in _ARRAYS},
+        np.concatenate([db.start_poses, first_pose[None].astype(db.start_poses.dtype)]),
+        dict(db._frames),
+        dict(db._futures),
+        dict(db.memo),
+    )
 
 
 HALF = ("key_fwd", "key_up", "key_vel", "root_vel", "contacts")  # unit axes and velocities keep 3 digits in float16

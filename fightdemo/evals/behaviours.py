@@ -16,7 +16,7 @@ from fightdemo.game.fighter import new_fighter
 from fightdemo.game.models import Models
 from fightdemo.game.sim import step
 from fightdemo.input.command import Command
-from fightdemo.skeleton import CANONICAL
+from fightdemo.skeleton import CANONICAL, KEY_JOINTS
 
 J = CANONICAL.index
 
@@ -164,6 +164,57 @@ def evaluate_behaviours(models: Models, seeds: tuple[int, ...] = (0, 1, 2)) -> l
         }
     )
     return rows
+
+
+def strike_fidelity(models: Models) -> list[dict]:
+    """Every punch and kick of the move set played alone from standing (no opponent, so no redirect): how far the
+    striking hand gets from the chest horizontally (punches and arm strikes) or how high the foot gets (kicks), against
+    the same measure on the strike's own clip frames. The generator follows the clip's control series; a ratio below 1
+    is what it loses."""
+    db = models.clips
+    chest = KEY_JOINTS.index("Chest")
+    rows = []
+    for strike in models.strikes:
+        if strike.kind not in ("punch", "kick"):
+            continue
+        frames = strike.end - strike.start + 1
+        pos = simulate(models, [Command()] * frames, attack=(strike.kind, strike))[0]
+        clip = db.frames_of(strike.clip).pos[strike.start : strike.end + 1]
+        j, cj = J(strike.limb), KEY_JOINTS.index(strike.limb)
+        if strike.kind == "punch":
+            made = np.hypot(*(pos[:, j] - pos[:, J("Chest")])[:, [0, 2]].T).max()
+            ref = np.hypot(*(clip[:, cj] - clip[:, chest])[:, [0, 2]].T).max()
+        else:
+            made, ref = pos[:, j, 1].max(), clip[:, cj, 1].max()
+        rows.append(
+            {
+                "kind": strike.kind,
+                "clip": strike.name,
+                "limb": strike.limb,
+                "frames": [strike.start, strike.end],
+                "made_cm": round(100 * float(made), 1),
+                "clip_cm": round(100 * float(ref), 1),
+                "ratio": round(float(made / ref), 3),
+            }
+        )
+    return rows
+
+
+def fidelity_summary(rows: list[dict]) -> dict:
+    """Per kind: moves, the smallest, median and largest ratio to the clip, and how many reach 90 % and 95 %."""
+    out = {}
+    for kind in ("punch", "kick"):
+        r = np.array([x["ratio"] for x in rows if x["kind"] == kind])
+        if len(r):
+            out[kind] = {
+                "moves": len(r),
+                "ratio_min": float(r.min()),
+                "ratio_median": float(np.median(r)),
+                "ratio_max": float(r.max()),
+                "at_least_90pct": int((r >= 0.9).sum()),
+                "at_least_95pct": int((r >= 0.95).sum()),
+            }
+    return out
 
 
 _UNITS = (("_m_per_s3", "m/s³"), ("_cm_per_s", "cm/s"), ("_m_per_s", "m/s"), ("_deg", "°"), ("_cm", "cm"), ("_m", "m"))

@@ -140,7 +140,7 @@ def _idle_arrays(models: Models, idle: Idle, rng: np.random.Generator) -> tuple[
     return root, keys, nxt
 
 
-ATTACK_BUTTONS = {"punch": "punch", "kick": "kick", "signature": "signature"}
+ATTACK_BUTTONS = ("punch", "kick", "signature", "advanced_l", "advanced_r")  # the inputs that launch moves
 
 
 def opponent_view(f: Fighter) -> Opponent:
@@ -202,11 +202,14 @@ def plan(
         else []
     )
     engaged = {n: e for n, e in f.engaged.items() if n in attacks and not attacks[n].done}
-    for button, behaviour in (
-        ATTACK_BUTTONS.items() if avoid is None and (edges.punch or edges.kick or edges.signature) else ()
-    ):
-        if getattr(edges, button) and (behaviour not in attacks or attacks[behaviour].done):
-            attacks[behaviour] = Attack(pick(models.strikes, behaviour, f.rng))
+    launch = avoid is None and (edges.punch or edges.kick or edges.signature or edges.advanced_l or edges.advanced_r)
+    for button in ATTACK_BUTTONS if launch else ():
+        # a button launches one of its moves when no move of a kind it launches is still playing
+        kinds = models.buttons.get(button, ())
+        if getattr(edges, button) and kinds and all(k not in attacks or attacks[k].done for k in kinds):
+            strike = pick(models.strikes, button, f.rng)
+            behaviour = strike.kind  # the behaviour (its layer mask, reach and aim) is the move's kind
+            attacks[behaviour] = Attack(strike)
             engaged[behaviour] = Engagement(
                 behaviour, c.frame, _in_range(behaviour, c, opponent), targeting_on and opponent is not None
             )

@@ -2,11 +2,14 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import sys
+from dataclasses import dataclass, field
 from pathlib import Path
 
 from fightdemo.control.attacks import Strike, find_strikes
 from fightdemo.control.clipdb import ClipDB, load_clipdb, precompute
+from fightdemo.control.moves import DEFAULT_PATH as MOVES_PATH
+from fightdemo.control.moves import MovesError, load_moves
 from fightdemo.game.avoidance import avoidance_db
 from fightdemo.game.matching import FrameDB
 from fightdemo.game.reactions import ReactionDB, reaction_db
@@ -28,14 +31,49 @@ class Models:
     layers: LayerConfig
     avoidance: FrameDB | None = None  # motion-matching candidates for avoiding strikes (dodge, block, parry clips)
     reactions: ReactionDB | None = None  # hit reactions (stumbles, falls, get-ups)
+    moves_error: str | None = None  # why the designer's moves file was not taken (the game plays without it)
+    buttons: dict[str, frozenset[str]] = field(default_factory=dict)  # button -> kinds of the moves it launches
+
+    def __post_init__(self) -> None:
+        if not self.buttons:
+            self.buttons = button_kinds(self.strikes)
 
 
-def load_models(folder: str | Path | None = None, layers: str | Path | None = None, threads: int = 2) -> Models:
+def button_kinds(strikes: list[Strike]) -> dict[str, frozenset[str]]:
+    """Each button that launches a move, with the kinds (punch, kick, signature) of its moves."""
+    out: dict[str, set[str]] = {}
+    for s in strikes:
+        out.setdefault(s.trigger, set()).add(s.kind)
+    return {k: frozenset(v) for k, v in out.items()}
+
+
+def move_set(clips: ClipDB, moves: str | Path | None) -> tuple[ClipDB, list[Strike], str | None]:
+    """The clip database, the strikes the game plays (cut from the clips, those that go at someone in front, then the
+    designer's moves from ``moves``) and why the moves file was not taken, if it was not (the strikes cut from the
+    clips are kept then)."""
+    strikes = strikes_at_an_opponent(clips, find_strikes(clips))
+    if moves is None or not Path(moves).is_file():
+        return clips, strikes, None if moves is None or moves == MOVES_PATH else f"{moves}: no such file"
+    try:
+        extended, extra = load_moves(moves, clips)
+    except MovesError as e:
+        return clips, strikes, str(e)
+    return extended, strikes + extra, None
+
+
+def load_models(
+    folder: str | Path | None = None,
+    layers: str | Path | None = None,
+    threads: int = 2,
+    moves: str | Path | None = MOVES_PATH,
+) -> Models:
     """Load the shipped set (or another folder with the same file names); errors name the file and the reason.
 
     ``threads``: onnxruntime intra-op threads of the generator (the small locomotion network runs on one). Two
     measured faster on this 2-core machine when it is otherwise idle (int8 generator, batch 1: 0.58 against
-    1.05 ms, the one-fighter step 3.4 against 3.9 ms in the same run).
+    1.05 ms, the one-fighter step 3.4 against 3.9 ms in the same run). ``moves``: the designer's moves file
+    (default ``assets/moves.toml``; None: only the strikes cut from the clips); a broken one is reported on stderr
+    and left out.
     """
     folder = Path(folder) if folder else MODELS
     missing = [n for n in FILES.values() if not (folder / n).is_file()]
@@ -43,14 +81,16 @@ def load_models(folder: str | Path | None = None, layers: str | Path | None = No
         raise FileNotFoundError(
             f"{folder}: missing {', '.join(missing)} (train and export them, see README 'Training')"
         )
-    clips = precompute(
-        load_clipdb(folder / FILES["clips"])
-    )  # every clip's series up front: memory stays flat while playing
+    clips, strikes, error = move_set(load_clipdb(folder / FILES["clips"]), moves)
+    if error:
+        print(f"fightdemo: {error}; playing the moves cut from the clips only", file=sys.stderr)
+    clips = precompute(clips)  # every clip's series up front: memory stays flat while playing
     return Models(
         generator=load_model(folder / FILES["generator"], "generator", threads=threads),
         locomotion=load_model(folder / FILES["locomotion"], "locomotion", threads=1),
         clips=clips,
-        strikes=strikes_at_an_opponent(clips, find_strikes(clips)),
+        strikes=strikes,
+        moves_error=error,
         layers=load_config(layers) if layers else load_config(),
         avoidance=avoidance_db(clips),
         reactions=reaction_db(clips),
