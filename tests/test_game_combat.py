@@ -179,22 +179,52 @@ def test_rotate_samples_is_a_rotation(models):
     assert np.allclose(r.keys[..., 1], s.keys[..., 1]) and np.allclose(r.root[:, 7] - s.root[:, 7], angles)
 
 
-@pytest.mark.parametrize("impact", [(0.0, 0.0, -4.0), (0.0, 0.0, 4.0), (4.0, 0.0, 0.0), (-4.0, 0.0, 0.0)])
-def test_hit_reaction_goes_the_way_of_the_impact(models, impact):
-    v = np.array(impact)
-    play = choose_reaction(models.reactions, "torso", v)
-    assert play.kind == "stumble"
-    rows = models.reactions.stumbles
-    i = int(np.flatnonzero((rows.rows[:, 0] == play.clip) & (rows.rows[:, 1] == play.frame))[0])
-    assert rows.features[i, :2] @ v[[0, 2]] > 0  # the matched stumble moves along the impact
+@pytest.mark.parametrize("region", ["torso", "head"])
+@pytest.mark.parametrize("angle", np.radians([0, 45, 90, 135, 180, 225, 270, 315]))
+def test_hit_reaction_goes_the_way_of_the_impact(models, region, angle):
+    """From any side, a stumble's (and a fall's) series takes the root the way of the impact within 45 degrees:
+    the few clips' paths (back, left, right) are bent onto it; the facings stay the clip's."""
+    from fightdemo.layout import ROOT_FIELDS
+
+    px, pz, dx, dz = (ROOT_FIELDS.index(n) for n in ("px", "pz", "dx", "dz"))
+    speed = 8.0 if region == "head" else 3.0
+    v = np.array([np.sin(angle), 0.0, np.cos(angle)]) * speed
+    play = choose_reaction(models.reactions, region, v)
+    assert play.kind == ("fall" if region == "head" else "stumble")
+    bent = play.series(models.clips).root
+    plain, _ = models.clips.future(play.clip, play.frame + 1)
+    end = bent[-1, [px, pz]]  # one second on
+    assert np.linalg.norm(end) > 0.1 and end @ v[[0, 2]] / (np.linalg.norm(end) * speed) > np.cos(np.pi / 4)
+    assert np.allclose(bent[:, [dx, dz]], plain[:, [dx, dz]])
+    assert np.isclose(np.linalg.norm(end), np.linalg.norm(plain[-1, [px, pz]]))
 
 
-def test_head_hits_fall_and_get_up(models):
+def test_a_moving_defender_is_carried_less_far(models):
+    v = np.array([0.0, 0.0, -3.0])
+    still = choose_reaction(models.reactions, "torso", v)
+    backing = choose_reaction(models.reactions, "torso", v, moving_local=np.array([0.0, 0.0, -1.0]))
+    sideways = choose_reaction(models.reactions, "torso", v, moving_local=np.array([1.5, 0.0, 0.0]))
+    assert still.turn != sideways.turn and backing.turn == pytest.approx(still.turn)
+
+
+def test_head_hits_fall_and_get_up_from_the_falls_last_pose(models):
+    from fightdemo.game.reactions import lying_features
+
     fall = choose_reaction(models.reactions, "head", np.array([0.0, 0.0, -6.0]))
     assert fall.kind == "fall" and models.clips.clips[fall.clip]["name"].startswith("Fall_")
+    assert "Spin" not in models.clips.clips[fall.clip]["name"]
     assert choose_reaction(models.reactions, "legs", np.array([0.0, 0.0, -2.0])).kind == "stumble"
     up = getup_after(models.reactions, models.clips, fall)
-    assert up.kind == "getup" and models.clips.clips[up.clip]["label"] == "getup" and up.frame == 0
+    assert up.kind == "getup" and models.clips.clips[up.clip]["label"] == "getup"
+    last = lying_features(
+        models.clips, fall.clip, np.array([min(fall.end, models.clips.clips[fall.clip]["frames"]) - 1])
+    )
+    starts = [
+        np.abs(lying_features(models.clips, g, np.array([0])) - last).max()
+        for g in (models.reactions.getup_faceup, models.reactions.getup_facedown)
+    ]
+    entered = np.abs(lying_features(models.clips, up.clip, np.array([up.frame])) - last).max()
+    assert entered <= min(starts)  # nearer the fall's last pose than either get-up's first frame
 
 
 @pytest.mark.parametrize("attacker", [(0.0, 0.0, 1.0), (1.0, 0.0, 1.0), (-1.0, 0.0, 1.0)])

@@ -15,6 +15,7 @@ import numpy as np
 from fightdemo import quat
 from fightdemo.control.clipdb import ClipDB
 from fightdemo.layering import Series
+from fightdemo.layout import JOINT_FIELDS, ROOT_FIELDS
 from fightdemo.skeleton import KEY_JOINTS
 
 HEAD = KEY_JOINTS.index("Head")
@@ -22,22 +23,51 @@ HEAD = KEY_JOINTS.index("Head")
 
 @dataclass(frozen=True)
 class Play:
-    """A clip being played from ``frame`` until ``end`` (exclusive), one frame per step."""
+    """A clip being played from ``frame`` until ``end`` (exclusive), one frame per step.
+
+    ``turn`` (rad, about +Y) bends the clip's path: its root trajectory is turned by this angle about the fighter's
+    root, and the key joints move with it, while every facing stays the clip's. A stumble whose clip steps left
+    then goes the way the fighter was hit, facing where it faced."""
 
     clip: int
     frame: int
     end: int
     kind: str = ""  # what the game plays it as (dodge, block, stumble, fall, getup)
+    turn: float = 0.0
 
     @property
     def done(self) -> bool:
         return self.frame >= self.end - 1
 
     def advance(self) -> Play:
-        return Play(self.clip, self.frame + 1, self.end, self.kind)
+        return Play(self.clip, self.frame + 1, self.end, self.kind, self.turn)
 
     def series(self, db: ClipDB) -> Series:
-        return Series(*db.future(self.clip, self.frame + 1))
+        root, keys = db.future(self.clip, self.frame + 1)
+        return Series(*bend_path(root, keys, self.turn)) if self.turn else Series(root, keys)
+
+
+_PX, _PZ = ROOT_FIELDS.index("px"), ROOT_FIELDS.index("pz")
+_VX, _VZ = ROOT_FIELDS.index("vx"), ROOT_FIELDS.index("vz")
+_KEY_POS_XZ = [JOINT_FIELDS.index("px"), JOINT_FIELDS.index("pz")]
+_KEY_VEL_XZ = [JOINT_FIELDS.index("vx"), JOINT_FIELDS.index("vz")]
+
+
+def bend_path(root: np.ndarray, keys: np.ndarray, turn: float) -> tuple[np.ndarray, np.ndarray]:
+    """A future series (root (7, 8), keys (7, 11, 12)) whose root positions and velocities are turned by ``turn``
+    about the present root (heading x towards z grows with ``turn``); each sample's key joints are carried along by
+    the root's shift (positions) and velocity change, their axes and the root's facing left as they were."""
+    c, s = np.cos(turn), np.sin(turn)
+    root, keys = root.astype(float), keys.astype(float)
+    out = root.copy()
+    for ix, iz in ((_PX, _PZ), (_VX, _VZ)):
+        x, z = root[:, ix], root[:, iz]
+        out[:, ix], out[:, iz] = c * x + s * z, c * z - s * x
+    shift = np.stack([out[:, _PX] - root[:, _PX], out[:, _PZ] - root[:, _PZ]], axis=-1)
+    dvel = np.stack([out[:, _VX] - root[:, _VX], out[:, _VZ] - root[:, _VZ]], axis=-1)
+    keys[:, :, _KEY_POS_XZ] += shift[:, None]
+    keys[:, :, _KEY_VEL_XZ] += dvel[:, None]
+    return out, keys
 
 
 @dataclass

@@ -144,7 +144,8 @@ def _contacts(
             }
             if not ct.blocked and models.reactions is not None:
                 imp = combat.impact_local(d, ct.velocity)
-                r = reactions.choose_reaction(models.reactions, ct.region, imp)
+                moving = combat.impact_local(d, d.character.history.root_vel[-1])
+                r = reactions.choose_reaction(models.reactions, ct.region, imp, moving)
                 pending = reactions.getup_after(models.reactions, models.clips, r) if r.kind == "fall" else None
                 d = replace(d, reaction=r, pending=pending, impact=imp, since_hit=0, avoid=None)
                 row["reaction"] = models.clips.clips[r.clip]["name"]
