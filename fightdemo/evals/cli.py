@@ -94,8 +94,14 @@ def _soak(args: argparse.Namespace) -> int:
     return 0 if ok else 1
 
 
+def _report(args: argparse.Namespace) -> int:
+    from fightdemo.evals.report import main_report
+
+    return main_report(args)
+
+
 def register(subparsers) -> None:
-    """Add ``eval``, ``soak`` and ``bench`` to an argparse subparsers object."""
+    """Add ``eval``, ``soak``, ``bench`` and ``report`` to an argparse subparsers object."""
     ev = subparsers.add_parser("eval", help="evaluate networks", description="Evaluate trained networks.")
     esub = ev.add_subparsers(dest="what", required=True, metavar="WHAT")
     e = esub.add_parser(
@@ -199,3 +205,31 @@ def register(subparsers) -> None:
     )
     add_bench_args(b)
     b.set_defaults(func=run_bench)
+
+    from fightdemo.evals.report import SECTIONS
+
+    rep = subparsers.add_parser(
+        "report",
+        formatter_class=HelpFormatter,
+        help="re-measure the numbers the README quotes and write docs/results.md + docs/results.json",
+        description="Run every measurement the README quotes on this machine, on the shipped models, and write the "
+        "results with the machine, the code's commit and the command that measures each on its own: the move set "
+        "(fightdemo moves), Tables 1 and 2 (eval generator, with --data), the behaviours and every strike against "
+        "its clip (eval behaviours), neural vs naive layering (eval layering, with --clips), the showcase with "
+        "targeting on and off, ten minutes of AI vs AI, strike trials, the soak and the benchmarks (generator "
+        "latency, simulation step). A progress line per section goes to stderr. Full: about an hour on this 2-core "
+        "machine with a dataset (Tables 1-2 about 2 min, the AI run and the soak most of it); --quick: a few "
+        "minutes, every section shortened (its numbers are marked as a quick pass).",
+    )
+    rep.add_argument("--out", default="docs/results.md", help="markdown to write; the JSON goes beside it")
+    rep.add_argument("--data", help="generator dataset (fightdemo data build) for Tables 1 and 2; skipped without")
+    rep.add_argument(
+        "--clips", help="clip library (fightdemo data import) for the layering evaluation; skipped without"
+    )
+    rep.add_argument("--models", default=None, help="folder with the models (default: models/)")
+    rep.add_argument("--quick", action="store_true", help="a short pass: fewer frames, seconds, trials and calls")
+    rep.add_argument(
+        "--only", nargs="+", choices=SECTIONS, metavar="SECTION", help=f"only these: {', '.join(SECTIONS)}"
+    )
+    rep.add_argument("--seed", type=int, default=0, help="seed of the AI-vs-AI run's random script")
+    rep.set_defaults(func=_report)
