@@ -614,6 +614,44 @@ def test_old_style_run_is_the_generator(dataset, runs, tmp_path):
     assert len(r["history"]) == 4 and load_checkpoint(old / "last.pt")["network"] == "generator"
 
 
+def test_label_weights_give_the_fight_its_share():
+    from fightdemo.nets.train import label_weights
+
+    w = label_weights({"walk": 800, "turn": 100, "punch": 60, "kick": 40}, 0.4)
+    assert w["walk"] == w["turn"] == 1.0 and w["punch"] == w["kick"] == pytest.approx(0.4 * 900 / (0.6 * 100))
+    share = (w["punch"] * 60 + w["kick"] * 40) / (900 + w["punch"] * 60 + w["kick"] * 40)
+    assert share == pytest.approx(0.4)
+    assert set(label_weights({"walk": 10, "punch": 90}, 0.4).values()) == {1.0}  # already fighting enough
+    with pytest.raises(ValueError, match="between 0 and 1"):
+        label_weights({"walk": 1}, 1.5)
+
+
+def test_balanced_training_samples_the_fight_and_records_its_recipe(dataset, tmp_path):
+    from fightdemo.cli import main
+    from fightdemo.nets.train import FIGHT_LABELS
+
+    out = tmp_path / "bal"
+    argv = ["train", "generator", "--data", str(dataset), "--out", str(out), "--balance", "0.8", "--epochs", "2"]
+    argv += ["--experts", "2", "--hidden", "16", "--gating-hidden", "8", "--batch", "64", "--threads", "1"]
+    assert main([*argv, "--no-progress", "--seed", "5"]) == 0
+    config = json.loads((out / "config.json").read_text())
+    weights = config["label_weights"]
+    assert config["balance"] == 0.8 and weights["punch"] > 1.0 and weights["walk"] == 1.0
+    log = [json.loads(line) for line in (out / "log.jsonl").read_text().splitlines()]
+    assert len(log) == 2 and all(r["fight_share"] > 0.7 for r in log)
+    data = D.open_dataset(dataset)
+    train_ids, _ = D.split_clips(data.clips, 0.08)
+    natural = sum(data.clips[i]["rows"] for i in train_ids if data.clips[i]["label"] in FIGHT_LABELS)
+    assert natural / sum(data.clips[i]["rows"] for i in train_ids) < 0.7  # what uniform sampling would give
+    ck = load_checkpoint(out / "last.pt")
+    assert ck["dataset"]["sampling"] == {"balance": 0.8, "label_weights": weights}
+    meta = export_generator(out, tmp_path / "bal.onnx", check=False)
+    recipe = meta["training"]["recipe"]
+    assert recipe["command"].startswith("fightdemo train generator") and "--balance 0.8" in recipe["command"]
+    assert (recipe["seed"], recipe["epochs"], recipe["balance"]) == (5, 2, 0.8) and recipe["data"]["rows"] > 0
+    assert meta["training"]["sampling"]["label_weights"] == weights
+
+
 def test_cli_train_commands():
     p = _parser()
     for name in NETWORKS:

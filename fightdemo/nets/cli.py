@@ -7,6 +7,8 @@ Heavy imports (torch) happen inside the handlers, so ``fightdemo --help`` stays 
 from __future__ import annotations
 
 import argparse
+import shlex
+import sys
 
 from fightdemo.layout import NETWORKS
 
@@ -48,6 +50,8 @@ def _train(args: argparse.Namespace) -> int:
         resume=args.resume,
         progress=not args.no_progress,
         network=args.what,
+        balance=args.balance,
+        command=shlex.join(["fightdemo", *getattr(args, "argv", sys.argv[1:])]),
     )
     r = train_network(cfg)
     if r["rank"] == 0:
@@ -138,6 +142,16 @@ def add_train_args(g: argparse.ArgumentParser) -> None:
     )
     g.add_argument(
         "--threads", type=int, help="torch intra-op threads (default: torch's choice; cores / processes under torchrun)"
+    )
+    g.add_argument(
+        "--balance",
+        type=float,
+        nargs="?",
+        const=0.4,
+        metavar="SHARE",
+        help="sample fighting motion (punch, kick, slash, combo, counter, block, parry, dodge, fall, getup, taunt, "
+        "fighting stances, standoff) at least at this share of every epoch (default share 0.4 when given): per-label "
+        "weights, drawn with replacement; the weights go into config.json, the checkpoints and the sidecar",
     )
     g.add_argument("--resume", action="store_true", help="continue from OUT/last.pt exactly where it stopped")
     g.add_argument("--no-progress", action="store_true", help="no progress bar (one line per epoch only)")

@@ -213,6 +213,22 @@ def sidecar(gen: Generator, onnx_path: Path, ck: dict | None = None) -> dict:
             "val_loss": ck.get("val_loss"),
             "config": ck.get("train"),
             "data_summary": ds.get("summary"),
+            "sampling": ds.get("sampling"),
+            "recipe": {  # what `fightdemo train` needs to make this model again
+                "command": (ck.get("train") or {}).get("command"),
+                "seed": (ck.get("train") or {}).get("seed"),
+                "epochs": (ck.get("train") or {}).get("epochs"),
+                "balance": (ck.get("train") or {}).get("balance"),
+                "data": {
+                    k: (ds.get("summary") or {}).get(k) for k in ("rows", "clips", "frames_original", "hours_original")
+                }
+                | {
+                    "path": ds.get("path"),
+                    "train_rows": ds.get("train_rows"),
+                    "val_clips": len(ds.get("val_clips") or []),
+                },
+                "fightdemo_version": ck.get("version"),
+            },
         },
         "licence": DATA_LICENCE,
         "fightdemo_version": fightdemo.__version__,

@@ -53,6 +53,48 @@ class TrainConfig:
     resume: bool = False
     progress: bool = True
     network: str | None = None  # a name in NETWORKS; None: the dataset's (config.json records the one trained)
+    balance: float | None = None  # fighting motion's least share of each epoch's samples (None: uniform sampling)
+    command: str | None = None  # the command line that started the run (recorded in the checkpoints and sidecar)
+
+
+# What the fight is made of (the issue's list; the clip labels of fightdemo.mocap.labels): --balance samples these at
+# least at its share of every epoch. Reallusion's "idle" clips are its fighting stances.
+FIGHT_LABELS = (
+    "punch",
+    "kick",
+    "slash",
+    "combo",
+    "counter",
+    "block",
+    "parry",
+    "dodge",
+    "fall",
+    "getup",
+    "taunt",
+    "idle",
+    "stance",
+    "standoff",
+)
+
+
+def label_weights(rows_per_label: dict[str, int], share: float) -> dict[str, float]:
+    """Sampling weight per label so that the fighting labels (:data:`FIGHT_LABELS`) make up at least ``share`` of the
+    samples: fight rows weighted ``share * other / ((1 - share) * fight)``, the rest 1 (all 1 where the fight already
+    has its share, or where either side has no rows)."""
+    if not 0.0 < share < 1.0:
+        raise ValueError(f"--balance takes a share between 0 and 1, got {share}")
+    fight = sum(n for lab, n in rows_per_label.items() if lab in FIGHT_LABELS)
+    other = sum(n for lab, n in rows_per_label.items() if lab not in FIGHT_LABELS)
+    w = share * other / ((1.0 - share) * fight) if fight and other else 1.0
+    w = max(w, 1.0)
+    return {lab: (w if lab in FIGHT_LABELS else 1.0) for lab in sorted(rows_per_label)}
+
+
+def balanced_order(weights: np.ndarray, seed: int, epoch: int) -> np.ndarray:
+    """One epoch's sample order: ``len(weights)`` draws with replacement, each sample in proportion to its weight,
+    seeded by (seed, epoch) so every process (and a resumed run) draws the same."""
+    rng = np.random.default_rng([seed, epoch])
+    return rng.choice(len(weights), size=len(weights), replace=True, p=weights / weights.sum())
 
 
 def net_config(cfg: TrainConfig, network: Network | str | None = None) -> dict:
@@ -193,6 +235,14 @@ def train_network(cfg: TrainConfig) -> dict:
     n_train = len(D.subset(samples_for(train_ids), cfg.seed, cfg.max_samples, cfg.subset))
     if n_train == 0:
         raise D.DataError(f"{cfg.data}: no training samples")
+    row_label = np.empty(len(data.X), dtype=object)
+    for c in clips:
+        row_label[c["start"] : c["start"] + c["rows"]] = c["label"]
+    weights = None
+    if cfg.balance is not None:
+        train_labels = row_label[train_rows]
+        counts = {lab: int((train_labels == lab).sum()) for lab in sorted(set(train_labels))}
+        weights = label_weights(counts, cfg.balance)
 
     ck = None
     if cfg.resume and (out / "last.pt").exists():
@@ -252,7 +302,10 @@ def train_network(cfg: TrainConfig) -> dict:
         "val_clips": [clips[i]["name"] for i in val_ids],
         "train_rows": int(len(train_rows)),
         "val_fraction": cfg.val_fraction,
+        "sampling": {"balance": cfg.balance, "label_weights": weights} if weights else {"balance": None},
     }
+    if d.main and weights and ck is None:
+        (out / "config.json").write_text(json.dumps({**asdict(cfg), "label_weights": weights}, indent=1))
     if d.main:
         print(
             f"{network.name} {cfg.model}: {gen.sizes()['parameters']:,} parameters, {n_train:,} training "
@@ -264,11 +317,17 @@ def train_network(cfg: TrainConfig) -> dict:
     for epoch in range(start, cfg.epochs):
         t0 = time.perf_counter()
         samples = D.subset(samples_for(train_ids, epoch), cfg.seed, cfg.max_samples, cfg.subset)
-        sampler = DistributedSampler(
-            range(len(samples)), num_replicas=d.world, rank=d.rank, shuffle=True, seed=cfg.seed
-        )
-        sampler.set_epoch(epoch)
-        order = list(sampler)
+        fight_share = None
+        if weights:  # weighted draws; each process takes every world-th of the same draws
+            w = np.array([weights[lab] for lab in row_label[samples]], dtype=np.float64)
+            order = balanced_order(w, cfg.seed, epoch)[d.rank :: d.world].tolist()
+            fight_share = float(np.isin(row_label[samples[order]], FIGHT_LABELS).mean()) if order else 0.0
+        else:
+            sampler = DistributedSampler(
+                range(len(samples)), num_replicas=d.world, rank=d.rank, shuffle=True, seed=cfg.seed
+            )
+            sampler.set_epoch(epoch)
+            order = list(sampler)
         steps = math.ceil(len(order) / per_rank)
         bar = None
         if d.main and cfg.progress:
@@ -312,6 +371,8 @@ def train_network(cfg: TrainConfig) -> dict:
             "seconds": time.perf_counter() - t0,
             "samples_per_s": n_seen * d.world / t_train,
         }
+        if fight_share is not None:
+            rec["fight_share"] = fight_share  # of this process's samples (the draws are shared, so about all of them)
         history.append(rec)
         if d.main:
             extra = {
