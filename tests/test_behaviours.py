@@ -108,7 +108,7 @@ def test_kick_lifts_the_kicking_foot(models):
 
 
 def test_walk_punch_keeps_walking_while_the_arms_punch(models):
-    """Two punches while walking, for four seeds (each draws other punches of the A button's 50): the legs and root
+    """Two punches while walking, for four seeds (each draws other punches of the A button's 45): the legs and root
     keep walking (override: the punch owns arms, chest, head; measured 0.89-1.02 m/s), the hands reach out."""
 
     def out(pos, root, yaw):  # how far a hand gets from the chest, horizontally

@@ -86,6 +86,17 @@ def evaluate_behaviours(models: Models, seeds: tuple[int, ...] = (0, 1, 2)) -> l
                 "jitter_m_per_s3": jitter(pos[90:]),
             }
         )
+    pos, root, yaw, _ = simulate(models, [Command(move=(0.0, 0.6))] * 90)
+    moving = np.linalg.norm(root[5:, [0, 2]] - root[:-5, [0, 2]], axis=-1) * 30 / 5  # over 5 frames, at the end
+    reached = np.flatnonzero(moving >= 0.9 * DEFAULT_SPEEDS.walk)
+    rows.append(
+        {
+            "behaviour": "start",
+            "command": "stick (0.0, 0.6) from standing",
+            "goal_m_per_s": DEFAULT_SPEEDS.walk,
+            "seconds_to_90pct_of_goal": None if not len(reached) else (int(reached[0]) + 5) / 30,
+        }
+    )
     pos, root, yaw, _ = simulate(models, turn_commands())
     rows.append(
         {
