@@ -31,8 +31,8 @@ class MovesError(ValueError):
     """A moves file that cannot be used: ``file:line: reason``."""
 
     def __init__(self, path: str | Path, line: int | None, reason: str):
-        self.path, self.line, self.reason = str(path), line, reason
-        super().__init__(f"{path}{f':{line}' if line else ''}: {reason}")
+        self.path, self.line, self.reason = _shown(path), line, reason
+        super().__init__(f"{self.path}{f':{line}' if line else ''}: {reason}")
 
 
 @dataclass(frozen=True)
