@@ -39,3 +39,33 @@ def test_combat_rows_read_a_run_summary():
     }
     text = format_report(r)
     assert "## showcase (1 s)" in text and text.count("| targeting o") == 2 and "quick pass" not in text
+    for exact, words in ((False, "**saturating** on this CPU"), (True, "exact on this CPU")):
+        r["machine"]["int8_matmul_exact"] = exact
+        assert words in format_report(r)
+
+
+def test_the_int8_check_matches_onnxruntime_on_random_products():
+    """The saturation probe's verdict holds for ordinary products too: exact CPUs match integer arithmetic."""
+    import numpy as np
+    import onnxruntime as ort
+    from onnx import TensorProto, helper
+
+    from fightdemo.evals.report import int8_matmul_exact
+
+    graph = helper.make_graph(
+        [helper.make_node("MatMulInteger", ["a", "b"], ["y"])],
+        "g",
+        [
+            helper.make_tensor_value_info("a", TensorProto.UINT8, [4, 256]),
+            helper.make_tensor_value_info("b", TensorProto.INT8, [256, 8]),
+        ],
+        [helper.make_tensor_value_info("y", TensorProto.INT32, [4, 8])],
+    )
+    model = helper.make_model(graph, opset_imports=[helper.make_opsetid("", 17)])
+    model.ir_version = 8
+    sess = ort.InferenceSession(model.SerializeToString(), providers=["CPUExecutionProvider"])
+    rng = np.random.default_rng(0)
+    a = rng.integers(128, 256, (4, 256)).astype(np.uint8)
+    b = rng.integers(64, 128, (256, 8)).astype(np.int8)
+    same = bool((sess.run(None, {"a": a, "b": b})[0] == a.astype(np.int64) @ b.astype(np.int64)).all())
+    assert same == int8_matmul_exact()

@@ -41,6 +41,38 @@ FULL = Sizes(600, 150, 600.0, 10, 600.0, 1000, 6)
 QUICK = Sizes(60, 60, 60.0, 3, 60.0, 200, 2)
 
 
+def int8_matmul_exact() -> bool | None:
+    """Whether onnxruntime's uint8 x int8 MatMulInteger (the shipped int8 networks' products) is exact on this CPU.
+
+    Without VNNI, x86 kernels sum pairs of products in int16 with saturation (onnxruntime's quantisation guide: use
+    ``reduce_range`` on such CPUs); with VNNI the sums are exact. Where it is not exact, the networks' outputs, and so
+    the motion hash, differ from a VNNI machine's. None: onnx or onnxruntime missing."""
+    try:
+        import onnxruntime as ort
+        from onnx import TensorProto, helper
+    except ImportError:
+        return None
+    import numpy as np
+
+    k = 64
+    graph = helper.make_graph(
+        [helper.make_node("MatMulInteger", ["a", "b"], ["y"])],
+        "saturation",
+        [
+            helper.make_tensor_value_info("a", TensorProto.UINT8, [1, k]),
+            helper.make_tensor_value_info("b", TensorProto.INT8, [k, 1]),
+        ],
+        [helper.make_tensor_value_info("y", TensorProto.INT32, [1, 1])],
+    )
+    model = helper.make_model(graph, opset_imports=[helper.make_opsetid("", 17)])
+    model.ir_version = 8
+    so = ort.SessionOptions()
+    so.log_severity_level = 3
+    sess = ort.InferenceSession(model.SerializeToString(), so, providers=["CPUExecutionProvider"])
+    a, b = np.full((1, k), 255, np.uint8), np.full((k, 1), 127, np.int8)
+    return bool(sess.run(None, {"a": a, "b": b})[0][0, 0] == 255 * 127 * k)
+
+
 def machine() -> dict:
     """The CPU the numbers were measured on (model, cores, the vector extensions onnxruntime's kernels choose by)."""
     info = {"platform": platform.platform(), "python": platform.python_version(), "cores": os.cpu_count()}
@@ -58,6 +90,7 @@ def machine() -> dict:
         info["onnxruntime"] = onnxruntime.__version__
     except ImportError:
         pass
+    info["int8_matmul_exact"] = int8_matmul_exact()
     return info
 
 
@@ -254,8 +287,19 @@ def format_report(r: dict) -> str:
         + (" (**quick pass**: shortened sections, not the README's figures)" if r["quick"] else ""),
         f"- machine: {m.get('cpu')}, {m.get('cores')} cores, {', '.join(m.get('vector_flags') or []) or '?'}; "
         f"{m.get('platform')}, Python {m.get('python')}, onnxruntime {m.get('onnxruntime')}",
-        "",
     ]
+    exact = m.get("int8_matmul_exact")
+    if exact is not None:
+        lines.append(
+            "- int8 products (onnxruntime MatMulInteger, uint8 x int8): "
+            + (
+                "exact on this CPU"
+                if exact
+                else "**saturating** on this CPU (no VNNI: pairs of products summed in int16), so the int8 networks' "
+                "outputs and the motion hashes below differ from a VNNI machine's"
+            )
+        )
+    lines.append("")
     for name, s in sec.items():
         if "skipped" in s:
             lines += [f"## {name}", "", f"Skipped: {s['skipped']}.", ""]
