@@ -18,7 +18,10 @@ from fightdemo.game.models import Models
 from fightdemo.input.command import NOTHING_PRESSED, Command, pressed
 from fightdemo.layering import BlendState, LazySeries, Series, blend_keys, blend_root
 
-MOVING_SPEED = 0.15  # m/s of the root below which a fighter without stick input counts as standing
+# m/s of the root below which a fighter without stick input counts as standing, and the locomotion layer blends out
+# (the idle stance holds it still): the locomotion network takes 2 s of settling steps at 0.1-0.3 m/s after a run, so
+# at 0.15 a run took 3.0 s to come to a stand, at 0.5 1.7 s, with the feet skating 1.5 cm/s instead of 4.0 meanwhile
+MOVING_SPEED = 0.5
 IDLE_SWITCH_FRAMES = 12  # crossfade between two idle clips
 AIM_REACH = 0.35  # metres of additive offset at full right-stick deflection
 
