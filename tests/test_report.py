@@ -39,6 +39,10 @@ def test_combat_rows_read_a_run_summary():
     }
     text = format_report(r)
     assert "## showcase (1 s)" in text and text.count("| targeting o") == 2 and "quick pass" not in text
+    soak = {"seconds": 60.0, "frames": 1800, "finite": True, "min_head_above_hips_m": 0.2}
+    soak |= {"max_bone_length_error_m": 1e-15, "rss_mb": [100.0, 101.0], "rss_growth_mb": 0.5}
+    r["sections"]["soak"] = {"seconds": 2.0, "result": soak}
+    assert "1,800 steps, no NaN, head at least 0.20 m above the hips, bone lengths within 1.0e-15 m" in format_report(r)
     for exact, words in ((False, "**saturating** on this CPU"), (True, "exact on this CPU")):
         r["machine"]["int8_matmul_exact"] = exact
         assert words in format_report(r)

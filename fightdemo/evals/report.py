@@ -425,7 +425,7 @@ def format_report(r: dict) -> str:
                 "",
                 f"`fightdemo soak --seconds {res['seconds']:.0f}`: {res['frames']:,} steps, "
                 f"{'no NaN' if res['finite'] else 'NaN found'}, head at least {res['min_head_above_hips_m']:.2f} m "
-                "above the hips, bone lengths within {res['max_bone_length_error_m']:.1e} m, resident memory "
+                f"above the hips, bone lengths within {res['max_bone_length_error_m']:.1e} m, resident memory "
                 f"{res['rss_mb'][0]:.0f} -> {res['rss_mb'][-1]:.0f} MB ({res['rss_growth_mb']:+.1f} MB after the "
                 "first minute).",
                 "",
