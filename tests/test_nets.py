@@ -17,7 +17,16 @@ import pytest
 import torch
 
 from fightdemo.cli import build_parser
-from fightdemo.evals.generator import EvalConfig, axes_to_matrix, category, evaluate_generators, pose_deviation
+from fightdemo.evals.generator import (
+    EvalConfig,
+    OnnxModel,
+    TorchModel,
+    axes_to_matrix,
+    category,
+    evaluate_generators,
+    pose_deviation,
+    rollout,
+)
 from fightdemo.layout import GENERATOR_INPUT, GENERATOR_OUTPUT, LOCOMOTION_INPUT, LOCOMOTION_OUTPUT, NETWORKS
 from fightdemo.nets import data as D
 from fightdemo.nets.export import export_checkpoint, export_generator
@@ -364,6 +373,61 @@ def test_evaluate_writes_table_and_plots(dataset, runs, tmp_path):
     )
 
 
+def test_evaluate_onnx_beside_its_checkpoint(dataset, runs, tmp_path):
+    """An exported file evaluates through onnxruntime to the checkpoint's numbers (float32 export), LSTM included."""
+    onnx = {}
+    for kind in ("moe", "lstm"):
+        onnx[kind] = tmp_path / f"{kind}.onnx"
+        export_generator(runs[kind], onnx[kind], check=False)
+    data = D.open_dataset(dataset)
+    ids = [i for i in range(len(data.clips)) if not data.clips[i]["mirrored"]][:3]
+    for kind in ("moe", "lstm"):
+        a = rollout(TorchModel(load_checkpoint(runs[kind])), data, ids, 30)
+        b = rollout(OnnxModel(onnx[kind], threads=1), data, ids, 30)
+        assert max(float(np.abs(x.pred - y.pred).max()) for x, y in zip(a, b, strict=True)) < 1e-3
+    res = evaluate_generators(
+        EvalConfig(
+            data=str(dataset),
+            models=[str(runs["moe"]), str(onnx["moe"]), str(onnx["lstm"])],
+            out=str(tmp_path / "ev"),
+            max_frames=30,
+            threads=1,
+            table2=True,
+        )
+    )
+    assert set(res) == {"MOE", "MOE onnx", "LSTM onnx"}
+    assert abs(res["MOE"]["total"]["cm"] - res["MOE onnx"]["total"]["cm"]) < 1e-3
+    assert res["MOE onnx"]["_model"]["source"] == "onnx" and "within" in res["MOE onnx"]["_table2"]
+    assert "| MOE onnx cm | MOE onnx deg |" in (tmp_path / "ev" / "README.md").read_text()
+
+
+def test_evaluate_clips_from_bvh_files(runs, tmp_path, capsys):
+    """``--clips PATH``: BVH files outside any dataset are imported, built and evaluated; labels the model never
+    trained on are the outside class."""
+    from fightdemo.cli import main
+    from fightdemo.mocap.bvh import write_bvh
+    from tests.synthetic import canonical_bvh, punch_motion, walk_motion
+
+    raw = tmp_path / "raw"
+    raw.mkdir()
+    write_bvh(raw / "mine_walk_001.bvh", canonical_bvh(walk_motion(2.0)))
+    write_bvh(raw / "mine_punch_001.bvh", canonical_bvh(punch_motion("R")))
+    write_bvh(raw / "mine_dance_001.bvh", canonical_bvh(walk_motion(1.5, speed=0.5)))
+    onnx = tmp_path / "moe.onnx"
+    export_generator(runs["moe"], onnx, check=False)
+    out = tmp_path / "ev"
+    argv = ["eval", "generator", "--clips", str(raw), "--models", str(onnx), "--out", str(out), "--table2"]
+    assert main([*argv, "--max-frames", "20", "--threads", "1"]) == 0
+    res = json.loads((out / "results.json").read_text())
+    assert sorted(res["clips"]) == ["mine_dance_001", "mine_punch_001", "mine_walk_001"]
+    t1 = res["results"]["MOE onnx"]
+    assert t1["locomotion"]["clips"] == 1 and t1["punch"]["clips"] == 1 and t1["other"]["clips"] == 1
+    t2 = t1["_table2"]  # the synthetic training data has walk and punch, no dance
+    assert t2["within"]["clips"] == 2 and t2["outside"]["clips"] == 1 and np.isfinite(t2["outside"]["cm"])
+    assert main(["eval", "generator", "--clips", str(raw), "*walk*", "--models", str(onnx)]) == 2
+    assert "not both" in capsys.readouterr().err
+
+
 def _parser() -> argparse.ArgumentParser:
     return build_parser()
 
@@ -550,6 +614,44 @@ def test_old_style_run_is_the_generator(dataset, runs, tmp_path):
     assert len(r["history"]) == 4 and load_checkpoint(old / "last.pt")["network"] == "generator"
 
 
+def test_label_weights_give_the_fight_its_share():
+    from fightdemo.nets.train import label_weights
+
+    w = label_weights({"walk": 800, "turn": 100, "punch": 60, "kick": 40}, 0.4)
+    assert w["walk"] == w["turn"] == 1.0 and w["punch"] == w["kick"] == pytest.approx(0.4 * 900 / (0.6 * 100))
+    share = (w["punch"] * 60 + w["kick"] * 40) / (900 + w["punch"] * 60 + w["kick"] * 40)
+    assert share == pytest.approx(0.4)
+    assert set(label_weights({"walk": 10, "punch": 90}, 0.4).values()) == {1.0}  # already fighting enough
+    with pytest.raises(ValueError, match="between 0 and 1"):
+        label_weights({"walk": 1}, 1.5)
+
+
+def test_balanced_training_samples_the_fight_and_records_its_recipe(dataset, tmp_path):
+    from fightdemo.cli import main
+    from fightdemo.nets.train import FIGHT_LABELS
+
+    out = tmp_path / "bal"
+    argv = ["train", "generator", "--data", str(dataset), "--out", str(out), "--balance", "0.8", "--epochs", "2"]
+    argv += ["--experts", "2", "--hidden", "16", "--gating-hidden", "8", "--batch", "64", "--threads", "1"]
+    assert main([*argv, "--no-progress", "--seed", "5"]) == 0
+    config = json.loads((out / "config.json").read_text())
+    weights = config["label_weights"]
+    assert config["balance"] == 0.8 and weights["punch"] > 1.0 and weights["walk"] == 1.0
+    log = [json.loads(line) for line in (out / "log.jsonl").read_text().splitlines()]
+    assert len(log) == 2 and all(r["fight_share"] > 0.7 for r in log)
+    data = D.open_dataset(dataset)
+    train_ids, _ = D.split_clips(data.clips, 0.08)
+    natural = sum(data.clips[i]["rows"] for i in train_ids if data.clips[i]["label"] in FIGHT_LABELS)
+    assert natural / sum(data.clips[i]["rows"] for i in train_ids) < 0.7  # what uniform sampling would give
+    ck = load_checkpoint(out / "last.pt")
+    assert ck["dataset"]["sampling"] == {"balance": 0.8, "label_weights": weights}
+    meta = export_generator(out, tmp_path / "bal.onnx", check=False)
+    recipe = meta["training"]["recipe"]
+    assert recipe["command"].startswith("fightdemo train generator") and "--balance 0.8" in recipe["command"]
+    assert (recipe["seed"], recipe["epochs"], recipe["balance"]) == (5, 2, 0.8) and recipe["data"]["rows"] > 0
+    assert meta["training"]["sampling"]["label_weights"] == weights
+
+
 def test_cli_train_commands():
     p = _parser()
     for name in NETWORKS:
@@ -561,8 +663,7 @@ def test_layered_rollout_takes_the_donors_limbs(dataset, runs):
     from fightdemo.evals.generator import ARM_JOINTS, _parts_of, layered_rollout
 
     data = D.open_dataset(dataset)
-    gen = load_generator(runs["moe"])
-    r = layered_rollout(gen, data, 0, 1, ARM_JOINTS, 20)
+    r = layered_rollout(TorchModel(load_checkpoint(runs["moe"])), data, 0, 1, ARM_JOINTS, 20)
     _, arms = _parts_of(ARM_JOINTS)
     sa, sb = data.clips[0]["start"], data.clips[1]["start"]
     base, donor = (

@@ -18,7 +18,10 @@ from fightdemo.game.models import Models
 from fightdemo.input.command import NOTHING_PRESSED, Command, pressed
 from fightdemo.layering import BlendState, LazySeries, Series, blend_keys, blend_root
 
-MOVING_SPEED = 0.15  # m/s of the root below which a fighter without stick input counts as standing
+# m/s of the root below which a fighter without stick input counts as standing, and the locomotion layer blends out
+# (the idle stance holds it still): the locomotion network takes 2 s of settling steps at 0.1-0.3 m/s after a run, so
+# at 0.15 a run took 3.0 s to come to a stand, at 0.5 1.7 s, with the feet skating 1.5 cm/s instead of 4.0 meanwhile
+MOVING_SPEED = 0.5
 IDLE_SWITCH_FRAMES = 12  # crossfade between two idle clips
 AIM_REACH = 0.35  # metres of additive offset at full right-stick deflection
 
@@ -147,7 +150,7 @@ def _idle_arrays(models: Models, idle: Idle, rng: np.random.Generator) -> tuple[
     return root, keys, nxt
 
 
-ATTACK_BUTTONS = {"punch": "punch", "kick": "kick", "signature": "signature"}
+ATTACK_BUTTONS = ("punch", "kick", "signature", "advanced_l", "advanced_r")  # the inputs that launch moves
 
 
 def opponent_view(f: Fighter) -> Opponent:
@@ -209,11 +212,14 @@ def plan(
         else []
     )
     engaged = {n: e for n, e in f.engaged.items() if n in attacks and not attacks[n].done}
-    for button, behaviour in (
-        ATTACK_BUTTONS.items() if avoid is None and (edges.punch or edges.kick or edges.signature) else ()
-    ):
-        if getattr(edges, button) and (behaviour not in attacks or attacks[behaviour].done):
-            attacks[behaviour] = Attack(pick(models.strikes, behaviour, f.rng))
+    launch = avoid is None and (edges.punch or edges.kick or edges.signature or edges.advanced_l or edges.advanced_r)
+    for button in ATTACK_BUTTONS if launch else ():
+        # a button launches one of its moves when no move of a kind it launches is still playing
+        kinds = models.buttons.get(button, ())
+        if getattr(edges, button) and kinds and all(k not in attacks or attacks[k].done for k in kinds):
+            strike = pick(models.strikes, button, f.rng)
+            behaviour = strike.kind  # the behaviour (its layer mask, reach and aim) is the move's kind
+            attacks[behaviour] = Attack(strike)
             engaged[behaviour] = Engagement(
                 behaviour, c.frame, _in_range(behaviour, c, opponent), targeting_on and opponent is not None
             )
