@@ -76,6 +76,29 @@ def _cmd_clipdb(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_pairs(args: argparse.Namespace) -> int:
+    from fightdemo.game.pairs import synthesise
+
+    s = synthesise(
+        args.clips,
+        args.out,
+        count=args.pairs,
+        seed=args.seed,
+        hold_out=args.hold_out,
+        mirrored=not args.no_mirror,
+        targeting_copies=args.targeting_copies,
+        progress=not args.quiet,
+    )
+    print(f"wrote {args.out}: {s['pairs']} pairs in {s['seconds']} s")
+    print(f"{'strike/defender':<18} {'pairs':>6} {'landed':>7} {'missed':>7}")
+    for k, row in sorted(s["table"].items()):
+        print(f"{k:<18} {row['pairs']:>6} {row['landed']:>7} {row['missed']:>7}")
+    held = ", ".join(f"{v} of {s['strikes'][k]} {k}" for k, v in s["held_out_strikes"].items())
+    print(f"held-out strikes (no pair uses them): {held}")
+    print(f"rows: avoidance {s['rows']['avoidance']:,}, targeting {s['rows']['targeting']:,}")
+    return 0
+
+
 def _cmd_moves(args: argparse.Namespace) -> int:
     import json
 
@@ -227,6 +250,34 @@ def build_parser() -> argparse.ArgumentParser:
     pre.add_argument("--frame", type=int, help="frame at 30 Hz to show (default: each clip's peak)")
     pre.add_argument("--map", help="TOML skeleton map for your own skeleton")
     pre.set_defaults(func=_cmd_preview)
+
+    prs = dsub.add_parser(
+        "pairs",
+        help="synthesise attacker/defender pairs and the avoidance and targeting networks' datasets",
+        description="No paired fight mocap is reachable, so build pairs the way a simulation would: fighter B "
+        "plays a strike of the move set (cut from the library as the game cuts it), fighter A stands around it "
+        "(sampled distance, bearing, facing) in an idle clip and, in most pairs, starts a dodge, block or parry "
+        "after a sampled reaction delay. Both replay kinematically with the game's 16 capsules; each pair records "
+        "whether and where the strike lands or by how much it misses. Mirrored copies; a seeded share of the "
+        "strikes is held out (no pair uses them; `fightdemo eval modules` measures on them). Writes pairs.json and "
+        "the datasets OUT/avoidance and OUT/targeting for `fightdemo train avoidance|targeting`.",
+    )
+    prs.add_argument("--clips", required=True, help="clip library made by 'fightdemo data import'")
+    prs.add_argument("--out", required=True, help="folder to write pairs.json, avoidance/ and targeting/ to")
+    prs.add_argument("--pairs", type=int, default=600, help="pairs to sample (each also mirrored) (default: 600)")
+    prs.add_argument("--seed", type=int, default=0, help="seed of the held-out strikes and the sampling (default: 0)")
+    prs.add_argument(
+        "--hold-out", type=float, default=0.2, help="share of each kind's strikes no pair uses (default: 0.2)"
+    )
+    prs.add_argument(
+        "--targeting-copies",
+        type=int,
+        default=3,
+        help="targeting rows per landed pair: as placed, then moved round and nearer/farther (default: 3)",
+    )
+    prs.add_argument("--no-mirror", action="store_true", help="skip the mirrored copies")
+    prs.add_argument("--quiet", action="store_true", help="no progress bar")
+    prs.set_defaults(func=_cmd_pairs)
 
     lay = dsub.add_parser("layout", help="print every named slice of the network input and output vectors")
     lay.set_defaults(func=_cmd_layout)

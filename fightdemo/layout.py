@@ -142,7 +142,54 @@ LOCOMOTION_OUTPUT = Layout.of(
     ("phase_delta", (FUTURE_SAMPLES, len(PHASE_FEET)), PHASE_FEET),
 )
 
-LAYOUTS = {lay.name: lay for lay in (GENERATOR_INPUT, GENERATOR_OUTPUT, LOCOMOTION_INPUT, LOCOMOTION_OUTPUT)}
+STRIKING_LIMBS = ("Hand_L", "Hand_R", "Foot_L", "Foot_R")
+OPPONENT_ROOT_FIELDS = ("px", "pz", "dx", "dz", "vx", "vz")
+
+# Avoidance module (paper appendix A.4): the opponent's future control series, the defender's key-joint pose and
+# the distances from the opponent's hands and feet (each future sample) to the defender's key joints, all in the
+# defender's root space; gating on the opponent's future key-joint speeds -> the defender's future series in the
+# redirected space T_B^A (origin at the opponent's root, forward from the opponent to the defender).
+AVOIDANCE_INPUT = Layout.of(
+    "avoidance_input",
+    ("opponent_root", (FUTURE_SAMPLES, len(ROOT_FIELDS)), ROOT_FIELDS),
+    ("opponent_keys", (FUTURE_SAMPLES, N_KEYS, len(JOINT_FIELDS)), JOINT_FIELDS),
+    ("pose", (N_KEYS, len(JOINT_FIELDS)), JOINT_FIELDS),
+    ("distances", (FUTURE_SAMPLES, len(STRIKING_LIMBS), N_KEYS), KEY_JOINTS),
+    ("gating", (FUTURE_SAMPLES, N_KEYS), KEY_JOINTS),
+)
+
+# Targeting module (paper appendix A.3): the strike's own future series (attacker's root space), the opponent's
+# key-joint positions and root; gating on the strike's future key-joint speeds -> the strike's series in T_B^A
+# (origin at the attacker's root, forward from the attacker to the opponent).
+TARGETING_INPUT = Layout.of(
+    "targeting_input",
+    ("control_root", (FUTURE_SAMPLES, len(ROOT_FIELDS)), ROOT_FIELDS),
+    ("control_keys", (FUTURE_SAMPLES, N_KEYS, len(JOINT_FIELDS)), JOINT_FIELDS),
+    ("opponent_keys", (N_KEYS, 3), ("px", "py", "pz")),
+    ("opponent_root", (len(OPPONENT_ROOT_FIELDS),), OPPONENT_ROOT_FIELDS),
+    ("gating", (FUTURE_SAMPLES, N_KEYS), KEY_JOINTS),
+)
+
+REDIRECTED_OUTPUT = (
+    ("control_root", (FUTURE_SAMPLES, len(ROOT_FIELDS)), ROOT_FIELDS),
+    ("control_keys", (FUTURE_SAMPLES, N_KEYS, len(JOINT_FIELDS)), JOINT_FIELDS),
+)
+AVOIDANCE_OUTPUT = Layout.of("avoidance_output", *REDIRECTED_OUTPUT)
+TARGETING_OUTPUT = Layout.of("targeting_output", *REDIRECTED_OUTPUT)
+
+LAYOUTS = {
+    lay.name: lay
+    for lay in (
+        GENERATOR_INPUT,
+        GENERATOR_OUTPUT,
+        LOCOMOTION_INPUT,
+        LOCOMOTION_OUTPUT,
+        AVOIDANCE_INPUT,
+        AVOIDANCE_OUTPUT,
+        TARGETING_INPUT,
+        TARGETING_OUTPUT,
+    )
+}
 
 
 @dataclass(frozen=True)
@@ -158,6 +205,8 @@ class Network:
 NETWORKS = {
     "generator": Network("generator", GENERATOR_INPUT, GENERATOR_OUTPUT, "gating"),
     "locomotion": Network("locomotion", LOCOMOTION_INPUT, LOCOMOTION_OUTPUT, "phases"),
+    "avoidance": Network("avoidance", AVOIDANCE_INPUT, AVOIDANCE_OUTPUT, "gating"),
+    "targeting": Network("targeting", TARGETING_INPUT, TARGETING_OUTPUT, "gating"),
 }
 DEFAULT_NETWORK = "generator"  # what a dataset, checkpoint or sidecar that names no network is for
 

@@ -93,6 +93,16 @@ _TRAIN_HELP = {
         "Train the locomotion module (the generator's expert architecture, gated by the feet's motion phases) on a "
         "locomotion dataset",
     ),
+    "avoidance": (
+        "train the avoidance module (MoE, paper appendix A.4) on synthesised pairs",
+        "Train the avoidance module (opponent's series, own pose and limb distances -> own series in T_B^A, gated by "
+        "the opponent's future key-joint speeds) on OUT/avoidance of `fightdemo data pairs`",
+    ),
+    "targeting": (
+        "train the targeting module (MoE, paper appendix A.3) on synthesised pairs",
+        "Train the targeting module (strike's series, opponent's key joints and root -> the strike's series in "
+        "T_B^A, gated by the strike's future key-joint speeds) on OUT/targeting of `fightdemo data pairs`",
+    ),
 }
 
 

@@ -1,0 +1,34 @@
+"""A tiny clip library for pair synthesis: a fast straight punch, a standing idle and a backward dodge."""
+
+from __future__ import annotations
+
+import json
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+
+from fightdemo import quat
+from fightdemo.mocap.library import INDEX, save_motion
+from fightdemo.mocap.motion import Motion, resample
+from fightdemo.skeleton import CANONICAL
+from tests.synthetic import punch_motion
+
+FRAMES = 61
+
+
+def pairs_library(folder: Path) -> Path:
+    """Write the library (index.json + one .npz per clip) to ``folder``."""
+    folder.mkdir(parents=True, exist_ok=True)
+    punch = resample(replace(punch_motion("R", seconds=4.0), fps=120.0), 30.0)  # 4 m/s at the hand: a strike
+    rest = quat.identity((FRAMES, len(CANONICAL.names)))
+    still = Motion("synthetic_idle", rest, np.tile([0.0, 0.9, 0.0], (FRAMES, 1)), 30.0, "synthetic")
+    away = -np.minimum(np.arange(FRAMES) / 10.0, 1.0) * 0.8  # 0.8 m backwards in a third of a second
+    back = np.stack([np.zeros(FRAMES), np.full(FRAMES, 0.9), away], axis=-1)
+    dodge = Motion("Dodge_Backward", rest.copy(), back, 30.0, "synthetic")
+    entries = [
+        {**save_motion(folder, m, m.name), "label": label}
+        for m, label in ((replace(punch, name="synthetic_punch"), "punch"), (still, "idle"), (dodge, "dodge"))
+    ]
+    (folder / INDEX).write_text(json.dumps({"clips": entries}))
+    return folder
