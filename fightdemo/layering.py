@@ -37,6 +37,8 @@ GROUPS: dict[str, tuple[str, ...]] = {
 }
 N_CHANNELS = len(CHANNELS)
 MODES = ("override", "additive")
+# Behaviours whose control module can be chosen (``module = ...`` in their table): the first choice is the default.
+MODULES = {"avoid": ("matching", "learned"), "targeting": ("analytic", "learned")}
 
 _ROOT_FIELDS = GENERATOR_INPUT.part("control_root").fields
 _RF = {f: i for i, f in enumerate(_ROOT_FIELDS)}
@@ -315,6 +317,7 @@ class BehaviourConfig:
     blend_in: float
     blend_out: float
     mode: str = "override"
+    module: str = ""  # which control module makes the series (MODULES); "" for behaviours with one
 
 
 @dataclass(frozen=True)
@@ -322,6 +325,11 @@ class LayerConfig:
     behaviours: dict[str, BehaviourConfig]
     path: str = ""
     mtime_ns: int = 0
+
+    def module(self, name: str) -> str:
+        """The module chosen for behaviour ``name`` (its MODULES default when the config does not say)."""
+        b = self.behaviours.get(name)
+        return (b.module if b is not None and b.module else "") or MODULES[name][0]
 
     def behaviour(self, name: str) -> BehaviourConfig:
         try:
@@ -332,7 +340,7 @@ class LayerConfig:
             ) from None
 
 
-_BEHAVIOUR_KEYS = ("priority", "gains", "blend_in", "blend_out", "mode")
+_BEHAVIOUR_KEYS = ("priority", "gains", "blend_in", "blend_out", "mode", "module")
 
 
 def _number(path: Path, key: str, v, minimum: float | None = None) -> float:
@@ -365,6 +373,16 @@ def _channel_table(path: Path, key: str, table, fill: float) -> np.ndarray:
     return out
 
 
+def _module(path: Path, name: str, value) -> str:
+    if value == "":
+        return ""
+    if name not in MODULES:
+        raise LayerConfigError(path, f"{name}.module", f"only {', '.join(MODULES)} choose a module")
+    if value not in MODULES[name]:
+        raise LayerConfigError(path, f"{name}.module", f"expected one of {list(MODULES[name])}, got {value!r}")
+    return value
+
+
 def parse_config(data: dict, path: str | Path = "<memory>", mtime_ns: int = 0) -> LayerConfig:
     """Validate a parsed TOML document: ``[defaults]`` (blend_in, blend_out) and one table per behaviour."""
     path = Path(path) if path != "<memory>" else path
@@ -395,6 +413,7 @@ def parse_config(data: dict, path: str | Path = "<memory>", mtime_ns: int = 0) -
             blend_in=_number(path, f"{name}.blend_in", table.get("blend_in", d_in), 0.0),
             blend_out=_number(path, f"{name}.blend_out", table.get("blend_out", d_out), 0.0),
             mode=mode,
+            module=_module(path, name, table.get("module", "")),
         )
     return LayerConfig(behaviours, str(path), mtime_ns)
 

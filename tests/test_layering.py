@@ -214,6 +214,8 @@ def test_default_config_loads_and_layers_as_designed():
         ("[punch]\nmode = 'multiply'\n", "punch.mode"),
         ("[defaults]\nblend_in = true\n", "defaults.blend_in"),
         ("punch = 3\n", "punch"),
+        ("[avoid]\nmodule = 'neural'\n", "avoid.module"),
+        ("[punch]\nmodule = 'learned'\n", "punch.module"),
     ],
 )
 def test_config_errors_name_the_file_and_key(tmp_path, text, key):

@@ -1,6 +1,6 @@
 """Write a :class:`LayerConfig` as the TOML that ``layering.parse_config`` reads back identically.
 
-Saving from the designer panel rewrites only the behaviour keys (priority, gains, blend_in, blend_out, mode)
+Saving from the designer panel rewrites only the behaviour keys (priority, gains, blend_in, blend_out, mode, module)
 inside the existing file, where they were, so the file's comments (the documentation of the masks) survive.
 """
 
@@ -12,7 +12,7 @@ import numpy as np
 
 from fightdemo.layering import CHANNELS, GROUPS, BehaviourConfig, LayerConfig
 
-KEYS = ("priority", "gains", "blend_in", "blend_out", "mode")
+KEYS = ("priority", "gains", "blend_in", "blend_out", "mode", "module")
 _HEADER = re.compile(r"^\s*\[([A-Za-z0-9_\-]+)\]\s*(#.*)?$")
 _KEY = re.compile(r"^\s*(" + "|".join(KEYS) + r")\s*=")
 
@@ -50,6 +50,8 @@ def behaviour_lines(b: BehaviourConfig) -> list[str]:
     lines += [f"blend_in = {_num(b.blend_in)}", f"blend_out = {_num(b.blend_out)}"]
     if b.mode != "override":
         lines.append(f'mode = "{b.mode}"')
+    if b.module:
+        lines.append(f'module = "{b.module}"')
     return lines
 
 
@@ -97,7 +99,7 @@ def _insert_keys(text: str, name: str, keys: list[str]) -> str:
 
 
 def same_config(a: LayerConfig, b: LayerConfig) -> bool:
-    """Equal behaviours (masks, gains, ramps, modes); path and mtime ignored."""
+    """Equal behaviours (masks, gains, ramps, modes, modules); path and mtime ignored."""
     if a.behaviours.keys() != b.behaviours.keys():
         return False
     for name, x in a.behaviours.items():
@@ -108,6 +110,7 @@ def same_config(a: LayerConfig, b: LayerConfig) -> bool:
             and x.blend_in == y.blend_in
             and x.blend_out == y.blend_out
             and x.mode == y.mode
+            and x.module == y.module
         ):
             return False
     return True

@@ -17,6 +17,7 @@ from fightdemo.layering import (
     CHANNELS,
     GROUPS,
     MODES,
+    MODULES,
     BehaviourConfig,
     LayerConfig,
     LayerConfigError,
@@ -93,6 +94,12 @@ class PanelState:
         if mode not in MODES:
             raise ValueError(f"mode must be one of {MODES}, got {mode!r}")
         self._edit(name, mode=mode)
+
+    def set_module(self, name: str, module: str) -> None:
+        """Choose the control module of a behaviour that has several (layering.MODULES)."""
+        if module not in MODULES.get(name, ()):
+            raise ValueError(f"{name}: module must be one of {MODULES.get(name, ())}, got {module!r}")
+        self._edit(name, module=module)
 
     def revert(self) -> None:
         """Drop unsaved edits."""

@@ -16,7 +16,7 @@ from imgui_bundle import imgui
 from fightdemo.app.hud import Timings, hud_lines
 from fightdemo.app.overlays import Overlays, layer_color
 from fightdemo.app.panel_state import PANEL_GROUPS, PanelState
-from fightdemo.layering import MODES
+from fightdemo.layering import MODES, MODULES
 
 PRIORITY_RANGE = (0.0, 10.0)
 GAIN_RANGE = (-2.0, 2.0)
@@ -75,6 +75,11 @@ def _behaviour_section(state: PanelState, name: str, weight: float | None) -> No
     changed, mode_index = imgui.combo("mode", mode_index, list(MODES))
     if changed:
         state.set_mode(name, MODES[mode_index])
+    if name in MODULES:  # learned network or stand-in (analytic redirect, motion matching)
+        choices = list(MODULES[name])
+        changed, k = imgui.combo("module", choices.index(beh.module or choices[0]), choices)
+        if changed:
+            state.set_module(name, choices[k])
     changed, v = imgui.drag_float("blend in (frames)", beh.blend_in, 0.2, *BLEND_RANGE, "%.0f")
     if changed:
         state.set_blend(name, blend_in=round(v))

@@ -1,4 +1,4 @@
-"""CLI wiring of the measurement commands: ``eval generator|behaviours|layering``, ``soak`` and ``bench``.
+"""CLI wiring of the measurement commands: ``eval generator|behaviours|layering|modules``, ``soak`` and ``bench``.
 
 ``register(subparsers)`` adds them to the main parser; every handler is ``func(args) -> int``. The measurement
 package is imported only from here and from itself: the game and the networks never reach it.
@@ -11,6 +11,26 @@ from pathlib import Path
 
 from fightdemo.evals.bench import add_bench_args, run_bench
 from fightdemo.nets.cli import HelpFormatter
+
+
+def _eval_modules(args: argparse.Namespace) -> int:
+    import json
+
+    from fightdemo.evals.modules import evaluate, table
+    from fightdemo.game.models import load_models
+
+    report = evaluate(
+        load_models(args.models),
+        Path(args.pairs),
+        per_strike=args.per_strike,
+        seed=args.seed,
+        ai_seconds=args.ai_seconds,
+        progress=not args.quiet,
+    )
+    print(table(report))
+    if args.json:
+        Path(args.json).write_text(json.dumps(report, indent=1))
+    return 0
 
 
 def _eval_generator(args: argparse.Namespace) -> int:
@@ -173,6 +193,26 @@ def register(subparsers) -> None:
     lay.add_argument("--out", default="docs/layering_eval", help="folder for README.md, results.json and layering.png")
     lay.add_argument("--frames", type=int, default=150, help="frames per pair at 30 Hz (default 150)")
     lay.set_defaults(func=_eval_layering)
+
+    mod = esub.add_parser(
+        "modules",
+        formatter_class=HelpFormatter,
+        help="learned avoidance and targeting networks against motion matching and the analytic redirect",
+        description="On the strikes `fightdemo data pairs` held out (pairs.json) and at placements drawn with a seed "
+        "of their own: the avoid rate of a defender who presses avoid 1, 4 and 8 frames after the launch (strikes "
+        "that land on a defender who only stands), the hit rate of targeted strikes on a standing defender, foot "
+        "skating and jerk of the resulting motion, and --ai-seconds of AI vs AI with each choice (the default is "
+        "`fightdemo run --random 600 --ai-both`). Every duel is the game's own step. Prints the tables; --json "
+        "writes the report.",
+    )
+    mod.add_argument("--pairs", default="data/pairs", help="folder of `fightdemo data pairs` (its pairs.json)")
+    mod.add_argument("--models", default=None, help="folder with the models (default: models/)")
+    mod.add_argument("--per-strike", type=int, default=2, help="placements per held-out strike")
+    mod.add_argument("--seed", type=int, default=1, help="seed of the placements and the AI runs")
+    mod.add_argument("--ai-seconds", type=float, default=600.0, help="seconds of each AI vs AI run (0: none)")
+    mod.add_argument("--json", default=None, help="also write the report as JSON here")
+    mod.add_argument("--quiet", action="store_true", help="no progress bars")
+    mod.set_defaults(func=_eval_modules)
 
     soak = subparsers.add_parser(
         "soak",

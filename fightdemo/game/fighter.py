@@ -214,6 +214,7 @@ def plan(
                 behaviour, c.frame, _in_range(behaviour, c, opponent), targeting_on and opponent is not None
             )
     series = {}
+    learned_aim = models.targeting_net is not None and models.layers.module("targeting") == "learned"
     for name, a in attacks.items():
         root, keys = attack_series(db, a)
         if targeting_on and opponent is not None and not a.done:
@@ -227,9 +228,12 @@ def plan(
                 goal = targeting.target_point(opponent.positions, opponent.velocity, lead, peak[1])
                 if e is not None:
                     engaged[name] = evolve(e, target=goal)
-            series[name] = targeting.redirect_arrays(
-                root, keys, a, targeting.aim(db, a, limb, targeting.to_local(c.root_pos, c.root_yaw, goal))
-            )
+            if learned_aim:  # the clip's series: game.learned redirects it (all fighters in one call)
+                series[name] = Series(root, keys)
+            else:
+                series[name] = targeting.redirect_arrays(
+                    root, keys, a, targeting.aim(db, a, limb, targeting.to_local(c.root_pos, c.root_yaw, goal))
+                )
         else:
             series[name] = Series(root, keys)
     if edges.avoid and avoid is None and not stunned and models.avoidance is not None:
@@ -242,6 +246,9 @@ def plan(
         if opponent is not None and opponent.strikes:
             height = 1.5 if "punch" in opponent.strikes else 1.0
         avoid = avoidance.choose_avoidance(models.avoidance, at, height)
+        if models.avoidance_net is not None and models.layers.module("avoid") == "learned":
+            # the matched clip gives the window's length; game.learned makes the series (a dodge, never a block)
+            avoid = Play(avoid.clip, avoid.frame, avoid.frame + avoidance.WINDOW, "dodge")
         # dodging cuts the fighter's own strikes off
         finished += [replace(e, interrupted=not e.hit) for e in engaged.values()]
         engaged, attacks = {}, {}

@@ -20,6 +20,7 @@ from fightdemo.nets.runtime import ModelRuntime, load_model
 ROOT = Path(__file__).resolve().parents[2]
 MODELS = ROOT / "models"
 FILES = {"generator": "generator.onnx", "locomotion": "locomotion.onnx", "clips": "clips.npz"}
+OPTIONAL = {"avoid": ("avoidance", "avoidance.onnx"), "targeting": ("targeting", "targeting.onnx")}  # learned modules
 
 
 @dataclass
@@ -33,6 +34,8 @@ class Models:
     reactions: ReactionDB | None = None  # hit reactions (stumbles, falls, get-ups)
     moves_error: str | None = None  # why the designer's moves file was not taken (the game plays without it)
     buttons: dict[str, frozenset[str]] = field(default_factory=dict)  # button -> kinds of the moves it launches
+    avoidance_net: ModelRuntime | None = None  # learned avoidance (layers.toml: avoid.module = "learned")
+    targeting_net: ModelRuntime | None = None  # learned targeting (targeting.module = "learned")
 
     def __post_init__(self) -> None:
         if not self.buttons:
@@ -85,13 +88,22 @@ def load_models(
     if error:
         print(f"fightdemo: {error}; playing the moves cut from the clips only", file=sys.stderr)
     clips = precompute(clips)  # every clip's series up front: memory stays flat while playing
+    config = load_config(layers) if layers else load_config()
+    nets = {}
+    for behaviour, (network, name) in OPTIONAL.items():
+        if (folder / name).is_file():
+            nets[behaviour] = load_model(folder / name, network, threads=1)
+        elif config.module(behaviour) == "learned":
+            print(f"fightdemo: {folder / name} missing; {behaviour} plays its stand-in", file=sys.stderr)
     return Models(
         generator=load_model(folder / FILES["generator"], "generator", threads=threads),
         locomotion=load_model(folder / FILES["locomotion"], "locomotion", threads=1),
         clips=clips,
         strikes=strikes,
         moves_error=error,
-        layers=load_config(layers) if layers else load_config(),
+        layers=config,
         avoidance=avoidance_db(clips),
         reactions=reaction_db(clips),
+        avoidance_net=nets.get("avoid"),
+        targeting_net=nets.get("targeting"),
     )

@@ -20,7 +20,7 @@ from fightdemo import rotmat
 from fightdemo.character import CharacterState, generator_inputs, to_bvh, update_many
 from fightdemo.control.locomotion import apply_outputs, locomotion_inputs, spring_trajectories
 from fightdemo.evolve import evolve
-from fightdemo.game import colliders, combat, reactions
+from fightdemo.game import colliders, combat, learned, reactions
 from fightdemo.game.ai import ai_command
 from fightdemo.game.fighter import Fighter, active_behaviours, opponent_view, plan, start_fighters
 from fightdemo.game.models import Models
@@ -161,6 +161,7 @@ def step(
     other)."""
     tl = time.perf_counter()
     planned, events = _logic(fighters, commands, models, targeting)
+    planned = learned.apply(planned, models)
     t0 = time.perf_counter()
     chars = [p[0].character for p in planned]
     to_root = rotmat.yaw_matrices(
