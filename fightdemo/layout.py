@@ -160,7 +160,8 @@ AVOIDANCE_INPUT = Layout.of(
 
 # Targeting module (paper appendix A.3): the strike's own future series (attacker's root space), the opponent's
 # key-joint positions and root; gating on the strike's future key-joint speeds -> the strike's series in T_B^A
-# (origin at the attacker's root, forward from the attacker to the opponent).
+# (origin at the attacker's root, forward from the attacker to the opponent), as its difference from the clip's
+# series carried rigidly into T_B^A (game.pairspace.rigid_in_redirected_space), so the network learns the redirect.
 TARGETING_INPUT = Layout.of(
     "targeting_input",
     ("control_root", (FUTURE_SAMPLES, len(ROOT_FIELDS)), ROOT_FIELDS),

@@ -56,6 +56,12 @@ def test_datasets_open_for_their_networks(made):
     t = open_dataset(out / "targeting")
     opp = TARGETING_INPUT.get(np.asarray(t.X), "opponent_root")
     assert (np.hypot(opp[:, 0], opp[:, 1]) < 2.5).all()
+    # targets are corrections to the clip's series carried rigidly into T_B^A: none where the opponent stands where
+    # the strike landed (each pair's first copy), some where it was moved round (the other copies)
+    for g in t.clips:
+        n = g["rows"] // 3
+        y = np.abs(np.asarray(t.Y[g["start"] : g["start"] + g["rows"]]))
+        assert y[:n].max() < 1e-4 and y[n:].max() > 1e-2
 
 
 def test_carry_moves_series_between_spaces_and_back():

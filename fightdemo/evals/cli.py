@@ -26,6 +26,7 @@ def _eval_modules(args: argparse.Namespace) -> int:
         seed=args.seed,
         ai_seconds=args.ai_seconds,
         progress=not args.quiet,
+        parts=tuple(args.only or ("avoidance", "targeting")),
     )
     print(table(report))
     if args.json:
@@ -210,6 +211,9 @@ def register(subparsers) -> None:
     mod.add_argument("--per-strike", type=int, default=2, help="placements per held-out strike")
     mod.add_argument("--seed", type=int, default=1, help="seed of the placements and the AI runs")
     mod.add_argument("--ai-seconds", type=float, default=600.0, help="seconds of each AI vs AI run (0: none)")
+    mod.add_argument(
+        "--only", nargs="*", choices=("avoidance", "targeting"), help="the duels of these modules only (default: both)"
+    )
     mod.add_argument("--json", default=None, help="also write the report as JSON here")
     mod.add_argument("--quiet", action="store_true", help="no progress bars")
     mod.set_defaults(func=_eval_modules)

@@ -6,6 +6,7 @@ the strikes the pair synthesis held out and at placements drawn with a seed of t
   those strikes that then do not hit (a block counts as avoided), per avoidance module.
 - hit rate: the attacker launches a held-out strike at a standing defender at a sampled placement, per targeting
   module (and with no targeting, the clip as cut, for reference).
+- how far the defender got away: the growth of the hips' horizontal distance from launch to the strike's peak.
 - foot skating (cm/s of planted feet sliding) and jerk (m/s^3, mean over joints) of the defender (avoidance) and the
   attacker (targeting) over those duels.
 - the AI run: both fighters on the opponent AI for ``ai_seconds`` (``fightdemo run --random 600 --ai-both``) with
@@ -101,6 +102,12 @@ def placements(strike: Strike, count: int, rng: np.random.Generator) -> list[Pla
     ]
 
 
+def _gap(apos: np.ndarray, dpos: np.ndarray, frame: int) -> float:
+    """Horizontal distance (m) between the two fighters' hips at ``frame``."""
+    f = min(frame, len(apos) - 1)
+    return float(np.hypot(*(dpos[f, 0] - apos[f, 0])[[0, 2]]))
+
+
 def _motion_stats(parts: list[np.ndarray]) -> dict:
     if not parts:
         return {"foot_skating_cm_per_s": None, "jerk_m_per_s3": None}
@@ -121,15 +128,20 @@ def avoid_rates(models: Models, strikes: list[Strike], per_strike: int, seed: in
     out: dict = {"strikes": len(strikes), "placements": len(trials), "landing": len(landing), "modules": {}}
     for module in AVOID_MODULES:
         m = choose(models, module, "analytic")
-        rows, motion = {}, []
+        rows, motion, away = {}, [], []
         for n in PRESS:
             avoided = 0
             for s, p in tqdm(landing, desc=f"avoid: {module} +{n}", disable=not progress):
-                hit, _, dpos = duel(m, s, p, n)
+                hit, apos, dpos = duel(m, s, p, n)
                 avoided += not hit
                 motion.append(dpos)
+                away.append(_gap(apos, dpos, s.peak - s.start) - _gap(apos, dpos, 0))
             rows[n] = round(avoided / len(landing), 3) if landing else None
-        out["modules"][module] = {"avoid_rate": rows, **_motion_stats(motion)}
+        out["modules"][module] = {
+            "avoid_rate": rows,
+            "away_at_peak_m": round(float(np.mean(away)), 3) if away else None,
+            **_motion_stats(motion),
+        }
     return out
 
 
@@ -174,17 +186,18 @@ def evaluate(
     seed: int = 1,
     ai_seconds: float = 600.0,
     progress: bool = True,
+    parts: tuple[str, ...] = ("avoidance", "targeting"),
 ) -> dict:
-    """Every measurement of the module above; ``ai_seconds=0`` leaves the AI runs out."""
+    """Every measurement of the module above (``parts``: the duels of either module only); ``ai_seconds=0`` leaves
+    the AI runs out."""
     if models.avoidance_net is None or models.targeting_net is None:
         raise ValueError("models/avoidance.onnx and models/targeting.onnx are needed (see docs/modules.md)")
     strikes = held_out_strikes(models, pairs)
-    report = {
-        "held_out_strikes": [strike_id(s) for s in strikes],
-        "seed": seed,
-        "avoidance": avoid_rates(models, strikes, per_strike, seed, progress),
-        "targeting": hit_rates(models, strikes, per_strike, seed, progress),
-    }
+    report = {"held_out_strikes": [strike_id(s) for s in strikes], "seed": seed, "per_strike": per_strike}
+    if "avoidance" in parts:
+        report["avoidance"] = avoid_rates(models, strikes, per_strike, seed, progress)
+    if "targeting" in parts:
+        report["targeting"] = hit_rates(models, strikes, per_strike, seed, progress)
     if ai_seconds > 0:
         report["ai_runs"] = ai_runs(models, ai_seconds, seed)
         report["ai_seconds"] = ai_seconds
@@ -193,17 +206,36 @@ def evaluate(
 
 def table(report: dict) -> str:
     """The report as text tables."""
-    a, t = report["avoidance"], report["targeting"]
+    lines = []
+    if "avoidance" in report:
+        lines += _avoid_table(report["avoidance"])
+    if "targeting" in report:
+        lines += _aim_table(report["targeting"])
+    if "ai_runs" in report:
+        lines += _ai_table(report)
+    lines.append("skating: cm/s of planted feet sliding; jerk: m/s^3, mean over joints")
+    return "\n".join(lines)
+
+
+def _avoid_table(a: dict) -> list[str]:
     lines = [
         f"avoidance: {a['landing']} of {a['placements']} held-out strike placements land on a standing defender "
         f"({a['strikes']} strikes)",
-        f"{'module':<10} " + " ".join(f"{'avoid +' + str(n):>9}" for n in PRESS) + f" {'skating':>9} {'jerk':>7}",
+        f"{'module':<10} "
+        + " ".join(f"{'avoid +' + str(n):>9}" for n in PRESS)
+        + f" {'away m':>7} {'skating':>9} {'jerk':>7}",
     ]
     for name, row in a["modules"].items():
         rates = " ".join(f"{_pct(row['avoid_rate'][n]):>9}" for n in PRESS)
-        lines.append(f"{name:<10} {rates} {_num(row['foot_skating_cm_per_s']):>9} {_num(row['jerk_m_per_s3']):>7}")
-    lines += [
-        "",
+        lines.append(
+            f"{name:<10} {rates} {_num(row['away_at_peak_m']):>7} {_num(row['foot_skating_cm_per_s']):>9} "
+            f"{_num(row['jerk_m_per_s3']):>7}"
+        )
+    return lines + [""]
+
+
+def _aim_table(t: dict) -> list[str]:
+    lines = [
         f"targeting: {t['placements']} placements of {t['strikes']} held-out strikes, standing defender",
         f"{'module':<10} {'hit rate':>9} {'skating':>9} {'jerk':>7}",
     ]
@@ -212,20 +244,21 @@ def table(report: dict) -> str:
             f"{name:<10} {_pct(row['hit_rate']):>9} {_num(row['foot_skating_cm_per_s']):>9} "
             f"{_num(row['jerk_m_per_s3']):>7}"
         )
-    if "ai_runs" in report:
-        lines += [
-            "",
-            f"AI vs AI, {report['ai_seconds']:.0f} s",
-            f"{'choice':<18} {'launched':>8} {'hits':>5} "
-            f"{'hit rate in range':>17} {'avoidances':>10} {'avoid miss rate':>15} {'step ms':>8}",
-        ]
-        for name, r in report["ai_runs"].items():
-            lines.append(
-                f"{name:<18} {r['attacks_launched']:>8} {r['hits']:>5} {_pct(r['hit_rate_in_range']):>17} "
-                f"{r['avoidances']:>10} {_pct(r['avoid_miss_rate']):>15} {_num(r['step_ms_median']):>8}"
-            )
-    lines.append("skating: cm/s of planted feet sliding; jerk: m/s^3, mean over joints")
-    return "\n".join(lines)
+    return lines + [""]
+
+
+def _ai_table(report: dict) -> list[str]:
+    lines = [
+        f"AI vs AI, {report['ai_seconds']:.0f} s",
+        f"{'choice':<18} {'launched':>8} {'hits':>5} {'hit rate in range':>17} {'avoidances':>10} "
+        f"{'avoid miss rate':>15} {'step ms':>8}",
+    ]
+    for name, r in report["ai_runs"].items():
+        lines.append(
+            f"{name:<18} {r['attacks_launched']:>8} {r['hits']:>5} {_pct(r['hit_rate_in_range']):>17} "
+            f"{r['avoidances']:>10} {_pct(r['avoid_miss_rate']):>15} {_num(r['step_ms_median']):>8}"
+        )
+    return lines + [""]
 
 
 def _pct(v) -> str:

@@ -21,6 +21,7 @@ from fightdemo.game.pairspace import (
     opponent_root,
     redirected_space,
     relative,
+    rigid_in_redirected_space,
     rotate_y,
     targeting_input,
 )
@@ -70,9 +71,11 @@ def _targeting(planned: list[Planned], models: Models) -> None:
     y, _ = models.targeting_net.run(x)
     roots, keys = TARGETING_OUTPUT.get(y, "control_root"), TARGETING_OUTPUT.get(y, "control_keys")
     for i, (k, name, aim_at) in enumerate(where):
-        c = planned[k][0].character
-        origin, yaw = redirected_space(c.root_pos, np.asarray(aim_at, dtype=float))
-        planned[k][1][name] = _back(roots[i], keys[i], origin, yaw, c.root_pos, c.root_yaw)
+        c, s = planned[k][0].character, planned[k][1][name]
+        aim_at = np.asarray(aim_at, dtype=float)
+        base_root, base_keys = rigid_in_redirected_space(s.root, s.keys, c.root_pos, c.root_yaw, aim_at)
+        origin, yaw = redirected_space(c.root_pos, aim_at)
+        planned[k][1][name] = _back(base_root + roots[i], base_keys + keys[i], origin, yaw, c.root_pos, c.root_yaw)
 
 
 def _strike_series(f: Fighter, series: dict[str, Series]) -> Series:

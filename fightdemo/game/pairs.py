@@ -15,9 +15,11 @@ Rows (all in the spaces the runtime builds them in, :mod:`fightdemo.game.pairspa
   plays: the strike's series, A's pose and the limb distances in A's root space -> A's next series in T_B^A; a pair
   counts 1 + its margin in 10 cm steps (at most 4 times), so clear escapes weigh more than grazes.
 - targeting, from the pairs in which the strike landed, every frame of the strike: the strike's series and A (its
-  key joints and root) in B's root space -> the strike's series in T_B^A; two more copies move A round B and nearer
-  or farther (the strike's T_B^A series stays that of the placement where it landed), so the network learns to turn
-  a strike onto an opponent who is not where the clip's strike goes.
+  key joints and root) in B's root space -> the strike's series in T_B^A, as the correction to the clip's series
+  carried rigidly into T_B^A (:func:`~fightdemo.game.pairspace.rigid_in_redirected_space`; the runtime adds it
+  back); two more copies move A round B and nearer or farther (the strike's T_B^A series stays that of the
+  placement where it landed), so the network learns to turn a strike onto an opponent who is not where the clip's
+  strike goes.
 """
 
 from __future__ import annotations
@@ -43,6 +45,7 @@ from fightdemo.game.pairspace import (
     opponent_root,
     redirected_space,
     relative,
+    rigid_in_redirected_space,
     rotate_y,
     targeting_input,
 )
@@ -264,7 +267,7 @@ def targeting_rows(
     root, keys = _series(pb.clip, pb.idx[ts] + 1)
     t_origin, t_yaw = redirected_space(b_pos, a_root)
     yaw_bt, off_bt = relative(b_pos, b_yaw, t_origin, t_yaw)
-    y = _output("targeting", *carry(root, keys, yaw_bt, off_bt))
+    landed = carry(root, keys, yaw_bt, off_bt)
     xs, ys = [], []
     for c in range(copies):
         turn, push = (
@@ -279,7 +282,8 @@ def targeting_rows(
         opp_keys = rotate_y(keys_w - b_pos[:, None], -b_yaw[:, None])
         opp = opponent_root(root_w, a_yaw + turn, rotate_y(a_vel, turn), b_pos, b_yaw)
         xs.append(targeting_input(root, keys, opp_keys, opp))
-        ys.append(y)
+        base = rigid_in_redirected_space(root, keys, b_pos, b_yaw, root_w)
+        ys.append(_output("targeting", landed[0] - base[0], landed[1] - base[1]))
     return np.concatenate(xs), np.concatenate(ys)
 
 
