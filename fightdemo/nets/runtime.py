@@ -88,6 +88,11 @@ def read_sidecar(onnx_path: str | os.PathLike, check_hash: bool = True, network:
 
 
 def session_options(threads: int = DEFAULT_THREADS):
+    """One sequential graph on ``threads`` intra-op threads whose idle workers sleep instead of spinning.
+
+    onnxruntime's workers spin between calls by default: in a 30 Hz loop that does other work between its network
+    calls, a spinning worker burned a second core for nothing (CPU time per step 2.3x its wall time).
+    """
     import onnxruntime as ort
 
     so = ort.SessionOptions()
@@ -96,6 +101,8 @@ def session_options(threads: int = DEFAULT_THREADS):
     so.execution_mode = ort.ExecutionMode.ORT_SEQUENTIAL
     so.graph_optimization_level = ort.GraphOptimizationLevel.ORT_ENABLE_ALL
     so.log_severity_level = 3
+    so.add_session_config_entry("session.intra_op.allow_spinning", "0")
+    so.add_session_config_entry("session.inter_op.allow_spinning", "0")
     return so
 
 
