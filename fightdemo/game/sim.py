@@ -13,6 +13,7 @@ import sys
 import time
 from dataclasses import dataclass, field, replace
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 
@@ -35,6 +36,13 @@ DT = 1.0 / FPS
 STAGES = ("logic", "modules", "layering", "inference", "character", "collisions")
 
 
+class Module(NamedTuple):
+    """A control module's part in a step: the series it produced and its blend weight."""
+
+    series: Series
+    weight: float
+
+
 @dataclass
 class StepInfo:
     times_ms: dict[str, float]
@@ -44,29 +52,47 @@ class StepInfo:
     penetration: tuple[float, float] | None = (
         None  # deepest torso overlap (m) before and after the push-apart (two fighters)
     )
-    modules: list[dict[str, tuple[Series, float]]] = field(
-        default_factory=list
-    )  # per fighter: behaviour -> (its series, blend weight)
+    modules: list[dict[str, Module]] = field(default_factory=list)  # per fighter: behaviour -> its series and weight
     mixed: list[Series] = field(
         default_factory=list
     )  # per fighter: the mixed series the generator was fed (root space before the step)
 
 
+class Planned(NamedTuple):
+    """One fighter after its behaviour logic (:func:`fightdemo.game.fighter.plan`): the fighter, the clip-based
+    modules' series and the additive offsets per behaviour."""
+
+    fighter: Fighter
+    series: dict[str, Series]
+    offsets: dict[str, np.ndarray | None]
+
+
+class Staged(NamedTuple):
+    """One fighter after the control interface: its locomotion state and blend advanced, the mixed future series the
+    generator is fed, and every module's part in it."""
+
+    fighter: Fighter
+    future: Series
+    modules: dict[str, Module]
+
+
 def _logic(
     fighters: list[Fighter], commands: list[Command], models: Models, targeting: bool
-) -> tuple[list, list[dict]]:
-    """Opponent AI, behaviour logic and strike bookkeeping of every fighter; returns the planned fighters and events."""
+) -> tuple[list[Planned], list[dict]]:
+    """Opponent AI, behaviour logic and strike bookkeeping of one fighter alone or of two facing each other; returns
+    the planned fighters and events."""
     n = len(fighters)
     views = [opponent_view(f) for f in fighters] if n == 2 else []
-    planned, events = [], []
+    planned: list[Planned] = []
+    events: list[dict] = []
     for k, (f, cmd) in enumerate(zip(fighters, commands, strict=True)):
         opp = views[1 - k] if n == 2 else None
         if cmd.ai and cmd.connected and opp is not None:
             busy = bool(f.attacks) or f.avoid is not None or f.reaction is not None
             cmd, ai = ai_command(f.ai, f.character.root_pos, opp.root_pos, opp.strikes, busy, f.rng)
             f = evolve(f, ai=ai)
-        p = plan(f, cmd, models, opponent=opp, targeting_on=targeting)
-        nf = p[0]
+        p = Planned(*plan(f, cmd, models, opponent=opp, targeting_on=targeting))
+        nf = p.fighter
         for name, e in nf.engaged.items():
             if name not in f.engaged or f.engaged[name].frame != e.frame:
                 events.append(
@@ -88,9 +114,9 @@ def _logic(
         planned.append(p)
     if n == 2:  # an avoidance that starts while the opponent's strike is still coming counts as reacting to it
         for k in range(2):
-            f, old = planned[k][0], fighters[k]
-            if f.avoid is not None and old.avoid is None:
-                o = planned[1 - k][0]
+            f = planned[k].fighter
+            if f.avoid is not None and fighters[k].avoid is None:
+                o = planned[1 - k].fighter
                 coming = {
                     nm
                     for nm, a in o.attacks.items()
@@ -98,7 +124,7 @@ def _logic(
                 }
                 if coming:
                     eng = {nm: replace(e, reacted=True) if nm in coming else e for nm, e in o.engaged.items()}
-                    planned[1 - k] = (replace(o, engaged=eng),) + tuple(planned[1 - k][1:])
+                    planned[1 - k] = planned[1 - k]._replace(fighter=replace(o, engaged=eng))
                 events.append(
                     {
                         "type": "avoid",
@@ -158,42 +184,99 @@ def step(
     fighters: list[Fighter], commands: list[Command], models: Models, targeting: bool = True
 ) -> tuple[list[Fighter], StepInfo]:
     """Advance every fighter by one 30 Hz step (two fighters: aimed at, avoiding, colliding with and hitting each
-    other)."""
+    other; any other count: each on its own)."""
+    groups = [fighters] if len(fighters) == 2 else [[f] for f in fighters]
+    cmds = [commands] if len(fighters) == 2 else [[c] for c in commands]
+    out, infos = step_groups(groups, cmds, models, targeting)
+    if len(groups) == 1:
+        return out[0], infos[0]
+    merged = StepInfo(
+        infos[0].times_ms if infos else dict.fromkeys(STAGES, 0.0),
+        [b for i in infos for b in i.behaviours],
+        np.concatenate([i.gating for i in infos]) if infos and infos[0].gating is not None else None,
+        [{**e, "fighter": k + 1} for k, i in enumerate(infos) for e in i.events],
+        None,
+        [m for i in infos for m in i.modules],
+        [m for i in infos for m in i.mixed],
+    )
+    return [f for g in out for f in g], merged
+
+
+def step_groups(
+    groups: list[list[Fighter]], commands: list[list[Command]], models: Models, targeting: bool = True
+) -> tuple[list[list[Fighter]], list[StepInfo]]:
+    """One 30 Hz step of several independent groups (a fighter alone, or two fighting each other), each network
+    called once for all of their fighters; the new groups and one :class:`StepInfo` per group (the stage times are
+    the whole step's).
+
+    Behaviour logic and contacts stay within a group; the springs, the locomotion network, the control interface,
+    the generator and the character update run over every fighter at once.
+    """
     tl = time.perf_counter()
-    planned, events = _logic(fighters, commands, models, targeting)
+    planned: list[Planned] = []
+    events: list[list[dict]] = []
+    for g, c in zip(groups, commands, strict=True):
+        p, e = _logic(g, c, models, targeting)
+        planned += p
+        events.append(e)
     t0 = time.perf_counter()
-    chars = [p[0].character for p in planned]
+    chars = [p.fighter.character for p in planned]
     to_root = rotmat.yaw_matrices(
         np.array([c.root_yaw for c in chars])
     )  # every fighter's root space, shared by the inputs below
     future_roots, springs = spring_trajectories(
-        chars, [p[0].locomotion for p in planned], [p[0].goal_velocity for p in planned], to_root
+        chars, [p.fighter.locomotion for p in planned], [p.fighter.goal_velocity for p in planned], to_root
     )
     y_loc, _ = models.locomotion.run(locomotion_inputs(chars, springs, future_roots, to_root))
     t1 = time.perf_counter()
-    futures, staged, modules = [], [], []
+    staged: list[Staged] = []
     loco = apply_outputs(y_loc, springs, future_roots)
-    for (f, series, offsets), (loco_series, loco_state) in zip(planned, loco, strict=True):
-        series = {**series, "locomotion": loco_series}
-        blend = step_blend(f.blend, active_behaviours(f), DT, models.layers)
-        futures.append(mix(layers_from_state(blend, series, models.layers, offsets)))
-        modules.append({name: (series[name], w) for name, w in blend.weights.items() if name in series})
-        staged.append(evolve(f, locomotion=loco_state, blend=blend))
-    x_gen = generator_inputs([f.character for f in staged], futures, to_root)
+    for p, (loco_series, loco_state) in zip(planned, loco, strict=True):
+        series = {**p.series, "locomotion": loco_series}
+        blend = step_blend(p.fighter.blend, active_behaviours(p.fighter), DT, models.layers)
+        staged.append(
+            Staged(
+                evolve(p.fighter, locomotion=loco_state, blend=blend),
+                mix(layers_from_state(blend, series, models.layers, p.offsets)),
+                {name: Module(series[name], w) for name, w in blend.weights.items() if name in series},
+            )
+        )
+    x_gen = generator_inputs([s.fighter.character for s in staged], [s.future for s in staged], to_root)
     t2 = time.perf_counter()
     y_gen, gating = models.generator.run(x_gen)
     t3 = time.perf_counter()
-    chars = update_many([f.character for f in staged], y_gen)
-    out = [evolve(f, character=c) for f, c in zip(staged, chars, strict=True)]
+    chars = update_many([s.fighter.character for s in staged], y_gen)
+    moved = [evolve(s.fighter, character=c) for s, c in zip(staged, chars, strict=True)]
     t4 = time.perf_counter()
-    pen = None
-    if len(out) == 2:
-        out, hits, pen = _contacts(fighters, out, models)
-        events += hits
+    out, pens, k = [], [], 0
+    for g in groups:
+        group = moved[k : k + len(g)]
+        pen = None
+        if len(g) == 2:
+            group, hits, pen = _contacts(g, group, models)
+            events[len(out)] += hits
+        out.append(group)
+        pens.append(pen)
+        k += len(g)
     t5 = time.perf_counter()
     marks = (tl, t0, t1, t2, t3, t4, t5)
     times = {s: (b - a) * 1e3 for s, a, b in zip(STAGES, marks, marks[1:], strict=False)}
-    return out, StepInfo(times, [dict(f.blend.weights) for f in out], gating, events, pen, modules, futures)
+    infos, k = [], 0
+    for g, ev, pen in zip(out, events, pens, strict=True):
+        part = staged[k : k + len(g)]
+        infos.append(
+            StepInfo(
+                times,
+                [dict(f.blend.weights) for f in g],
+                None if gating is None else gating[k : k + len(g)],
+                ev,
+                pen,
+                [s.modules for s in part],
+                [s.future for s in part],
+            )
+        )
+        k += len(g)
+    return out, infos
 
 
 def frame_metrics(frame: int, fighters: list[Fighter], info: StepInfo) -> dict:
