@@ -12,6 +12,7 @@ EPILOG = """\
 play:
   fightdemo play                                            # the game window (fighter 2 is the AI; --players 2)
   fightdemo run --script assets/scripts/showcase.toml       # the same game headless: JSON lines, --export-bvh
+  fightdemo run --random 60 --ai-both --matches 16          # 16 AI-vs-AI matches stepped together
   fightdemo record --script assets/scripts/showcase.toml --out fight.mp4
 train your own:
   fightdemo data import ../shared/data --out data/clips     # BVH -> canonical skeleton, 30 Hz
@@ -102,6 +103,10 @@ def _cmd_run(args: argparse.Namespace) -> int:
 
     if (args.script is None) == (args.random is None):
         raise ValueError("give either --script FILE or --random SECONDS")
+    if args.matches < 1:
+        raise ValueError(f"--matches must be at least 1, got {args.matches}")
+    if args.matches > 1:
+        return _run_matches(args)
     script = ScriptInput(args.script) if args.script else ScriptInput(random_script(args.random, seed=args.seed))
     models = load_models(args.models, layers=args.layers)
     summary = run(
@@ -116,6 +121,37 @@ def _cmd_run(args: argparse.Namespace) -> int:
     )
     print(json.dumps(summary, indent=1))
     return 0 if summary["finite"] else 1
+
+
+def _run_matches(args: argparse.Namespace) -> int:
+    import json
+    from pathlib import Path
+
+    from fightdemo.game.matches import format_matches, run_matches
+    from fightdemo.game.models import load_models
+    from fightdemo.input.script import ScriptInput, random_script
+
+    if args.out or args.export_bvh:
+        raise ValueError("--out and --export-bvh record one match: run it alone (--seed S without --matches)")
+    seeds = [args.seed + m for m in range(args.matches)]
+    scripts = [
+        ScriptInput(args.script) if args.script else ScriptInput(random_script(args.random, seed=s)) for s in seeds
+    ]
+    models = load_models(args.models, layers=args.layers)
+    result = run_matches(
+        scripts,
+        models,
+        seeds,
+        frames=args.frames,
+        targeting=not args.no_targeting,
+        ai_both=args.ai_both,
+        progress=sys.stderr.isatty(),
+    )
+    print(format_matches(result))
+    if args.json:
+        Path(args.json).parent.mkdir(parents=True, exist_ok=True)
+        Path(args.json).write_text(json.dumps(result, indent=1))
+    return 0 if result["totals"]["finite"] else 1
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -249,7 +285,23 @@ def build_parser() -> argparse.ArgumentParser:
         "--models", default=None, help="folder with generator.onnx, locomotion.onnx, clips.npz (default: models/)"
     )
     run.add_argument("--layers", default=None, help="layer mask config (default: assets/layers.toml)")
-    run.add_argument("--seed", type=int, default=0, help="seed of the fighters' random choices (idle clips, strikes)")
+    run.add_argument(
+        "--seed",
+        type=int,
+        default=0,
+        help="seed of the fighters' random choices (idle clips, strikes) and of --random's script; with --matches, "
+        "match m (from 0) is seeded SEED + m",
+    )
+    run.add_argument(
+        "--matches",
+        type=int,
+        default=1,
+        metavar="N",
+        help="step N independent two-fighter matches together, each network called once per step for all 2N "
+        "fighters, and print one line per match plus totals (e.g. --random 60 --ai-both --matches 16: 16 "
+        "AI-vs-AI minutes at once; the same match alone: --seed SEED+m) (default 1)",
+    )
+    run.add_argument("--json", metavar="PATH", help="with --matches: also write every match's summary and the totals")
     run.set_defaults(func=_cmd_run)
 
     from fightdemo.app.cli import register as register_app

@@ -34,6 +34,7 @@ from fightdemo.skeleton import CANONICAL
 
 DT = 1.0 / FPS
 STAGES = ("logic", "modules", "layering", "inference", "character", "collisions")
+TIMING_KEYS = ("step_ms_median", "step_ms_p95")  # the summary fields that move with the host
 
 
 class Module(NamedTuple):
@@ -362,8 +363,27 @@ def run(
                 export_bvh if n == 1 else export_bvh.with_name(f"{export_bvh.stem}_fighter{k + 1}{export_bvh.suffix}")
             )
             write_bvh(path, to_bvh((rot, pos), scale=100.0), precision=7)
-    finite = all(np.isfinite(f.character.positions).all() for f in fs)
-    digest = hashlib.sha256(b"".join(np.ascontiguousarray(p).tobytes() for m in motion for _, p in m)).hexdigest()
+    return summarise(frames, fs, [np.stack([p for _, p in m]) for m in motion], totals, roots, events, pens, targeting)
+
+
+def summarise(
+    frames: int,
+    fighters: list[Fighter],
+    positions: list[np.ndarray],
+    totals: list[float],
+    roots: list[list[np.ndarray]],
+    events: list[dict],
+    pens: list[tuple[float, float]],
+    targeting: bool,
+) -> dict:
+    """The summary of a run: motion hash, step times, final roots; with two fighters the combat summary.
+
+    ``positions``: per fighter its world joint positions (frames, 21, 3); ``totals`` the step times (ms); ``roots``
+    per frame every fighter's root; ``events`` every step's events with their frame; ``pens`` the torso overlaps.
+    """
+    n = len(fighters)
+    finite = all(np.isfinite(f.character.positions).all() for f in fighters)
+    digest = hashlib.sha256(b"".join(np.ascontiguousarray(p).tobytes() for p in positions)).hexdigest()
     summary = {
         "frames": frames,
         "fighters": n,
@@ -371,7 +391,7 @@ def run(
         "step_ms_median": float(np.median(totals)),
         "step_ms_p95": float(np.percentile(totals, 95)),
         "finite": finite,
-        "final_roots": [f.character.root_pos[[0, 2]].round(3).tolist() for f in fs],
+        "final_roots": [f.character.root_pos[[0, 2]].round(3).tolist() for f in fighters],
     }
     if n == 2:
         strikes = [e for e in events if e["type"] == "strike"]
@@ -381,7 +401,7 @@ def run(
                 "fighter": k + 1,
                 **{x: getattr(e, x) for x in ("kind", "in_range", "hit", "reacted", "blocked", "interrupted")},
             }
-            for k, f in enumerate(fs)
+            for k, f in enumerate(fighters)
             for e in f.engaged.values()
         ]  # still playing at the end
         hits = [e for e in events if e["type"] == "hit"]
@@ -390,18 +410,18 @@ def run(
         )
         summary["targeting"] = targeting
         summary |= combat_summary(strikes, hits, [e for e in events if e["type"] == "avoid"], agree, pens)
-        summary["bone_length_error_max_m"] = bone_length_error(motion)
+        summary["bone_length_error_max_m"] = bone_length_error(positions)
     return summary
 
 
-def bone_length_error(motion: list[list[tuple[np.ndarray, np.ndarray]]]) -> float:
-    """Largest deviation (m) of any bone's length from the canonical skeleton over the run."""
+def bone_length_error(positions: list[np.ndarray]) -> float:
+    """Largest deviation (m) of any bone's length from the canonical skeleton over the run (per fighter: (frames, 21,
+    3))."""
     parents, offsets = np.array(CANONICAL.parents), CANONICAL.offsets
     child = np.flatnonzero(parents >= 0)
     rest = np.linalg.norm(offsets[child], axis=-1)
     worst = 0.0
-    for m in motion:
-        pos = np.stack([p for _, p in m])
+    for pos in positions:
         worst = max(worst, float(np.abs(np.linalg.norm(pos[:, child] - pos[:, parents[child]], axis=-1) - rest).max()))
     return worst
 
