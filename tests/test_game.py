@@ -139,16 +139,23 @@ def test_sim_bench_alternates_rounds_and_reports_every_stage():
     from fightdemo.game.models import load_models
     from fightdemo.game.sim import STAGES
 
-    rows = bench_sims(load_models(threads=1), (1, 2), rounds=2, frames=6, warmup=2)
-    assert [r["fighters"] for r in rows] == [1, 2]
+    res = bench_sims(load_models(threads=1), (1, 2), rounds=2, frames=6, warmup=3, matches=(1, 2), match_frames=3)
+    rows = res["fighters"]
+    assert [r["fighters"] for r in rows] == [1, 2] and res["baseline"] is None
     for r in rows:
         assert r["steps"] == 12 and r["rounds"] == 2  # warm-up steps are not counted
         assert set(r["stages_median_ms"]) == set(STAGES)
-        assert r["step_median_ms"] > 0 and r["generator_alone_ms"] > 0
-        assert r["step_over_budget"] == r["step_median_ms"] / r["budget_ms"]
+        assert r["step_median_ms"] > 0 and r["generator_alone_ms"] > 0 and r["locomotion_alone_ms"] > 0
+        assert r["step_over_calls"] == r["step_median_ms"] / (r["generator_alone_ms"] + r["locomotion_alone_ms"])
         # the replayed steps follow the same motion, so the split into network calls and the rest is of the same steps
-        assert r["replay_same_motion"] and r["without_networks_ms"] > 0 and r["locomotion_alone_ms"] > 0
+        assert r["replay_same_motion"] and r["without_networks_ms"] > 0
         assert r["networks_in_loop_ms"] == r["step_median_ms"] - r["without_networks_ms"]
-    text = format_sim(rows)
-    assert "12 steps per fighter count in 2 alternating rounds" in text and "WARNING" not in text
-    assert text.count("without the networks") == 2
+        assert r["cpu_over_wall"] == r["step_cpu_median_ms"] / r["step_median_ms"]
+    one, two = res["matches"]
+    assert (one["matches"], two["matches"], two["fighters"], two["steps"]) == (1, 2, 4, 6)
+    assert "added_match_ms" not in one
+    assert two["added_match_ms"] == two["step_median_ms"] - one["step_median_ms"]
+    assert two["network_share_ms"] == two["calls_alone_ms"] / 2
+    text = format_sim(res)
+    assert "12 steps per row in 2 alternating rounds" in text and "WARNING" not in text
+    assert text.count("stage medians") == 2 and "matches stepped together" in text

@@ -50,14 +50,29 @@ def add_bench_args(parser: argparse.ArgumentParser) -> None:
         action="store_true",
         help="also time the whole simulation step for 1 and 2 fighters on the shipped models "
         "(--models), against the generator and locomotion calls alone, and again with both "
-        "networks' outputs replayed (the step without its network calls)",
+        "networks' outputs replayed (the step without its network calls), and 1, 4, 16 matches stepped together",
     )
     o.add_argument("--models", help="models folder for --sim (default: models/)")
     o.add_argument(
         "--sim-rounds",
         type=int,
-        default=6,
-        help="alternating rounds of 150 steps per fighter count for --sim (default 6)",
+        default=4,
+        help="alternating rounds for --sim: 150 steps per fighter count and 45 per number of matches (default 4)",
+    )
+    o.add_argument(
+        "--sim-matches",
+        type=int,
+        nargs="*",
+        default=[1, 4, 16],
+        metavar="N",
+        help="numbers of AI-vs-AI matches --sim steps together, first the one the others are compared with; none "
+        "skips the matches table (default 1 4 16)",
+    )
+    o.add_argument(
+        "--sim-baseline",
+        metavar="DIR",
+        help="an older checkout to time in the same run (e.g. `git worktree add /tmp/base 6fe3ebc`): one round of "
+        "its own `fightdemo bench --only sim` between this code's rounds, its rows printed under this code's",
     )
     o.add_argument(
         "--render", action="store_true", help="also time rendering two skinned fighters at 1280x720 offscreen (EGL)"
@@ -260,8 +275,14 @@ def run_bench(args: argparse.Namespace) -> int:
         from fightdemo.game.models import load_models
 
         models = load_models(args.models)  # as the game runs them, whatever --threads says
-        r["simulation"] = bench_sims(models, (1, 2), rounds=args.sim_rounds)
-        print(format_sim(r["simulation"]))
+        if args.sim_baseline and not Path(args.sim_baseline, "fightdemo").is_dir():
+            raise ValueError(f"{args.sim_baseline}: not a fightdemo checkout (no fightdemo/ package in it)")
+        sim = bench_sims(
+            models, (1, 2), rounds=args.sim_rounds, matches=tuple(args.sim_matches), baseline=args.sim_baseline
+        )
+        r["simulation"] = sim["fighters"]  # the rows older checkouts wrote here, read by --sim-baseline
+        r["simulation_matches"], r["simulation_baseline"] = sim["matches"], sim["baseline"]
+        print(format_sim(sim))
     if args.render or args.only == "render":
         from fightdemo.evals.bench_render import bench_render, format_render
 

@@ -1,18 +1,33 @@
-"""Simulation-step benchmark: the whole 30 Hz step for one and two fighters, against the generator call alone."""
+"""Simulation-step benchmark: the 30 Hz step for one and two fighters against its own network calls, and many
+matches stepped together.
+
+Every goal is a ratio between figures timed in the same run, so that the speed of this shared host cancels out: the
+step against its network calls made back to back, the calls as they cost inside the loop against the same calls
+alone, the CPU time per step against its wall time, and the cost of an added match against its share of the batched
+network calls. ``baseline``: an older checkout timed in the same run, one round of its own ``fightdemo bench --only
+sim`` (a subprocess) between this code's rounds.
+"""
 
 from __future__ import annotations
 
+import json
+import os
+import subprocess
+import sys
+import tempfile
 import time
 from dataclasses import replace
+from pathlib import Path
 
 import numpy as np
 
 from fightdemo.game.fighter import start_fighters
 from fightdemo.game.models import Models
-from fightdemo.game.sim import STAGES, step
+from fightdemo.game.sim import DT, STAGES, step, step_groups
 from fightdemo.input.command import Command
 
-BUDGET_MS = {1: 2.0, 2: 3.0}  # DESIGN.md / issue budgets for the median step
+GOALS = {"step_over_calls": 2.0, "inside_over_alone": 1.3, "cpu_over_wall": 1.5, "added_match_over_share": 2.0}
+MATCHES = (1, 4, 16)
 
 
 def _commands(frame: int, n: int) -> list[Command]:
@@ -45,17 +60,51 @@ class _Replay:
         return self.outputs[self.next - 1]
 
 
-def bench_sims(
-    models: Models, counts: tuple[int, ...] = (1, 2), rounds: int = 4, frames: int = 150, warmup: int = 30
-) -> list[dict]:
-    """Median/p95 of the full step and of each stage for each fighter count, timed in ``rounds`` alternating blocks
-    of ``frames`` steps.
+def _calls_alone(models: Models, batch: int, calls: int) -> tuple[list[float], list[float]]:
+    """Wall times (ms) of the generator and of the locomotion network called back to back at ``batch`` rows."""
+    out = []
+    for net in (models.generator, models.locomotion):
+        x, ts = np.zeros((batch, net.n_in), np.float32), []
+        for _ in range(calls):
+            t = time.perf_counter()
+            net.run(x)
+            ts.append((time.perf_counter() - t) * 1e3)
+        out.append(ts)
+    return out[0], out[1]
 
-    This machine's speed moves with what else its host runs, by up to 2x within seconds; alternating the
-    fighter counts and the baselines block by block lets every figure see the same spells. The baselines: the
-    generator call and the locomotion network call alone (back to back), and the same steps again with both
-    networks' outputs replayed from the timed block instead of computed (the motion is the same: the step is
-    deterministic), which splits the step into its network calls as they cost inside the loop and the rest.
+
+def _baseline_round(path: Path) -> dict:
+    """One round of the baseline checkout's own simulation benchmark, as its JSON rows by fighter count."""
+    with tempfile.TemporaryDirectory() as tmp:
+        out = Path(tmp) / "bench.json"
+        env = {**os.environ, "PYTHONPATH": str(path)}
+        cmd = [sys.executable, "-m", "fightdemo.cli", "bench", "--only", "sim", "--sim-rounds", "1", "--json", str(out)]
+        done = subprocess.run(cmd, cwd=path, env=env, capture_output=True, text=True)
+        if done.returncode != 0 or not out.is_file():
+            tail = (done.stderr or done.stdout).strip().splitlines()[-1:] or ["no output"]
+            raise ValueError(f"{path}: its `fightdemo bench --only sim` failed ({tail[0][:200]})")
+        return {r["fighters"]: r for r in json.loads(out.read_text())["simulation"]}
+
+
+def bench_sims(
+    models: Models,
+    counts: tuple[int, ...] = (1, 2),
+    rounds: int = 4,
+    frames: int = 150,
+    warmup: int = 30,
+    matches: tuple[int, ...] = MATCHES,
+    match_frames: int = 45,
+    baseline: str | Path | None = None,
+) -> dict:
+    """The step for each fighter count and for each number of matches, timed in ``rounds`` alternating blocks.
+
+    This machine's speed moves with what else its host runs, by up to 2x within seconds; alternating the rows
+    block by block lets every figure see the same spells. Per fighter count: the step (wall and CPU time), the
+    same steps again with both networks' outputs replayed from the timed block instead of computed (the motion is
+    the same: the step is deterministic), which splits the step into its network calls as they cost inside the loop
+    and the rest, and the two network calls alone, back to back. Per number of matches (AI against AI): the step of
+    all matches together and the network calls alone at their batch. Returns ``{"fighters": rows, "matches": rows,
+    "baseline": rows or None}``.
     """
     runs = {
         n: {
@@ -71,10 +120,13 @@ def bench_sims(
         }
         for n in counts
     }
+    mruns = {
+        m: {"groups": [start_fighters(models, 2, seed) for seed in range(m)], "totals": [], "cpu": []} for m in matches
+    }
+    base_rounds: list[dict] = []
+    ai = [Command(ai=True), Command(ai=True)]
     for rnd in range(rounds):
         for n, r in runs.items():
-            x = np.zeros((n, models.generator.n_in), np.float32)
-            xl = np.zeros((n, models.locomotion.n_in), np.float32)
             gen, loco = _Recorder(models.generator), _Recorder(models.locomotion)
             recording = replace(models, generator=gen, locomotion=loco)
             steps = frames + (warmup if rnd == 0 else 0)
@@ -94,70 +146,168 @@ def bench_sims(
                 if rnd > 0 or i >= warmup:
                     r["replayed"].append((time.perf_counter() - t) * 1e3)
             r["frame"] += steps
-            for net, key, xin in ((models.generator, "gen", x), (models.locomotion, "loco", xl)):
-                for _ in range(frames // 3):
-                    t = time.perf_counter()
-                    net.run(xin)
-                    r[key].append((time.perf_counter() - t) * 1e3)
-    out = []
-    for n, r in runs.items():
-        gen_ms, step_ms, rest_ms = (
-            float(np.median(r["gen"])),
-            float(np.median(r["totals"])),
-            float(np.median(r["replayed"])),
-        )
-        # CPU time of this process per step: what the step costs when no other process takes the cores (wall time
-        # includes waiting for them on a shared machine; the generator's second thread adds its own CPU time).
-        out.append(
+            g, lo = _calls_alone(models, n, frames // 3)
+            r["gen"] += g
+            r["loco"] += lo
+        for m, r in mruns.items():
+            steps = match_frames + (warmup // 3 if rnd == 0 else 0)
+            for i in range(steps):
+                t, c = time.perf_counter(), time.process_time()
+                r["groups"], _ = step_groups(r["groups"], [ai] * m, models)
+                if rnd > 0 or i >= warmup // 3:
+                    r["totals"].append((time.perf_counter() - t) * 1e3)
+                    r["cpu"].append((time.process_time() - c) * 1e3)
+            g, lo = _calls_alone(models, 2 * m, match_frames // 3)
+            r.setdefault("gen", []).extend(g)
+            r.setdefault("loco", []).extend(lo)
+        if baseline is not None:
+            base_rounds.append(_baseline_round(Path(baseline)))
+    return {
+        "fighters": [_fighter_row(n, r, rounds) for n, r in runs.items()],
+        "matches": _match_rows(mruns, rounds),
+        "baseline": _baseline_rows(base_rounds, Path(baseline)) if baseline is not None else None,
+    }
+
+
+def _fighter_row(n: int, r: dict, rounds: int) -> dict:
+    step_ms, rest_ms = float(np.median(r["totals"])), float(np.median(r["replayed"]))
+    gen_ms, loco_ms = float(np.median(r["gen"])), float(np.median(r["loco"]))
+    cpu_ms = float(np.median(r["cpu"]))
+    calls = gen_ms + loco_ms
+    return {
+        "fighters": n,
+        "step_median_ms": step_ms,
+        "step_p95_ms": float(np.percentile(r["totals"], 95)),
+        "step_cpu_median_ms": cpu_ms,
+        "steps": len(r["totals"]),
+        "rounds": rounds,
+        "stages_median_ms": {s: float(np.median(v)) for s, v in r["stages"].items()},
+        "generator_alone_ms": gen_ms,
+        "locomotion_alone_ms": loco_ms,
+        "calls_alone_ms": calls,
+        "without_networks_ms": rest_ms,
+        "networks_in_loop_ms": step_ms - rest_ms,
+        "replay_same_motion": all(
+            np.array_equal(a.character.positions, b.character.positions)
+            for a, b in zip(r["fs"], r["replay_fs"], strict=True)
+        ),
+        "step_over_calls": step_ms / calls,
+        "inside_over_alone": (step_ms - rest_ms) / calls,
+        "cpu_over_wall": cpu_ms / step_ms,
+    }
+
+
+def _match_rows(mruns: dict, rounds: int) -> list[dict]:
+    rows = []
+    for m, r in mruns.items():
+        step_ms = float(np.median(r["totals"]))
+        calls = float(np.median(r["gen"])) + float(np.median(r["loco"]))
+        rows.append(
             {
-                "fighters": n,
+                "matches": m,
+                "fighters": 2 * m,
+                "steps": len(r["totals"]),
+                "rounds": rounds,
                 "step_median_ms": step_ms,
                 "step_p95_ms": float(np.percentile(r["totals"], 95)),
                 "step_cpu_median_ms": float(np.median(r["cpu"])),
-                "steps": len(r["totals"]),
-                "rounds": rounds,
-                "stages_median_ms": {s: float(np.median(v)) for s, v in r["stages"].items()},
-                "generator_alone_ms": gen_ms,
-                "locomotion_alone_ms": float(np.median(r["loco"])),
-                "without_networks_ms": rest_ms,
-                "networks_in_loop_ms": step_ms - rest_ms,
-                "replay_same_motion": all(
-                    np.array_equal(a.character.positions, b.character.positions)
-                    for a, b in zip(r["fs"], r["replay_fs"], strict=True)
-                ),
-                "step_over_generator": step_ms / gen_ms,
-                "budget_ms": BUDGET_MS.get(n),
-                "step_over_budget": step_ms / BUDGET_MS.get(n, step_ms),
+                "calls_alone_ms": calls,
+                "ms_per_match": step_ms / m,
+                "real_time": step_ms <= DT * 1e3,
             }
         )
-    return out
+    for row in rows[1:]:
+        one = rows[0]  # each added match against its share of the batched network calls
+        added = (row["step_median_ms"] - one["step_median_ms"]) / (row["matches"] - one["matches"])
+        share = row["calls_alone_ms"] / row["matches"]
+        row |= {"added_match_ms": added, "network_share_ms": share, "added_match_over_share": added / share}
+    return rows
 
 
-def format_sim(rows: list[dict]) -> str:
+def _baseline_rows(rounds: list[dict], path: Path) -> list[dict]:
+    """The baseline's rows: per fighter count the median over its rounds of each round's figures."""
+    try:
+        rev = subprocess.run(
+            ["git", "-C", str(path), "rev-parse", "--short", "HEAD"], capture_output=True, text=True, check=True
+        ).stdout.strip()
+    except (OSError, subprocess.CalledProcessError):
+        rev = path.name
+    rows = []
+    for n in rounds[0]:
+        rs = [r[n] for r in rounds]
+        keys = ("step_median_ms", "step_p95_ms", "step_cpu_median_ms", "generator_alone_ms", "locomotion_alone_ms")
+        med = {k: float(np.median([r[k] for r in rs])) for k in keys + ("without_networks_ms",)}
+        calls = med["generator_alone_ms"] + med["locomotion_alone_ms"]
+        step_ms, rest_ms = med["step_median_ms"], med["without_networks_ms"]
+        rows.append(
+            med
+            | {
+                "fighters": n,
+                "code": rev,
+                "steps": sum(r["steps"] for r in rs),
+                "calls_alone_ms": calls,
+                "networks_in_loop_ms": step_ms - rest_ms,
+                "step_over_calls": step_ms / calls,
+                "inside_over_alone": (step_ms - rest_ms) / calls,
+                "cpu_over_wall": med["step_cpu_median_ms"] / step_ms,
+            }
+        )
+    return rows
+
+
+def _mark(value: float, goal: float) -> str:
+    return f"{value:.2f}x" + ("" if value <= goal else "!")
+
+
+def format_sim(result: dict) -> str:
+    """The step table (this code, and the baseline under it when timed), the stages, and the matches table; a ratio
+    over its goal is marked with !."""
+    rows, base = result["fighters"], result.get("baseline") or []
+    head = (
+        f"  {'fighters':>8} {'code':>8} {'step ms':>8} {'p95 ms':>7} {'calls alone':>11} {'step/calls':>10} "
+        f"{'calls inside':>12} {'inside/alone':>12} {'no networks':>11} {'cpu ms':>7} {'cpu/wall':>8}"
+    )
     lines = [
-        f"simulation step (shipped models; {rows[0]['steps']} steps per fighter count in {rows[0]['rounds']} "
-        "alternating rounds)",
-        f"  {'fighters':>8} {'median ms':>10} {'p95 ms':>8} {'cpu ms':>7} {'generator ms':>13} {'step/gen':>9} "
-        f"{'budget':>7} {'step/budget':>11}  stages (median ms)",
+        f"simulation step (shipped models; {rows[0]['steps']} steps per row in {rows[0]['rounds']} alternating rounds; "
+        f"goals: step/calls <= {GOALS['step_over_calls']}x, inside/alone <= {GOALS['inside_over_alone']}x, "
+        f"cpu/wall <= {GOALS['cpu_over_wall']}x)",
+        head,
     ]
-    for r in rows:
-        st = " ".join(f"{k} {v:.2f}" for k, v in r["stages_median_ms"].items())
+    for r in rows + base:
         lines.append(
-            f"  {r['fighters']:>8} {r['step_median_ms']:>10.2f} {r['step_p95_ms']:>8.2f} "
-            f"{r['step_cpu_median_ms']:>7.2f} "
-            f"{r['generator_alone_ms']:>13.2f} "
-            f"{r['step_over_generator']:>9.2f} {r['budget_ms']:>7.1f} {r['step_over_budget']:>11.2f}  {st}"
+            f"  {r['fighters']:>8} {r.get('code', 'this'):>8} {r['step_median_ms']:>8.2f} "
+            f"{r['step_p95_ms']:>7.2f} {r['calls_alone_ms']:>11.2f} "
+            f"{_mark(r['step_over_calls'], GOALS['step_over_calls']):>10} {r['networks_in_loop_ms']:>12.2f} "
+            f"{_mark(r['inside_over_alone'], GOALS['inside_over_alone']):>12} {r['without_networks_ms']:>11.2f} "
+            f"{r['step_cpu_median_ms']:>7.2f} {_mark(r['cpu_over_wall'], GOALS['cpu_over_wall']):>8}"
         )
     lines.append(
-        "  the same steps with both networks' outputs replayed (no network call), and the calls alone, back to back:"
+        "  calls alone: generator + locomotion network back to back at the step's batch; calls inside: the step less "
+        "the same steps with both networks' outputs replayed (no networks)"
     )
     for r in rows:
-        alone = r["generator_alone_ms"] + r["locomotion_alone_ms"]
-        lines.append(
-            f"  {r['fighters']:>8} without the networks {r['without_networks_ms']:.2f} ms; the two calls "
-            f"{r['networks_in_loop_ms']:.2f} ms "
-            f"inside the loop, {alone:.2f} ms alone (generator {r['generator_alone_ms']:.2f}, locomotion "
-            f"{r['locomotion_alone_ms']:.2f})"
-            + ("" if r["replay_same_motion"] else "  WARNING: the replayed motion differs, so this split is not valid")
-        )
+        st = " ".join(f"{k} {v:.2f}" for k, v in r["stages_median_ms"].items())
+        lines.append(f"  {r['fighters']} fighter{'s' if r['fighters'] > 1 else ''}, stage medians (ms): {st}")
+        if not r["replay_same_motion"]:
+            lines.append("  WARNING: the replayed motion differs, so the split into network calls and the rest is void")
+    ms = result.get("matches") or []
+    if ms:
+        lines += [
+            f"matches stepped together (AI against AI; {ms[0]['steps']} steps per row; goals: 16 matches within "
+            f"{DT * 1e3:.1f} ms, an added match <= {GOALS['added_match_over_share']}x its share of the network calls)",
+            f"  {'matches':>8} {'fighters':>8} {'step ms':>8} {'p95 ms':>7} {'cpu ms':>7} {'calls alone':>11} "
+            f"{'per match':>9} {'added match':>11} {'its share':>9} {'added/share':>11}",
+        ]
+        for r in ms:
+            extra = (
+                f"{r['added_match_ms']:>11.2f} {r['network_share_ms']:>9.2f} "
+                f"{_mark(r['added_match_over_share'], GOALS['added_match_over_share']):>11}"
+                if "added_match_ms" in r
+                else f"{'':>11} {'':>9} {'':>11}"
+            )
+            lines.append(
+                f"  {r['matches']:>8} {r['fighters']:>8} {r['step_median_ms']:>8.2f} {r['step_p95_ms']:>7.2f} "
+                f"{r['step_cpu_median_ms']:>7.2f} {r['calls_alone_ms']:>11.2f} {r['ms_per_match']:>9.2f} {extra}"
+                + ("" if r["real_time"] else "  slower than real time")
+            )
     return "\n".join(lines)
