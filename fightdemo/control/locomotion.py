@@ -14,12 +14,20 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from fightdemo import kernels, rotmat
 from fightdemo.character import CharacterState, batch
-from fightdemo.control.phases import advance
-from fightdemo.control.spring import DEFAULT_SPEEDS, Speeds, angle_spring, stick_speed, velocity_spring
+from fightdemo.control.spring import DEFAULT_SPEEDS, Speeds, decay, halflife_to_damping, stick_speed
 from fightdemo.evolve import evolve
-from fightdemo.layering import Series, history_in_root_space
-from fightdemo.layout import FPS, FUTURE_SAMPLES, LOCOMOTION_INPUT, LOCOMOTION_OUTPUT, PRESENT, WINDOW_STEP
+from fightdemo.layering import Series
+from fightdemo.layout import (
+    FPS,
+    FUTURE_SAMPLES,
+    LOCOMOTION_INPUT,
+    LOCOMOTION_OUTPUT,
+    PRESENT,
+    ROOT_FIELDS,
+    WINDOW_STEP,
+)
 from fightdemo.skeleton import KEY_JOINTS
 
 HISTORY = PRESENT * WINDOW_STEP + 1  # frames of history kept: i-30 .. i, as the character's
@@ -36,6 +44,7 @@ PICK = slice(
 NOW_ROWS = slice(
     0, HISTORY, WINDOW_STEP
 )  # past samples then the present frame (slices: the rows are gathered as views)
+_PICKED = np.arange(len(SUB_TIMES))[PICK]
 
 
 PHASE_AMPLITUDE_PER_SPEED = (
@@ -55,6 +64,7 @@ def kickstart_phases(phases: np.ndarray, speed: float | np.ndarray) -> np.ndarra
     keeps standing. Raising the input phases to the amplitude the data has at the goal speed (feet
     half a cycle apart when they were still) starts the stepping; once the feet move, the network's own
     phases exceed the floor and take over. Rows already above the floor come back untouched.
+    The step runs the compiled :func:`fightdemo.kernels.kickstart`; this is its reference (tests compare them).
     """
     floor = KICKSTART * PHASE_AMPLITUDE_PER_SPEED * np.asarray(speed, dtype=float)[..., None, None]
     s, c = phases[..., 0], phases[..., 1]
@@ -159,53 +169,38 @@ def spring_trajectories(
 ) -> tuple[np.ndarray, list[LocomotionState]]:
     """:func:`spring_trajectory` of several fighters at once: future roots (B, 7, 8) and the stepped states.
 
-    ``to_root``: the fighters' ``rotmat.yaw_matrices(root_yaw)`` if the caller has them.
+    ``to_root``: the fighters' ``rotmat.yaw_matrices(root_yaw)`` if the caller has them. The springs
+    (:func:`velocity_spring`, :func:`angle_spring`), the path length and the root space run in one compiled pass
+    (:func:`fightdemo.kernels.spring_roots`).
     """
     root_pos, root_yaw = batch([c.root_pos for c in chars]), np.array([c.root_yaw for c in chars])
-    pos, vel, acc = velocity_spring(
+    if to_root is None:
+        to_root = rotmat.yaw_matrices(root_yaw)
+    y_v, y_a = halflife_to_damping(VELOCITY_HALFLIFE) / 2.0, halflife_to_damping(FACING_HALFLIFE) / 2.0
+    roots = np.empty((len(chars), FUTURE_SAMPLES, len(ROOT_FIELDS)))
+    vel, acc, rate = kernels.spring_roots(
         root_pos,
+        root_yaw,
         batch([s.velocity for s in states]),
         batch([s.accel for s in states]),
         batch(list(goals)),
-        VELOCITY_HALFLIFE,
-        SUB_TIMES,
-    )
-    yaw, rate = angle_spring(
-        root_yaw,
         np.array([s.facing_rate for s in states]),
         np.array([s.facing_goal for s in states]),
-        FACING_HALFLIFE,
-        SUB_TIMES,
-    )
-    d = pos[:, 1:] - pos[:, :-1]
-    dx, dy, dz = d[..., 0], d[..., 1], d[..., 2]
-    steps = np.zeros(pos.shape[:2])
-    steps[:, 1:] = np.add.accumulate(np.sqrt(dx * dx + dy * dy + dz * dz), axis=-1)
-    length_now = np.array([c.history.length[-1] for c in chars])
-    roots, _ = history_in_root_space(
-        pos[:, PICK],
-        yaw[:, PICK],
-        vel[:, PICK],
-        length_now[:, None] + steps[:, PICK],
-        None,
-        root_pos,
-        root_yaw,
-        length_now,
+        np.array([c.history.length[-1] for c in chars]),
         to_root,
+        y_v,
+        decay(y_v, SUB_TIMES)[1],
+        y_a,
+        decay(y_a, SUB_TIMES)[1],
+        SUB_TIMES,
+        _PICKED,
+        roots,
     )
-    step = 1  # SUB_TIMES[1] is one frame ahead
     out = []
     for k, (c, s, goal) in enumerate(zip(chars, states, goals, strict=True)):
         drive, integral = govern(goal, c.history.root_vel[-1], s.drive_integral)
         out.append(
-            evolve(
-                s,
-                facing_rate=float(rate[k, step]),
-                velocity=vel[k, step],
-                accel=acc[k, step],
-                drive=drive,
-                drive_integral=integral,
-            )
+            evolve(s, facing_rate=float(rate[k]), velocity=vel[k], accel=acc[k], drive=drive, drive_integral=integral)
         )
     return roots, out
 
@@ -236,7 +231,7 @@ def govern(
 
 def driven(future_root: np.ndarray, drive_root: np.ndarray) -> np.ndarray:
     """Future root samples (..., 7, 8) with a constant extra velocity (..., 2: x, z in root space) added; rows without
-    drive as given."""
+    drive as given. The step runs the compiled :func:`fightdemo.kernels.drive_future`; this is its reference."""
     moving = drive_root.any(axis=-1)
     if not moving.any():
         return future_root
@@ -259,38 +254,50 @@ def locomotion_input(char: CharacterState, state: LocomotionState, future_root: 
 def locomotion_inputs(
     chars: Sequence[CharacterState],
     states: Sequence[LocomotionState],
-    future_roots: Sequence[np.ndarray],
+    future_roots: np.ndarray,
     to_root: np.ndarray | None = None,
 ) -> np.ndarray:
     """The locomotion network's input rows (B, input size) of several fighters at once (:func:`locomotion_input`).
 
-    ``to_root``: the fighters' ``rotmat.yaw_matrices(root_yaw)`` if the caller has them.
+    ``future_roots``: (B, 7, 8) from :func:`spring_trajectories`; ``to_root``: the fighters'
+    ``rotmat.yaw_matrices(root_yaw)`` if the caller has them. The root spaces, :func:`driven` and
+    :func:`kickstart_phases` run compiled (:mod:`fightdemo.kernels`).
     """
-    r, hs = NOW_ROWS, [c.history for c in chars]
-    past, keys = history_in_root_space(
+    r, hs, b = NOW_ROWS, [c.history for c in chars], len(chars)
+    root_pos, root_yaw = batch([c.root_pos for c in chars]), np.array([c.root_yaw for c in chars])
+    if to_root is None:
+        to_root = rotmat.yaw_matrices(root_yaw)
+    past = np.empty((b, PRESENT + 1, len(ROOT_FIELDS)))
+    kernels.root_space(
         batch([h.root_pos[r] for h in hs]),
         batch([h.root_yaw[r] for h in hs]),
         batch([h.root_vel[r] for h in hs]),
         batch([h.length[r] for h in hs]),
-        batch([h.keys[-1:] for h in hs]),
-        batch([c.root_pos for c in chars]),
-        np.array([c.root_yaw for c in chars]),
-        np.array([h.length[-1] for h in hs]),
         to_root,
+        root_pos,
+        root_yaw,
+        np.array([h.length[-1] for h in hs]),
+        past,
     )
-    drive = np.empty((len(chars), 2))
+    keys = np.empty((b, 1) + hs[0].keys.shape[1:])
+    kernels.keys_root_space(batch([h.keys[-1:] for h in hs]), to_root, root_pos, keys)
+    drive = np.empty((b, 2))
     for k, (c, st) in enumerate(zip(chars, states, strict=True)):  # world -> root space (x, z)
         co, si = math.cos(c.root_yaw), math.sin(c.root_yaw)
         drive[k] = co * st.drive[0] - si * st.drive[2], si * st.drive[0] + co * st.drive[2]
-    fr = np.array(future_roots)
-    x = LOCOMOTION_INPUT.empty((len(chars),))
-    LOCOMOTION_INPUT.set(x, "trajectory", np.concatenate([past[:, :-1], driven(fr, drive)], axis=1))
+    fr = np.asarray(future_roots, dtype=float)
+    x = LOCOMOTION_INPUT.empty((b,))
+    trajectory = np.empty((b, PRESENT + FUTURE_SAMPLES, len(ROOT_FIELDS)))
+    trajectory[:, :PRESENT] = past[:, :-1]
+    kernels.drive_future(fr, drive, FUTURE_TIMES, trajectory[:, PRESENT:])
+    LOCOMOTION_INPUT.set(x, "trajectory", trajectory)
     LOCOMOTION_INPUT.set(x, "state", keys[:, 0])
     ph = batch([st.phase_history for st in states])
     phases = np.concatenate([ph[:, PAST_ROWS], ph[:, -1:], batch([st.phase_future for st in states])], axis=1)
-    LOCOMOTION_INPUT.set(
-        x, "phases", kickstart_phases(phases, np.array([math.hypot(f[-1, 4], f[-1, 5]) for f in future_roots]))
-    )
+    raised = np.empty(phases.shape)
+    speed = np.hypot(fr[:, -1, 4], fr[:, -1, 5])
+    kernels.kickstart(phases, KICKSTART * PHASE_AMPLITUDE_PER_SPEED * speed, raised)
+    LOCOMOTION_INPUT.set(x, "phases", raised)
     return x
 
 
@@ -315,11 +322,13 @@ def apply_outputs(
     delta = y[:, _OUT_DELTA].reshape((b,) + _DELTA_SHAPE)
     floor = cadence(np.array([math.hypot(f[-1, 4], f[-1, 5]) for f in future_roots]))[:, None]
     slow = delta[:, 0] < floor  # the trajectory asks for steps the phases do not make: integrate the cadence alone
-    present = advance(
+    present = np.empty((b, 2, 2))
+    kernels.advance_phases(
         np.array([st.phase_history[-1] for st in states]),
         np.where(slow, floor, delta[:, 0]),
-        predicted[:, 0],
+        np.ascontiguousarray(predicted[:, 0]),
         np.where(slow, 0.0, PHASE_TRUST),
+        present,
     )
     return [
         (

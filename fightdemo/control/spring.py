@@ -22,7 +22,7 @@ def _rows(q) -> np.ndarray:
 _F64 = np.dtype(np.float64)
 
 
-def _decay(y: float, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def decay(y: float, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """``t`` as floats and exp(-y t), remembered for the few (damping, times) pairs the runtime asks for every step."""
     t = np.asarray(t, float)
     key = (y, t.tobytes())
@@ -48,7 +48,7 @@ def velocity_spring(
     x, v, a, v_goal = (_rows(q)[..., None, :] for q in (x, v, a, v_goal))
     j0 = v - v_goal
     j1 = a + j0 * y
-    t, e = _decay(y, t)
+    t, e = decay(y, t)
     t, e = t[:, None], e[:, None]
     pos = e * ((-j1) / (y * y) + (-j0 - j1 * t) / y) + j1 / (y * y) + j0 / y + v_goal * t + x
     vel = e * (j0 + j1 * t) + v_goal
@@ -66,7 +66,7 @@ def angle_spring(
     y = halflife_to_damping(halflife) / 2.0
     j0 = angle - goal
     j1 = rate + j0 * y
-    t, e = _decay(y, t)
+    t, e = decay(y, t)
     return e * (j0 + j1 * t) + goal, e * (rate - j1 * y * t)
 
 

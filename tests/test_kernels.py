@@ -1,0 +1,94 @@
+"""The compiled kernels (fightdemo.kernels) against the numpy code they replace in the step."""
+
+import numpy as np
+import pytest
+
+from fightdemo import kernels, quat, rotmat
+from fightdemo.control import locomotion as L
+from fightdemo.control.phases import advance
+from fightdemo.control.spring import angle_spring, halflife_to_damping, velocity_spring
+from fightdemo.layering import history_in_root_space
+
+RNG = np.random.default_rng(7)
+
+
+def _numpy_rotate(q, v):
+    w, u = q[..., :1], q[..., 1:]
+    t = 2.0 * np.cross(u, v)
+    return v + w * t + np.cross(u, t)
+
+
+@pytest.mark.parametrize("qs,vs", [((50, 1, 1, 4), (50, 7, 11, 3)), ((11, 4), (3,)), ((2, 21, 4), (2, 21, 3))])
+def test_rotate_is_bit_for_bit_the_numpy_arithmetic(qs, vs):
+    q, v = quat.normalize(RNG.standard_normal(qs)), RNG.standard_normal(vs)
+    assert np.array_equal(quat.rotate(q, v), _numpy_rotate(q, v))
+    q32, v32 = q.astype(np.float32), v.astype(np.float32)  # float32 stays in numpy, in float32
+    assert quat.rotate(q32, v32).dtype == np.float32
+
+
+def _world_samples(b, n):
+    return (
+        RNG.standard_normal((b, n, 3)),
+        RNG.uniform(-7, 7, (b, n)),
+        RNG.standard_normal((b, n, 3)),
+        np.cumsum(RNG.uniform(0, 0.1, (b, n)), axis=1),
+        RNG.standard_normal((b, n, 11, 12)),
+        RNG.standard_normal((b, 3)),
+        RNG.uniform(-7, 7, b),
+    )
+
+
+def test_root_spaces_match_history_in_root_space():
+    pos, yaw_s, vel, length, keys, origin, yaw = _world_samples(3, 7)
+    now = length[:, -1]
+    want_root, want_keys = history_in_root_space(pos, yaw_s, vel, length, keys, origin, yaw, now)
+    to_root = rotmat.yaw_matrices(yaw)
+    root, got_keys = np.empty_like(want_root), np.empty_like(want_keys)
+    kernels.root_space(pos, yaw_s, vel, length, to_root, origin, yaw, now, root)
+    kernels.keys_root_space(keys, to_root, origin, got_keys)
+    np.testing.assert_allclose(root, want_root, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(got_keys, want_keys, rtol=0, atol=1e-12)
+
+
+def test_spring_roots_match_the_springs_and_root_space():
+    b = 3
+    pos, yaw, vel, acc, goal = (RNG.standard_normal((b, 3)) for _ in range(5))
+    yaw, rate, facing, now = RNG.uniform(-3, 3, b), RNG.standard_normal(b), RNG.uniform(-9, 9, b), RNG.uniform(0, 9, b)
+    p, v, a = velocity_spring(pos, vel, acc, goal, L.VELOCITY_HALFLIFE, L.SUB_TIMES)
+    y, r = angle_spring(yaw, rate, facing, L.FACING_HALFLIFE, L.SUB_TIMES)
+    d = np.linalg.norm(p[:, 1:] - p[:, :-1], axis=-1)
+    steps = np.concatenate([np.zeros((b, 1)), np.cumsum(d, axis=1)], axis=1)
+    want, _ = history_in_root_space(
+        p[:, L.PICK], y[:, L.PICK], v[:, L.PICK], now[:, None] + steps[:, L.PICK], None, pos, yaw, now
+    )
+    y_v, y_a = halflife_to_damping(L.VELOCITY_HALFLIFE) / 2, halflife_to_damping(L.FACING_HALFLIFE) / 2
+    e_v, e_a = np.exp(-y_v * L.SUB_TIMES), np.exp(-y_a * L.SUB_TIMES)
+    out = np.empty_like(want)
+    v1, a1, r1 = kernels.spring_roots(
+        pos, yaw, vel, acc, goal, rate, facing, now, rotmat.yaw_matrices(yaw), y_v, e_v, y_a, e_a, L.SUB_TIMES,
+        np.arange(len(L.SUB_TIMES))[L.PICK], out,
+    )  # fmt: skip
+    np.testing.assert_allclose(out, want, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(v1, v[:, 1], rtol=0, atol=1e-12)
+    np.testing.assert_allclose(a1, a[:, 1], rtol=0, atol=1e-12)
+    np.testing.assert_allclose(r1, r[:, 1], rtol=0, atol=1e-12)
+
+
+def test_drive_kickstart_and_phase_advance_match_the_numpy_code():
+    fr = RNG.standard_normal((3, 7, 8))
+    drive = np.array([[0.0, 0.0], [0.3, -0.2], [1.0, 0.5]])  # the first fighter undriven: copied as it is
+    out = np.empty_like(fr)
+    kernels.drive_future(fr, drive, L.FUTURE_TIMES, out)
+    np.testing.assert_allclose(out, L.driven(fr, drive), rtol=0, atol=1e-12)
+    assert np.array_equal(out[0], fr[0])
+    phases = RNG.standard_normal((4, 13, 2, 2)) * np.array([1.0, 0.01, 0.01, 2.0])[:, None, None, None]
+    speed = np.array([1.0, 1.3, 0.0, 0.5])  # strong, still (feet put half a cycle apart), no floor, above the floor
+    raised = np.empty_like(phases)
+    kernels.kickstart(phases, L.KICKSTART * L.PHASE_AMPLITUDE_PER_SPEED * speed, raised)
+    np.testing.assert_allclose(raised, L.kickstart_phases(phases, speed), rtol=0, atol=1e-12)
+    assert np.array_equal(raised[2], phases[2])
+    vec, pred = RNG.standard_normal((3, 2, 2)), RNG.standard_normal((3, 2, 2))
+    delta, trust = RNG.uniform(0, 0.05, (3, 2)), np.array([[0.5, 0.5], [0.0, 0.5], [0.5, 0.0]])
+    got = np.empty_like(vec)
+    kernels.advance_phases(vec, delta, pred, trust, got)
+    np.testing.assert_allclose(got, advance(vec, delta, pred, trust), rtol=0, atol=1e-12)
