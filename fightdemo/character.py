@@ -13,10 +13,21 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from fightdemo import ik, quat, rotmat
+from fightdemo import ik, kernels, quat, rotmat
 from fightdemo.features import KEY_INDEX, gating
 from fightdemo.layering import Series, history_in_root_space
-from fightdemo.layout import FPS, FWD, GENERATOR_INPUT, GENERATOR_OUTPUT, POS, PRESENT, UP, VEL, WINDOW_STEP
+from fightdemo.layout import (
+    FPS,
+    FWD,
+    GENERATOR_INPUT,
+    GENERATOR_OUTPUT,
+    POS,
+    PRESENT,
+    ROOT_FIELDS,
+    UP,
+    VEL,
+    WINDOW_STEP,
+)
 from fightdemo.mocap.bvh import Bvh, from_transforms
 from fightdemo.skeleton import CANONICAL, END_OFFSETS, TOE_HEIGHT, hip_height, local_from_global
 
@@ -587,19 +598,26 @@ def generator_inputs(
     """The generator's input rows (B, input size) of several characters at once (:func:`generator_input`).
 
     ``to_root``: the characters' ``rotmat.yaw_matrices(root_yaw)`` when the caller has them (the step shares them).
+    The past samples go into the root spaces compiled (:func:`fightdemo.kernels.root_space`, the arithmetic of
+    :func:`history_in_root_space`).
     """
     hs, s, b = [st.history for st in states], _PAST, len(states)
-    past_root, past_keys = history_in_root_space(
+    origin, yaw = batch([st.root_pos for st in states]), np.array([st.root_yaw for st in states])
+    if to_root is None:
+        to_root = rotmat.yaw_matrices(yaw)
+    past_root, past_keys = np.empty((b, PRESENT, len(ROOT_FIELDS))), np.empty((b, PRESENT) + hs[0].keys.shape[1:])
+    kernels.root_space(
         batch([h.root_pos[s] for h in hs]),
         batch([h.root_yaw[s] for h in hs]),
         batch([h.root_vel[s] for h in hs]),
         batch([h.length[s] for h in hs]),
-        batch([h.keys[s] for h in hs]),
-        batch([st.root_pos for st in states]),
-        np.array([st.root_yaw for st in states]),
-        np.array([h.length[-1] for h in hs]),
         to_root,
+        origin,
+        yaw,
+        np.array([h.length[-1] for h in hs]),
+        past_root,
     )
+    kernels.keys_root_space(batch([h.keys[s] for h in hs]), to_root, origin, past_keys)
     keys = np.concatenate([past_keys, batch([f.keys for f in futures])], axis=1)
     x = GENERATOR_INPUT.empty((b,))
     x[:, _INPUT_SLICES["control_root"]] = np.concatenate([past_root, batch([f.root for f in futures])], axis=1).reshape(

@@ -212,3 +212,32 @@ def advance_phases(vectors, delta, predicted, trust, out):  # pragma: no cover
             amp = math.sqrt(ps * ps + pc * pc)
             out[b, k, 0] = amp * math.sin(ang)
             out[b, k, 1] = amp * math.cos(ang)
+
+
+@njit(cache=True)
+def pull_root(root, future_root, trust):  # pragma: no cover
+    """``locomotion.apply_outputs``' root channel, in place: position, direction and velocity (B, S, 0:6) pulled
+    ``trust`` of the way onto the spring trajectory ``future_root``, the direction made unit again."""
+    for b in range(root.shape[0]):
+        for s in range(root.shape[1]):
+            for j in range(6):
+                root[b, s, j] = (1 - trust) * root[b, s, j] + trust * future_root[b, s, j]
+            n = max(math.sqrt(root[b, s, 2] * root[b, s, 2] + root[b, s, 3] * root[b, s, 3]), 1e-9)
+            root[b, s, 2] /= n
+            root[b, s, 3] /= n
+
+
+@njit(cache=True)
+def phase_step(history, delta, predicted, floor, trust, out):  # pragma: no cover
+    """The phases one frame on: ``out`` (B, H, 2, 2) is ``history`` less its oldest row, plus the present phase
+    advanced by ``delta`` (B, 2) and pulled ``trust`` onto ``predicted`` (B, 2, 2) (:func:`advance_phases`); a foot
+    whose predicted delta is below the cadence ``floor`` (B,) integrates the floor alone (trust 0)."""
+    nb, h = history.shape[0], history.shape[1]
+    d, t = np.empty((nb, 2)), np.empty((nb, 2))
+    for b in range(nb):
+        out[b, : h - 1] = history[b, 1:]
+        for k in range(2):
+            slow = delta[b, k] < floor[b]
+            d[b, k] = floor[b] if slow else delta[b, k]
+            t[b, k] = 0.0 if slow else trust
+    advance_phases(history[:, h - 1], d, predicted, t, out[:, h - 1])

@@ -92,3 +92,20 @@ def test_drive_kickstart_and_phase_advance_match_the_numpy_code():
     got = np.empty_like(vec)
     kernels.advance_phases(vec, delta, pred, trust, got)
     np.testing.assert_allclose(got, advance(vec, delta, pred, trust), rtol=0, atol=1e-12)
+
+
+def test_pull_root_and_phase_step_match_the_numpy_code():
+    root, fr = RNG.standard_normal((2, 7, 8)), RNG.standard_normal((2, 7, 8))
+    want = root.copy()
+    want[..., :6] = 0.5 * want[..., :6] + 0.5 * fr[..., :6]
+    want[..., 2:4] /= np.maximum(np.hypot(want[..., 2:3], want[..., 3:4]), 1e-9)
+    kernels.pull_root(root, fr, 0.5)
+    np.testing.assert_allclose(root, want, rtol=0, atol=1e-12)
+    history, pred = RNG.standard_normal((2, 31, 2, 2)), RNG.standard_normal((2, 2, 2))
+    delta, floor = np.array([[0.01, 0.04], [0.03, 0.03]]), np.array([0.02, 0.0])  # fighter 1's left foot too slow
+    slow = delta < floor[:, None]
+    present = advance(history[:, -1], np.where(slow, floor[:, None], delta), pred, np.where(slow, 0.0, 0.5))
+    out = np.empty_like(history)
+    kernels.phase_step(history, delta, pred, floor, 0.5, out)
+    assert np.array_equal(out[:, :-1], history[:, 1:])
+    np.testing.assert_allclose(out[:, -1], present, rtol=0, atol=1e-12)

@@ -307,38 +307,31 @@ def apply_output(y: np.ndarray, state: LocomotionState, future_root: np.ndarray)
 
 
 def apply_outputs(
-    y: np.ndarray, states: Sequence[LocomotionState], future_roots: Sequence[np.ndarray]
+    y: np.ndarray, states: Sequence[LocomotionState], future_roots: np.ndarray
 ) -> list[tuple[Series, LocomotionState]]:
-    """:func:`apply_output` for the network's output rows (B, output size) of several fighters at once."""
+    """:func:`apply_output` for the network's output rows (B, output size) of several fighters at once.
+
+    The root channel's pull onto the springs and the phase update run compiled (:func:`fightdemo.kernels.pull_root`,
+    :func:`fightdemo.kernels.phase_step`).
+    """
     y = np.asarray(y, dtype=float)
     b = len(states)
-    root = y[:, _OUT_ROOT].reshape((b,) + _ROOT_SHAPE)
+    root = np.ascontiguousarray(y[:, _OUT_ROOT]).reshape((b,) + _ROOT_SHAPE)
     keys = y[:, _OUT_KEYS].reshape((b,) + _KEYS_SHAPE)
-    fr = np.array(future_roots)
-    root[..., :6] = (1 - TRAJECTORY_TRUST) * root[..., :6] + TRAJECTORY_TRUST * fr[..., :6]
-    dx, dz = root[..., 2:3], root[..., 3:4]
-    root[..., 2:4] = root[..., 2:4] / np.maximum(np.sqrt(dx * dx + dz * dz), 1e-9)
+    fr = np.asarray(future_roots, dtype=float)
+    kernels.pull_root(root, fr, TRAJECTORY_TRUST)
     predicted = y[:, _OUT_PHASES].reshape((b,) + _PHASES_SHAPE)
-    delta = y[:, _OUT_DELTA].reshape((b,) + _DELTA_SHAPE)
-    floor = cadence(np.array([math.hypot(f[-1, 4], f[-1, 5]) for f in future_roots]))[:, None]
-    slow = delta[:, 0] < floor  # the trajectory asks for steps the phases do not make: integrate the cadence alone
-    present = np.empty((b, 2, 2))
-    kernels.advance_phases(
-        np.array([st.phase_history[-1] for st in states]),
-        np.where(slow, floor, delta[:, 0]),
+    history = np.empty((b,) + states[0].phase_history.shape)
+    kernels.phase_step(
+        batch([st.phase_history for st in states]),
+        np.ascontiguousarray(y[:, _OUT_DELTA][:, : _DELTA_SHAPE[1]]),
         np.ascontiguousarray(predicted[:, 0]),
-        np.where(slow, 0.0, PHASE_TRUST),
-        present,
+        np.asarray(cadence(np.hypot(fr[:, -1, 4], fr[:, -1, 5])), dtype=float).reshape(b),
+        PHASE_TRUST,
+        history,
     )
     return [
-        (
-            Series(root[k], keys[k]),
-            evolve(
-                st,
-                phase_history=np.concatenate([st.phase_history[1:], present[k : k + 1]]),
-                phase_future=predicted[k, 1:],
-            ),
-        )
+        (Series(root[k], keys[k]), evolve(st, phase_history=history[k], phase_future=predicted[k, 1:]))
         for k, st in enumerate(states)
     ]
 
