@@ -151,6 +151,8 @@ def test_sim_bench_alternates_rounds_and_reports_every_stage():
         assert r["replay_same_motion"] and r["without_networks_ms"] > 0
         assert r["networks_in_loop_ms"] == r["step_median_ms"] - r["without_networks_ms"]
         assert r["cpu_over_wall"] == r["step_cpu_median_ms"] / r["step_median_ms"]
+        assert r["cpu_step_over_calls"] == r["step_cpu_median_ms"] / r["calls_alone_cpu_ms"]
+        assert 0 < r["without_networks_cpu_ms"]
     one, two = res["matches"]
     assert (one["matches"], two["matches"], two["fighters"], two["steps"]) == (1, 2, 4, 6)
     assert "added_match_ms" not in one
@@ -158,4 +160,12 @@ def test_sim_bench_alternates_rounds_and_reports_every_stage():
     assert two["network_share_ms"] == two["calls_alone_ms"] / 2
     text = format_sim(res)
     assert "12 steps per row in 2 alternating rounds" in text and "WARNING" not in text
-    assert text.count("stage medians") == 2 and "matches stepped together" in text
+    assert text.count("stage medians") == 2 and text.count("CPU time") == 2 and "matches stepped together" in text
+
+
+def test_startup_line_marks_the_goal():
+    from fightdemo.evals.bench_startup import format_startup
+
+    r = {"warm_s": 2.5, "warm_cpu_s": 1.9, "warm_runs_s": [2.4, 2.5, 2.9], "cold_s": 30.0, "cold_cpu_s": 17.0}
+    assert "warm 2.50 s (median of 2.40, 2.50, 2.90; within the 3 s goal" in format_startup(r | {"goal_s": 3.0})
+    assert "OVER the 2 s goal" in format_startup(r | {"goal_s": 2.0})

@@ -69,6 +69,13 @@ def add_bench_args(parser: argparse.ArgumentParser) -> None:
         "skips the matches table (default 1 4 16)",
     )
     o.add_argument(
+        "--no-sim-startup",
+        dest="sim_startup",
+        action="store_false",
+        help="skip --sim's start-up timing (fresh `fightdemo run --frames 1` processes, warm and with an empty numba "
+        "cache)",
+    )
+    o.add_argument(
         "--sim-baseline",
         metavar="DIR",
         help="an older checkout to time in the same run (e.g. `git worktree add /tmp/base 6fe3ebc`): one round of "
@@ -283,6 +290,11 @@ def run_bench(args: argparse.Namespace) -> int:
         r["simulation"] = sim["fighters"]  # the rows older checkouts wrote here, read by --sim-baseline
         r["simulation_matches"], r["simulation_baseline"] = sim["matches"], sim["baseline"]
         print(format_sim(sim))
+        if args.sim_startup:
+            from fightdemo.evals.bench_startup import bench_startup, format_startup
+
+            r["startup"] = bench_startup()
+            print(format_startup(r["startup"]))
     if args.render or args.only == "render":
         from fightdemo.evals.bench_render import bench_render, format_render
 

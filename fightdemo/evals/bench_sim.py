@@ -117,6 +117,8 @@ def bench_sims(
             "gen": [],
             "loco": [],
             "replayed": [],
+            "replayed_cpu": [],
+            "calls_cpu": [],
         }
         for n in counts
     }
@@ -141,12 +143,15 @@ def bench_sims(
                         r["stages"][s].append(info.times_ms[s])
             replaying = replace(models, generator=_Replay(gen.outputs), locomotion=_Replay(loco.outputs))
             for i in range(steps):
-                t = time.perf_counter()
+                t, c = time.perf_counter(), time.process_time()
                 r["replay_fs"], _ = step(r["replay_fs"], _commands(r["frame"] + i, n), replaying)
                 if rnd > 0 or i >= warmup:
                     r["replayed"].append((time.perf_counter() - t) * 1e3)
+                    r["replayed_cpu"].append((time.process_time() - c) * 1e3)
             r["frame"] += steps
+            c = time.process_time()
             g, lo = _calls_alone(models, n, frames // 3)
+            r["calls_cpu"].append((time.process_time() - c) * 1e3 / (frames // 3))
             r["gen"] += g
             r["loco"] += lo
         for m, r in mruns.items():
@@ -194,6 +199,10 @@ def _fighter_row(n: int, r: dict, rounds: int) -> dict:
         "step_over_calls": step_ms / calls,
         "inside_over_alone": (step_ms - rest_ms) / calls,
         "cpu_over_wall": cpu_ms / step_ms,
+        # CPU time alone, where a busy host leaves this process less than a core (wall time then waits for it)
+        "without_networks_cpu_ms": float(np.median(r["replayed_cpu"])),
+        "calls_alone_cpu_ms": float(np.median(r["calls_cpu"])),
+        "cpu_step_over_calls": cpu_ms / float(np.median(r["calls_cpu"])),
     }
 
 
@@ -285,6 +294,12 @@ def format_sim(result: dict) -> str:
         "  calls alone: generator + locomotion network back to back at the step's batch; calls inside: the step less "
         "the same steps with both networks' outputs replayed (no networks)"
     )
+    for r in rows:
+        lines.append(
+            f"  {r['fighters']} fighter{'s' if r['fighters'] > 1 else ''}, CPU time (what a busy host's waits leave "
+            f"out): step {r['step_cpu_median_ms']:.2f} ms, no networks {r['without_networks_cpu_ms']:.2f} ms, calls "
+            f"alone {r['calls_alone_cpu_ms']:.2f} ms, step/calls {r['cpu_step_over_calls']:.2f}x"
+        )
     for r in rows:
         st = " ".join(f"{k} {v:.2f}" for k, v in r["stages_median_ms"].items())
         lines.append(f"  {r['fighters']} fighter{'s' if r['fighters'] > 1 else ''}, stage medians (ms): {st}")

@@ -1,0 +1,65 @@
+"""Start-up benchmark: how long a fresh process takes to reach its first simulation step.
+
+``fightdemo run --script assets/scripts/showcase.toml --frames 1`` is timed as a whole (interpreter, imports, the
+models and clip database, the compiled kernels, one step, the summary): an upper bound of the time to the first
+step. Warm: numba's compile cache as the last run left it. Cold: an empty cache folder (``NUMBA_CACHE_DIR``), so
+every kernel compiles first.
+"""
+
+from __future__ import annotations
+
+import os
+import resource
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[2]
+SHOWCASE = ROOT / "assets" / "scripts" / "showcase.toml"
+GOAL_S = 3.0
+
+
+def _cpu() -> float:
+    u = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return u.ru_utime + u.ru_stime
+
+
+def _time_run(env: dict) -> tuple[float, float]:
+    """Wall and CPU seconds of one process (CPU: what it costs where no other process takes the cores)."""
+    cmd = [sys.executable, "-m", "fightdemo.cli", "run", "--script", str(SHOWCASE), "--frames", "1"]
+    t, c = time.perf_counter(), _cpu()
+    done = subprocess.run(cmd, cwd=ROOT, env=env, capture_output=True, text=True)
+    if done.returncode != 0:
+        tail = (done.stderr or done.stdout).strip().splitlines()[-1:] or ["no output"]
+        raise ValueError(f"`fightdemo run --frames 1` failed while timing the start-up ({tail[0][:200]})")
+    return time.perf_counter() - t, _cpu() - c
+
+
+def bench_startup(warm_runs: int = 3) -> dict:
+    """Seconds to the first step: the median of ``warm_runs`` warm starts, and one cold start (kernels compiled)."""
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    _time_run(env)  # fills the cache if it is empty, and the page cache
+    warm = sorted(_time_run(env) for _ in range(warm_runs))
+    with tempfile.TemporaryDirectory() as cache:
+        cold, cold_cpu = _time_run({**env, "NUMBA_CACHE_DIR": cache})
+    mid = warm[len(warm) // 2]
+    return {
+        "warm_s": mid[0],
+        "warm_cpu_s": mid[1],
+        "warm_runs_s": [w for w, _ in warm],
+        "cold_s": cold,
+        "cold_cpu_s": cold_cpu,
+        "goal_s": GOAL_S,
+    }
+
+
+def format_startup(r: dict) -> str:
+    ok = "within" if r["warm_s"] <= r["goal_s"] else "OVER"
+    return (
+        f"start-up to the first step (`fightdemo run --script showcase.toml --frames 1`, whole process): warm "
+        f"{r['warm_s']:.2f} s (median of {', '.join(f'{t:.2f}' for t in r['warm_runs_s'])}; {ok} the "
+        f"{r['goal_s']:.0f} s goal; CPU {r['warm_cpu_s']:.2f} s), cold {r['cold_s']:.2f} s (CPU {r['cold_cpu_s']:.2f} "
+        "s: numba compiling every kernel)"
+    )
