@@ -424,45 +424,39 @@ def update_many(
     ``contact_threshold``) locked where they touched down, up to ``drift`` metres, released over
     ``release_frames``, by two-bone IK; ground clamp. ``feedback``: "predicted" feeds the network's own pose
     vector back (what it was trained on), "corrected" the cleaned pose (finite-difference velocities).
-    Vectorised over the characters on rotation matrices (the step's hot path); one conversion to
-    quaternions at the end.
+    The root update, the world axes, the swing and FK run compiled for all characters at once
+    (:func:`fightdemo.kernels.character_pose`); then the foot locks and leg IK on rotation matrices, and one
+    conversion to quaternions at the end.
     """
     if feedback not in ("predicted", "corrected"):
         raise ValueError(f"feedback must be 'predicted' or 'corrected', got {feedback!r}")
     b = len(states)
     y = np.asarray(y, dtype=float).reshape(b, -1)
-    pred = y[:, _POSE].reshape(b, N_JOINTS, 12)
+    pred = np.ascontiguousarray(y[:, _POSE]).reshape(b, N_JOINTS, 12)
     contact = y[:, _FOOT_CONTACT_COLUMNS] > contact_threshold
-    root_pos, root_yaw, to_world = [], [], []
-    for s, ru in zip(
-        states, y[:, _ROOT_UPDATE].tolist(), strict=True
-    ):  # the root update in plain floats: a few numbers per fighter
-        c, sn = math.cos(s.root_yaw), math.sin(s.root_yaw)
-        dx, dz = ru[DX], ru[DZ]
-        x, _, z = s.root_pos.tolist()
-        root_pos += (x + c * dx + sn * dz, 0.0, z - sn * dx + c * dz)
-        yaw = s.root_yaw + ru[DYAW]
-        root_yaw.append(yaw)
-        c, sn = math.cos(yaw), math.sin(yaw)
-        to_world += (c, 0.0, -sn, 0.0, 1.0, 0.0, sn, 0.0, c)  # transposed yaw matrix: rows @ it rotate by yaw
-    root_pos, to_world = np.array(root_pos).reshape(b, 3), np.array(to_world).reshape(b, 3, 3)
-
-    world = (pred.reshape(b, N_JOINTS * 4, 3) @ to_world).reshape(
-        b, N_JOINTS, 4, 3
-    )  # POS (root-relative), FWD, UP, VEL in world axes
-    wpos = world[:, :, 0] + root_pos[:, None]
-    m = rotmat.axes_matrix(world[:, :, 1], world[:, :, 2])
-    if feedback == "predicted":
-        mk = m[:, KEY_INDEX]
-        predicted_keys = np.concatenate([wpos[:, KEY_INDEX], mk[..., 2], mk[..., 1], world[:, KEY_INDEX, 3]], axis=-1)
-    if swing:
-        ms = m[:, SWUNG]
-        bone = np.einsum("...jab,jb->...ja", ms, _SWUNG_OFFSETS)[:, :, None]
-        shown = (wpos[:, 1:] - wpos[:, :-1])[
-            :, SWUNG, None
-        ]  # the joints' only children follow them: SWUNG_CHILD = SWUNG + 1
-        m[:, SWUNG] = rotmat.swing_pairs(np.concatenate((bone, shown), axis=2), swing) @ ms
-    pos = fk_matrices(m, wpos[:, 0])
+    m, pos = np.empty((b, N_JOINTS, 3, 3)), np.empty((b, N_JOINTS, 3))
+    wpos, world, predicted_keys = (
+        np.empty((b, N_JOINTS, 3)),
+        np.empty((b, N_JOINTS, 4, 3)),
+        np.empty((b, len(KEY_INDEX), 12)),
+    )
+    root_pos, root_yaw = kernels.character_pose(
+        pred,
+        batch([s.root_pos for s in states]),
+        np.array([s.root_yaw for s in states]),
+        np.ascontiguousarray(y[:, _ROOT_UPDATE][:, [DX, DZ, DYAW]]),
+        PARENTS_ARR,
+        OFFSETS,
+        SWUNG,
+        float(swing),
+        KEY_INDEX,
+        m,
+        pos,
+        wpos,
+        world,
+        predicted_keys,
+    )
+    root_yaw = root_yaw.tolist()
     feet, targets, lift = _feet_step(
         states,
         m,
@@ -506,7 +500,8 @@ def fk_matrices(m: np.ndarray, root_pos: np.ndarray) -> np.ndarray:
     """Joint positions (..., 21, 3) of global rotation matrices ``m`` (..., 21, 3, 3), the hips at ``root_pos`` (exact
     bone lengths).
 
-    Every joint is the root plus the bones of its ancestors: one product with the (21, 20) ancestry matrix.
+    Every joint is the root plus the bones of its ancestors: one product with the (21, 20) ancestry matrix. (The
+    step's FK runs compiled in :func:`fightdemo.kernels.character_pose`; tests compare the two.)
     """
     bones = np.einsum("...jab,jb->...ja", m[..., _BONE_PARENTS, :, :], _BONE_OFFSETS)
     return root_pos[..., None, :] + _ANCESTRY @ bones

@@ -241,3 +241,119 @@ def phase_step(history, delta, predicted, floor, trust, out):  # pragma: no cove
             d[b, k] = floor[b] if slow else delta[b, k]
             t[b, k] = 0.0 if slow else trust
     advance_phases(history[:, h - 1], d, predicted, t, out[:, h - 1])
+
+
+# ---------------------------------------------------------------------------------------------- character update
+
+
+@njit(cache=True)
+def _axes(fx, fy, fz, ux, uy, uz, out):  # pragma: no cover
+    """``rotmat.axes_matrix`` of one frame into ``out`` (3, 3): columns (up x fwd, up, fwd) after Gram-Schmidt."""
+    n = max(math.sqrt(fx * fx + fy * fy + fz * fz), 1e-12)
+    f0, f1, f2 = fx / n, fy / n, fz / n
+    d = ux * f0 + uy * f1 + uz * f2
+    u0, u1, u2 = ux - f0 * d, uy - f1 * d, uz - f2 * d
+    n = max(math.sqrt(u0 * u0 + u1 * u1 + u2 * u2), 1e-12)
+    u0, u1, u2 = u0 / n, u1 / n, u2 / n
+    out[0, 0], out[0, 1], out[0, 2] = u1 * f2 - u2 * f1, u0, f0
+    out[1, 0], out[1, 1], out[1, 2] = u2 * f0 - u0 * f2, u1, f1
+    out[2, 0], out[2, 1], out[2, 2] = u0 * f1 - u1 * f0, u2, f2
+
+
+@njit(cache=True)
+def _swing(a, b, weight, out):  # pragma: no cover
+    """``rotmat.swing``: the rotation (3, 3) turning direction ``a`` ``weight`` of the way onto ``b`` (Rodrigues)."""
+    na = max(math.sqrt(a[0] * a[0] + a[1] * a[1] + a[2] * a[2]), 1e-12)
+    nb = max(math.sqrt(b[0] * b[0] + b[1] * b[1] + b[2] * b[2]), 1e-12)
+    a0, a1, a2 = a[0] / na, a[1] / na, a[2] / na
+    b0, b1, b2 = b[0] / nb, b[1] / nb, b[2] / nb
+    x, y, z = a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0
+    s, c = math.sqrt(x * x + y * y + z * z), a0 * b0 + a1 * b1 + a2 * b2
+    if s < 1e-9 and c < 0:  # opposite: about an axis orthogonal to a
+        o0, o1 = (1.0, 0.0) if abs(a0) < 0.9 else (0.0, 1.0)
+        x, y, z = a1 * 0.0 - a2 * o1, a2 * o0 - a0 * 0.0, a0 * o1 - a1 * o0
+        s = math.sqrt(x * x + y * y + z * z)
+        theta = math.atan2(0.0, c) * weight
+    else:
+        theta = math.atan2(s, c) * weight
+    k = max(s, 1e-300)
+    x, y, z = x / k, y / k, z / k
+    sn, oc = math.sin(theta), 1.0 - math.cos(theta)
+    # I + sin K + (1 - cos) K K, K = [[0, -z, y], [z, 0, -x], [-y, x, 0]]
+    out[0, 0] = 1.0 + oc * (-z * z - y * y)
+    out[0, 1] = -sn * z + oc * (y * x)
+    out[0, 2] = sn * y + oc * (z * x)
+    out[1, 0] = sn * z + oc * (x * y)
+    out[1, 1] = 1.0 + oc * (-z * z - x * x)
+    out[1, 2] = -sn * x + oc * (z * y)
+    out[2, 0] = -sn * y + oc * (x * z)
+    out[2, 1] = sn * x + oc * (y * z)
+    out[2, 2] = 1.0 + oc * (-y * y - x * x)
+
+
+@njit(cache=True)
+def _matmul3(r, m):  # pragma: no cover
+    out = np.empty((3, 3))
+    for i in range(3):
+        for j in range(3):
+            out[i, j] = r[i, 0] * m[0, j] + r[i, 1] * m[1, j] + r[i, 2] * m[2, j]
+    return out
+
+
+@njit(cache=True)
+def character_pose(
+    pred, root_pos, root_yaw, update, parents, offsets, swung, swing, key_index, m, pos, wpos, world, keys
+):  # pragma: no cover
+    """``character.update_many`` up to the foot locks, for every character: the root update (dx, dz, dyaw per
+    character in ``update`` (B, 3)), the predicted pose (B, 21, 12, root space) into world axes (``world`` (B, 21, 4,
+    3): position relative to the root, forward, up, velocity; ``wpos`` the positions), global rotation matrices
+    ``m`` from the axes, every single-child bone in ``swung`` swung ``swing`` of the way onto the bone between the
+    predicted positions, and FK from the hips (``pos``, exact bone lengths). ``keys`` (B, K, 12): the key joints'
+    predicted world samples. Returns the new roots (B, 3) and yaws (B,)."""
+    nb, nj = pred.shape[0], pred.shape[1]
+    new_pos, new_yaw = np.empty((nb, 3)), np.empty(nb)
+    rot, a, b = np.empty((3, 3)), np.empty(3), np.empty(3)
+    for c in range(nb):
+        co, sn = math.cos(root_yaw[c]), math.sin(root_yaw[c])
+        dx, dz = update[c, 0], update[c, 1]
+        x, z = root_pos[c, 0] + co * dx + sn * dz, root_pos[c, 2] - sn * dx + co * dz
+        yaw = root_yaw[c] + update[c, 2]
+        new_pos[c, 0], new_pos[c, 1], new_pos[c, 2], new_yaw[c] = x, 0.0, z, yaw
+        co, sn = math.cos(yaw), math.sin(yaw)
+        for j in range(nj):
+            for part in range(4):
+                p0, p1, p2 = pred[c, j, 3 * part], pred[c, j, 3 * part + 1], pred[c, j, 3 * part + 2]
+                world[c, j, part, 0] = p0 * co + p2 * sn
+                world[c, j, part, 1] = p1
+                world[c, j, part, 2] = -p0 * sn + p2 * co
+            wpos[c, j, 0], wpos[c, j, 1], wpos[c, j, 2] = (
+                world[c, j, 0, 0] + x,
+                world[c, j, 0, 1],
+                world[c, j, 0, 2] + z,
+            )
+            w = world[c, j]
+            _axes(w[1, 0], w[1, 1], w[1, 2], w[2, 0], w[2, 1], w[2, 2], m[c, j])
+        for i in range(key_index.shape[0]):
+            j = key_index[i]
+            for e in range(3):
+                keys[c, i, e] = wpos[c, j, e]
+                keys[c, i, 3 + e] = m[c, j, e, 2]
+                keys[c, i, 6 + e] = m[c, j, e, 1]
+                keys[c, i, 9 + e] = world[c, j, 3, e]
+        if swing:
+            for i in range(swung.shape[0]):
+                j = swung[i]
+                mj = m[c, j]
+                for e in range(3):
+                    a[e] = mj[e, 0] * offsets[j + 1, 0] + mj[e, 1] * offsets[j + 1, 1] + mj[e, 2] * offsets[j + 1, 2]
+                    b[e] = wpos[c, j + 1, e] - wpos[c, j, e]
+                _swing(a, b, swing, rot)
+                m[c, j] = _matmul3(rot, mj)
+        pos[c, 0] = wpos[c, 0]
+        for j in range(1, nj):
+            p, mp = parents[j], m[c, parents[j]]
+            for e in range(3):
+                pos[c, j, e] = pos[c, p, e] + (
+                    mp[e, 0] * offsets[j, 0] + mp[e, 1] * offsets[j, 1] + mp[e, 2] * offsets[j, 2]
+                )
+    return new_pos, new_yaw

@@ -109,3 +109,41 @@ def test_pull_root_and_phase_step_match_the_numpy_code():
     kernels.phase_step(history, delta, pred, floor, 0.5, out)
     assert np.array_equal(out[:, :-1], history[:, 1:])
     np.testing.assert_allclose(out[:, -1], present, rtol=0, atol=1e-12)
+
+
+def test_character_pose_matches_the_numpy_pipeline():
+    """Root update, world axes, Gram-Schmidt, the bone swing and FK against rotmat/character's numpy functions."""
+    from fightdemo import character as C
+
+    b, rng = 3, np.random.default_rng(3)
+    pred = rng.standard_normal((b, C.N_JOINTS, 12))
+    root_pos, root_yaw = rng.standard_normal((b, 3)) * [1, 0, 1], rng.uniform(-4, 4, b)
+    update = rng.standard_normal((b, 3)) * 0.05
+    m, pos = np.empty((b, C.N_JOINTS, 3, 3)), np.empty((b, C.N_JOINTS, 3))
+    wpos, world, keys = np.empty((b, C.N_JOINTS, 3)), np.empty((b, C.N_JOINTS, 4, 3)), np.empty((b, 11, 12))
+    new_pos, new_yaw = kernels.character_pose(
+        pred, root_pos, root_yaw, update, C.PARENTS_ARR, C.OFFSETS, C.SWUNG, 0.5, C.KEY_INDEX, m, pos, wpos, world, keys
+    )
+    c, s = np.cos(root_yaw), np.sin(root_yaw)
+    x = root_pos[:, 0] + c * update[:, 0] + s * update[:, 1]
+    want_pos = np.stack([x, 0 * c, root_pos[:, 2] - s * update[:, 0] + c * update[:, 1]], 1)
+    want_yaw = root_yaw + update[:, 2]
+    to_world = np.swapaxes(rotmat.yaw_matrices(want_yaw), 1, 2)
+    want_world = (pred.reshape(b, -1, 3) @ to_world).reshape(b, C.N_JOINTS, 4, 3)
+    want_wpos = want_world[:, :, 0] + want_pos[:, None]
+    want_m = rotmat.axes_matrix(want_world[:, :, 1], want_world[:, :, 2])
+    mk = want_m[:, C.KEY_INDEX]
+    want_keys = np.concatenate([want_wpos[:, C.KEY_INDEX], mk[..., 2], mk[..., 1], want_world[:, C.KEY_INDEX, 3]], -1)
+    ms = want_m[:, C.SWUNG]
+    bone = np.einsum("...jab,jb->...ja", ms, C.OFFSETS[C.SWUNG + 1])
+    shown = want_wpos[:, C.SWUNG + 1] - want_wpos[:, C.SWUNG]
+    want_m[:, C.SWUNG] = rotmat.swing_pairs(np.stack([bone, shown], axis=2), 0.5) @ ms
+    for got, want in (
+        (new_pos, want_pos),
+        (new_yaw, want_yaw),
+        (world, want_world),
+        (keys, want_keys),
+        (m, want_m),
+        (pos, C.fk_matrices(want_m, want_wpos[:, 0])),
+    ):
+        np.testing.assert_allclose(got, want, rtol=0, atol=1e-12)
