@@ -468,8 +468,18 @@ def update_many(
         drift,
         dt * FPS / max(release_frames, 1e-9),
     )
-    _solve_legs(m, pos, targets, lift)
-    rot = quat.from_matrix(m)
+    kernels.solve_legs(
+        m,
+        pos,
+        np.reshape(targets, (b, 2, 3)),
+        np.reshape(lift, (b, 2)),
+        LEGS.start,
+        _TOE_OFFSETS,
+        ANKLE_HEIGHT,
+        TOE_HEIGHT,
+    )
+    rot = np.empty((b, N_JOINTS, 4))
+    kernels.quaternions(m.reshape(-1, 3, 3), rot.reshape(-1, 4))
 
     out, poses = (
         [],

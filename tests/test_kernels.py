@@ -147,3 +147,26 @@ def test_character_pose_matches_the_numpy_pipeline():
         (pos, C.fk_matrices(want_m, want_wpos[:, 0])),
     ):
         np.testing.assert_allclose(got, want, rtol=0, atol=1e-12)
+
+
+def test_quaternions_and_leg_ik_match_the_numpy_code():
+    from fightdemo import character as C
+
+    rng = np.random.default_rng(5)
+    m = quat.to_matrix(quat.normalize(rng.standard_normal((40, 4))))
+    m[0], m[1] = np.eye(3), np.diag([-1.0, -1.0, 1.0])  # w largest; a half turn (z largest)
+    q = np.empty((40, 4))
+    kernels.quaternions(m, q)
+    np.testing.assert_allclose(q, quat.from_matrix(m), rtol=0, atol=1e-12)
+    pose = C.initial_state(root_yaw=0.3)
+    b = 2
+    mm = np.broadcast_to(quat.to_matrix(pose.rotations), (b, C.N_JOINTS, 3, 3)).copy()
+    pos = np.broadcast_to(pose.positions, (b, C.N_JOINTS, 3)).copy()
+    targets = pos[:, C.FOOT] + rng.normal(0, 0.1, (b, 2, 3))
+    targets[0, 0, 1] = -0.5  # below the floor: clamped to the ankle height
+    lift = np.array([[0.0, 0.03], [0.06, 0.0]])
+    want_m, want_pos = C.solve_legs(mm, pos, targets, lift)
+    kernels.solve_legs(mm, pos, targets, lift, C.LEGS.start, C._TOE_OFFSETS, C.ANKLE_HEIGHT, C.TOE_HEIGHT)
+    np.testing.assert_allclose(mm, want_m, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(pos, want_pos, rtol=0, atol=1e-12)
+    assert pos[0, C.FOOT[0], 1] >= C.ANKLE_HEIGHT - 1e-12
