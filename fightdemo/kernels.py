@@ -1,9 +1,16 @@
-"""Compiled kernels (numba, compile cache on disk) for the loops numpy runs as many small array operations.
+"""Compiled kernels (numba, compile cache on disk) for the step's stages that numpy runs as many small array
+operations: the locomotion module's springs, root spaces and phases, the generator input's past samples, and the
+character update (world axes, bone swing, FK, leg IK, quaternions).
 
-Each kernel does exactly the arithmetic of the numpy code it replaces, operation by operation, in IEEE double
-(no fastmath, so no reassociation or fused multiply-adds): the results are bit for bit the same. The first run
-compiles them (seconds) and writes the cache next to this file (``__pycache__``, or ``NUMBA_CACHE_DIR`` where the
-package is read-only); later runs load it.
+No fastmath: every kernel is IEEE double arithmetic. ``rotate`` does numpy's operations in numpy's order, bit for
+bit; the others compute the numpy code's formulas in a natural order (a 3-term sum where numpy's BLAS product may
+fuse multiply-adds, libm's sin/cos/atan2), so their last bits may differ. Those that build network inputs are
+rounded to float32 anyway (the showcase's motion stayed bit for bit the same); the character update moved the
+showcase's joints by at most 8.2e-9 m (``fightdemo/evals/motion_diff.py``). tests/test_kernels.py compares every
+kernel with the numpy code it replaced.
+
+The first run compiles them (tens of seconds of CPU) and writes the cache next to this file (``__pycache__``, or
+``NUMBA_CACHE_DIR`` where the package is read-only); later runs load it.
 """
 
 from __future__ import annotations
@@ -33,10 +40,6 @@ def rotate(q, v, out):  # pragma: no cover - compiled
 
 
 # ---------------------------------------------------------------------------------------------- root spaces
-# The kernels below build network inputs. Their arithmetic is the numpy code's in a natural order (a 3-term sum where
-# numpy's matrix product may fuse, libm's sin/cos where numpy's may use its own): their float64 results may differ in
-# the last bits, which the float32 network inputs round away (the showcase's joint positions stay bit for bit the
-# same, checked by fightdemo/evals/motion_diff.py).
 
 
 @njit(cache=True)

@@ -30,12 +30,15 @@ class Models:
     reactions: ReactionDB | None = None  # hit reactions (stumbles, falls, get-ups)
 
 
-def load_models(folder: str | Path | None = None, layers: str | Path | None = None, threads: int = 2) -> Models:
+def load_models(folder: str | Path | None = None, layers: str | Path | None = None, threads: int = 1) -> Models:
     """Load the shipped set (or another folder with the same file names); errors name the file and the reason.
 
-    ``threads``: onnxruntime intra-op threads of the generator (the small locomotion network runs on one). Two
-    measured faster on this 2-core machine when it is otherwise idle (int8 generator, batch 1: 0.58 against
-    1.05 ms, the one-fighter step 3.4 against 3.9 ms in the same run).
+    ``threads``: onnxruntime intra-op threads of the generator (the small locomotion network runs on one). One: a
+    second thread only helps while a core sits idle for it. On this shared 2-core machine (load 11-16, other
+    sessions' tests) the generator's stage inside the step took 1.1-1.4 ms on one thread in every block timed,
+    against 1.2-14 ms on two (waiting for the second thread to be scheduled), the calls alone about the same; an idle
+    machine measured 0.58 against 1.05 ms at batch 1 for two threads (an earlier round), which the step's 33 ms frame
+    does not need.
     """
     folder = Path(folder) if folder else MODELS
     missing = [n for n in FILES.values() if not (folder / n).is_file()]
