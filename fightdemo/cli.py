@@ -299,7 +299,8 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="N",
         help="step N independent two-fighter matches together, each network called once per step for all 2N "
         "fighters, and print one line per match plus totals (e.g. --random 60 --ai-both --matches 16: 16 "
-        "AI-vs-AI minutes at once; the same match alone: --seed SEED+m) (default 1)",
+        "AI-vs-AI minutes at once). The int8 networks quantise each call's activations together, so a match's "
+        "motion depends on the batch it ran in; the same N and seeds repeat it exactly (default 1)",
     )
     run.add_argument("--json", metavar="PATH", help="with --matches: also write every match's summary and the totals")
     run.set_defaults(func=_cmd_run)

@@ -72,8 +72,8 @@ def add_bench_args(parser: argparse.ArgumentParser) -> None:
         "--no-sim-startup",
         dest="sim_startup",
         action="store_false",
-        help="skip --sim's start-up timing (fresh `fightdemo run --frames 1` processes, warm and with an empty numba "
-        "cache)",
+        help="skip --sim's start-up timing (by default it times fresh `fightdemo run --frames 1` processes, warm and "
+        "with an empty numba cache)",
     )
     o.add_argument(
         "--sim-baseline",

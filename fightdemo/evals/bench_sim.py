@@ -203,6 +203,8 @@ def _fighter_row(n: int, r: dict, rounds: int) -> dict:
         "without_networks_cpu_ms": float(np.median(r["replayed_cpu"])),
         "calls_alone_cpu_ms": float(np.median(r["calls_cpu"])),
         "cpu_step_over_calls": cpu_ms / float(np.median(r["calls_cpu"])),
+        # the generator call as the step times it (its stage), against the same call alone: the same calls, one block
+        "generator_inside_over_alone": float(np.median(r["stages"]["inference"])) / gen_ms,
     }
 
 
@@ -298,7 +300,9 @@ def format_sim(result: dict) -> str:
         lines.append(
             f"  {r['fighters']} fighter{'s' if r['fighters'] > 1 else ''}, CPU time (what a busy host's waits leave "
             f"out): step {r['step_cpu_median_ms']:.2f} ms, no networks {r['without_networks_cpu_ms']:.2f} ms, calls "
-            f"alone {r['calls_alone_cpu_ms']:.2f} ms, step/calls {r['cpu_step_over_calls']:.2f}x"
+            f"alone {r['calls_alone_cpu_ms']:.2f} ms, step/calls {r['cpu_step_over_calls']:.2f}x; the generator call "
+            f"inside the step (its stage) {r['stages_median_ms']['inference']:.2f} ms, "
+            f"{r['generator_inside_over_alone']:.2f}x the call alone"
         )
     for r in rows:
         st = " ".join(f"{k} {v:.2f}" for k, v in r["stages_median_ms"].items())

@@ -178,7 +178,8 @@ def register(subparsers) -> None:
         formatter_class=HelpFormatter,
         help="measure performance against the design budgets",
         description="Generator latency at batch 1 and 2 in onnxruntime vs torch eager (median, p95, ratio) "
-        "and training throughput; prints a table, --json writes it.",
+        "and training throughput; prints a table, --json writes it. --only sim: the 30 Hz step against its own "
+        "network calls, many matches stepped together and the start-up (docs/performance.md).",
     )
     add_bench_args(b)
     b.set_defaults(func=run_bench)
