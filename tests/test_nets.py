@@ -586,4 +586,4 @@ def test_network_commands_help_shows_each_default_once(capsys):
         assert "(default: None)" not in text and "(default: False)" not in text
         assert not re.search(r"\(default[^)]*\) \(default:", text)  # a help that names its default gets no second one
     assert "number of experts K (moe) (default: 8)" in texts["train"]  # the others still show theirs
-    assert "--sim (default 6)" in texts["bench"]
+    assert "per number of matches (default 4)" in texts["bench"]
