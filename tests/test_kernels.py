@@ -170,3 +170,15 @@ def test_quaternions_and_leg_ik_match_the_numpy_code():
     np.testing.assert_allclose(mm, want_m, rtol=0, atol=1e-12)
     np.testing.assert_allclose(pos, want_pos, rtol=0, atol=1e-12)
     assert pos[0, C.FOOT[0], 1] >= C.ANKLE_HEIGHT - 1e-12
+
+
+def test_blend_keys_matches_the_numpy_blend():
+    from fightdemo.layering import blend_keys, blend_keys_numpy
+
+    a, b = RNG.standard_normal((5, 7, 12)), RNG.standard_normal((5, 7, 12))
+    t = np.array([[0.3], [0.0], [1.0], [0.7], [0.5]])  # the ends give a and b as they are
+    got = blend_keys(a, b, t)
+    np.testing.assert_allclose(got, blend_keys_numpy(a, b, t), rtol=0, atol=1e-12)
+    assert np.array_equal(got[1], a[1]) and np.array_equal(got[2], b[2])
+    a32 = a.astype(np.float32)  # float32 clip series blend in numpy, as before
+    assert np.array_equal(blend_keys(a32, a32 * 2, 0.4), blend_keys_numpy(a32, a32 * 2, 0.4))
