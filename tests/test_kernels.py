@@ -182,3 +182,14 @@ def test_blend_keys_matches_the_numpy_blend():
     assert np.array_equal(got[1], a[1]) and np.array_equal(got[2], b[2])
     a32 = a.astype(np.float32)  # float32 clip series blend in numpy, as before
     assert np.array_equal(blend_keys(a32, a32 * 2, 0.4), blend_keys_numpy(a32, a32 * 2, 0.4))
+
+
+def test_deepest_overlap_is_the_float_code():
+    from fightdemo.game import colliders
+
+    for _ in range(20):
+        a, b = RNG.standard_normal((3, 2, 3)) * 0.3, RNG.standard_normal((4, 2, 3)) * 0.3
+        b[0, 1] = b[0, 0]  # a point
+        radii = RNG.uniform(0.1, 0.3, (3, 4))
+        want = colliders.deepest_overlap(a.tolist(), b.tolist(), radii.tolist())
+        assert kernels.deepest_overlap(a, b, radii) == want

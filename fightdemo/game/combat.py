@@ -12,6 +12,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from fightdemo import kernels
 from fightdemo.character import CharacterState
 from fightdemo.game import colliders
 from fightdemo.game.fighter import Fighter
@@ -67,9 +68,7 @@ def shift_character(c: CharacterState, delta: np.ndarray) -> CharacterState:
     )
 
 
-_TORSO_RADII = (
-    colliders.RADII[colliders.TORSO, None] + colliders.RADII[None, colliders.TORSO]
-).tolist()  # (3, 3) radius sums
+_TORSO_RADII = colliders.RADII[colliders.TORSO, None] + colliders.RADII[None, colliders.TORSO]  # (3, 3) radius sums
 _TORSO = slice(
     int(colliders.TORSO[0]), int(colliders.TORSO[-1]) + 1
 )  # the torso capsules as a slice (a view, no gather)
@@ -77,8 +76,9 @@ assert (np.arange(len(colliders.NAMES))[_TORSO] == colliders.TORSO).all()
 
 
 def _torso_overlap(ta: np.ndarray, tb: np.ndarray) -> float:
-    """:func:`torso_penetration` of the torso capsules alone (3, 2, 3) each; nine pairs, on Python floats."""
-    return colliders.deepest_overlap(ta.tolist(), tb.tolist(), _TORSO_RADII)
+    """:func:`torso_penetration` of the torso capsules alone (3, 2, 3) each; nine pairs, compiled
+    (:func:`fightdemo.kernels.deepest_overlap`, :func:`colliders.deepest_overlap`'s arithmetic)."""
+    return float(kernels.deepest_overlap(ta, tb, _TORSO_RADII))
 
 
 def torso_penetration(a: np.ndarray, b: np.ndarray) -> float:
