@@ -16,6 +16,7 @@ play:
   fightdemo run --script assets/scripts/showcase.toml       # the same game headless: JSON lines, --export-bvh
   fightdemo run --script showcase --export-gltf fight.glb   # the fight as skinned, animated glTF for Blender
   fightdemo run --random 300 --ai-both --difficulty hard,easy   # AI against AI until the match is over
+  fightdemo run --random 60 --ai-both --matches 16          # 16 AI-vs-AI matches stepped together
   fightdemo record --script assets/scripts/showcase.toml --out fight.mp4
 train your own:
   fightdemo data import ../shared/data --out data/clips     # BVH -> canonical skeleton, 30 Hz
@@ -155,6 +156,10 @@ def _cmd_run(args: argparse.Namespace) -> int:
 
     if (args.script is None) == (args.random is None):
         raise ValueError("give either --script FILE or --random SECONDS")
+    if args.matches < 1:
+        raise ValueError(f"--matches must be at least 1, got {args.matches}")
+    if args.matches > 1:
+        return _run_matches(args)
     if args.character and not args.export_gltf:
         raise ValueError("--character only changes the body of --export-gltf; give --export-gltf FILE.glb")
     script = (
@@ -208,6 +213,42 @@ def _gltf_export(args: argparse.Namespace):
     character = character_from_args(args)
     mesh, inverse_bind = (character.mesh, character.inverse_bind) if character else (build_mannequin(), None)
     return lambda motions: write_fight_glb(args.export_gltf, motions, mesh, inverse_bind)
+
+
+def _run_matches(args: argparse.Namespace) -> int:
+    import json
+    from pathlib import Path
+
+    from fightdemo.game.matches import format_matches, run_matches
+    from fightdemo.game.models import load_models
+    from fightdemo.input.script import ScriptInput, random_script
+
+    if args.out or args.export_bvh or args.export_gltf:
+        raise ValueError(
+            "--out, --export-bvh and --export-gltf record one match: run it alone (--seed S without --matches)"
+        )
+    seeds = [(args.seed or 0) + m for m in range(args.matches)]
+    scripts = [
+        ScriptInput(resources.script_path(args.script))
+        if args.script
+        else ScriptInput(random_script(args.random, seed=s))
+        for s in seeds
+    ]
+    models = load_models(args.models, layers=args.layers, moves=args.moves)
+    result = run_matches(
+        scripts,
+        models,
+        seeds,
+        frames=args.frames,
+        targeting=not args.no_targeting,
+        ai_both=args.ai_both,
+        progress=sys.stderr.isatty(),
+    )
+    print(format_matches(result))
+    if args.json:
+        Path(args.json).parent.mkdir(parents=True, exist_ok=True)
+        Path(args.json).write_text(json.dumps(result, indent=1))
+    return 0 if result["totals"]["finite"] else 1
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -411,7 +452,8 @@ def build_parser() -> argparse.ArgumentParser:
         "--seed",
         type=int,
         default=None,
-        help="seed of the fighters' random choices (idle clips, strikes) (default: the script's 'seed', else 0)",
+        help="seed of the fighters' random choices (idle clips, strikes) and of --random's script (default: the "
+        "script's 'seed', else 0); with --matches, match m (from 0) is seeded SEED + m",
     )
     run.add_argument(
         "--rules",
@@ -433,6 +475,17 @@ def build_parser() -> argparse.ArgumentParser:
         "'fightdemo run --script FILE' reproduces it bit for bit (default: replays/last_run.toml)",
     )
     run.add_argument("--no-replay", action="store_true", help="write no replay")
+    run.add_argument(
+        "--matches",
+        type=int,
+        default=1,
+        metavar="N",
+        help="step N independent two-fighter matches together, each network called once per step for all 2N "
+        "fighters, and print one line per match plus totals (e.g. --random 60 --ai-both --matches 16: 16 "
+        "AI-vs-AI minutes at once). The int8 networks quantise each call's activations together, so a match's "
+        "motion depends on the batch it ran in; the same N and seeds repeat it exactly (default 1)",
+    )
+    run.add_argument("--json", metavar="PATH", help="with --matches: also write every match's summary and the totals")
     run.set_defaults(func=_cmd_run)
 
     from fightdemo.app.cli import register as register_app

@@ -66,15 +66,19 @@ def move_set(clips: ClipDB, moves: str | Path | None) -> tuple[ClipDB, list[Stri
 def load_models(
     folder: str | Path | None = None,
     layers: str | Path | None = None,
-    threads: int = 2,
+    threads: int = 1,
     moves: str | Path | None = MOVES_PATH,
 ) -> Models:
     """Load the shipped set (or ``folder``, or the user folder's models/, see :mod:`fightdemo.resources`); errors name
     the file and the reason.
 
-    ``threads``: onnxruntime intra-op threads of the generator (the small locomotion network runs on one). Two
-    measured faster on this 2-core machine when it is otherwise idle (int8 generator, batch 1: 0.58 against
-    1.05 ms, the one-fighter step 3.4 against 3.9 ms in the same run). ``moves``: the designer's moves file
+    ``threads``: onnxruntime intra-op threads of the generator (the small locomotion network runs on one). One: a
+    second thread only helps while a core sits idle for it. On this shared 2-core machine (load 11-16, other
+    sessions' tests) the generator's stage inside the step took 1.1-1.4 ms on one thread in every block timed,
+    against 1.2-14 ms on two (waiting for the second thread to be scheduled), the calls alone about the same; an idle
+    machine measured 0.58 against 1.05 ms at batch 1 for two threads (an earlier round), which the step's 33 ms frame
+    does not need.
+    ``moves``: the designer's moves file
     (default ``assets/moves.toml``; None: only the strikes cut from the clips); a broken one is reported on stderr
     and left out.
     """

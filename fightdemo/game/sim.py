@@ -14,6 +14,7 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 
@@ -35,6 +36,14 @@ from fightdemo.skeleton import CANONICAL
 
 DT = 1.0 / FPS
 STAGES = ("logic", "modules", "layering", "inference", "character", "collisions")
+TIMING_KEYS = ("step_ms_median", "step_ms_p95")  # the summary fields that move with the host
+
+
+class Module(NamedTuple):
+    """A control module's part in a step: the series it produced and its blend weight."""
+
+    series: Series
+    weight: float
 
 
 @dataclass
@@ -46,21 +55,39 @@ class StepInfo:
     penetration: tuple[float, float] | None = (
         None  # deepest torso overlap (m) before and after the push-apart (two fighters)
     )
-    modules: list[dict[str, tuple[Series, float]]] = field(
-        default_factory=list
-    )  # per fighter: behaviour -> (its series, blend weight)
+    modules: list[dict[str, Module]] = field(default_factory=list)  # per fighter: behaviour -> its series and weight
     mixed: list[Series] = field(
         default_factory=list
     )  # per fighter: the mixed series the generator was fed (root space before the step)
 
 
+class Planned(NamedTuple):
+    """One fighter after its behaviour logic (:func:`fightdemo.game.fighter.plan`): the fighter, the clip-based
+    modules' series and the additive offsets per behaviour."""
+
+    fighter: Fighter
+    series: dict[str, Series]
+    offsets: dict[str, np.ndarray | None]
+
+
+class Staged(NamedTuple):
+    """One fighter after the control interface: its locomotion state and blend advanced, the mixed future series the
+    generator is fed, and every module's part in it."""
+
+    fighter: Fighter
+    future: Series
+    modules: dict[str, Module]
+
+
 def _logic(
     fighters: list[Fighter], commands: list[Command], models: Models, targeting: bool
-) -> tuple[list, list[dict]]:
-    """Opponent AI, behaviour logic and strike bookkeeping of every fighter; returns the planned fighters and events."""
+) -> tuple[list[Planned], list[dict]]:
+    """Opponent AI, behaviour logic and strike bookkeeping of one fighter alone or of two facing each other; returns
+    the planned fighters and events."""
     n = len(fighters)
     views = [opponent_view(f) for f in fighters] if n == 2 else []
-    planned, events = [], []
+    planned: list[Planned] = []
+    events: list[dict] = []
     for k, (f, cmd) in enumerate(zip(fighters, commands, strict=True)):
         opp = views[1 - k] if n == 2 else None
         if cmd.ai and cmd.connected and opp is not None:
@@ -69,8 +96,8 @@ def _logic(
                 f.ai, f.character.root_pos, opp.root_pos, opp.strikes, busy, f.ai_rng, f.character.frame
             )
             f = evolve(f, ai=ai)
-        p = plan(f, cmd, models, opponent=opp, targeting_on=targeting)
-        nf = p[0]
+        p = Planned(*plan(f, cmd, models, opponent=opp, targeting_on=targeting))
+        nf = p.fighter
         for name, e in nf.engaged.items():
             if name not in f.engaged or f.engaged[name].frame != e.frame:
                 events.append(
@@ -92,9 +119,9 @@ def _logic(
         planned.append(p)
     if n == 2:  # an avoidance that starts while the opponent's strike is still coming counts as reacting to it
         for k in range(2):
-            f, old = planned[k][0], fighters[k]
-            if f.avoid is not None and old.avoid is None:
-                o = planned[1 - k][0]
+            f = planned[k].fighter
+            if f.avoid is not None and fighters[k].avoid is None:
+                o = planned[1 - k].fighter
                 coming = {
                     nm
                     for nm, a in o.attacks.items()
@@ -102,7 +129,7 @@ def _logic(
                 }
                 if coming:
                     eng = {nm: replace(e, reacted=True) if nm in coming else e for nm, e in o.engaged.items()}
-                    planned[1 - k] = (replace(o, engaged=eng),) + tuple(planned[1 - k][1:])
+                    planned[1 - k] = planned[1 - k]._replace(fighter=replace(o, engaged=eng))
                 events.append(
                     {
                         "type": "avoid",
@@ -163,43 +190,100 @@ def step(
     fighters: list[Fighter], commands: list[Command], models: Models, targeting: bool = True
 ) -> tuple[list[Fighter], StepInfo]:
     """Advance every fighter by one 30 Hz step (two fighters: aimed at, avoiding, colliding with and hitting each
-    other)."""
+    other; any other count: each on its own)."""
+    groups = [fighters] if len(fighters) == 2 else [[f] for f in fighters]
+    cmds = [commands] if len(fighters) == 2 else [[c] for c in commands]
+    out, infos = step_groups(groups, cmds, models, targeting)
+    if len(groups) == 1:
+        return out[0], infos[0]
+    merged = StepInfo(
+        infos[0].times_ms if infos else dict.fromkeys(STAGES, 0.0),
+        [b for i in infos for b in i.behaviours],
+        np.concatenate([i.gating for i in infos]) if infos and infos[0].gating is not None else None,
+        [{**e, "fighter": k + 1} for k, i in enumerate(infos) for e in i.events],
+        None,
+        [m for i in infos for m in i.modules],
+        [m for i in infos for m in i.mixed],
+    )
+    return [f for g in out for f in g], merged
+
+
+def step_groups(
+    groups: list[list[Fighter]], commands: list[list[Command]], models: Models, targeting: bool = True
+) -> tuple[list[list[Fighter]], list[StepInfo]]:
+    """One 30 Hz step of several independent groups (a fighter alone, or two fighting each other), each network
+    called once for all of their fighters; the new groups and one :class:`StepInfo` per group (the stage times are
+    the whole step's).
+
+    Behaviour logic and contacts stay within a group; the springs, the locomotion network, the control interface,
+    the generator and the character update run over every fighter at once.
+    """
     tl = time.perf_counter()
-    planned, events = _logic(fighters, commands, models, targeting)
-    planned = learned.apply(planned, models)
+    planned: list[Planned] = []
+    events: list[list[dict]] = []
+    for g, c in zip(groups, commands, strict=True):
+        p, e = _logic(g, c, models, targeting)
+        p = learned.apply(p, models)
+        planned += p
+        events.append(e)
     t0 = time.perf_counter()
-    chars = [p[0].character for p in planned]
+    chars = [p.fighter.character for p in planned]
     to_root = rotmat.yaw_matrices(
         np.array([c.root_yaw for c in chars])
     )  # every fighter's root space, shared by the inputs below
     future_roots, springs = spring_trajectories(
-        chars, [p[0].locomotion for p in planned], [p[0].goal_velocity for p in planned], to_root
+        chars, [p.fighter.locomotion for p in planned], [p.fighter.goal_velocity for p in planned], to_root
     )
     y_loc, _ = models.locomotion.run(locomotion_inputs(chars, springs, future_roots, to_root))
     t1 = time.perf_counter()
-    futures, staged, modules = [], [], []
+    staged: list[Staged] = []
     loco = apply_outputs(y_loc, springs, future_roots)
-    for (f, series, offsets), (loco_series, loco_state) in zip(planned, loco, strict=True):
-        series = {**series, "locomotion": loco_series}
-        blend = step_blend(f.blend, active_behaviours(f), DT, models.layers)
-        futures.append(mix(layers_from_state(blend, series, models.layers, offsets)))
-        modules.append({name: (series[name], w) for name, w in blend.weights.items() if name in series})
-        staged.append(evolve(f, locomotion=loco_state, blend=blend))
-    x_gen = generator_inputs([f.character for f in staged], futures, to_root)
+    for p, (loco_series, loco_state) in zip(planned, loco, strict=True):
+        series = {**p.series, "locomotion": loco_series}
+        blend = step_blend(p.fighter.blend, active_behaviours(p.fighter), DT, models.layers)
+        staged.append(
+            Staged(
+                evolve(p.fighter, locomotion=loco_state, blend=blend),
+                mix(layers_from_state(blend, series, models.layers, p.offsets)),
+                {name: Module(series[name], w) for name, w in blend.weights.items() if name in series},
+            )
+        )
+    x_gen = generator_inputs([s.fighter.character for s in staged], [s.future for s in staged], to_root)
     t2 = time.perf_counter()
     y_gen, gating = models.generator.run(x_gen)
     t3 = time.perf_counter()
-    chars = update_many([f.character for f in staged], y_gen)
-    out = [evolve(f, character=c) for f, c in zip(staged, chars, strict=True)]
+    chars = update_many([s.fighter.character for s in staged], y_gen)
+    moved = [evolve(s.fighter, character=c) for s, c in zip(staged, chars, strict=True)]
     t4 = time.perf_counter()
-    pen = None
-    if len(out) == 2:
-        out, hits, pen = _contacts(fighters, out, models)
-        events += hits
+    out, pens, k = [], [], 0
+    for g in groups:
+        group = moved[k : k + len(g)]
+        pen = None
+        if len(g) == 2:
+            group, hits, pen = _contacts(g, group, models)
+            events[len(out)] += hits
+        out.append(group)
+        pens.append(pen)
+        k += len(g)
     t5 = time.perf_counter()
     marks = (tl, t0, t1, t2, t3, t4, t5)
     times = {s: (b - a) * 1e3 for s, a, b in zip(STAGES, marks, marks[1:], strict=False)}
-    return out, StepInfo(times, [dict(f.blend.weights) for f in out], gating, events, pen, modules, futures)
+    infos, k = [], 0
+    for g, ev, pen in zip(out, events, pens, strict=True):
+        part = staged[k : k + len(g)]
+        infos.append(
+            StepInfo(
+                times,
+                [dict(f.blend.weights) for f in g],
+                None if gating is None else gating[k : k + len(g)],
+                ev,
+                pen,
+                [s.modules for s in part],
+                [s.future for s in part],
+            )
+        )
+        k += len(g)
+    return out, infos
 
 
 def frame_metrics(frame: int, fighters: list[Fighter], info: StepInfo) -> dict:
@@ -320,8 +404,32 @@ def run(
         from fightdemo.input.replay import write_replay
 
         write_replay(replay, recorded, name=f"replay of {script.source}", seed=seed)
-    finite = all(np.isfinite(f.character.positions).all() for f in fs)
-    digest = hashlib.sha256(b"".join(np.ascontiguousarray(p).tobytes() for m in motion for _, p in m)).hexdigest()
+    summary = summarise(
+        frames, fs, [np.stack([p for _, p in m]) for m in motion], totals, roots, events, pens, targeting
+    )
+    if match is not None:
+        summary["match"] = mt.match_summary(match)
+    return summary
+
+
+def summarise(
+    frames: int,
+    fighters: list[Fighter],
+    positions: list[np.ndarray],
+    totals: list[float],
+    roots: list[list[np.ndarray]],
+    events: list[dict],
+    pens: list[tuple[float, float]],
+    targeting: bool,
+) -> dict:
+    """The summary of a run: motion hash, step times, final roots; with two fighters the combat summary.
+
+    ``positions``: per fighter its world joint positions (frames, 21, 3); ``totals`` the step times (ms); ``roots``
+    per frame every fighter's root; ``events`` every step's events with their frame; ``pens`` the torso overlaps.
+    """
+    n = len(fighters)
+    finite = all(np.isfinite(f.character.positions).all() for f in fighters)
+    digest = hashlib.sha256(b"".join(np.ascontiguousarray(p).tobytes() for p in positions)).hexdigest()
     summary = {
         "frames": frames,
         "fighters": n,
@@ -329,7 +437,7 @@ def run(
         "step_ms_median": float(np.median(totals)),
         "step_ms_p95": float(np.percentile(totals, 95)),
         "finite": finite,
-        "final_roots": [f.character.root_pos[[0, 2]].round(3).tolist() for f in fs],
+        "final_roots": [f.character.root_pos[[0, 2]].round(3).tolist() for f in fighters],
     }
     if n == 2:
         strikes = [e for e in events if e["type"] == "strike"]
@@ -339,7 +447,7 @@ def run(
                 "fighter": k + 1,
                 **{x: getattr(e, x) for x in ("kind", "in_range", "hit", "reacted", "blocked", "interrupted")},
             }
-            for k, f in enumerate(fs)
+            for k, f in enumerate(fighters)
             for e in f.engaged.values()
         ]  # still playing at the end
         hits = [e for e in events if e["type"] == "hit"]
@@ -348,20 +456,18 @@ def run(
         )
         summary["targeting"] = targeting
         summary |= combat_summary(strikes, hits, [e for e in events if e["type"] == "avoid"], agree, pens)
-        summary["bone_length_error_max_m"] = bone_length_error(motion)
-    if match is not None:
-        summary["match"] = mt.match_summary(match)
+        summary["bone_length_error_max_m"] = bone_length_error(positions)
     return summary
 
 
-def bone_length_error(motion: list[list[tuple[np.ndarray, np.ndarray]]]) -> float:
-    """Largest deviation (m) of any bone's length from the canonical skeleton over the run."""
+def bone_length_error(positions: list[np.ndarray]) -> float:
+    """Largest deviation (m) of any bone's length from the canonical skeleton over the run (per fighter: (frames, 21,
+    3))."""
     parents, offsets = np.array(CANONICAL.parents), CANONICAL.offsets
     child = np.flatnonzero(parents >= 0)
     rest = np.linalg.norm(offsets[child], axis=-1)
     worst = 0.0
-    for m in motion:
-        pos = np.stack([p for _, p in m])
+    for pos in positions:
         worst = max(worst, float(np.abs(np.linalg.norm(pos[:, child] - pos[:, parents[child]], axis=-1) - rest).max()))
     return worst
 
