@@ -14,10 +14,10 @@ import subprocess
 import sys
 import tempfile
 import time
-from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[2]
-SHOWCASE = ROOT / "assets" / "scripts" / "showcase.toml"
+from fightdemo import resources
+
+SHOWCASE = resources.script_path("showcase")
 GOAL_S = 3.0
 
 
@@ -28,9 +28,9 @@ def _cpu() -> float:
 
 def _time_run(env: dict) -> tuple[float, float]:
     """Wall and CPU seconds of one process (CPU: what it costs where no other process takes the cores)."""
-    cmd = [sys.executable, "-m", "fightdemo.cli", "run", "--script", str(SHOWCASE), "--frames", "1"]
+    cmd = [sys.executable, "-m", "fightdemo.cli", "run", "--script", str(SHOWCASE), "--frames", "1", "--no-replay"]
     t, c = time.perf_counter(), _cpu()
-    done = subprocess.run(cmd, cwd=ROOT, env=env, capture_output=True, text=True)
+    done = subprocess.run(cmd, env=env, capture_output=True, text=True)
     if done.returncode != 0:
         tail = (done.stderr or done.stdout).strip().splitlines()[-1:] or ["no output"]
         raise ValueError(f"`fightdemo run --frames 1` failed while timing the start-up ({tail[0][:200]})")
@@ -39,7 +39,7 @@ def _time_run(env: dict) -> tuple[float, float]:
 
 def bench_startup(warm_runs: int = 3) -> dict:
     """Seconds to the first step: the median of ``warm_runs`` warm starts, and one cold start (kernels compiled)."""
-    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    env = {**os.environ, "PYTHONPATH": str(resources.REPO)}  # the child runs this copy of the package
     _time_run(env)  # fills the cache if it is empty, and the page cache
     warm = sorted(_time_run(env) for _ in range(warm_runs))
     with tempfile.TemporaryDirectory() as cache:
