@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field, replace
+from typing import NamedTuple
 
 import numpy as np
 
@@ -177,6 +178,15 @@ def _advance_plays(f: Fighter, db) -> tuple[Play | None, Play | None, Play | Non
     return avoid, reaction, pending
 
 
+class Planned(NamedTuple):
+    """One fighter after its behaviour logic (:func:`plan`): the fighter, the clip-based
+    modules' series and the additive offsets per behaviour."""
+
+    fighter: Fighter
+    series: dict[str, Series]
+    offsets: dict[str, np.ndarray | None]
+
+
 def plan(
     f: Fighter,
     cmd: Command,
@@ -184,7 +194,7 @@ def plan(
     camera_yaw: float = 0.0,
     opponent: Opponent | None = None,
     targeting_on: bool = True,
-) -> tuple[Fighter, dict[str, Series], dict[str, np.ndarray]]:
+) -> Planned:
     """Read the command: start/advance attacks, avoidance and hit reactions, aim strikes at the opponent, integrate the
     stick; returns the fighter (its ``goal_velocity`` and facing goal set for the springs, which the step runs for all
     fighters at once), the clip-based modules' series and the additive offsets per behaviour."""
@@ -289,7 +299,7 @@ def plan(
     since = f.since_hit + 1
     if reaction is not None:
         offsets["hit_reaction"] = reactions.push_offset(f.impact, since)
-    return (
+    return Planned(
         evolve(
             f,
             locomotion=loco,

@@ -24,7 +24,7 @@ from fightdemo.control.locomotion import apply_outputs, locomotion_inputs, sprin
 from fightdemo.evolve import evolve
 from fightdemo.game import colliders, combat, learned, reactions
 from fightdemo.game.ai import AIState, ai_command, ai_level
-from fightdemo.game.fighter import Fighter, active_behaviours, opponent_view, plan, start_fighters
+from fightdemo.game.fighter import Fighter, Planned, active_behaviours, opponent_view, plan, start_fighters
 from fightdemo.game.models import Models
 from fightdemo.game.rules import Rules
 from fightdemo.game.summary import combat_summary, stumble_agreement
@@ -61,15 +61,6 @@ class StepInfo:
     )  # per fighter: the mixed series the generator was fed (root space before the step)
 
 
-class Planned(NamedTuple):
-    """One fighter after its behaviour logic (:func:`fightdemo.game.fighter.plan`): the fighter, the clip-based
-    modules' series and the additive offsets per behaviour."""
-
-    fighter: Fighter
-    series: dict[str, Series]
-    offsets: dict[str, np.ndarray | None]
-
-
 class Staged(NamedTuple):
     """One fighter after the control interface: its locomotion state and blend advanced, the mixed future series the
     generator is fed, and every module's part in it."""
@@ -96,7 +87,7 @@ def _logic(
                 f.ai, f.character.root_pos, opp.root_pos, opp.strikes, busy, f.ai_rng, f.character.frame
             )
             f = evolve(f, ai=ai)
-        p = Planned(*plan(f, cmd, models, opponent=opp, targeting_on=targeting))
+        p = plan(f, cmd, models, opponent=opp, targeting_on=targeting)
         nf = p.fighter
         for name, e in nf.engaged.items():
             if name not in f.engaged or f.engaged[name].frame != e.frame:
