@@ -175,10 +175,20 @@ def load_moves(path: str | Path, db: ClipDB) -> tuple[ClipDB, list[Strike]]:
         data = tomllib.loads(text)
     except OSError as e:
         raise MovesError(path, None, f"cannot read the file ({e.strerror or e})") from None
+    except UnicodeDecodeError as e:
+        raise MovesError(path, None, f"not UTF-8 text (byte {e.start})") from None
     except tomllib.TOMLDecodeError as e:
         found = re.search(r"\(at line (\d+)", str(e))
         reason = str(e).split(" (at line")[0]
         raise MovesError(path, int(found.group(1)) if found else None, f"not valid TOML ({reason})") from None
+    except ValueError as e:  # tomllib's int() past 4300 digits
+        raise MovesError(path, None, f"not valid TOML ({e})") from None
+    return moves_from_dict(data, path, db, text)
+
+
+def moves_from_dict(data: dict, path: str | Path, db: ClipDB, text: str = "") -> tuple[ClipDB, list[Strike]]:
+    """The moves of a parsed moves file (``text``, its source, gives the line numbers of the errors)."""
+    path = Path(path)
     for key in data:
         if key != "move":
             raise MovesError(path, None, f"unknown table {key!r} (the file holds [[move]] tables only)")

@@ -85,8 +85,9 @@ def _value(source: str, table: str, key: str, v: Any) -> float | int:
     if isinstance(v, bool) or not isinstance(v, int | float) or (kind is int and not isinstance(v, int)):
         want = "an integer" if kind is int else "a number"
         raise RulesError(f"{where}: must be {want}, got {v!r}")
-    if not math.isfinite(v) or not lo <= v <= hi:
-        raise RulesError(f"{where} = {v!r} is outside [{lo:g}, {hi:g}]")
+    if not (isinstance(v, int) or math.isfinite(v)) or not lo <= v <= hi:
+        shown = repr(v) if not isinstance(v, int) or abs(v) < 10**30 else "a number that large"
+        raise RulesError(f"{where} = {shown} is outside [{lo:g}, {hi:g}]")
     return kind(v)
 
 
@@ -121,5 +122,9 @@ def load_rules(path: str | Path | None = None) -> Rules:
     except OSError as e:
         raise RulesError(f"{path}: cannot read the rules: {e.strerror or e}") from e
     except tomllib.TOMLDecodeError as e:
+        raise RulesError(f"{path}: not valid TOML: {e}") from e
+    except UnicodeDecodeError as e:
+        raise RulesError(f"{path}: not UTF-8 text (byte {e.start})") from e
+    except ValueError as e:  # tomllib's int() past 4300 digits
         raise RulesError(f"{path}: not valid TOML: {e}") from e
     return rules_from_dict(data, str(path))
