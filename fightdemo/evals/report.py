@@ -386,15 +386,19 @@ def format_report(r: dict) -> str:
         elif name in ("showcase", "ai"):
             if name == "showcase":
                 rows = [
-                    ("targeting on", "fightdemo run --script assets/scripts/showcase.toml", res["targeting_on"]),
+                    (
+                        "targeting on",
+                        "fightdemo run --script assets/scripts/showcase.toml --no-rules",
+                        res["targeting_on"],
+                    ),
                     (
                         "targeting off",
-                        "fightdemo run --script assets/scripts/showcase.toml --no-targeting",
+                        "fightdemo run --script assets/scripts/showcase.toml --no-rules --no-targeting",
                         res["targeting_off"],
                     ),
                 ]
             else:
-                cmd = f"fightdemo run --random {res['seconds']:.0f} --ai-both --seed {res['seed']}"
+                cmd = f"fightdemo run --random {res['seconds']:.0f} --ai-both --no-rules --seed {res['seed']}"
                 rows = [(f"{res['seconds'] / 60:.0f} min AI vs AI", cmd, res)]
             lines += [
                 head,
