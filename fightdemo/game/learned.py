@@ -13,7 +13,7 @@ from __future__ import annotations
 import numpy as np
 
 from fightdemo.features import KEY_INDEX
-from fightdemo.game.fighter import COMMIT, Fighter
+from fightdemo.game.fighter import COMMIT, Fighter, Planned
 from fightdemo.game.models import Models
 from fightdemo.game.pairspace import (
     avoidance_input,
@@ -27,8 +27,6 @@ from fightdemo.game.pairspace import (
 )
 from fightdemo.layering import Series
 from fightdemo.layout import AVOIDANCE_OUTPUT, TARGETING_OUTPUT
-
-Planned = tuple[Fighter, dict[str, Series], dict]
 
 
 def uses(models: Models, behaviour: str) -> bool:

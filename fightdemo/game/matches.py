@@ -16,8 +16,7 @@ from tqdm import tqdm
 
 from fightdemo.game.fighter import start_fighters
 from fightdemo.game.models import Models
-from fightdemo.game.sim import DT, step_groups, summarise
-from fightdemo.layering import LayerConfigError, reload_if_changed
+from fightdemo.game.sim import DT, reload_layers, step_groups, summarise
 
 TOTAL_KEYS = ("attacks_launched", "attacks_in_range", "hits", "blocked", "avoidances", "reactions")
 
@@ -48,12 +47,7 @@ def run_matches(
     pens: list[list[tuple[float, float]]] = [[] for _ in groups]
     totals, last_error = [], ""
     for frame in tqdm(range(frames), desc=f"{n} matches", unit="step", disable=not progress, file=sys.stderr):
-        try:
-            models.layers = reload_if_changed(models.layers)
-        except LayerConfigError as e:  # a half-saved edit: keep the old masks, say why once per change
-            if str(e) != last_error:
-                print(f"layer masks not reloaded: {e}", file=sys.stderr)
-                last_error = str(e)
+        last_error = reload_layers(models, last_error)
         commands = []
         for s in scripts:
             s.poll()

@@ -302,6 +302,18 @@ def frame_metrics(frame: int, fighters: list[Fighter], info: StepInfo) -> dict:
     }
 
 
+def reload_layers(models: Models, last_error: str = "") -> str:
+    """Re-read the layer masks when their file changed (a designer's live edit). A half-saved edit keeps the old
+    masks and is reported once per distinct error; returns the error shown last."""
+    try:
+        models.layers = reload_if_changed(models.layers)
+    except LayerConfigError as e:
+        if str(e) != last_error:
+            print(f"layer masks not reloaded: {e}", file=sys.stderr)
+        return str(e)
+    return last_error
+
+
 def run(
     script,
     models: Models,
@@ -345,12 +357,7 @@ def run(
     last_error = ""
     try:
         for frame in range(frames):
-            try:
-                models.layers = reload_if_changed(models.layers)
-            except LayerConfigError as e:  # a half-saved edit: keep the old masks, say why once per change
-                if str(e) != last_error:
-                    print(f"layer masks not reloaded: {e}", file=sys.stderr)
-                    last_error = str(e)
+            last_error = reload_layers(models, last_error)
             script.poll()
             commands = [script.command(k + 1, frame) for k in range(n)]
             if ai_both:
