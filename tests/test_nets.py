@@ -362,6 +362,10 @@ def test_evaluate_writes_table_and_plots(dataset, runs, tmp_path):
     assert res["MOE"]["total"]["frames"] > 0 and np.isfinite(res["MOE"]["total"]["cm"])
     text = (tmp_path / "ev" / "README.md").read_text()
     assert "| locomotion |" in text and "MOE cm" in text
+    # every training punch and kick clip has its peak, and the README its table
+    peaks = res["MOE"]["_strikes"]
+    assert {p["kind"] for p in peaks} == {"punch", "kick"} and all(p["ratio"] > 0 for p in peaks)
+    assert "## Strike peaks" in text and "MOE ratio" in text
     assert (tmp_path / "ev" / "trajectories.png").exists() and (tmp_path / "ev" / "gating.png").exists()
     held = evaluate_generators(
         EvalConfig(data=str(dataset), models=[str(runs["moe"])], out=str(tmp_path / "ho"), heldout=True, threads=1)
@@ -688,3 +692,36 @@ def test_network_commands_help_shows_each_default_once(capsys):
         assert not re.search(r"\(default[^)]*\) \(default:", text)  # a help that names its default gets no second one
     assert "number of experts K (moe) (default: 8)" in texts["train"]  # the others still show theirs
     assert "per number of matches (default 4)" in texts["bench"]
+
+
+def test_strike_peaks_measure_the_limb_that_reaches_furthest(dataset):
+    """A rollout whose kicking foot rises half as high, and whose punching hand reaches 0.8 of the clip's."""
+    from fightdemo.evals.generator import Rollout, strike_peaks
+    from fightdemo.skeleton import CANONICAL
+
+    data = D.open_dataset(dataset, "generator")
+    pose = GENERATOR_OUTPUT.part("pose")
+    kick = next(i for i, c in enumerate(data.clips) if c["label"] == "kick")
+    punch = next(i for i, c in enumerate(data.clips) if c["label"] == "punch")
+    walk = next(i for i, c in enumerate(data.clips) if c["label"] == "walk")
+    T = 20
+    rolls = []
+    for clip, joint in ((kick, "Foot_R"), (punch, "Hand_L"), (walk, "Foot_L")):
+        ref = np.zeros((T, GENERATOR_OUTPUT.size), np.float32)
+        p = ref[:, pose.slice].reshape(T, *pose.shape)
+        p[:, :, 1] = 0.1  # every joint 10 cm up, at the chest's horizontal place
+        p[:, CANONICAL.index("Chest"), 1] = 1.3
+        j = CANONICAL.index(joint)
+        p[:, j, 1] = np.linspace(0.1, 1.1, T)
+        p[:, j, 2] = np.linspace(0.0, 0.6, T)
+        pred = ref.copy()
+        q = pred[:, pose.slice].reshape(T, *pose.shape)
+        q[:, j, 1] = 0.1 + 0.5 * (p[:, j, 1] - 0.1)
+        q[:, j, 2] *= 0.8
+        ref[:, pose.slice], pred[:, pose.slice] = p.reshape(T, -1), q.reshape(T, -1)
+        rolls.append(Rollout(clip, pred, ref))
+    rows = {r["kind"]: r for r in strike_peaks(data, rolls)}
+    assert set(rows) == {"kick", "punch"}  # the walk is no strike
+    assert rows["kick"]["limb"] == "Foot_R" and rows["kick"]["ratio"] == pytest.approx(0.6 / 1.1, abs=1e-3)
+    assert rows["kick"]["clip_cm"] == pytest.approx(110.0)
+    assert rows["punch"]["limb"] == "Hand_L" and rows["punch"]["ratio"] == pytest.approx(0.8, abs=1e-3)

@@ -388,6 +388,16 @@ def select_clips(data: D.GeneratorData, cfg: EvalConfig, val_fraction: float) ->
     return ids
 
 
+def strike_clips(data: D.GeneratorData, val_fraction: float, mirrored: bool = True) -> list[int]:
+    """The punch and kick clips among the training clips, mirrors included unless ``mirrored`` is False."""
+    train, _ = D.split_clips(data.clips, val_fraction)
+    return [
+        i
+        for i in train
+        if category(data.clips[i].get("label")) in STRIKE_LIMBS and (mirrored or not data.clips[i].get("mirrored"))
+    ]
+
+
 def dataset_from_sources(sources: list[str], work: Path, progress: bool = True) -> Path:
     """A generator dataset in ``work`` from clip libraries (folders with index.json) and/or BVH files and folders:
     BVH files are imported first, then every clip is built (no mirrored copies)."""
@@ -420,6 +430,83 @@ def dataset_from_sources(sources: list[str], work: Path, progress: bool = True) 
     out = work / "dataset"
     build_dataset(libraries[0], out, mirrored=False, progress=progress)
     return out
+
+
+STRIKE_LIMBS = {"kick": ("Foot_L", "Foot_R"), "punch": ("Hand_L", "Hand_R")}
+
+
+def strike_extent(pose: np.ndarray, kind: str) -> np.ndarray:
+    """Per frame and limb (T, 2) what a strike reaches, from root-space joint positions (T, joints, 3): the foot's
+    height for kicks, the hand's horizontal distance from the chest for punches."""
+    j = [CANONICAL.index(n) for n in STRIKE_LIMBS[kind]]
+    if kind == "kick":
+        return pose[:, j, 1]
+    d = pose[:, j] - pose[:, CANONICAL.index("Chest"), None]
+    return np.hypot(d[..., 0], d[..., 2])
+
+
+def strike_peaks(data: D.GeneratorData, rolls: list[Rollout]) -> list[dict]:
+    """Each punch and kick clip's peak in the rollout against the clip's own: the limb that reaches furthest in the
+    clip, the rollout's highest value of that limb over the clip / the clip's. The rollout follows the clip's
+    control series (teacher-forced control, its own poses fed back), so a ratio below 1 is what the generator loses
+    on its own, before any layering."""
+    pose = GENERATOR_OUTPUT.part("pose")
+    px = list(pose.fields).index("px")
+    rows = []
+    for r in rolls:
+        clip = data.clips[r.clip]
+        kind = category(clip.get("label"))
+        if kind not in STRIKE_LIMBS:
+            continue
+        made, ref = (
+            strike_extent(y[:, pose.slice].reshape(len(y), *pose.shape)[..., px : px + 3], kind)
+            for y in (r.pred, r.ref)
+        )
+        limb = int(ref.max(axis=0).argmax())
+        rows.append(
+            {
+                "clip": clip["name"],
+                "kind": kind,
+                "limb": STRIKE_LIMBS[kind][limb],
+                "frames": len(ref),
+                "made_cm": round(100 * float(made[:, limb].max()), 1),
+                "clip_cm": round(100 * float(ref[:, limb].max()), 1),
+                "ratio": round(float(made[:, limb].max() / ref[:, limb].max()), 3),
+            }
+        )
+    return rows
+
+
+def peaks_summary(rows: list[dict]) -> dict:
+    """Per kind: clips and the lowest / median / highest ratio."""
+    out = {}
+    for kind in STRIKE_LIMBS:
+        r = np.array([x["ratio"] for x in rows if x["kind"] == kind])
+        if len(r):
+            out[kind] = {
+                "clips": len(r),
+                "ratio_min": float(r.min()),
+                "ratio_median": float(np.median(r)),
+                "ratio_max": float(r.max()),
+            }
+    return out
+
+
+def peaks_table(rows_by_model: dict[str, list[dict]]) -> str:
+    """Markdown: one line per strike clip, a ratio column per model, then each model's lowest / median per kind."""
+    names = list(rows_by_model)
+    first = rows_by_model[names[0]]
+    lines = ["| clip | kind | limb | clip cm | " + " | ".join(f"{n} cm | {n} ratio" for n in names) + " |"]
+    lines.append("| --- | --- | --- | ---: | " + " | ".join("---: | ---:" for _ in names) + " |")
+    for i, row in enumerate(first):
+        cells = " | ".join(f"{rows_by_model[n][i]['made_cm']:.1f} | {rows_by_model[n][i]['ratio']:.2f}" for n in names)
+        lines.append(f"| {row['clip']} | {row['kind']} | {row['limb']} | {row['clip_cm']:.1f} | {cells} |")
+    lines.append("")
+    for n in names:
+        summ = peaks_summary(rows_by_model[n])
+        parts = [f"{k} {v['ratio_min']:.2f} / {v['ratio_median']:.2f} ({v['clips']} clips)" for k, v in summ.items()]
+        lines.append(f"- {n}, lowest / median ratio: " + ("; ".join(parts) or "no strike clips"))
+    return "\n".join(lines)
 
 
 def summarise(data: D.GeneratorData, rolls: list[Rollout]) -> dict:
@@ -552,6 +639,9 @@ def _evaluate(cfg: EvalConfig, data_path: str) -> dict:
         timing[name] = time.perf_counter() - t0
         rolls_by_model[name] = {r.clip: r for r in rolls}
         results[name] = summarise(data, rolls)
+        strike_ids = [i for i in strike_clips(data, val_fraction, cfg.mirrored) if i not in rolls_by_model[name]]
+        peaks = strike_peaks(data, [*rolls, *rollout(model, data, strike_ids, cfg.max_frames)])
+        results[name]["_strikes"] = sorted(peaks, key=lambda x: (x["kind"], x["clip"]))
         results[name]["_model"] = {"file": model.path, "source": model.source, "kind": model.kind, **model.info}
         print(
             f"{name}: total {results[name]['total']['cm']:.2f} cm {results[name]['total']['deg']:.2f} deg "
@@ -619,6 +709,25 @@ def _evaluate(cfg: EvalConfig, data_path: str) -> dict:
             f"{mi['val_loss']}"
         )
     text += [""] + [f"![{p}]({p})" for p in plots] + [""]
+    peaks_by_model = {n: r["_strikes"] for n, r in results.items()}
+    if any(peaks_by_model.values()):
+        peaks_text = peaks_table(peaks_by_model)
+        text += [
+            "## Strike peaks",
+            "",
+            "Every punch and kick clip the model was trained on (mirrors included), rolled out as above: the peak of "
+            "the limb that reaches furthest in the clip (foot height for kicks, hand reach from the chest for punches) "
+            "against the clip's own peak.",
+            "",
+            peaks_text,
+            "",
+        ]
+        for n, r in results.items():
+            summ = peaks_summary(r["_strikes"])
+            print(
+                f"{n} strike peaks / clip's: "
+                + "; ".join(f"{k} {v['ratio_min']:.2f} lowest, {v['ratio_median']:.2f} median" for k, v in summ.items())
+            )
     if cfg.table2:
         trained = (models[0].trained_labels or set()) if cfg.sources else None
         t2, t2_text = table2(data, models, val_fraction, cfg.max_frames, trained)

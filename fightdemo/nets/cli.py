@@ -53,6 +53,7 @@ def _train(args: argparse.Namespace) -> int:
         progress=not args.no_progress,
         network=args.what,
         balance=args.balance,
+        init=args.init,
         command=shlex.join(["fightdemo", *getattr(args, "argv", sys.argv[1:])]),
     )
     last = Path(args.out) / "last.pt"
@@ -169,6 +170,13 @@ def add_train_args(g: argparse.ArgumentParser) -> None:
         help="sample fighting motion (punch, kick, slash, combo, counter, block, parry, dodge, fall, getup, taunt, "
         "fighting stances, standoff) at least at this share of every epoch (default share 0.4 when given): per-label "
         "weights, drawn with replacement; the weights go into config.json, the checkpoints and the sidecar",
+    )
+    g.add_argument(
+        "--init",
+        metavar="ONNX",
+        help="start from an exported network (e.g. models/generator.onnx): its int8/float16/float weights dequantised "
+        "into the torch model, its normalisation and sizes (--model/--experts/--hidden/--gating-hidden/--dropout "
+        "follow the file); fine-tunes what ships without a float checkpoint",
     )
     g.add_argument("--resume", action="store_true", help="continue from OUT/last.pt exactly where it stopped")
     g.add_argument("--no-progress", action="store_true", help="no progress bar (one line per epoch only)")

@@ -56,6 +56,7 @@ class TrainConfig:
     network: str | None = None  # a name in NETWORKS; None: the dataset's (config.json records the one trained)
     balance: float | None = None  # fighting motion's least share of each epoch's samples (None: uniform sampling)
     command: str | None = None  # the command line that started the run (recorded in the checkpoints and sidecar)
+    init: str | None = None  # an exported ONNX file whose (dequantised) weights and normalisation start the run
 
 
 # What the fight is made of (the list; the clip labels of fightdemo.mocap.labels): --balance samples these at
@@ -224,6 +225,25 @@ def train_network(cfg: TrainConfig) -> dict:
     data = D.open_dataset(cfg.data, cfg.network)
     network = data.network
     cfg = replace(cfg, network=network.name)
+    ck = None
+    if cfg.resume and (out / "last.pt").exists():
+        ck = torch.load(out / "last.pt", map_location="cpu", weights_only=False)
+        if checkpoint_network(ck) != network.name:
+            raise D.DataError(
+                f"{out}/last.pt is a {checkpoint_network(ck)} run; {cfg.data} is a {network.name} dataset"
+            )
+    if ck is not None:  # the run's sizes are the checkpoint's (an --init run took them from its file)
+        sizes = ("model", "experts", "hidden", "gating_hidden", "dropout", "window")
+        cfg = replace(cfg, **{k: v for k, v in (ck.get("train") or {}).items() if k in sizes})
+    init = None
+    if ck is None and cfg.init:  # the file's sizes and normalisation replace the config's and the data's
+        from fightdemo.nets.onnx_init import generator_from_onnx
+
+        init = generator_from_onnx(cfg.init, network.name)
+        ic = init.config
+        cfg = replace(cfg, model=init.kind, hidden=ic["hidden"], dropout=ic["dropout"])
+        if init.kind == "moe":
+            cfg = replace(cfg, experts=ic["experts"], gating_hidden=ic["gating_hidden"])
     clips = data.clips
     train_ids, val_ids = D.split_clips(clips, cfg.val_fraction)
     window = cfg.window if cfg.model == "lstm" else 0
@@ -245,26 +265,23 @@ def train_network(cfg: TrainConfig) -> dict:
         counts = {lab: int((train_labels == lab).sum()) for lab in sorted(set(train_labels))}
         weights = label_weights(counts, cfg.balance)
 
-    ck = None
-    if cfg.resume and (out / "last.pt").exists():
-        ck = torch.load(out / "last.pt", map_location="cpu", weights_only=False)
-        if checkpoint_network(ck) != network.name:
-            raise D.DataError(
-                f"{out}/last.pt is a {checkpoint_network(ck)} run; {cfg.data} is a {network.name} dataset"
-            )
     # Normalisation from the training clips (rank 0 computes, the others receive it; a resumed run has it).
     stats = None
-    if ck is not None:
+    if init is not None:
+        stats = tuple(getattr(init, k).numpy() for k in ("x_mean", "x_std", "y_mean", "y_std"))
+    elif ck is not None:
         stats = tuple(ck["model"][k].numpy() for k in ("x_mean", "x_std", "y_mean", "y_std"))
     elif d.main:
         stats = (*D.moments(data.X, train_rows), *D.moments(data.Y, train_rows))
-    if d.world > 1 and ck is None:
+    if d.world > 1 and ck is None and init is None:
         box = [stats]
         dist.broadcast_object_list(box, src=0)
         stats = box[0]
 
     torch.manual_seed(cfg.seed)
     gen = Generator(cfg.model, net_config(cfg, network), *stats, network=network.name).to(d.device)
+    if init is not None:
+        gen.load_state_dict(init.state_dict())
     gen.train()
     model = _Normalised(gen)
     if d.world > 1:
@@ -289,6 +306,8 @@ def train_network(cfg: TrainConfig) -> dict:
         if d.main:
             print(f"resuming {out} at epoch {start}/{cfg.epochs} (best val {best:.5f})")
     elif d.main:
+        if init is not None:
+            print(f"starting from {cfg.init} (its weights dequantised, its normalisation and sizes)")
         out.mkdir(parents=True, exist_ok=True)
         (out / "config.json").write_text(json.dumps(asdict(cfg), indent=1))
         (out / "log.jsonl").write_text("")

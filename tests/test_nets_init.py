@@ -1,0 +1,111 @@
+"""`train --init ONNX`: an exported network (int8, float16, float) rebuilt as a torch model to fine-tune."""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+from fightdemo.nets.export import export_checkpoint
+from fightdemo.nets.generator import load_checkpoint, load_generator
+from fightdemo.nets.onnx_init import generator_from_onnx
+from fightdemo.nets.runtime import GeneratorRuntime, ModelError
+from fightdemo.nets.train import TrainConfig, train_generator
+
+sys.path.insert(0, str(Path(__file__).parent))
+from synthetic_dataset import make_dataset  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[1]
+TINY = {"experts": 4, "hidden": 48, "gating_hidden": 16, "threads": 1, "progress": False}
+
+
+@pytest.fixture(scope="module")
+def trained(tmp_path_factory) -> tuple[Path, Path]:
+    root = tmp_path_factory.mktemp("init")
+    data = make_dataset(root / "data", clips=6, frames=60)
+    out = root / "moe"
+    train_generator(TrainConfig(data=str(data), out=str(out), epochs=2, batch=64, lr=3e-3, **TINY))
+    return data, out
+
+
+def _inputs(gen, n=32, seed=0) -> np.ndarray:
+    rng = np.random.default_rng(seed)
+    return (gen.x_mean.numpy() + gen.x_std.numpy() * rng.standard_normal((n, gen.x_mean.numel()))).astype(np.float32)
+
+
+@pytest.mark.parametrize("weights", ["float", "half", "int8"])
+def test_init_rebuilds_the_exported_weights(trained, tmp_path, weights):
+    _, run = trained
+    path = tmp_path / f"{weights}.onnx"
+    export_checkpoint(run, path, half_weights=weights == "half", int8=weights == "int8")
+    ref = load_generator(run)
+    gen = generator_from_onnx(path, "generator")
+    assert (gen.kind, gen.config) == (ref.kind, ref.config) and gen.training
+    for (name, a), (_, b) in zip(gen.state_dict().items(), ref.state_dict().items(), strict=True):
+        a, b = a.numpy(), b.numpy()
+        # float: exact; float16: half-precision rounding; int8: half a quantisation step of the tensor's range
+        tol = {"float": 0.0, "half": 1e-3 * np.abs(b).max(), "int8": 0.51 * (b.max() - min(b.min(), 0)) / 127}[weights]
+        assert np.abs(a - b).max() <= tol + 1e-7, (name, np.abs(a - b).max(), tol)
+
+
+def test_init_matches_the_shipped_generator_within_its_quantisation_error():
+    """The int8 file that ships, through onnxruntime, against the torch model dequantised from it."""
+    path = ROOT / "models" / "generator.onnx"
+    gen = generator_from_onnx(path, "generator").eval()
+    x = _inputs(gen, 64)
+    y, _ = GeneratorRuntime(path).run(x)
+    with torch.no_grad():
+        t = gen(torch.from_numpy(x))[0].numpy()
+    meta = json.loads(path.with_suffix(".json").read_text())
+    err = np.abs(y - t).mean()
+    # onnxruntime also quantises the activations per call; the export recorded the weights' own deviation
+    assert err < 2 * meta["int8_deviation_mean_abs"], err
+    assert err < 0.01 * np.abs(y).mean()
+    # and it is the file's model, not any model of that size: a fresh initialisation is far off
+    torch.manual_seed(0)
+    fresh = type(gen)(gen.kind, gen.config, *(getattr(gen, k).numpy() for k in ("x_mean", "x_std", "y_mean", "y_std")))
+    with torch.no_grad():
+        assert np.abs(fresh.eval()(torch.from_numpy(x))[0].numpy() - y).mean() > 50 * err
+
+
+def test_train_init_fine_tunes_from_the_file(trained, tmp_path):
+    from fightdemo.cli import main
+
+    data, run = trained
+    q = tmp_path / "q.onnx"
+    export_checkpoint(run, q, int8=True)
+    out = tmp_path / "ft"
+    # sizes differ on purpose: --init's file decides them
+    argv = ["train", "generator", "--data", str(data), "--out", str(out), "--init", str(q), "--epochs", "1"]
+    argv += ["--experts", "2", "--hidden", "16", "--batch", "64", "--lr", "1e-6", "--threads", "1", "--no-progress"]
+    assert main(argv) == 0
+    ck = load_checkpoint(out / "last.pt")
+    assert ck["config"]["experts"] == 4 and ck["config"]["hidden"] == 48 and ck["train"]["init"] == str(q)
+    ref = load_checkpoint(run)
+    for k in ("x_mean", "x_std", "y_mean", "y_std"):
+        assert torch.equal(ck["model"][k], ref["model"][k])
+    # one epoch at a tiny learning rate stays next to the file's weights
+    start = generator_from_onnx(q, "generator").state_dict()
+    w = "net.layers.0.weight"
+    assert (ck["model"][w] - start[w]).abs().max() < 1e-3
+    # a resumed run ignores --init and continues from last.pt
+    assert main([*argv[:-1], "--no-progress", "--resume"]) == 0
+
+
+def test_init_refuses_what_it_cannot_rebuild(trained, tmp_path):
+    _, run = trained
+    with pytest.raises(ModelError, match="not found"):
+        generator_from_onnx(tmp_path / "missing.onnx", "generator")
+    path = tmp_path / "m.onnx"
+    export_checkpoint(run, path)
+    with pytest.raises(ModelError, match="not a locomotion model"):
+        generator_from_onnx(path, "locomotion")
+    side = json.loads(path.with_suffix(".json").read_text())
+    side["model"]["kind"] = "lstm"
+    path.with_suffix(".json").write_text(json.dumps(side))
+    with pytest.raises(ModelError, match="rebuilds MoE and MLP"):
+        generator_from_onnx(path, "generator")
