@@ -109,3 +109,62 @@ def test_init_refuses_what_it_cannot_rebuild(trained, tmp_path):
     path.with_suffix(".json").write_text(json.dumps(side))
     with pytest.raises(ModelError, match="rebuilds MoE and MLP"):
         generator_from_onnx(path, "generator")
+
+
+def _int8_range(path: Path) -> int:
+    """The largest |q| over the file's int8 weight tensors."""
+    import onnx
+    from onnx import TensorProto, numpy_helper
+
+    inits = onnx.load(str(path)).graph.initializer
+    q = [numpy_helper.to_array(i) for i in inits if i.data_type == TensorProto.INT8 and i.name.endswith("_quantized")]
+    assert q, f"{path} has no int8 weights"
+    return max(int(np.abs(t.astype(np.int32)).max()) for t in q)
+
+
+def _outputs(path: Path, x: np.ndarray, x64: bool) -> np.ndarray:
+    import onnxruntime as ort
+
+    from fightdemo.nets.runtime import session_options
+
+    so = session_options(1)
+    if x64:  # onnxruntime's slower int8 kernels whose pair sums cannot saturate (what a VNNI CPU computes)
+        so.add_session_config_entry("session.x64quantprecision", "1")
+    sess = ort.InferenceSession(str(path), so, providers=["CPUExecutionProvider"])
+    return sess.run(["y"], {"x": x})[0]
+
+
+def test_exact_int8_export_computes_the_same_with_either_integer_kernel(trained, tmp_path):
+    """--int8 --exact keeps the weights in 7 bits, so the AVX2 kernel's int16 pair sums cannot saturate: it and the
+    exact kernel agree to the bit (on a VNNI CPU both are exact; the weight range is what guarantees it elsewhere)."""
+    from fightdemo.cli import main
+
+    _, run = trained
+    path = tmp_path / "exact.onnx"
+    assert main(["export", "--checkpoint", str(run), "--out", str(path), "--int8", "--exact"]) == 0
+    meta = json.loads(path.with_suffix(".json").read_text())
+    assert "exact integer products" in meta["weights"]
+    assert 32 < _int8_range(path) <= 64
+    full = tmp_path / "full.onnx"
+    export_checkpoint(run, full, int8=True)
+    assert _int8_range(full) > 64  # a full-range export uses the int8 range the AVX2 pair sums saturate on
+    gen = load_generator(run)
+    x = _inputs(gen, 64) * 4  # far inputs: large activations, where full-range products would saturate
+    a, b = _outputs(path, x, False), _outputs(path, x, True)
+    assert np.array_equal(a, b)
+    assert meta["quantised_deviation_mean_abs"] > 0
+    with pytest.raises(ValueError, match="int8"):
+        export_checkpoint(run, tmp_path / "no.onnx", exact=True)
+
+
+@pytest.mark.parametrize("name", ["generator", "locomotion", "avoidance", "targeting"])
+def test_shipped_networks_that_say_exact_are_exact(name):
+    path = ROOT / "models" / f"{name}.onnx"
+    meta = json.loads(path.with_suffix(".json").read_text())
+    if "exact integer products" not in meta.get("weights", ""):
+        pytest.skip(f"{name}.onnx is a full-range int8 export ({meta.get('weights')})")
+    assert _int8_range(path) <= 64
+    rng = np.random.default_rng(1)
+    n = meta["layouts"]["input"]["size"]
+    x = rng.standard_normal((16, n)).astype(np.float32) * 3
+    assert np.array_equal(_outputs(path, x, False), _outputs(path, x, True))

@@ -77,6 +77,7 @@ def _export(args: argparse.Namespace) -> int:
         half_weights=args.half_weights,
         int8=args.int8,
         int4=args.int4,
+        exact=args.exact,
     )
     m = meta["model"]
     print(
@@ -224,6 +225,13 @@ def register(subparsers) -> None:
         action="store_true",
         help="store the weight matrices as int8 (onnxruntime dynamic quantisation: a quarter of the file, "
         "about twice as fast per call), as the shipped models do",
+    )
+    x.add_argument(
+        "--exact",
+        action="store_true",
+        help="with --int8: weights in the 7-bit range [-64, 64], whose integer products onnxruntime computes "
+        "exactly on every x86-64 CPU (full-range int8 saturates on AVX2 without VNNI, so motion differed between "
+        "CPUs); the shipped generator is exported this way",
     )
     x.add_argument(
         "--int4",

@@ -135,17 +135,28 @@ def halve_weights(path: Path, min_size: int = 4096) -> int:
     return len(casts)
 
 
-def quantize_int8(path: Path) -> int:
+def quantize_int8(path: Path, exact: bool = False) -> int:
     """Store the MatMul/Gemm weight matrices as int8 (onnxruntime dynamic quantisation: per-tensor weight scales,
     activations quantised per call). A batch-1 generator call streams every expert's weights, so a quarter of
     the bytes is what makes it faster. Returns the number of integer matrix products in the new graph.
+
+    ``exact`` keeps the weights within [-64, 64] (onnxruntime's ``reduce_range``, 7 bits): without VNNI, AVX2 sums
+    pairs of uint8 x int8 products in int16, which saturates for full-range weights (255 * 127 * 2 > 32767), so
+    the same file gives other outputs on CPUs with and without VNNI; with 7-bit weights every pair fits and the
+    integer products are exact everywhere.
     """
     import onnx
     from onnxruntime.quantization import QuantType, quantize_dynamic
 
     tmp = path.with_suffix(".int8.tmp")
     try:
-        quantize_dynamic(str(path), str(tmp), weight_type=QuantType.QInt8, op_types_to_quantize=["MatMul", "Gemm"])
+        quantize_dynamic(
+            str(path),
+            str(tmp),
+            weight_type=QuantType.QInt8,
+            op_types_to_quantize=["MatMul", "Gemm"],
+            reduce_range=exact,
+        )
         model = onnx.load(str(tmp))
         onnx.checker.check_model(model)
         os.replace(tmp, path)
@@ -261,13 +272,15 @@ def export_checkpoint(
     half_weights: bool = False,
     int8: bool = False,
     int4: bool = False,
+    exact: bool = False,
 ) -> dict:
     """Checkpoint (or run folder) of any network -> ``out`` ONNX + ``out`` with .json sidecar; returns the sidecar.
 
     ``half_weights`` stores the weights as float16 (half the file, float32 arithmetic); the parity check
     then compares with the torch model whose weights are rounded the same way, and the sidecar also
     records the deviation from the unrounded model. ``int8`` stores the weight matrices as int8 instead
-    (a quarter of the file, about twice as fast at batch 1-2; the sidecar records the deviation); ``int4``
+    (a quarter of the file, about twice as fast at batch 1-2; the sidecar records the deviation), ``exact`` in the
+    7-bit range whose integer products are the same on every x86-64 CPU (:func:`quantize_int8`); ``int4``
     as 4-bit blocks (an eighth, faster again).
     """
     if half_weights + int8 + int4 > 1:
@@ -277,15 +290,17 @@ def export_checkpoint(
     out = export_onnx(gen, out)
     if half_weights:
         halve_weights(out)
+    if exact and not int8:
+        raise ValueError("exact applies to int8 weights (give int8 too)")
     if int8:
-        quantize_int8(out)
+        quantize_int8(out, exact)
     if int4:
         quantize_int4(out)
     meta = sidecar(gen, out, ck)
     meta["weights"] = (
         "float16 storage, float32 arithmetic"
         if half_weights
-        else "int8 weights (dynamic quantisation)"
+        else f"int8 weights (dynamic quantisation{', 7-bit range: exact integer products' if exact else ''})"
         if int8
         else "int4 weight blocks of 32 (MatMulNBits)"
         if int4
