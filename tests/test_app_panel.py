@@ -2,6 +2,7 @@
 the next step's mixed control series; plus the fixed-step clock and the HUD numbers."""
 
 import os
+import re
 import shutil
 import tomllib
 
@@ -43,14 +44,14 @@ def layers_file(tmp_path):
 
 def test_panel_edit_save_reload_and_hot_reload(layers_file):
     state = PanelState.from_config(load_config(layers_file))
-    assert not state.dirty and state.priority("punch", "arm_r") == 2 and state.priority("punch", "leg_l") is None
+    assert not state.dirty and state.priority("punch", "arm_r") == 2 and state.priority("punch", "root") is None
     state.set_priority("punch", "arm_r", None)
-    state.set_priority("punch", "leg_l", 7)
+    state.set_priority("punch", "root", 7)
     state.set_gain("kick", "leg_r", 0.5)
     state.set_blend("punch", blend_in=9, blend_out=-3)
     assert state.dirty
     p = state.behaviour("punch").priorities
-    assert np.isneginf(p[CHANNELS.index("Hand_R")]) and p[CHANNELS.index("Foot_L")] == 7
+    assert np.isneginf(p[CHANNELS.index("Hand_R")]) and p[CHANNELS.index("root")] == 7
     assert state.behaviour("punch").blend_in == 9 and state.behaviour("punch").blend_out == 0
     edited = state.config
     state.save()
@@ -60,9 +61,10 @@ def test_panel_edit_save_reload_and_hot_reload(layers_file):
     state.revert()
     assert same_config(state.config, edited)
     # another editor changes the file: the next poll takes it
-    text = layers_file.read_text().replace(
-        "[kick]\npriority = { spine = 3, leg_l = 3, leg_r = 3 }", "[kick]\npriority = { leg_l = 3, leg_r = 3 }"
+    text, n = re.subn(
+        r"\[kick\]\npriority = \{[^}]*\}", "[kick]\npriority = { leg_l = 3, leg_r = 3 }", layers_file.read_text()
     )
+    assert n == 1
     layers_file.write_text(text)
     os.utime(layers_file, ns=(state.config.mtime_ns + 10**9, state.config.mtime_ns + 10**9))
     assert state.poll_file() and state.priority("kick", "spine") is None

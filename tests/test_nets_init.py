@@ -37,18 +37,24 @@ def _inputs(gen, n=32, seed=0) -> np.ndarray:
     return (gen.x_mean.numpy() + gen.x_std.numpy() * rng.standard_normal((n, gen.x_mean.numel()))).astype(np.float32)
 
 
-@pytest.mark.parametrize("weights", ["float", "half", "int8"])
+@pytest.mark.parametrize("weights", ["float", "half", "int8", "exact"])
 def test_init_rebuilds_the_exported_weights(trained, tmp_path, weights):
     _, run = trained
     path = tmp_path / f"{weights}.onnx"
-    export_checkpoint(run, path, half_weights=weights == "half", int8=weights == "int8")
+    export_checkpoint(
+        run, path, half_weights=weights == "half", int8=weights in ("int8", "exact"), exact=weights == "exact"
+    )
     ref = load_generator(run)
     gen = generator_from_onnx(path, "generator")
     assert (gen.kind, gen.config) == (ref.kind, ref.config) and gen.training
     for (name, a), (_, b) in zip(gen.state_dict().items(), ref.state_dict().items(), strict=True):
         a, b = a.numpy(), b.numpy()
         # float: exact; float16: half-precision rounding; int8: half a quantisation step of the tensor's range
-        tol = {"float": 0.0, "half": 1e-3 * np.abs(b).max(), "int8": 0.51 * (b.max() - min(b.min(), 0)) / 127}[weights]
+        # exact int8: 7 bits per weight column, so half a step of the whole tensor's 7-bit range bounds it
+        rng = b.max() - min(b.min(), 0)
+        tol = {"float": 0.0, "half": 1e-3 * np.abs(b).max(), "int8": 0.51 * rng / 127, "exact": 0.51 * rng / 63}[
+            weights
+        ]
         assert np.abs(a - b).max() <= tol + 1e-7, (name, np.abs(a - b).max(), tol)
 
 

@@ -73,3 +73,25 @@ def test_the_int8_check_matches_onnxruntime_on_random_products():
     b = rng.integers(64, 128, (256, 8)).astype(np.int8)
     same = bool((sess.run(None, {"a": a, "b": b})[0] == a.astype(np.int64) @ b.astype(np.int64)).all())
     assert same == int8_matmul_exact()
+
+
+def test_generator_section_carries_the_strike_peaks(tmp_path):
+    """The shipped generator on a small synthetic dataset: Table 1 and the strike peaks reach docs/results.md."""
+    import sys
+
+    from fightdemo import resources
+    from fightdemo.evals.report import QUICK, _generator
+
+    sys.path.insert(0, str(Path(__file__).parent))
+    from synthetic_dataset import make_dataset
+
+    data = make_dataset(tmp_path / "data", clips=6, frames=40)
+    res = _generator(resources.models_dir(), str(data), QUICK, tmp_path)
+    peaks = res["strike_peaks"]
+    assert set(peaks) == {"punch", "kick"} and all(v["clips"] >= 1 for v in peaks.values())
+    assert {c["kind"] for c in res["strike_clips"]} == {"punch", "kick"}
+    r = {"quick": True, "commit": "abc", "started_utc": "now", "machine": machine()}
+    r["sections"] = {"generator": {"seconds": 1.0, "result": res}}
+    text = format_report(r)
+    k = peaks["kick"]
+    assert "Strike peaks" in text and f"| kick | {k['clips']} | {k['ratio_min']:.2f} / {k['ratio_median']:.2f}" in text

@@ -118,7 +118,7 @@ def _moves(models: Models) -> dict:
 
 
 def _generator(models_dir: Path, data: str, sizes: Sizes, work: Path) -> dict:
-    from fightdemo.evals.generator import EvalConfig, evaluate_generators
+    from fightdemo.evals.generator import EvalConfig, evaluate_generators, peaks_summary
 
     cfg = EvalConfig(
         data=data,
@@ -135,6 +135,8 @@ def _generator(models_dir: Path, data: str, sizes: Sizes, work: Path) -> dict:
         "model": name,
         "table1": {k: v for k, v in r.items() if not k.startswith("_")},
         "table2": r.get("_table2", {}),
+        "strike_peaks": peaks_summary(r.get("_strikes", [])),
+        "strike_clips": r.get("_strikes", []),
         "max_frames": sizes.generator_frames,
     }
 
@@ -346,6 +348,21 @@ def format_report(r: dict) -> str:
                 for c in ("within", "between", "outside")
                 if c in t2
             ]
+            peaks = res.get("strike_peaks") or {}
+            if peaks:
+                lines += [
+                    "",
+                    "Strike peaks: each punch and kick training clip (mirrors included) rolled out under its own "
+                    "control series, the peak of its furthest-reaching limb against the clip's (kicks: foot height; "
+                    "punches: hand reach from the chest):",
+                    "",
+                    "| kind | clips | ratio to the clip: lowest / median / highest |",
+                    "| --- | ---: | ---: |",
+                ]
+                lines += [
+                    f"| {k} | {v['clips']} | {v['ratio_min']:.2f} / {v['ratio_median']:.2f} / {v['ratio_max']:.2f} |"
+                    for k, v in peaks.items()
+                ]
             lines.append("")
         elif name == "behaviours":
             from fightdemo.evals.behaviours import format_behaviours

@@ -176,8 +176,8 @@ def add_train_args(g: argparse.ArgumentParser) -> None:
         "--init",
         metavar="ONNX",
         help="start from an exported network (e.g. models/generator.onnx): its int8/float16/float weights dequantised "
-        "into the torch model, its normalisation and sizes (--model/--experts/--hidden/--gating-hidden/--dropout "
-        "follow the file); fine-tunes what ships without a float checkpoint",
+        "into the torch model, its normalisation and sizes (--model/--experts/--hidden/--gating-hidden follow the "
+        "file; --dropout is this run's); fine-tunes what ships without a float checkpoint",
     )
     g.add_argument("--resume", action="store_true", help="continue from OUT/last.pt exactly where it stopped")
     g.add_argument("--no-progress", action="store_true", help="no progress bar (one line per epoch only)")

@@ -241,7 +241,7 @@ def train_network(cfg: TrainConfig) -> dict:
 
         init = generator_from_onnx(cfg.init, network.name)
         ic = init.config
-        cfg = replace(cfg, model=init.kind, hidden=ic["hidden"], dropout=ic["dropout"])
+        cfg = replace(cfg, model=init.kind, hidden=ic["hidden"])
         if init.kind == "moe":
             cfg = replace(cfg, experts=ic["experts"], gating_hidden=ic["gating_hidden"])
     clips = data.clips
