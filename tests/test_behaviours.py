@@ -83,8 +83,8 @@ def test_releasing_the_stick_stops_and_idle_stands_still(models):
 
 def test_every_strike_follows_its_clip(models):
     """Every punch and arm strike takes the hand at least 75 % as far from the chest as its clip does (measured
-    0.79-1.13, median 0.94); every kick lifts the foot at least 40 % as high as its clip (measured 0.42-0.68: kicks are
-    rare in the training data)."""
+    0.83-1.13, median 0.94); every kick lifts the foot at least 40 % as high as its clip (measured 0.50-0.82: kicks are
+    rare in the generator's training data)."""
     rows = strike_fidelity(models)
     s = fidelity_summary(rows)
     assert s["punch"]["moves"] >= 40 and s["kick"]["moves"] >= 15
