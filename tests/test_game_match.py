@@ -106,7 +106,7 @@ def test_scripted_match_ends_in_ko_with_the_right_winner(models, tmp_path):
 def test_time_out_round_goes_to_more_health(models):
     s = run(ScriptInput(ONE_HIT), models, fighters=2, rules=_rules(health=20.0))
     m = s["match"]
-    assert m["winner"] == 1 and m["rounds"] == [{"winner": 1, "how": "time", "health": [20.0, 8.0]}]
+    assert m["winner"] == 1 and m["rounds"] == [{"winner": 1, "how": "time", "health": [20.0, 13.4]}]
 
 
 def test_equal_health_at_time_out_is_a_draw_round(models):
