@@ -144,8 +144,9 @@ def quantize_int8(path: Path, exact: bool = False) -> int:
     pairs of uint8 x int8 products in int16, which saturates for full-range weights (255 * 127 * 2 > 32767), so
     the same file gives other outputs on CPUs with and without VNNI; with 7-bit weights every pair fits and the
     integer products are exact everywhere. The lost bit is won back by a scale per weight column (per-channel
-    quantisation): the fine-tuned generator's idle foot skating was 5.6 cm/s with 7-bit per-tensor weights, 4.2 with
-    8-bit per-tensor, 2.0 with 7-bit per-column weights and 2.0 in float32 (`fightdemo eval behaviours`).
+    quantisation): a fine-tuned generator's idle foot skating (docs/networks.md, stage 2 after 5 epochs) was 5.6
+    cm/s with 7-bit per-tensor weights, 4.2 with 8-bit per-tensor, 2.0 with 7-bit per-column weights and 2.0 in
+    float32 (`fightdemo eval behaviours`).
     """
     import onnx
     from onnxruntime.quantization import QuantType, quantize_dynamic
