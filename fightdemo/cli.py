@@ -160,6 +160,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
         raise ValueError(f"--matches must be at least 1, got {args.matches}")
     if args.matches > 1:
         return _run_matches(args)
+    if args.sync_test is not None:
+        return _run_sync_test(args)
     if args.character and not args.export_gltf:
         raise ValueError("--character only changes the body of --export-gltf; give --export-gltf FILE.glb")
     script = (
@@ -198,6 +200,45 @@ def _cmd_run(args: argparse.Namespace) -> int:
     if not args.no_replay:
         print(f"replay: {args.save_replay} (fightdemo run --script {args.save_replay} plays it again)", file=sys.stderr)
     return 0 if summary["finite"] else 1
+
+
+def _run_sync_test(args: argparse.Namespace) -> int:
+    from dataclasses import replace
+
+    from fightdemo.game.models import load_models
+    from fightdemo.game.rollback import sync_test
+    from fightdemo.game.rules import load_rules
+    from fightdemo.input.script import ScriptInput, random_script
+
+    if args.out or args.export_bvh or args.export_gltf:
+        raise ValueError("--sync-test checks determinism only: run without --out, --export-bvh and --export-gltf")
+    script = (
+        ScriptInput(resources.script_path(args.script))
+        if args.script
+        else ScriptInput(random_script(args.random, seed=args.seed or 0))
+    )
+    seed = args.seed if args.seed is not None else script.seed if script.seed is not None else 0
+    rules = None if args.no_rules else load_rules(args.rules)
+    models = load_models(args.models, layers=args.layers, moves=args.moves)
+    levels = tuple(v.strip() for v in args.difficulty.split(",")) if args.difficulty else ()
+
+    def command(fighter: int, frame: int):
+        c = script.command(fighter, frame)
+        return replace(c, ai=True) if args.ai_both else c
+
+    result = sync_test(
+        command,
+        models,
+        rules,
+        args.frames or script.frames,
+        window=args.sync_test,
+        seed=seed,
+        targeting=not args.no_targeting,
+        ai_levels=levels,
+        progress=sys.stderr.isatty(),
+    )
+    print(result.line())
+    return 0 if result.ok else 1
 
 
 def _gltf_export(args: argparse.Namespace):
@@ -486,6 +527,14 @@ def build_parser() -> argparse.ArgumentParser:
         "motion depends on the batch it ran in; the same N and seeds repeat it exactly (default 1)",
     )
     run.add_argument("--json", metavar="PATH", help="with --matches: also write every match's summary and the totals")
+    run.add_argument(
+        "--sync-test",
+        type=int,
+        metavar="N",
+        help="GGPO's sync test instead of a plain run: after every frame restore the match N frames back from its "
+        "snapshot, re-simulate them and stop at the first frame whose checksum differs, naming the field (e.g. "
+        "--random 600 --ai-both --sync-test 4; a match that ends starts again until the frames run out)",
+    )
     run.set_defaults(func=_cmd_run)
 
     from fightdemo.app.cli import register as register_app
