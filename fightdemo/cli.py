@@ -546,6 +546,9 @@ def build_parser() -> argparse.ArgumentParser:
 
     register_nets(sub)
     register_evals(sub)
+    from fightdemo.net.headless import register as register_netplay
+
+    register_netplay(sub)
     return parser
 
 

@@ -99,6 +99,16 @@ def checksum(data: bytes) -> str:
     return hashlib.blake2b(data, digest_size=8).hexdigest()
 
 
+def digest(value: Any) -> str:
+    """A short hash (16 hex digits) of any value a snapshot can hold (rules, layer masks, strikes), by its bytes."""
+    arrays: list[np.ndarray] = []
+    body = json.dumps(_encode(value, arrays, "value"), separators=(",", ":"), allow_nan=True).encode()
+    h = hashlib.blake2b(body, digest_size=8)
+    for a in arrays:
+        h.update(a.dtype.str.encode() + repr(a.shape).encode() + a.tobytes())
+    return h.hexdigest()
+
+
 def snapshot_info(data: bytes) -> dict:
     """The header's metadata (version of the code that saved it, models) without rebuilding the state."""
     header, blob = _split(data)
