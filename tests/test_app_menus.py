@@ -20,13 +20,20 @@ def drive(keys_per_frame, flow=None, over_at=(), pads=False):
     return seen
 
 
+def test_title_opens_on_fight():
+    title, items = menu_of(Flow())
+    assert title == "FIGHTDEMO" and items[Flow().selected] == "FIGHT"
+    assert drive([("ENTER",)])[-1][1] == "start"  # Enter at once starts a match
+    assert drive([("UP",), (), ("UP",)])[-1][0].selected == 0  # PLAYERS is two items up
+
+
 def test_title_choices_by_keyboard_then_fight():
-    keys = [(), ("RIGHT",), (), ("DOWN",), (), ("D",), (), ("D",), (), ("S",), (), ("ENTER",), ()]
-    seen = drive(keys)
+    keys = [(), ("UP",), (), ("UP",), (), ("RIGHT",), (), ("DOWN",), (), ("D",), (), ("D",), (), ("S",), (), ("ENTER",)]
+    seen = drive(keys + [()])
     flow, action = seen[-2]
     assert action == "start" and flow.screen == "fight" and flow.players == 2 and flow.difficulty == "easy"
     assert [a for _, a in seen if a] == ["start"]
-    assert drive([("DOWN",), ("DOWN",)])[-1][0].selected == 1  # held: one step, not one per frame
+    assert drive([("DOWN",), ("DOWN",)])[-1][0].selected == 3  # held: one step (FIGHT to QUIT), not one per frame
 
 
 def test_pause_menu_resume_restart_and_quit():
@@ -46,8 +53,9 @@ def test_results_after_the_match_rematch_or_title_by_gamepad():
     assert seen[-1][1] is None and seen[-1][0].screen == "fight"  # after the rematch: fighting again
     seen = drive([(), (13,), (), (0,)], Flow(screen="results"), pads=True)
     assert seen[-1] == (Flow(screen="title"), "title")
-    start = drive([(13,), (), (13,), (), (0,)], Flow(), pads=True)  # d-pad down twice to FIGHT, A
+    start = drive([(11,), (), (13,), (), (0,)], Flow(), pads=True)  # d-pad up and down again to FIGHT, A
     assert start[-1][1] == "start"
+    assert drive([(13,), (), (0,)], Flow(), pads=True)[-1][1] == "quit"  # d-pad down from FIGHT: QUIT
     assert drive([(7,)], fight, pads=True)[-1][0].screen == "paused"  # Start pauses
 
 

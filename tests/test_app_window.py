@@ -5,6 +5,7 @@ import os
 import shutil
 import subprocess
 import sys
+import time
 
 import pytest
 
@@ -167,3 +168,72 @@ def test_play_shows_the_player_hud_without_the_designer_panel_and_saves_a_replay
     assert bar[:, :480].sum() > 2000 and bar[:, 480:].sum() > 2000
     assert (img[30:300, 20:300].max(axis=2) < 60).mean() < 0.1  # no designer panel
     assert ScriptInput(replay).frames >= 1
+
+
+def _xvfb() -> tuple[subprocess.Popen, str]:
+    """A private Xvfb server and its display (``-displayfd``: the first free number)."""
+    import select
+
+    r, w = os.pipe()
+    server = subprocess.Popen(
+        ["Xvfb", "-displayfd", str(w), "-screen", "0", "640x360x24", "-nolisten", "tcp"],
+        pass_fds=(w,),
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
+    os.close(w)
+    number = b""
+    while not number.endswith(b"\n"):  # the whole line: closing the pipe before it is written stops the server
+        chunk = os.read(r, 16) if select.select([r], [], [], 20)[0] else b""
+        if not chunk:
+            server.kill()
+            pytest.fail("Xvfb did not start")
+        number += chunk
+    os.close(r)
+    return server, ":" + number.decode().strip()
+
+
+@pytest.mark.skipif(
+    shutil.which("Xvfb") is None or shutil.which("xdotool") is None,
+    reason="needs Xvfb and xdotool (apt install xvfb xdotool) to type into a real glfw window",
+)
+def test_quick_key_taps_reach_the_menus_and_the_fighters_under_xvfb(tmp_path):
+    """``xdotool key`` presses and releases within a few ms, between two frames: Enter on the title (which opens on
+    FIGHT) starts the match, each J tap is one punch press in the replay, and Esc, Up, Enter quit from the pause
+    menu."""
+    from fightdemo.input.command import pressed
+    from fightdemo.input.script import ScriptInput
+
+    (tmp_path / "rules.toml").write_text("[match]\nintro_seconds = 0.0\n")
+    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    server, display = _xvfb()
+    env = {**os.environ, "DISPLAY": display, "PYTHONPATH": root + os.pathsep + os.environ.get("PYTHONPATH", "")}
+    env.pop("WAYLAND_DISPLAY", None)
+    cmd = [sys.executable, "-m", "fightdemo.cli", "play", "--size", "480x270", "--no-vsync"]
+    cmd += ["--rules", "rules.toml", "--save-replay", "replay.toml"]
+    game = subprocess.Popen(cmd, cwd=tmp_path, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+
+    def xdotool(*args: str) -> str:
+        return subprocess.run(["xdotool", *args], env=env, capture_output=True, text=True, timeout=30).stdout.strip()
+
+    try:
+        window = xdotool("search", "--sync", "--onlyvisible", "--name", "fightdemo")
+        xdotool("windowfocus", window)
+        time.sleep(2.0)  # the models load after the window opens; then the loop polls every frame
+        for key, wait in [("Return", 0.6), ("j", 0.35), ("j", 0.35), ("j", 0.35), ("Escape", 0.3), ("Up", 0.3)]:
+            xdotool("key", key)
+            time.sleep(wait)
+        xdotool("key", "Return")
+        out, err = game.communicate(timeout=30)
+    finally:
+        if game.poll() is None:
+            game.kill()
+            game.wait()
+        server.terminate()
+        server.wait()
+    assert game.returncode == 0 and "Traceback" not in err, err[-2000:]
+    replay = ScriptInput(tmp_path / "replay.toml")
+    punches = [
+        f for f in range(replay.frames) if pressed(replay.command(1, f - 1) if f else None, replay.command(1, f)).punch
+    ]
+    assert len(punches) == 3, (punches, out)

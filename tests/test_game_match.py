@@ -1,14 +1,25 @@
 """The match layer: rules file errors, damage, KO with the right winner, time-out and draw rounds, hit-stop, replays."""
 
 import json
+from dataclasses import replace
 
 import numpy as np
 import pytest
 
-from fightdemo.game.match import MatchState, _score, banner, new_match, time_scale
+from fightdemo.game.match import (
+    MatchState,
+    _score,
+    banner,
+    buffer_presses,
+    down_buttons,
+    new_match,
+    time_scale,
+    with_presses,
+)
 from fightdemo.game.models import load_models
 from fightdemo.game.rules import Rules, RulesError, load_rules, rules_from_dict
 from fightdemo.game.sim import run
+from fightdemo.input.command import Command, pressed
 from fightdemo.input.script import ScriptInput
 
 # fighter 1 walks in and punches every 0.6 s; fighter 2 stands: its first punch lands at frame 124 (torso, 12 damage)
@@ -48,6 +59,7 @@ def test_shipped_rules_load_and_rank_regions():
         ("[fun]\nx = 1", "unknown table [fun]"),
         ("[match]\nrounds = 1\nwins_needed = 2", "wins_needed = 2 can never be reached"),
         ("[feel]\nhitstop_frames = true", "[feel] hitstop_frames: must be an integer"),
+        ("[feel]\ninput_buffer_frames = -1", "[feel] input_buffer_frames = -1 is outside [0, 60]"),
         ("[match\nhealth = 1", "not valid TOML"),
     ],
 )
@@ -159,3 +171,61 @@ def test_match_runs_are_deterministic(models):
     a = run(ScriptInput(ONE_HIT), models, fighters=2, rules=_rules(health=5.0))
     b = run(ScriptInput(ONE_HIT), models, fighters=2, rules=_rules(health=5.0))
     assert a["motion_sha256"] == b["motion_sha256"] and np.isfinite(a["step_ms_median"])
+
+
+def test_input_buffer_keeps_the_presses_of_hitstop_frames():
+    assert down_buttons(Command(punch=True, sprint=True, pause=True)) == ("punch",)  # edge-launched inputs only
+    assert down_buttons(Command(punch=True, ai=True)) == () == down_buttons(Command(punch=True, connected=False))
+    q = buffer_presses((), (), ("punch",), frame=10, window=6)
+    assert q == (("punch", 10),)
+    assert buffer_presses(q, ("punch",), ("punch",), 11, 6) == q  # held on: still one press
+    q = buffer_presses(q, ("punch",), ("kick",), 12, 6)
+    assert q == (("punch", 10), ("kick", 12))  # released punch stays buffered
+    assert buffer_presses(q, ("kick",), ("punch", "kick"), 13, 6) == (("kick", 12), ("punch", 13))  # the newest
+    assert buffer_presses(q, (), (), 17, 6) == (("kick", 12),)  # punch is 7 frames old: dropped
+    assert buffer_presses((), (), ("punch",), 10, 0) == ()  # input_buffer_frames = 0: no buffer
+    merged = with_presses(Command(move=(0.0, 1.0)), ("kick",))
+    assert merged.kick and merged.move == (0.0, 1.0) and pressed(Command(), merged).names() == {"kick"}
+
+
+def _buffer_run(models, tap, window, out=None, replay=None):
+    """Fighter 1 walks in and punches (its punch launched at frame 147 hits at 156); ``tap``: a kick pressed for
+    one frame. Returns the run's summary and its rows."""
+    f1 = [{"at": 0.0, "move": [0.0, 0.6]}, {"at": 1.2, "move": [0.0, 0.0]}]
+    f1 += [{"at": 1.3 + 0.6 * i, "press": "punch"} for i in range(7)]
+    f1 += [{"frame": tap, "press": "kick"}] if tap is not None else []
+    rules = rules_from_dict({"match": SHORT, "feel": {"input_buffer_frames": window}})
+    s = run(ScriptInput({"duration": 5.5, "fighter1": f1}), models, fighters=2, rules=rules, out=out, replay=replay)
+    return s, [json.loads(line) for line in out.read_text().splitlines()] if out else []
+
+
+def _kicks(rows):
+    return [r["frame"] for r in rows for e in r["events"] if e["type"] == "launch" and e["kind"] == "kick"]
+
+
+def test_a_tap_during_hitstop_launches_on_the_first_running_frame(models, tmp_path):
+    out = tmp_path / "m.jsonl"
+    _, rows = _buffer_run(models, None, 6, out)
+    hit = next(r["frame"] for r in rows if any(e["type"] == "hit" for e in r["events"]))
+    resume = hit + 1 + Rules().hitstop_frames  # the first frame the step runs again
+    assert [r["frame"] for r in rows if r["match"]["hitstop"] == 0 and hit < r["frame"] < resume] == [resume - 1]
+    first, rows = _buffer_run(models, hit + 2, 6, out, replay=tmp_path / "r.toml")
+    assert _kicks(rows) == [resume]  # held frames drop the command; the buffer lands it
+    again = run(ScriptInput(tmp_path / "r.toml"), models, fighters=2, rules=rules_from_dict({"match": SHORT}))
+    assert again["motion_sha256"] == first["motion_sha256"]  # the replay (merged press included) is the same match
+    assert _kicks(_buffer_run(models, hit + 2, 0, out)[1]) == []  # input_buffer_frames = 0: the tap is lost
+    assert _kicks(_buffer_run(models, resume - 4, 2, out)[1]) == []  # 4 frames old at resume: beyond the window
+    assert _kicks(_buffer_run(models, resume - 2, 2, out)[1]) == [resume]
+
+
+def test_a_buffered_press_is_an_edge_even_if_the_button_was_held_before_hitstop(models):
+    """Held into hit-stop, released and pressed again during it: the step still sees the button go down."""
+    from fightdemo.game.fighter import start_fighters
+    from fightdemo.game.match import _apply_buffer
+
+    fighters = start_fighters(models, 2, 0)
+    fighters[0] = replace(fighters[0], command=Command(kick=True, move=(0.0, 1.0)))
+    state = replace(new_match(Rules()), frame=20, buffered=((("kick", 17),), (("punch", 10),)))
+    fs, cmds = _apply_buffer(state, fighters, [Command(), Command()], window=6)
+    assert pressed(fs[0].command, cmds[0]).names() == {"kick"} and fs[0].command.move == (0.0, 1.0)
+    assert cmds[1] == Command() and fs[1] is fighters[1]  # fighter 2's press is 10 frames old: dropped

@@ -143,6 +143,25 @@ def test_state_vanishing_between_checks_reads_disconnected():
     assert s.assignment()[1] == 0 and not s.command(1).connected
 
 
+def test_a_press_no_step_used_is_kept_for_the_next_poll():
+    """The window polls every display frame: a button seen at a frame without a step reaches the next step."""
+    g = FakeGlfw()
+    g.pads = {0: state([gp.BUTTON_A], lt=1.0)}
+    s = g.slots()
+    s.poll()  # a display frame that ran no step
+    s.keep()
+    g.pads[0] = state(lx=1.0)  # released (trigger too) before the next step's frame
+    s.poll()
+    assert s.command(1) == Command(move=(1.0, 0.0), punch=True, advanced_l=True, trigger_l=1.0)
+    s.poll()  # the step used it: gone
+    assert s.command(1) == Command(move=(1.0, 0.0))
+    s.keep()
+    g.pads = {1: state([gp.BUTTON_X])}  # another pad in the slot: nothing of the old one carries over
+    g.pads[0] = None
+    s.poll()
+    assert s.assignment()[1] == 1 and s.command(1) == Command(kick=True)
+
+
 # --- SDL mapping database ------------------------------------------------------------------------
 
 

@@ -224,11 +224,17 @@ def make_pad(devices, kind="ds4", **kw):
     return HidPad(opener=opener, kind=kind, clock=clock, **kw), clock
 
 
-def test_pad_reads_the_newest_report():
-    dev = FakeDevice([ds4(face=CROSS), ds4(face=SQUARE)])
+def test_pad_reads_the_newest_report_and_every_press_since_the_last_poll():
+    dev = FakeDevice([ds4(face=CROSS, lx=0), ds4(face=SQUARE, lx=255)])
     pad, _ = make_pad([dev])
     pad.poll()
-    assert pad.connected and pad.command() == Command(kick=True)
+    assert pad.connected and pad.command() == Command(move=(1.0, 0.0), kick=True, punch=True)  # cross was tapped
+    assert pad.state.square and not pad.state.cross  # the state is the newest report
+    dev.queue.append(ds4(lx=255))
+    pad.poll()
+    assert pad.command() == Command(move=(1.0, 0.0))  # released: the tap counted once
+    pad.poll()  # no new report: the last state holds
+    assert pad.command() == Command(move=(1.0, 0.0))
 
 
 def test_read_error_disconnects_without_raising():

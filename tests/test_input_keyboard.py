@@ -2,8 +2,8 @@ import math
 
 import pytest
 
-from fightdemo.input import CONTROLS, KEYMAPS, Command, KeyboardInput, controls_table, keys_to_command
-from fightdemo.input.keyboard import KEYS, PLAYER1, PLAYER2
+from fightdemo.input import CONTROLS, KEYMAPS, Command, KeyboardInput, controls_table, keys_to_command, pressed
+from fightdemo.input.keyboard import KEYS, PLAYER1, PLAYER2, KeyLatch, install_key_callback
 
 K = KEYS
 
@@ -93,3 +93,74 @@ def test_controls_table():
     table = controls_table()
     assert "| punch (A) | J | Numpad 4 |" in table and "| move (left stick) | W A S D | arrow keys |" in table
     assert "| offset (right stick) | T F G H | Home Delete End Page Down |" in table
+
+
+class FakeKeys:
+    """A keyboard for :class:`KeyboardInput`: ``down`` is what glfw.get_key reports, ``tap`` a press and release
+    between two polls (key events only)."""
+
+    def __init__(self):
+        self.down: set[int] = set()
+        self.kb = KeyboardInput("win", get_key=lambda window, key: int(key in self.down))
+
+    def tap(self, name):
+        self.kb.key(K[name], 1)  # GLFW_PRESS
+        self.kb.key(K[name], 0)  # GLFW_RELEASE
+
+
+def test_a_tap_between_two_polls_reaches_the_next_poll_exactly_once():
+    keys = FakeKeys()
+    keys.kb.poll()
+    keys.tap("J")
+    keys.kb.poll()
+    first = keys.kb.command(1)
+    keys.kb.poll()
+    second = keys.kb.command(1)
+    assert first == Command(punch=True) and second == Command.idle()
+    assert pressed(Command.idle(), first).names() == {"punch"} and not pressed(first, second).any()
+    assert keys.kb.command(2) == Command.idle()
+
+
+def test_a_tap_a_step_did_not_use_is_kept_for_the_next_poll():
+    """The window polls every display frame and steps at 30 Hz: a frame without a step keeps its presses."""
+    keys = FakeKeys()
+    keys.tap("K")
+    keys.kb.poll()  # a display frame that ran no step
+    keys.kb.keep()
+    keys.kb.poll()  # the next step's frame
+    assert keys.kb.command(1) == Command(kick=True)
+    keys.kb.poll()
+    assert keys.kb.command(1) == Command.idle()
+
+
+def test_held_keys_and_repeats_are_not_latched_again():
+    keys = FakeKeys()
+    keys.down.add(K["W"])
+    keys.kb.key(K["W"], 1)
+    keys.kb.key(K["W"], 2)  # GLFW_REPEAT
+    keys.kb.poll()
+    assert keys.kb.command(1) == Command(move=(0.0, 1.0))
+    keys.down.clear()
+    keys.kb.poll()
+    assert keys.kb.command(1) == Command.idle()
+
+
+def test_key_latch_codes_and_the_chained_callback():
+    latch = KeyLatch({K["J"]})
+    latch.key(K["J"], 1)
+    latch.key(K["Q"], 1)  # not watched
+    assert latch.take() == {K["J"]} and latch.take() == frozenset()
+
+    class FakeGlfw:
+        def __init__(self):
+            self.cb = lambda *a: seen.append(("imgui", a[1]))  # a callback someone set before
+
+        def set_key_callback(self, window, cb):
+            previous, self.cb = self.cb, cb
+            return previous
+
+    seen = []
+    g = FakeGlfw()
+    install_key_callback("win", lambda key, action: seen.append(("latch", key)), glfw=g)
+    g.cb("win", K["J"], 0, 1, 0)
+    assert seen == [("latch", K["J"]), ("imgui", K["J"])]

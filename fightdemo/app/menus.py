@@ -35,6 +35,7 @@ def key_code(name: str) -> int:
 
 
 MENU_CODES = frozenset(key_code(k) for keys in MENU_KEYS.values() for k in keys)  # the keys the window polls
+TITLE_FIGHT = 2  # the title menu's FIGHT item (see menu_of)
 
 
 @dataclass(frozen=True)
@@ -63,12 +64,21 @@ def pressed_actions(previous: MenuInput, current: MenuInput) -> MenuInput:
     return MenuInput(**{f.name: getattr(current, f.name) and not getattr(previous, f.name) for f in fields(MenuInput)})
 
 
+def opening_item(screen: str) -> int:
+    """The item a menu opens on: FIGHT on the title (Enter starts a match at once), else the first."""
+    return TITLE_FIGHT if screen == "title" else 0
+
+
 @dataclass(frozen=True)
 class Flow:
     screen: str = "title"  # title, fight, paused, results
-    selected: int = 0
+    selected: int = -1  # the highlighted item; left out (-1): the screen's opening item
     players: int = 1
     difficulty: str = "normal"
+
+    def __post_init__(self) -> None:
+        if self.selected < 0:
+            object.__setattr__(self, "selected", opening_item(self.screen))
 
 
 def menu_of(flow: Flow) -> tuple[str, tuple[str, ...]]:
@@ -111,5 +121,5 @@ def flow_step(flow: Flow, pressed: MenuInput, match_over: bool = False) -> tuple
     if action:
         return replace(flow, screen="fight", selected=0), action
     if item == "TITLE":
-        return replace(flow, screen="title", selected=0), "title"
+        return replace(flow, screen="title", selected=opening_item("title")), "title"
     return flow, "quit" if item == "QUIT" else None

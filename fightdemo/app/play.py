@@ -12,6 +12,10 @@ Keys: F1 designer panel, F2 timing HUD (both closed unless ``--designer``), F3 f
 back to the fighting-game camera; a player's pause (Start, Esc, Numpad Enter) opens the pause menu. With the panel or
 timing HUD open a mouse drag orbits and the wheel zooms; on a gamepad the shoulder buttons orbit and the d-pad
 up/down zooms.
+
+Keys are read held each frame and from glfw's key callback, so a tap between two frames still counts: for the menus
+in the next frame, for the fighters in the next simulation step (a frame that runs no step keeps its presses, the
+gamepads' too, for the next).
 """
 
 from __future__ import annotations
@@ -155,7 +159,7 @@ def _run(
     from fightdemo.game.match import player_name, time_scale
     from fightdemo.game.models import load_models
     from fightdemo.input.gamepad import GamepadSlots, load_mappings
-    from fightdemo.input.keyboard import KeyboardInput
+    from fightdemo.input.keyboard import KeyboardInput, KeyLatch, install_key_callback
     from fightdemo.input.script import ScriptInput
     from fightdemo.render.camera import frame_fighters, orbit
     from fightdemo.render.hud import HudRenderer, PlayerHud
@@ -169,6 +173,14 @@ def _run(
     session.set_difficulty(difficulty, players=players)
     source = ScriptInput(script) if script else None
     keyboard = KeyboardInput(window)
+    designer_keys = (glfw.KEY_F1, glfw.KEY_F2, glfw.KEY_F3, glfw.KEY_F4, glfw.KEY_F5)
+    frame_keys = KeyLatch(MENU_CODES | set(designer_keys))  # taps since the last frame, for the menus and F1-F5
+
+    def on_key(key: int, action: int) -> None:
+        keyboard.key(key, action)
+        frame_keys.key(key, action)
+
+    install_key_callback(window, on_key)
     try:
         load_mappings()
     except Exception as e:  # an unreadable mapping file must not stop the game; pads glfw knows still work
@@ -219,6 +231,7 @@ def _run(
     input_ms = 0.0
     while not glfw.window_should_close(window) and (frames is None or shown < frames):
         glfw.poll_events()
+        tapped = frame_keys.take()
         if gui is not None:
             gui.process_inputs()
         now = time.perf_counter()
@@ -230,8 +243,8 @@ def _run(
         if imgui is not None and (show_panel or show_hud):
             io = imgui.get_io()
             want_keyboard, want_mouse = io.want_capture_keyboard, io.want_capture_mouse
-        for key in (glfw.KEY_F1, glfw.KEY_F2, glfw.KEY_F3, glfw.KEY_F4, glfw.KEY_F5):  # toggles on press edges
-            down = glfw.get_key(window, key) == glfw.PRESS
+        for key in designer_keys:  # toggles on press edges
+            down = glfw.get_key(window, key) == glfw.PRESS or key in tapped
             if down and key not in keys_down:
                 show_panel ^= key == glfw.KEY_F1
                 show_hud ^= key == glfw.KEY_F2
@@ -241,6 +254,7 @@ def _run(
             (keys_down.add if down else keys_down.discard)(key)
         if (show_panel or show_hud) and gui is None:
             imgui, gui = _open_imgui(window)
+            install_key_callback(window, on_key)  # imgui set its own key callback: ours goes first and calls it
         t0 = time.perf_counter()
         pad_states = [glfw.get_gamepad_state(j) for j in pads.assignment().values() if j is not None]
         if source is not None:
@@ -250,7 +264,9 @@ def _run(
             keyboard.poll()
             pads.poll()
             commands = merge_commands(2, keyboard, pads, keyboard_enabled=not want_keyboard, players=players)
-        held_keys = set() if want_keyboard else {c for c in MENU_CODES if glfw.get_key(window, c) == glfw.PRESS}
+        held_keys = (
+            set() if want_keyboard else {c for c in MENU_CODES if glfw.get_key(window, c) == glfw.PRESS} | tapped
+        )
         menu_now = menu_input(held_keys, {b for st in pad_states for b, v in enumerate(st.buttons) if v})
         menu_now = replace(menu_now, pause=menu_now.pause or any(c.pause for c in commands))  # any pad's Start
         over = session.match is not None and session.match.over and session.match.phase_frame >= RESULTS_AFTER
@@ -274,6 +290,10 @@ def _run(
         steps, alpha = clock.tick(elapsed * scale, not running)
         if frozen and step_once:
             steps, alpha, step_once = 1, 1.0, False
+        if source is None and running and not steps:  # no step used this frame's input: its presses wait for one
+            if not want_keyboard:
+                keyboard.keep()
+            pads.keep()
         overlap = overlap_steps and not (show_panel or show_hud) and steps > 0  # the panel reads the session
         if steps and not overlap:
             cam, lost, commands, info = advance(steps, cam, lost, commands)

@@ -7,16 +7,20 @@ health wins the round, equal health is a draw round), then the next round from t
 
 Game feel stays deterministic: hit-stop holds both fighters' whole state for a few frames (the step is not called), and
 the KO slow-down is only a presentation time scale (:func:`time_scale`) that the window and the recorder apply to the
-display; the simulated frames are the same with or without it.
+display; the simulated frames are the same with or without it. The button presses of a hit-stop frame are kept in the
+match (the input buffer: :func:`buffer_presses`) and land on the first frame the step runs again, so a tap during
+hit-stop is not lost; the buffer is plain data in :class:`MatchState`, so a match stays a function of its inputs.
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Collection
 from dataclasses import dataclass, replace
 
 import numpy as np
 
+from fightdemo.evolve import evolve
 from fightdemo.game import combat, reactions
 from fightdemo.game.ai import AIState
 from fightdemo.game.fighter import Fighter, start_fighters
@@ -28,6 +32,9 @@ from fightdemo.layout import FPS
 
 PHASES = ("intro", "fight", "ko", "timeout", "over")
 IDLE = (Command.idle(), Command.idle())
+# the inputs the step acts on at their press edge: what the input buffer keeps during hit-stop
+BUFFERED = ("punch", "kick", "signature", "avoid", "advanced_l", "advanced_r")
+Presses = tuple[tuple[str, int], ...]  # one fighter's buffered presses: (button, match frame of the press)
 
 
 def frames(seconds: float) -> int:
@@ -65,6 +72,8 @@ class MatchState:
     frame: int = 0  # frames since the match began
     round_result: RoundResult | None = None  # of the round that just ended (ko / timeout phases)
     winner: int | None = None  # once over: 1, 2, or 0 for a draw match
+    buttons: tuple[tuple[str, ...], tuple[str, ...]] = ((), ())  # each fighter's BUFFERED buttons down last frame
+    buffered: tuple[Presses, Presses] = ((), ())  # each fighter's presses during hit-stop, not yet stepped
 
     @property
     def wins(self) -> tuple[int, int]:
@@ -148,6 +157,52 @@ def restart_fighters(fighters: list[Fighter], models: Models, seed: int = 0) -> 
     return [replace(f, ai=AIState(level=old.ai.level)) for f, old in zip(fresh, fighters, strict=True)]
 
 
+def down_buttons(c: Command) -> tuple[str, ...]:
+    """The :data:`BUFFERED` buttons down in ``c``; none for a vanished pad or an AI fighter (their buttons press
+    nothing)."""
+    if not c.connected or c.ai:
+        return ()
+    return tuple(b for b in BUFFERED if getattr(c, b))
+
+
+def buffer_presses(
+    buffered: Presses, before: Collection[str], now: Collection[str], frame: int, window: int
+) -> Presses:
+    """One fighter's buffer after hit-stop frame ``frame``: the buttons down ``now`` but not ``before`` added (a
+    button pressed again keeps its newest press), presses more than ``window`` frames old dropped (0: no buffer)."""
+    if window <= 0:
+        return ()
+    new = [b for b in now if b not in before]
+    kept = tuple((b, f) for b, f in buffered if b not in new and frame - f <= window)
+    return kept + tuple((b, frame) for b in new)
+
+
+def with_presses(c: Command, presses: Collection[str]) -> Command:
+    """``c`` with the ``presses`` held, so that the step sees them go down."""
+    return replace(c, **dict.fromkeys(presses, True)) if presses else c
+
+
+def _release(f: Fighter, presses: Collection[str]) -> Fighter:
+    """``f`` as if the ``presses`` were up at its last step: each buffered press is an edge even when the button was
+    held then (released and pressed again during hit-stop)."""
+    if not any(getattr(f.command, b) for b in presses):
+        return f
+    return evolve(f, command=replace(f.command, **dict.fromkeys(presses, False)))
+
+
+def _apply_buffer(
+    state: MatchState, fighters: list[Fighter], commands: list[Command], window: int
+) -> tuple[list[Fighter], list[Command]]:
+    """The fighters and commands of the first frame the step runs after hit-stop, with the buffered presses at most
+    ``window`` frames old merged in."""
+    fighters, commands = list(fighters), list(commands)
+    for k, presses in enumerate(state.buffered):
+        due = [b for b, f in presses if state.frame - f <= window]
+        if due:
+            fighters[k], commands[k] = _release(fighters[k], due), with_presses(commands[k], due)
+    return fighters, commands
+
+
 def match_step(
     state: MatchState,
     fighters: list[Fighter],
@@ -161,13 +216,25 @@ def match_step(
 
     Returns the match, the fighters, the step's info (its hit and block events carry ``damage``) and whether the step
     ran (False on a hit-stop frame: both fighters held). Outside the ``fight`` phase both fighters get idle commands.
+    The presses of a hit-stop frame (press edges against the frame before) are buffered in the match and merged into
+    the commands of the first frame the step runs again, if at most ``rules.input_buffer_frames`` old.
     """
     sparks = tuple(replace(s, age=s.age + 1) for s in state.sparks if s.age + 1 < rules.spark_frames)
     state = replace(state, sparks=sparks)
     if state.hitstop > 0:
-        return replace(state, hitstop=state.hitstop - 1, frame=state.frame + 1), fighters, held_info(fighters), False
+        now = (down_buttons(commands[0]), down_buttons(commands[1]))
+        buffered = tuple(
+            buffer_presses(q, b, n, state.frame, rules.input_buffer_frames)
+            for q, b, n in zip(state.buffered, state.buttons, now, strict=True)
+        )
+        state = replace(state, hitstop=state.hitstop - 1, frame=state.frame + 1, buttons=now, buffered=buffered)
+        return state, fighters, held_info(fighters), False
     fighting = state.phase == "fight"
-    fighters, info = step(fighters, list(commands) if fighting else list(IDLE), models, targeting=targeting)
+    if fighting and any(state.buffered):
+        fighters, commands = _apply_buffer(state, fighters, commands, rules.input_buffer_frames)
+    acted = list(commands) if fighting else list(IDLE)
+    fighters, info = step(fighters, acted, models, targeting=targeting)
+    state = replace(state, buttons=(down_buttons(acted[0]), down_buttons(acted[1])), buffered=((), ()))
     if fighting:
         state, blows = _score(state, info.events, rules)
         if min(state.health) <= 0.0:

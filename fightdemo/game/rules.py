@@ -39,6 +39,7 @@ class Rules:
     max_scale: float = 1.5
     chip: float = 0.15
     hitstop_frames: int = 4
+    input_buffer_frames: int = 6
     ko_slowmo: float = 0.35
     ko_slowmo_seconds: float = 1.2
     combo_window_seconds: float = 1.5
@@ -70,6 +71,7 @@ SCHEMA: dict[str, dict[str, tuple[type, float, float]]] = {
     },
     "feel": {
         "hitstop_frames": (int, 0, 60),
+        "input_buffer_frames": (int, 0, 60),
         "ko_slowmo": (float, 0.05, 1.0),
         "ko_slowmo_seconds": (float, 0.0, 60.0),
         "combo_window_seconds": (float, 0.0, 60.0),

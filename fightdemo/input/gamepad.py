@@ -8,6 +8,9 @@ of the community database; :func:`load_mappings` adds ``assets/gamepads/gamecont
 
 Functions take the state object duck-typed (``.buttons``, ``.axes``), so tests pass :class:`GamepadState`
 without a window; :class:`GamepadSlots` takes the three glfw joystick functions as arguments for the same reason.
+
+glfw only reports what is held when asked, so a button pressed and released between two reads is invisible; what
+this module can do is not lose a press seen at a read no step used (:meth:`GamepadSlots.keep`, :func:`latch_state`).
 """
 
 from __future__ import annotations
@@ -50,6 +53,16 @@ def trigger_value(axis: float) -> float:
     return clamp01((axis + 1.0) * 0.5)
 
 
+def latch_state(earlier: GamepadStateLike, later: GamepadStateLike) -> GamepadState:
+    """``later`` with the buttons and triggers down in ``earlier`` still down (the sticks are ``later``'s): a press
+    seen at a read no step used still reaches the next step."""
+    buttons = tuple(max(a, b) for a, b in zip(earlier.buttons, later.buttons, strict=True))
+    axes = list(later.axes)
+    for i in (AXIS_LEFT_TRIGGER, AXIS_RIGHT_TRIGGER):
+        axes[i] = max(earlier.axes[i], later.axes[i])
+    return GamepadState(buttons, tuple(axes))
+
+
 def gamepad_to_command(
     state: GamepadStateLike, deadzone: float = STICK_DEADZONE, trigger_threshold: float = TRIGGER_THRESHOLD
 ) -> Command:
@@ -78,7 +91,8 @@ class GamepadSlots:
     A fighter keeps its pad while it stays plugged in, whatever the other pad does. When its pad goes
     (not present, or no longer a mapped gamepad) the fighter reads ``Command.idle(connected=False)`` -
     the game freezes that fighter and carries on - until a free gamepad appears, which then fills the
-    empty slot. Needs ``glfw.init()`` when the glfw defaults are used.
+    empty slot. Needs ``glfw.init()`` when the glfw defaults are used. A caller that polls more often than it steps
+    (once a display frame) calls :meth:`keep` after a poll no step used, so that poll's presses reach the next step.
     """
 
     def __init__(
@@ -103,6 +117,8 @@ class GamepadSlots:
         self.deadzone, self.trigger_threshold = deadzone, trigger_threshold
         self._jid: dict[int, int | None] = dict.fromkeys(fighters)
         self._cmd: dict[int, Command] = {f: Command.idle(connected=False) for f in fighters}
+        self._read: dict[int, tuple[int, GamepadStateLike]] = {}  # fighter -> (pad, state) of the last poll
+        self._kept: dict[int, tuple[int, GamepadStateLike]] = {}  # ... that no step used (see keep)
 
     def _usable(self, jid: int) -> bool:
         return bool(self._present(jid)) and bool(self._is_gamepad(jid))
@@ -120,13 +136,20 @@ class GamepadSlots:
             if jid not in taken and self._usable(jid):
                 self._jid[free] = jid
                 taken.add(jid)
+        kept, self._kept, self._read = self._kept, {}, {}
         for f, jid in self._jid.items():
             state = self._get_state(jid) if jid is not None else None
-            self._cmd[f] = (
-                gamepad_to_command(state, self.deadzone, self.trigger_threshold)
-                if state is not None
-                else Command.idle(connected=False)
-            )
+            if state is None:
+                self._cmd[f] = Command.idle(connected=False)
+                continue
+            if f in kept and kept[f][0] == jid:
+                state = latch_state(kept[f][1], state)
+            self._read[f] = (jid, state)
+            self._cmd[f] = gamepad_to_command(state, self.deadzone, self.trigger_threshold)
+
+    def keep(self) -> None:
+        """No step used the last poll: its buttons and triggers stay down in the next poll's commands."""
+        self._kept = dict(self._read)
 
     def command(self, fighter: int) -> Command:
         return self._cmd[fighter]

@@ -21,7 +21,9 @@ Bluetooth CRC: CRC-32 (zlib) over the seed byte 0xA1 followed by the report minu
 
 Malformed reports (wrong id or length, bad CRC) raise :class:`ReportError` from the parsers, so tests
 and tools see why; :class:`HidPad` ignores them (a pad also sends other reports, e.g. the minimal one
-around mode switches) and keeps the last good state - only read errors or silence disconnect it.
+around mode switches) and keeps the last good state - only read errors or silence disconnect it. It reads
+every report since its last poll, and a button down in any of them counts for the command (:func:`latch_pad`),
+so a tap between two polls is not lost.
 """
 
 from __future__ import annotations
@@ -29,7 +31,7 @@ from __future__ import annotations
 import time
 import zlib
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 from fightdemo.input.command import STICK_DEADZONE, TRIGGER_THRESHOLD, Command, apply_deadzone
@@ -197,6 +199,19 @@ def ds4_dongle_has_pad(report: bytes | Sequence[int]) -> bool:
     return len(data) == 64 and not data[1 + 30] & 0x04
 
 
+_PAD_BUTTONS = ("cross", "circle", "square", "triangle", "l1", "r1", "l3", "r3", "options", "share", "ps", "touchpad")
+
+
+def latch_pad(earlier: PadState, later: PadState) -> PadState:
+    """``later`` with the buttons and triggers down in ``earlier`` still down (sticks and d-pad are ``later``'s)."""
+    return replace(
+        later,
+        l2=max(earlier.l2, later.l2),
+        r2=max(earlier.r2, later.r2),
+        **{b: getattr(earlier, b) or getattr(later, b) for b in _PAD_BUTTONS},
+    )
+
+
 def pad_to_command(
     state: PadState, deadzone: float = STICK_DEADZONE, trigger_threshold: float = TRIGGER_THRESHOLD
 ) -> Command:
@@ -328,6 +343,7 @@ class HidPad:
         self._asked_full = False
         self._last_report = self._last_open_try = -float("inf")
         self.state: PadState | None = None  # last good state while connected
+        self._latched: PadState | None = None  # the reports of the last poll latched together (None: none came)
         self.last_error = ""
 
     @classmethod
@@ -369,42 +385,53 @@ class HidPad:
             pass
 
     def poll(self, max_reads: int = 64) -> None:
-        """Drain pending reports, keep the newest good one; detect disconnects. Never raises for device trouble."""
+        """Drain pending reports: the newest good one is the state, the buttons down in any of them count for the
+        command (:func:`latch_pad`); detect disconnects. Never raises for device trouble."""
         now = self._clock()
+        self._latched = None
         if self._dev is None:
             self._try_open(now)
             if self._dev is None:
                 return
-        newest = None
+        reports = []
         try:
             for _ in range(max_reads):
                 data = self._dev.read(READ_SIZE)
                 if not data:
                     break
                 self._last_report = now
-                newest = data
+                reports.append(data)
         except (OSError, ValueError) as e:
             self._disconnect(f"read failed: {e}", now)
             return
-        if newest is None:
+        if not reports:
             if now - self._last_report > self.stale_after_s:
                 self._disconnect(f"no report for {now - self._last_report:.1f} s", now)
             return
+        newest = reports[-1]
         if len(newest) == 10 and newest[0] == 0x01 and not self._asked_full:
             self._ask_full_reports()
-        if self._dongle and not ds4_dongle_has_pad(newest):
-            self.state = PadState()  # adapter present, pad switched off: neutral, not an error
-            return
+        for data in reports:
+            state = self._parse(data)
+            if state is not None:
+                self.state = state
+                self._latched = state if self._latched is None else latch_pad(self._latched, state)
+
+    def _parse(self, data: Any) -> PadState | None:
+        """One report's state (neutral for the USB adapter without a pad); None for a stray report."""
+        if self._dongle and not ds4_dongle_has_pad(data):
+            return PadState()  # adapter present, pad switched off: neutral, not an error
         try:
-            self.state = parse_report(newest, self.kind)
+            return parse_report(data, self.kind)
         except ReportError as e:
             self.last_error = str(e)  # a stray report: keep the previous state
+            return None
 
     def command(self, fighter: int | None = None) -> Command:
         """This pad's command (``fighter`` is accepted for :class:`InputSource` symmetry and ignored)."""
         if self._dev is None or self.state is None:
             return Command.idle(connected=False)
-        return pad_to_command(self.state, self.deadzone, self.trigger_threshold)
+        return pad_to_command(self._latched or self.state, self.deadzone, self.trigger_threshold)
 
     def close(self) -> None:
         if self._dev is not None:

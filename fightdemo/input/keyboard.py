@@ -20,6 +20,10 @@ the offset keys are an inverted T (T above F G H; Home above Delete End Page Dow
 cancel, diagonals are normalised to unit length, a held trigger key reads as a fully pulled trigger.
 Key codes are glfw's ``GLFW_KEY_*`` values (tests check them against the glfw module), so this module
 imports without glfw; only :class:`KeyboardInput` queries a window.
+
+Reading which keys are held once a frame misses a key pressed and released between two reads (a quick tap), so
+:class:`KeyLatch` also keeps the presses glfw's key callback reports (:func:`install_key_callback`); a key pressed
+since the last read counts as held for that read.
 """
 
 from __future__ import annotations
@@ -134,6 +138,44 @@ def _unit(x: float, y: float) -> tuple[float, float]:
     return (x / n, y / n) if n > 1.0 else (x, y)
 
 
+class KeyLatch:
+    """The keys (glfw codes; all, or only ``codes``) pressed since the last :meth:`take`, fed key events by glfw's
+    key callback: a key pressed and released between two reads of the held keys still counts once."""
+
+    def __init__(self, codes: Collection[int] | None = None) -> None:
+        self.codes = None if codes is None else frozenset(codes)
+        self._pressed: set[int] = set()
+
+    def key(self, key: int, action: int) -> None:
+        """One key event (glfw's ``key`` and ``action``): a press is kept; releases and repeats change nothing."""
+        if action == _PRESS and (self.codes is None or key in self.codes):
+            self._pressed.add(key)
+
+    def take(self) -> frozenset[int]:
+        """The keys pressed since the last take (then forgotten)."""
+        taken, self._pressed = frozenset(self._pressed), set()
+        return taken
+
+    def put_back(self, keys: Collection[int]) -> None:
+        """Keep ``keys`` (taken, but not used) for the next :meth:`take`."""
+        self._pressed.update(keys)
+
+
+def install_key_callback(window: Any, on_key: Callable[[int, int], Any], glfw: Any = None) -> None:
+    """Set ``window``'s glfw key callback to one that hands every event to ``on_key(key, action)``, then to the
+    callback it replaces (imgui's, say), so that neither misses a key. Call it again after anything else sets one."""
+    if glfw is None:
+        import glfw
+    previous: Callable[..., Any] | None = None
+
+    def callback(win: Any, key: int, scancode: int, action: int, mods: int) -> None:
+        on_key(key, action)
+        if previous is not None:
+            previous(win, key, scancode, action, mods)
+
+    previous = glfw.set_key_callback(window, callback)
+
+
 def keys_to_command(held: Collection[int], keymap: KeyMap) -> Command:
     """The Command of the player using ``keymap`` while the keys ``held`` (glfw key codes) are down."""
 
@@ -151,7 +193,12 @@ def keys_to_command(held: Collection[int], keymap: KeyMap) -> Command:
 
 
 class KeyboardInput:
-    """Both players from a glfw window's keyboard; ``get_key`` defaults to ``glfw.get_key`` (injectable for tests)."""
+    """Both players from a glfw window's keyboard; ``get_key`` defaults to ``glfw.get_key`` (injectable for tests).
+
+    Feed it the window's key events (:meth:`key`, from :func:`install_key_callback`): :meth:`poll` then counts a key
+    pressed since the previous poll as held, even if it is up again. A caller that polls more often than it steps
+    (once a display frame) calls :meth:`keep` after a poll no step used, so its presses reach the next step.
+    """
 
     def __init__(
         self, window: Any, get_key: Callable[[Any, int], int] | None = None, keymaps: dict[int, KeyMap] | None = None
@@ -164,9 +211,20 @@ class KeyboardInput:
         self.keymaps = dict(keymaps or KEYMAPS)
         self._watched = frozenset().union(*(m.codes() for m in self.keymaps.values()))
         self.held: frozenset[int] = frozenset()
+        self.latch = KeyLatch(self._watched)
+        self.latched: frozenset[int] = frozenset()  # the keys pressed between the previous poll and the last one
+
+    def key(self, key: int, action: int) -> None:
+        """One glfw key event (see :class:`KeyLatch`)."""
+        self.latch.key(key, action)
 
     def poll(self) -> None:
-        self.held = frozenset(k for k in self._watched if self._get_key(self.window, k) == _PRESS)
+        self.latched = self.latch.take()
+        self.held = frozenset(k for k in self._watched if self._get_key(self.window, k) == _PRESS) | self.latched
+
+    def keep(self) -> None:
+        """No step used the last poll: its presses count again at the next poll."""
+        self.latch.put_back(self.latched)
 
     def command(self, fighter: int) -> Command:
         return keys_to_command(self.held, self.keymaps[fighter])
