@@ -229,6 +229,10 @@ def build_report(
         "started_utc": time.strftime("%Y-%m-%d %H:%M:%S", time.gmtime()),
         "sections": {},
     }
+    from fightdemo.game.rules import load_rules
+    from fightdemo.net.probe import probe
+
+    out["probe"] = probe(models, load_rules())  # what another machine must match to play the same motion
     wanted = [s for s in SECTIONS if s in only]
     with tempfile.TemporaryDirectory(prefix="fightdemo-report-") as tmp:
         work = Path(tmp)
@@ -301,6 +305,13 @@ def format_report(r: dict) -> str:
                 else "**saturating** on this CPU (no VNNI: pairs of products summed in int16), so the int8 networks' "
                 "outputs and the motion hashes below differ from a VNNI machine's"
             )
+        )
+    if r.get("probe"):
+        from fightdemo.net.probe import probe_lines
+
+        lines.append(
+            "- determinism probe (`fightdemo probe`; netplay peers must match it): "
+            + "; ".join(probe_lines(r["probe"])[2:])
         )
     lines.append("")
     for name, s in sec.items():

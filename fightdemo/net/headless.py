@@ -247,6 +247,30 @@ def register(sub) -> None:
     add_match_args(p)
     add_link_args(p, rtt=100.0, jitter=20.0, loss=0.05)
     p.set_defaults(func=netplay_test)
+    q = sub.add_parser(
+        "probe",
+        help="the determinism probe: CPU features and hashes two machines must share to play the same motion",
+        description="Run a fixed input through each network and 60 frames of AI vs AI from the start marks, and print "
+        "their hashes with the CPU features that choose onnxruntime's and numpy's kernels. Two machines (netplay "
+        "peers, or the machine that made a replay and the one playing it) play the same motion when their probes "
+        "match; the netplay handshake refuses a peer whose probe differs.",
+    )
+    q.add_argument("--models", default=None, help="models folder (default: the shipped models)")
+    q.add_argument("--rules", default=None, help="match rules TOML (default: assets/rules.toml)")
+    q.add_argument("--no-rules", action="store_true", help="probe the plain fight, without a match")
+    q.add_argument("--json", action="store_true", help="the whole probe as JSON")
+    q.set_defaults(func=show_probe)
+
+
+def show_probe(args: argparse.Namespace) -> int:
+    from fightdemo.game.models import load_models
+    from fightdemo.game.rules import load_rules
+    from fightdemo.net.probe import probe, probe_lines
+
+    models = load_models(args.models, threads=1)
+    p = probe(models, None if args.no_rules else load_rules(args.rules))
+    print(json.dumps(p, indent=1) if args.json else "\n".join(probe_lines(p)))
+    return 0
 
 
 def main(argv: list[str] | None = None) -> int:
