@@ -237,3 +237,31 @@ def test_quick_key_taps_reach_the_menus_and_the_fighters_under_xvfb(tmp_path):
         f for f in range(replay.frames) if pressed(replay.command(1, f - 1) if f else None, replay.command(1, f)).punch
     ]
     assert len(punches) == 3, (punches, out)
+
+
+@pytest.mark.skipif(shutil.which("xvfb-run") is None, reason="needs Xvfb (apt install xvfb) for a real glfw window")
+def test_online_match_in_the_window_against_a_scripted_peer(tmp_path):
+    """``play --host`` under Xvfb, a headless scripted joiner through an emulated 100 ms link: they connect, play with
+    rollbacks and compare checksums; the window reports the netplay line and its fps."""
+    from fightdemo.net.headless import free_port
+
+    port = free_port()
+    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    env = {**os.environ, "PYTHONPATH": root + os.pathsep + os.environ.get("PYTHONPATH", "")}
+    link = ["--rtt-ms", "100", "--jitter-ms", "20", "--loss", "0.05"]
+    host = subprocess.Popen(
+        ["xvfb-run", "-a", "-s", "-screen 0 640x360x24", sys.executable, "-m", "fightdemo.cli", "play", "--size",
+         "640x360", "--host", str(port), "--frames", "600", *link],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=tmp_path, env=env,
+    )  # fmt: skip
+    join = subprocess.run(
+        [sys.executable, "-m", "fightdemo.net.headless", "join", "--address", f"127.0.0.1:{port}", "--script",
+         "walk_punch", "--timeout", "60", "--json", str(tmp_path / "join.json"), *link, "--link-seed", "1"],
+        capture_output=True, text=True, timeout=120, env=env,
+    )  # fmt: skip
+    out, err = host.communicate(timeout=120)
+    assert host.returncode == 0, err[-2000:]
+    assert "joined" in out and "netplay: playing;" in err, out + err[-2000:] + join.stderr[-2000:]
+    assert "checksums compared" in err and "0 packets dropped" in err
+    assert "netplay tick" in out and "fps (frames after the first 10)" in out
+    assert "the other player left" in join.stderr or "connection lost" in join.stderr  # the window closed first

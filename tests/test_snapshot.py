@@ -194,3 +194,19 @@ def test_cli_sync_test():
     )
     assert out.returncode == 0, out.stderr
     assert "sync test: 30 frames, rolled back 2 frames 29 times" in out.stdout and "0 mismatches" in out.stdout
+
+
+def test_a_moves_file_path_is_not_part_of_the_state(midgame):
+    """Where a designer's move was defined (shown relative to the working folder) must not change the checksum."""
+    from fightdemo.control.attacks import Attack, Strike
+
+    def with_origin(origin: str) -> bytes:
+        f = midgame.fighters[0]
+        s = Strike(3, 0, 5, 9, "arm_r", "punch", 4.0, "jab", "punch", origin)
+        return save_state(
+            GameState(midgame.match, [replace(f, attacks={"punch": Attack(s, 2)}), *midgame.fighters[1:]])
+        )
+
+    a, b = with_origin("assets/moves.toml:18"), with_origin("/elsewhere/assets/moves.toml:18")
+    assert a == b and b"moves.toml" not in a
+    assert load_state(a).fighters[0].attacks["punch"].strike.origin == "auto"

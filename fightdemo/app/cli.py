@@ -6,6 +6,7 @@ import argparse
 
 from fightdemo import resources
 from fightdemo.interrupt import keep
+from fightdemo.net.link import DEFAULT_PORT, add_link_args
 
 
 def _size(text: str) -> tuple[int, int]:
@@ -101,6 +102,15 @@ def _cmd_play(args: argparse.Namespace) -> int:
 
     keep("layer masks as last saved from the panel (a game keeps nothing else)")
     ai_level(args.difficulty)
+    netplay = None
+    if args.host is not None or args.join:
+        from fightdemo.app.netplay import NetplayOptions
+        from fightdemo.net.link import Emulation
+
+        if args.script or args.no_rules:
+            raise ValueError("--host / --join play a match with live input: leave out --script and --no-rules")
+        emulation = Emulation(args.rtt_ms, args.jitter_ms, args.loss, args.reorder, args.link_seed)
+        netplay = NetplayOptions(args.host, args.join, args.input_delay, args.prediction, emulation)
     return play(
         models_dir=args.models,
         layers=args.layers,
@@ -119,6 +129,7 @@ def _cmd_play(args: argparse.Namespace) -> int:
         skip_title=args.skip_title,
         save_replay=args.save_replay,
         overlap_steps=args.overlap_steps,
+        netplay=netplay,
     )
 
 
@@ -191,6 +202,21 @@ def register(sub: argparse._SubParsersAction) -> None:
     play.add_argument(
         "--screenshot", help="with --frames: save the last frame of the window (panel and HUD included) as PNG"
     )
+    net = play.add_argument_group("online play (rollback netplay over UDP; docs/netplay.md)")
+    net.add_argument(
+        "--host",
+        nargs="?",
+        type=int,
+        const=DEFAULT_PORT,
+        metavar="PORT",
+        help=f"wait for a player to join on this UDP port (default {DEFAULT_PORT}); you play fighter 1",
+    )
+    net.add_argument("--join", metavar="HOST[:PORT]", help="join a host; you play fighter 2")
+    net.add_argument("--input-delay", type=int, default=1, help="frames of input delay (default 1; the host's counts)")
+    net.add_argument(
+        "--prediction", type=int, default=4, help="frames the other's input may be predicted (default 4; the host's)"
+    )
+    add_link_args(play)
     add_character_args(play)
     play.set_defaults(func=_cmd_play)
 

@@ -93,6 +93,7 @@ def play(
     skip_title: bool = False,
     save_replay: str | None = None,
     overlap_steps: bool = False,
+    netplay: Any = None,
 ) -> int:
     """Open the window and run the game until it is closed (or for ``frames`` display frames, then save the window's
     last image to ``screenshot``); exit code 3 with a one-line message where no window can open.
@@ -101,7 +102,9 @@ def play(
     player HUD; ``skip_title`` (and a ``script``) goes straight into the fight; ``save_replay`` writes the last
     match's commands as an input script at exit. ``overlap_steps`` runs the simulation steps due each frame while the
     frame is being swapped onto the screen (the frame shows the state of the steps before), unless the panel or timing
-    HUD is open; by default they run before the frame is drawn."""
+    HUD is open; by default they run before the frame is drawn. ``netplay`` (a
+    :class:`fightdemo.app.netplay.NetplayOptions`) plays an online match (:class:`~fightdemo.app.netplay.WindowNetplay`)
+    instead of the title screen; when it ends the window goes to the title with the reason."""
     reason = display_available()
     if reason:
         print(no_display_message(reason), file=sys.stderr)
@@ -121,6 +124,7 @@ def play(
         skip_title=skip_title or script is not None,
         save_replay=save_replay,
         overlap_steps=overlap_steps,
+        netplay=netplay,
     )
     try:
         return _run(window, models_dir, layers, script, frames, screenshot, character, overlays, **opts)
@@ -144,6 +148,7 @@ def _run(
     skip_title: bool = False,
     save_replay: str | None = None,
     overlap_steps: bool = False,
+    netplay: Any = None,
 ) -> int:
     import glfw
     import moderngl
@@ -154,9 +159,10 @@ def _run(
     from fightdemo.app.overlays import build_overlays
     from fightdemo.app.player_hud import next_lost, player_hud, spark_lines
     from fightdemo.app.record import character_renderer, follow_camera, opening_camera
+    from fightdemo.app.scene import fighter_poses
     from fightdemo.app.session import Session
     from fightdemo.app.ui import draw_hud, draw_panel
-    from fightdemo.game.match import player_name, time_scale
+    from fightdemo.game.match import player_name, result_line, time_scale
     from fightdemo.game.models import load_models
     from fightdemo.input.gamepad import GamepadSlots, load_mappings
     from fightdemo.input.keyboard import KeyboardInput, KeyLatch, install_key_callback
@@ -168,8 +174,13 @@ def _run(
 
     ctx = moderngl.create_context(require=330)
     models = load_models(models_dir, layers=layers)
-    flow = Flow(screen="fight" if skip_title else "title", players=max(players, 1), difficulty=difficulty)
+    flow = Flow(screen="fight" if skip_title or netplay else "title", players=max(players, 1), difficulty=difficulty)
     session = Session.start(models, n=2, overlays=overlays, rules=rules)
+    net, net_message = None, ""
+    if netplay is not None:
+        from fightdemo.app.netplay import WindowNetplay
+
+        net = WindowNetplay(netplay, models, rules)
     session.set_difficulty(difficulty, players=players)
     source = ScriptInput(script) if script else None
     keyboard = KeyboardInput(window)
@@ -198,13 +209,15 @@ def _run(
     keys_down: set[int] = set()
     menu_prev = menu_input(())
     lost = (1.0, 1.0)
-    names = _names(players, player_name)
+    names = _names(2 if net is not None else players, player_name)  # online: both fighters are players
     last = time.perf_counter()
     shown, started, steps_total = 0, None, 0
 
     def advance(n: int, cam: Any, lost: tuple, commands: list) -> tuple:
         """Run ``n`` due steps; returns the camera (snapped at a new round), the bars' red stretches, the next
         commands (a script's) and the last step's info."""
+        if net is not None:
+            return net_advance(n, cam, lost, commands)
         for _ in range(n):
             info = session.advance(commands)
             if session.restarted:
@@ -217,9 +230,45 @@ def _run(
             timings.add_all(info.times_ms)
         return cam, lost, commands, info
 
+    def net_advance(n: int, cam: Any, lost: tuple, commands: list) -> tuple:
+        """Netplay: one peer tick per due step with the local player's command (player 1's keys or first pad); the
+        window shows the peer's state, its predicted frames included."""
+        for _ in range(n):
+            before = session.match.round if session.match is not None else 0
+            t = time.perf_counter()
+            net.tick(commands[0])
+            timings.add("netplay", (time.perf_counter() - t) * 1e3)
+            st = net.state
+            session.frame = net.peer.game.frame if net.peer.game is not None else 0
+            if st is not None:
+                session.fighters, session.match = st.fighters, st.match
+                poses = fighter_poses(st.fighters)
+                restarted = st.match is not None and st.match.round != before
+                session.previous, session.current = (poses if restarted else session.current), poses
+                if restarted:
+                    cam = follow_camera(cam, session.current, fb[0] / max(fb[1], 1), dt=None)
+                if st.match is not None:
+                    lost = next_lost(lost, tuple(h / rules.health for h in st.match.health))
+        return cam, lost, commands, None
+
+    def net_end(net: Any, why: str) -> str:
+        """Close the online match: its line on the terminal, its replay (``save_replay``); the title's message."""
+        print(net.status_line(), file=sys.stderr)
+        g = net.peer.game
+        if save_replay and g is not None and g.finished:
+            from fightdemo.input.replay import write_replay
+
+            write_replay(save_replay, g.replay_commands(), name="replay of an online match", seed=g.seed)
+            print(f"replay: {save_replay} ({g.frames_played()} frames; fightdemo run --script {save_replay})")
+        message = why or net.peer.error or (result_line(g.state.match) if g is not None and g.state.match else "")
+        net.close()
+        return message
+
     def step_overlays(info: Any, cam: Any) -> Any:
         """The debug overlays and hit sparks of the last step (input is read once a frame)."""
         timings.add("input", input_ms)
+        if info is None:  # netplay: the peer's steps report no stage times or series
+            return spark_lines(session.match, rules, None) if session.match is not None else None
         debug = (
             build_overlays(session.overlays, session.fighters, info, session.views, models, cam.yaw)
             if session.overlays.any()
@@ -248,7 +297,7 @@ def _run(
             if down and key not in keys_down:
                 show_panel ^= key == glfw.KEY_F1
                 show_hud ^= key == glfw.KEY_F2
-                frozen ^= key == glfw.KEY_F3
+                frozen ^= key == glfw.KEY_F3 and net is None  # an online match cannot be frozen
                 step_once |= key == glfw.KEY_F4 and frozen
                 follow |= key == glfw.KEY_F5
             (keys_down.add if down else keys_down.discard)(key)
@@ -270,8 +319,16 @@ def _run(
         menu_now = menu_input(held_keys, {b for st in pad_states for b, v in enumerate(st.buttons) if v})
         menu_now = replace(menu_now, pause=menu_now.pause or any(c.pause for c in commands))  # any pad's Start
         over = session.match is not None and session.match.over and session.match.phase_frame >= RESULTS_AFTER
-        flow, action = flow_step(flow, pressed_actions(menu_prev, menu_now), over)
+        pressed = pressed_actions(menu_prev, menu_now)
         menu_prev = menu_now
+        if net is not None:  # online, pause leaves the match (the other player's game cannot wait)
+            if pressed.pause or net.over:
+                net_message = net_end(net, "you left the online match" if not net.over else "")
+                net, flow = None, Flow(screen="title", players=max(players, 1), difficulty=flow.difficulty)
+                session.restart()
+                lost = (1.0, 1.0)
+            pressed = replace(pressed, pause=False)
+        flow, action = flow_step(flow, pressed, over)
         if action == "quit":
             break
         if action == "start":
@@ -286,7 +343,7 @@ def _run(
             cam = follow_camera(cam, session.current, fb[0] / max(fb[1], 1), dt=None)
         input_ms = (time.perf_counter() - t0) * 1e3
         running = flow.screen == "fight" and not frozen
-        scale = time_scale(session.match, rules) if session.match is not None else 1.0
+        scale = time_scale(session.match, rules) if session.match is not None and net is None else 1.0
         steps, alpha = clock.tick(elapsed * scale, not running)
         if frozen and step_once:
             steps, alpha, step_once = 1, 1.0, False
@@ -338,6 +395,10 @@ def _run(
                 )
             elif frozen:
                 hud = replace(hud, caption="PAUSED (F3)")
+            if net is not None and net.banner():
+                hud = replace(hud, banner=net.banner())
+            elif items and net_message and flow.screen == "title":
+                hud = replace(hud, caption=net_message.upper())
             if session.match is not None or items:
                 hud_renderer.draw(hud, fb, ctx.screen)
             timings.add("player HUD", (time.perf_counter() - t1) * 1e3)
@@ -375,6 +436,8 @@ def _run(
             cam, lost, commands, info = pending.result()
             debug = step_overlays(info, cam)
     pool.shutdown()
+    if net is not None:
+        net_end(net, "")
     _ = ctx.error  # clear a pending GL error so PyOpenGL's checks in the imgui backend do not report it as theirs
     if gui is not None:
         try:
@@ -410,6 +473,7 @@ def frame_breakdown(t: Any, steps_per_frame: float) -> str:
     sim = sum(t.ms.get(s, 0.0) for s in ("logic", "modules", "layering", "inference", "character", "collisions"))
     parts = [f"simulation {sim * steps_per_frame:.1f} ({steps_per_frame:.2f} steps of {sim:.1f})"]
     for key, label in (
+        ("netplay", "netplay tick (steps, rollbacks, network)"),
         ("render", "scene"),
         ("player HUD", "player HUD"),
         ("ui", "panel + timing HUD"),

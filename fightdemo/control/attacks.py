@@ -7,7 +7,7 @@ series slides along the clip, one frame per step.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -49,7 +49,9 @@ class Strike:
     speed: float
     name: str
     button: str = ""  # the input that launches it (punch, kick, signature, advanced_l, advanced_r); "" is its kind
-    origin: str = "auto"  # "auto" (cut by find_strikes) or where a designer's move was defined (file:line)
+    # "auto" (cut by find_strikes) or where a designer's move was defined (file:line, as the designer's working folder
+    # shows it): for listings only, so not compared and not part of a match snapshot (two folders, one motion)
+    origin: str = field(default="auto", compare=False, metadata={"snapshot": False})
 
     @property
     def trigger(self) -> str:

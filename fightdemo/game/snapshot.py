@@ -10,7 +10,8 @@ JSON header, then every array's raw bytes. The header's values are tagged so tha
 arrays, numpy random streams and the project's own dataclasses and named tuples come back as they were. Only classes
 from ``fightdemo`` modules that are dataclasses or named tuples are saved or rebuilt; a field set that differs from the
 class's (a snapshot from other code) is refused with the class and field named. Dataclass fields with ``init=False``
-are caches (``History._ring``): not saved, reset to their default on load.
+are caches (``History._ring``), and fields marked ``metadata={"snapshot": False}`` are labels that do not move anything
+(``Strike.origin``, a path as the working folder shows it): neither is saved; both get their default on load.
 
 The bytes are deterministic (same state, same bytes), so their hash is the state's checksum (:func:`checksum`).
 """
@@ -167,10 +168,16 @@ def _encode(v: Any, arrays: list[np.ndarray], path: str) -> Any:
     if dataclasses.is_dataclass(v) and not isinstance(v, type):
         name = _allowed(type(v), path)
         fields = {
-            f.name: _encode(getattr(v, f.name), arrays, f"{path}.{f.name}") for f in dataclasses.fields(v) if f.init
+            f.name: _encode(getattr(v, f.name), arrays, f"{path}.{f.name}") for f in dataclasses.fields(v) if _saved(f)
         }
         return {"o": name, "v": fields}
     raise TypeError(f"{path}: a {type(v).__name__} is not part of a snapshot (only data and fightdemo dataclasses)")
+
+
+def _saved(f: dataclasses.Field) -> bool:
+    """Whether a dataclass field goes in a snapshot: not caches (``init=False``), not fields marked
+    ``metadata={"snapshot": False}`` (labels that do not change the motion); those get their default on load."""
+    return f.init and f.metadata.get("snapshot", True)
 
 
 def _allowed(cls: type, path: str) -> str:
@@ -230,14 +237,14 @@ def _decode(v: Any, arrays: list[np.ndarray], path: str) -> Any:
 
 def _dataclass(cls: type, saved: dict, arrays: list[np.ndarray], path: str) -> Any:
     fields = dataclasses.fields(cls)
-    names = {f.name for f in fields if f.init}
+    names = {f.name for f in fields if _saved(f)}
     if not isinstance(saved, dict) or saved.keys() != names:
         got = set(saved) if isinstance(saved, dict) else set()
         diff = sorted(names ^ got)
         raise SnapshotError(f"snapshot {path}: {cls.__qualname__} fields differ from this code's ({', '.join(diff)})")
     obj = object.__new__(cls)  # frozen dataclasses too; no __post_init__ re-run (the saved values were valid)
     for f in fields:
-        if f.init:
+        if f.name in names:
             value = _decode(saved[f.name], arrays, f"{path}.{f.name}")
         elif f.default is not dataclasses.MISSING:
             value = f.default

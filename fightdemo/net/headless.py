@@ -16,13 +16,12 @@ import time
 from pathlib import Path
 
 from fightdemo import resources
-from fightdemo.net.link import Emulation, Link, parse_address
-from fightdemo.net.peer import Peer, Settings
+from fightdemo.net.link import Emulation, Link, add_link_args, parse_address
 
 TICK_S = 1.0 / 30.0
 
 
-def play_loop(peer: Peer, command, max_seconds: float, on_tick=None) -> None:
+def play_loop(peer, command, max_seconds: float, on_tick=None) -> None:
     """Tick ``peer`` at 30 Hz (catching up after a late tick, never bursting more than a few) until it is done,
     failed, or ``max_seconds`` pass."""
     start = nxt = time.monotonic()
@@ -40,7 +39,7 @@ def play_loop(peer: Peer, command, max_seconds: float, on_tick=None) -> None:
         nxt = max(nxt + TICK_S, now - 3 * TICK_S)
 
 
-def peer_result(peer: Peer, seconds: float) -> dict:
+def peer_result(peer, seconds: float) -> dict:
     g = peer.game
     out = {
         "role": peer.role,
@@ -64,6 +63,7 @@ def run_peer(args: argparse.Namespace) -> int:
     from fightdemo.game.models import load_models
     from fightdemo.game.rules import load_rules
     from fightdemo.input.script import ScriptInput
+    from fightdemo.net.peer import Peer, Settings
     from fightdemo.net.probe import probe
 
     script = ScriptInput(resources.script_path(args.script))
@@ -98,19 +98,6 @@ def run_peer(args: argparse.Namespace) -> int:
 
 def _log(msg: str) -> None:
     print(msg, file=sys.stderr, flush=True)
-
-
-def add_link_args(p: argparse.ArgumentParser, rtt: float = 0.0, jitter: float = 0.0, loss: float = 0.0) -> None:
-    g = p.add_argument_group("emulated link (each peer delays and drops what it sends)")
-    g.add_argument(
-        "--rtt-ms", type=float, default=rtt, help=f"round trip to add (ms; each direction holds half; default {rtt:g})"
-    )
-    g.add_argument(
-        "--jitter-ms", type=float, default=jitter, help=f"+- uniform jitter per packet (ms; default {jitter:g})"
-    )
-    g.add_argument("--loss", type=float, default=loss, help=f"share of packets dropped (0..1; default {loss:g})")
-    g.add_argument("--reorder", type=float, default=0.0, help="share of packets held an extra round trip (0..1)")
-    g.add_argument("--link-seed", type=int, default=0, help="seed of the link's delays and drops")
 
 
 def add_match_args(p: argparse.ArgumentParser) -> None:

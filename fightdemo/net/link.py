@@ -8,6 +8,7 @@ trip asked for.
 
 from __future__ import annotations
 
+import argparse
 import heapq
 import socket
 import time
@@ -114,3 +115,16 @@ class Link:
 
     def close(self) -> None:
         self.sock.close()
+
+
+def add_link_args(p: argparse.ArgumentParser, rtt: float = 0.0, jitter: float = 0.0, loss: float = 0.0) -> None:
+    g = p.add_argument_group("emulated link (each peer delays and drops what it sends)")
+    g.add_argument(
+        "--rtt-ms", type=float, default=rtt, help=f"round trip to add (ms; each direction holds half; default {rtt:g})"
+    )
+    g.add_argument(
+        "--jitter-ms", type=float, default=jitter, help=f"+- uniform jitter per packet (ms; default {jitter:g})"
+    )
+    g.add_argument("--loss", type=float, default=loss, help=f"share of packets dropped (0..1; default {loss:g})")
+    g.add_argument("--reorder", type=float, default=0.0, help="share of packets held an extra round trip (0..1)")
+    g.add_argument("--link-seed", type=int, default=0, help="seed of the link's delays and drops")

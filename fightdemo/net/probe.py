@@ -51,9 +51,9 @@ def models_id(models: Models) -> str:
     and the layer masks."""
     nets = [models.generator, models.locomotion, models.avoidance_net, models.targeting_net]
     parts = [n.meta.get("sha256", "") if n is not None else "" for n in nets]
-    layers = {k: b for k, b in models.layers.behaviours.items()}
+    layers = dict(models.layers.behaviours)
     h = hashlib.blake2b(digest_size=8)
-    for p in [*parts, digest(models.strikes), digest(layers), str(models.clips.clips.__len__())]:
+    for p in [*parts, digest(models.strikes), digest(layers), str(len(models.clips.clips))]:
         h.update(p.encode() + b"\x00")
     return h.hexdigest()
 
