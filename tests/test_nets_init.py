@@ -69,7 +69,7 @@ def test_init_matches_the_shipped_generator_within_its_quantisation_error():
     meta = json.loads(path.with_suffix(".json").read_text())
     err = np.abs(y - t).mean()
     # onnxruntime also quantises the activations per call; the export recorded the weights' own deviation
-    assert err < 2 * meta["int8_deviation_mean_abs"], err
+    assert err < 2 * meta["quantised_deviation_mean_abs"], err
     assert err < 0.01 * np.abs(y).mean()
     # and it is the file's model, not any model of that size: a fresh initialisation is far off
     torch.manual_seed(0)
