@@ -158,7 +158,12 @@ def test_sim_bench_alternates_rounds_and_reports_every_stage():
     assert "added_match_ms" not in one
     assert two["added_match_ms"] == two["step_median_ms"] - one["step_median_ms"]
     assert two["network_share_ms"] == two["calls_alone_ms"] / 2
+    rb = res["rollback"]  # restore 4 frames back and re-simulate them, every frame once 4 snapshots exist
+    assert rb["frames_back"] == 4 and rb["rollbacks"] == 6 and rb["same_state"] and rb["snapshot_bytes"] > 10_000
+    assert rb["rollback_over_steps"] == rb["rollback_median_ms"] / (4 * rb["step_median_ms"])
+    assert {"load_before", "load_after", "busy"} <= rows[0].keys() and "load_max" in rb and "loads" in res["host"]
     text = format_sim(res)
+    assert "restore the snapshot 4 frames back" in text and "host load average" in text
     assert "12 steps per row in 2 alternating rounds" in text and "WARNING" not in text
     assert text.count("stage medians") == 2 and text.count("CPU time") == 2 and "matches stepped together" in text
 

@@ -28,6 +28,42 @@ from fightdemo.input.command import Command
 
 GOALS = {"step_over_calls": 2.0, "inside_over_alone": 1.3, "cpu_over_wall": 1.5, "added_match_over_share": 2.0}
 MATCHES = (1, 4, 16)
+ROLLBACK_FRAMES = 4  # netplay's prediction window: the most a rollback re-simulates
+BUSY_LOAD = 1.2  # load average above which a row is marked: the host was running something else
+
+
+def _load() -> float:
+    try:
+        return os.getloadavg()[0]
+    except OSError:  # not on every platform
+        return float("nan")
+
+
+def _rollback_round(models: Models, r: dict, frames: int) -> None:
+    """A two-fighter match (AI against AI): every frame a snapshot, then the state ROLLBACK_FRAMES frames back restored
+    and those frames re-simulated, as netplay does on a late input; times kept in ``r``."""
+    from fightdemo.game.rollback import advance
+    from fightdemo.game.snapshot import load_state, save_state
+
+    ai = [Command(ai=True), Command(ai=True)]
+    for _ in range(frames):
+        t = time.perf_counter()
+        blob = save_state(r["state"])
+        r["save"].append((time.perf_counter() - t) * 1e3)
+        r["snaps"] = (r["snaps"] + [blob])[-ROLLBACK_FRAMES:]
+        r["bytes"] = len(blob)
+        t = time.perf_counter()
+        r["state"], _, _ = advance(r["state"], ai, models, rematch=True)
+        r["step"].append((time.perf_counter() - t) * 1e3)
+        if len(r["snaps"]) == ROLLBACK_FRAMES:
+            t = time.perf_counter()
+            st = load_state(r["snaps"][0])
+            r["load"].append((time.perf_counter() - t) * 1e3)
+            for _ in range(ROLLBACK_FRAMES):
+                st, _, _ = advance(st, ai, models, rematch=True)
+            r["rollback"].append((time.perf_counter() - t) * 1e3)
+            if save_state(st) != save_state(r["state"]):
+                r["same"] = False
 
 
 def _commands(frame: int, n: int) -> list[Command]:
@@ -125,9 +161,16 @@ def bench_sims(
     mruns = {
         m: {"groups": [start_fighters(models, 2, seed) for seed in range(m)], "totals": [], "cpu": []} for m in matches
     }
+    from fightdemo.game.rollback import new_game
+    from fightdemo.game.rules import load_rules
+
+    rb = {"state": new_game(models, load_rules()), "snaps": [], "save": [], "load": [], "step": [], "rollback": []}
+    rb["same"], loads = True, [_load()]
     base_rounds: list[dict] = []
     ai = [Command(ai=True), Command(ai=True)]
     for rnd in range(rounds):
+        if rnd:
+            loads.append(_load())
         for n, r in runs.items():
             gen, loco = _Recorder(models.generator), _Recorder(models.locomotion)
             recording = replace(models, generator=gen, locomotion=loco)
@@ -165,12 +208,34 @@ def bench_sims(
             g, lo = _calls_alone(models, 2 * m, match_frames // 3)
             r.setdefault("gen", []).extend(g)
             r.setdefault("loco", []).extend(lo)
+        _rollback_round(models, rb, match_frames + (warmup if rnd == 0 else 0))
         if baseline is not None:
             base_rounds.append(_baseline_round(Path(baseline)))
+    loads.append(_load())
+    host = {"load_before": loads[0], "load_after": loads[-1], "load_max": max(loads), "busy": max(loads) > BUSY_LOAD}
     return {
-        "fighters": [_fighter_row(n, r, rounds) for n, r in runs.items()],
-        "matches": _match_rows(mruns, rounds),
+        "fighters": [_fighter_row(n, r, rounds) | host for n, r in runs.items()],
+        "matches": [row | host for row in _match_rows(mruns, rounds)],
+        "rollback": _rollback_row(rb) | host,
+        "host": host | {"loads": loads},
         "baseline": _baseline_rows(base_rounds, Path(baseline)) if baseline is not None else None,
+    }
+
+
+def _rollback_row(r: dict) -> dict:
+    step_ms = float(np.median(r["step"]))
+    rb = float(np.median(r["rollback"]))
+    return {
+        "frames_back": ROLLBACK_FRAMES,
+        "snapshot_bytes": r["bytes"],
+        "save_median_ms": float(np.median(r["save"])),
+        "load_median_ms": float(np.median(r["load"])),
+        "step_median_ms": step_ms,
+        "rollback_median_ms": rb,
+        "rollback_p95_ms": float(np.percentile(r["rollback"], 95)),
+        "rollback_over_steps": rb / (ROLLBACK_FRAMES * step_ms),
+        "rollbacks": len(r["rollback"]),
+        "same_state": r["same"],
     }
 
 
@@ -309,6 +374,23 @@ def format_sim(result: dict) -> str:
         lines.append(f"  {r['fighters']} fighter{'s' if r['fighters'] > 1 else ''}, stage medians (ms): {st}")
         if not r["replay_same_motion"]:
             lines.append("  WARNING: the replayed motion differs, so the split into network calls and the rest is void")
+    rb = result.get("rollback")
+    if rb:
+        lines.append(
+            f"rollback (a 2-fighter match, AI against AI, {rb['rollbacks']} times): restore the snapshot "
+            f"{rb['frames_back']} frames back and re-simulate them {rb['rollback_median_ms']:.2f} ms median, "
+            f"{rb['rollback_p95_ms']:.2f} p95 ({rb['rollback_over_steps']:.2f}x {rb['frames_back']} steps of "
+            f"{rb['step_median_ms']:.2f}); snapshot {rb['snapshot_bytes']:,} bytes, save "
+            f"{rb['save_median_ms']:.2f} ms, load {rb['load_median_ms']:.2f} ms"
+            + ("" if rb["same_state"] else "; WARNING: re-simulated state differs")
+        )
+    host = result.get("host")
+    if host:
+        lines.append(
+            f"host load average {host['load_before']:.2f} before, {host['load_after']:.2f} after, at most "
+            f"{host['load_max']:.2f}"
+            + (f": BUSY (above {BUSY_LOAD}), timings not to be trusted" if host["busy"] else "")
+        )
     ms = result.get("matches") or []
     if ms:
         lines += [
