@@ -143,6 +143,18 @@ def test_a_prediction_too_far_behind_stalls(models, rules, script):
     assert g.advance()
 
 
+def test_a_negative_zero_stick_is_not_taken_for_the_prediction(models, rules):
+    """-0.0 == 0.0, but the game turns by the stick's atan2: a real (-0.0, 0.0) after a predicted (0.0, 0.0) must roll
+    back (a netplay match once desynced 268 frames after such a frame), and it is not a duplicate of (0.0, 0.0)."""
+    g = RollbackGame(models, rules, 0, delay=1, prediction=4)
+    for _ in range(4):
+        g.add_local(Command())
+    assert g.advance() and g.advance() and g.advance()  # frames 1 and 2 predicted as idle (0.0, 0.0)
+    assert g.add_remote(1, Command(move=(-0.0, 0.0))) == "new"
+    assert g.stats.mispredicted == 1 and g.rollback_from == 1
+    assert g.add_remote(1, Command(move=(0.0, 0.0))) == "conflict"
+
+
 def test_probe_is_stable_and_names_what_differs(models, rules, my_probe):
     assert probe(models, rules) == my_probe
     assert len(my_probe["game"]) == 16 and set(my_probe["networks"]) >= {"generator", "locomotion"}

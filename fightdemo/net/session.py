@@ -23,8 +23,15 @@ from fightdemo.game.rollback import advance, new_game
 from fightdemo.game.rules import Rules
 from fightdemo.game.snapshot import checksum, load_state, save_state
 from fightdemo.input.command import Command
+from fightdemo.net.protocol import encode_command
 
 CHECKSUM_EVERY = 30  # frames: a checksum a second
+
+
+def same(a: Command, b: Command) -> bool:
+    """Bit for bit the same command. Not ``==``: -0.0 == 0.0, yet a stick at (-0.0, 0.0) turns another way than one at
+    (0.0, 0.0) (its angle is an atan2), so a prediction equal to the real command by ``==`` could still be wrong."""
+    return a is b or encode_command(a) == encode_command(b)
 
 
 @dataclass
@@ -110,11 +117,11 @@ class RollbackGame:
         frame already known: refused) or "late" (before the game's first frame, or absurdly far ahead)."""
         known = self.inputs[self.remote]
         if frame in known:
-            return "duplicate" if known[frame] == command else "conflict"
+            return "duplicate" if same(known[frame], command) else "conflict"
         if frame < 0 or frame > self.frame + 600:
             return "late"
         known[frame] = command
-        if frame < self.frame and self.used.get(frame) != command:
+        if frame < self.frame and not same(self.used[frame], command):
             self.rollback_from = frame if self.rollback_from is None else min(self.rollback_from, frame)
             self.stats.mispredicted += 1
         while self.confirmed + 1 in known:
