@@ -150,9 +150,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
     import json
 
     from fightdemo.game.models import load_models
-    from fightdemo.game.rules import load_rules
     from fightdemo.game.sim import run
-    from fightdemo.input.script import ScriptInput, random_script
 
     if (args.script is None) == (args.random is None):
         raise ValueError("give either --script FILE or --random SECONDS")
@@ -164,14 +162,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
         return _run_sync_test(args)
     if args.character and not args.export_gltf:
         raise ValueError("--character only changes the body of --export-gltf; give --export-gltf FILE.glb")
-    script = (
-        ScriptInput(resources.script_path(args.script))
-        if args.script
-        else ScriptInput(random_script(args.random, seed=args.seed or 0))
-    )
-    seed = args.seed if args.seed is not None else script.seed if script.seed is not None else 0
-    rules = None if args.no_rules else load_rules(args.rules)
-    levels = tuple(v.strip() for v in args.difficulty.split(",")) if args.difficulty else ()
+    script, seed, rules, levels = _run_inputs(args)
     export = _gltf_export(args) if args.export_gltf else None  # a bad --character fails before the run
     models = load_models(args.models, layers=args.layers, moves=args.moves)
     if args.out:
@@ -202,16 +193,12 @@ def _cmd_run(args: argparse.Namespace) -> int:
     return 0 if summary["finite"] else 1
 
 
-def _run_sync_test(args: argparse.Namespace) -> int:
-    from dataclasses import replace
-
-    from fightdemo.game.models import load_models
-    from fightdemo.game.rollback import sync_test
+def _run_inputs(args: argparse.Namespace):
+    """``run``'s script (``--script`` or ``--random``), seed (``--seed``, else the script's, else 0), rules (None with
+    ``--no-rules``) and AI levels (``--difficulty``)."""
     from fightdemo.game.rules import load_rules
     from fightdemo.input.script import ScriptInput, random_script
 
-    if args.out or args.export_bvh or args.export_gltf:
-        raise ValueError("--sync-test checks determinism only: run without --out, --export-bvh and --export-gltf")
     script = (
         ScriptInput(resources.script_path(args.script))
         if args.script
@@ -219,8 +206,20 @@ def _run_sync_test(args: argparse.Namespace) -> int:
     )
     seed = args.seed if args.seed is not None else script.seed if script.seed is not None else 0
     rules = None if args.no_rules else load_rules(args.rules)
-    models = load_models(args.models, layers=args.layers, moves=args.moves)
     levels = tuple(v.strip() for v in args.difficulty.split(",")) if args.difficulty else ()
+    return script, seed, rules, levels
+
+
+def _run_sync_test(args: argparse.Namespace) -> int:
+    from dataclasses import replace
+
+    from fightdemo.game.models import load_models
+    from fightdemo.game.rollback import sync_test
+
+    if args.out or args.export_bvh or args.export_gltf:
+        raise ValueError("--sync-test checks determinism only: run without --out, --export-bvh and --export-gltf")
+    script, seed, rules, levels = _run_inputs(args)
+    models = load_models(args.models, layers=args.layers, moves=args.moves)
 
     def command(fighter: int, frame: int):
         c = script.command(fighter, frame)
