@@ -150,7 +150,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
     import json
 
     from fightdemo.game.models import load_models
-    from fightdemo.game.sim import run
+    from fightdemo.game.runner import run
 
     if (args.script is None) == (args.random is None):
         raise ValueError("give either --script FILE or --random SECONDS")

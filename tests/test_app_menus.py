@@ -70,7 +70,7 @@ def test_session_commands_replay_headless_to_the_same_motion(models, tmp_path):
     """What `play --save-replay` writes: the session's commands (the CPU's included) replay to the same poses."""
     from fightdemo.app.session import Session
     from fightdemo.game.rules import rules_from_dict
-    from fightdemo.game.sim import run
+    from fightdemo.game.runner import run
     from fightdemo.input.command import Command
     from fightdemo.input.replay import write_replay
     from fightdemo.input.script import ScriptInput

@@ -100,7 +100,8 @@ def test_two_fighters_run_and_attacks_blend_out(tmp_path):
 
     from fightdemo.game.fighter import new_fighter
     from fightdemo.game.models import load_models
-    from fightdemo.game.sim import run, step
+    from fightdemo.game.runner import run
+    from fightdemo.game.sim import step
     from fightdemo.input.command import Command
     from fightdemo.input.script import ScriptInput
 

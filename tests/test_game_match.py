@@ -18,7 +18,7 @@ from fightdemo.game.match import (
 )
 from fightdemo.game.models import load_models
 from fightdemo.game.rules import Rules, RulesError, load_rules, rules_from_dict
-from fightdemo.game.sim import run
+from fightdemo.game.runner import run
 from fightdemo.input.command import Command, pressed
 from fightdemo.input.script import ScriptInput
 

@@ -7,7 +7,7 @@ import pytest
 from fightdemo.cli import main
 from fightdemo.game.matches import run_matches
 from fightdemo.game.models import load_models
-from fightdemo.game.sim import TIMING_KEYS, run
+from fightdemo.game.runner import TIMING_KEYS, run
 from fightdemo.input.script import ScriptInput, random_script
 
 
@@ -21,7 +21,7 @@ def _untimed(summary: dict) -> dict:
 
 
 def test_one_match_in_the_runner_is_the_same_run_as_alone(models):
-    """A batch of one match is sim.run's batch: the same motion, events and summary."""
+    """A batch of one match is runner.run's batch: the same motion, events and summary."""
     alone = run(ScriptInput(random_script(4, seed=3)), models, seed=3, ai_both=True)
     batched = run_matches([ScriptInput(random_script(4, seed=3))], models, [3], ai_both=True)
     got = batched["matches"][0]

@@ -8,7 +8,8 @@ import pytest
 
 from fightdemo.game.fighter import new_fighter
 from fightdemo.game.models import load_models
-from fightdemo.game.sim import run, step
+from fightdemo.game.runner import run
+from fightdemo.game.sim import step
 from fightdemo.input.command import Command
 from fightdemo.input.script import ScriptInput, random_script
 

@@ -18,7 +18,7 @@ from pathlib import Path
 import pytest
 
 from fightdemo.game.models import load_models
-from fightdemo.game.sim import run
+from fightdemo.game.runner import run
 from fightdemo.input.script import ScriptInput, random_script
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -16,7 +16,7 @@ from hypothesis import strategies as st
 from fightdemo import resources
 from fightdemo.game.models import load_models
 from fightdemo.game.rules import load_rules
-from fightdemo.game.sim import run
+from fightdemo.game.runner import run
 from fightdemo.input.command import Command
 from fightdemo.input.script import ScriptInput
 from fightdemo.net import peer as peer_mod

@@ -87,7 +87,7 @@ def test_recorded_match_has_the_hud_and_the_runs_motion(tmp_path, ctx):
     from fightdemo.app.record import record
     from fightdemo.game.models import load_models
     from fightdemo.game.rules import rules_from_dict
-    from fightdemo.game.sim import run
+    from fightdemo.game.runner import run
     from fightdemo.input.replay import script_toml
     from fightdemo.input.script import ScriptInput
     from tests.test_game_match import ONE_HIT, SHORT

@@ -14,7 +14,7 @@ from tqdm import tqdm
 
 from fightdemo.game.models import load_models
 from fightdemo.game.rules import Rules
-from fightdemo.game.sim import run
+from fightdemo.game.runner import run
 from fightdemo.input.script import ScriptInput, random_script
 
 _MODELS: dict = {}

@@ -27,7 +27,7 @@ from tqdm import tqdm
 from fightdemo.control.attacks import Attack, Strike
 from fightdemo.evals.layering import foot_skating, jitter
 from fightdemo.evolve import evolve
-from fightdemo.game import sim
+from fightdemo.game import runner, sim
 from fightdemo.game.fighter import REACH, Engagement, new_fighter
 from fightdemo.game.models import Models
 from fightdemo.game.pairs import strike_id
@@ -172,7 +172,9 @@ def ai_runs(models: Models, seconds: float, seed: int) -> dict:
     """Both fighters on the opponent AI for ``seconds`` with each choice of modules: the run's combat summary."""
     out = {}
     for name, (avoid, aim) in CHOICES.items():
-        s = sim.run(ScriptInput(random_script(seconds, seed=seed)), choose(models, avoid, aim), ai_both=True, seed=seed)
+        s = runner.run(
+            ScriptInput(random_script(seconds, seed=seed)), choose(models, avoid, aim), ai_both=True, seed=seed
+        )
         keep = ("attacks_launched", "attacks_in_range", "hits", "hit_rate_in_range", "attacks_reacted_to")
         keep += ("avoid_miss_rate", "blocked", "avoidances", "step_ms_median", "finite")
         out[name] = {k: s.get(k) for k in keep}

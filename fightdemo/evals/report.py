@@ -156,7 +156,7 @@ def _layering(models: Models, clips: str, sizes: Sizes, work: Path) -> dict:
 
 
 def _run(models: Models, script, **kw) -> dict:
-    from fightdemo.game.sim import run
+    from fightdemo.game.runner import run
 
     s = run(script, models, **kw)
     return {k: v for k, v in s.items() if k not in ("final_roots",)}

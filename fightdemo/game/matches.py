@@ -2,7 +2,7 @@
 
 This is what fills CI with matches and tunes the AI: N matches cost one generator call at batch 2N per step
 instead of N calls at batch 2. Every match keeps its own script, seed, events and summary; a match's summary is the
-one ``sim.run`` gives for it alone (the same motion: the networks treat the rows of a batch independently).
+one ``runner.run`` gives for it alone (the same motion: the networks treat the rows of a batch independently).
 """
 
 from __future__ import annotations
@@ -16,7 +16,8 @@ from tqdm import tqdm
 
 from fightdemo.game.fighter import start_fighters
 from fightdemo.game.models import Models
-from fightdemo.game.sim import DT, reload_layers, step_groups, summarise
+from fightdemo.game.runner import reload_layers, summarise
+from fightdemo.game.sim import DT, step_groups
 
 TOTAL_KEYS = ("attacks_launched", "attacks_in_range", "hits", "blocked", "avoidances", "reactions")
 

@@ -134,7 +134,7 @@ def netplay_test(args: argparse.Namespace) -> int:
     """Two peers as two processes through the emulated link, then the offline run; prints the comparison."""
     from fightdemo.game.models import load_models
     from fightdemo.game.rules import load_rules
-    from fightdemo.game.sim import run
+    from fightdemo.game.runner import run
     from fightdemo.input.script import ScriptInput
 
     out = Path(args.out)
