@@ -173,6 +173,10 @@ def _run(
     from fightdemo.render.offscreen import all_joint_positions
 
     ctx = moderngl.create_context(require=330)
+    from fightdemo.warmup import pending
+
+    if pending():  # the window would stay blank while the kernels compile: say so on it
+        _first_start_screen(ctx, window)
     models = load_models(models_dir, layers=layers)
     flow = Flow(screen="fight" if skip_title or netplay else "title", players=max(players, 1), difficulty=difficulty)
     session = Session.start(models, n=2, overlays=overlays, rules=rules)
@@ -492,6 +496,21 @@ def _open_imgui(window: Any) -> tuple[Any, Any]:
     imgui.create_context()
     imgui.get_io().set_ini_filename("")  # no imgui.ini in the working directory: the panel opens where it always does
     return imgui, GlfwRenderer(window)
+
+
+def _first_start_screen(ctx: Any, window: Any) -> None:
+    """One frame saying that the simulation is being compiled for this CPU (the first start on a machine)."""
+    import glfw
+
+    from fightdemo.render.hud import HudRenderer, PlayerHud
+
+    fb = glfw.get_framebuffer_size(window)
+    ctx.screen.use()
+    ctx.clear(0.55, 0.6, 0.66)
+    hud = PlayerHud(names=("", ""), menu_title="FIRST START", menu=("COMPILING FOR THIS CPU", "ONCE: 15-20 S"))
+    HudRenderer(ctx).draw(replace(hud, selected=-1), fb, ctx.screen)
+    glfw.swap_buffers(window)
+    glfw.poll_events()
 
 
 def _save_screen(ctx: Any, path: str) -> None:

@@ -63,10 +63,10 @@ def add_bench_args(parser: argparse.ArgumentParser) -> None:
         "--sim-matches",
         type=int,
         nargs="*",
-        default=[1, 4, 16],
+        default=[1, 4, 16, 64],  # bench_sim.MATCHES (not imported here: it loads the game)
         metavar="N",
         help="numbers of AI-vs-AI matches --sim steps together, first the one the others are compared with; none "
-        "skips the matches table (default 1 4 16)",
+        "skips the matches table (default 1 4 16 64)",
     )
     o.add_argument(
         "--no-sim-startup",

@@ -27,7 +27,7 @@ from fightdemo.game.sim import DT, STAGES, step, step_groups
 from fightdemo.input.command import Command
 
 GOALS = {"step_over_calls": 2.0, "inside_over_alone": 1.3, "cpu_over_wall": 1.5, "added_match_over_share": 2.0}
-MATCHES = (1, 4, 16)
+MATCHES = (1, 4, 16, 64)
 ROLLBACK_FRAMES = 4  # netplay's prediction window: the most a rollback re-simulates
 BUSY_LOAD = 1.2  # load average above which a row is marked: the host was running something else
 

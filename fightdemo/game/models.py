@@ -68,6 +68,7 @@ def load_models(
     layers: str | Path | None = None,
     threads: int = 1,
     moves: str | Path | None = MOVES_PATH,
+    warm: bool = True,
 ) -> Models:
     """Load the shipped set (or ``folder``, or the user folder's models/, see :mod:`fightdemo.resources`); errors name
     the file and the reason.
@@ -80,8 +81,13 @@ def load_models(
     does not need.
     ``moves``: the designer's moves file
     (default ``assets/moves.toml``; None: only the strikes cut from the clips); a broken one is reported on stderr
-    and left out.
+    and left out. ``warm``: on a machine's first start, compile the step's kernels first, in parallel and with a
+    line saying so (:func:`fightdemo.warmup.precompile`), rather than silently at the first step.
     """
+    if warm:
+        from fightdemo.warmup import precompile
+
+        precompile()
     folder = resources.models_dir(folder)
     missing = [n for n in FILES.values() if not (folder / n).is_file()]
     if missing:

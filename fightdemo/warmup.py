@@ -1,0 +1,163 @@
+"""The first start on a new machine: the step's numba kernels compiled in parallel, with a line saying so.
+
+numba compiles a kernel at its first call and caches it on disk (:mod:`fightdemo.kernels`); the first step of a
+fresh install used to compile all of them one after the other, silently (17-30 s). :func:`precompile` instead compiles
+them ahead of that first step, split over one process per core, from the argument types recorded in
+``kernel_signatures.json`` (``python -m fightdemo.warmup --record`` writes it; a test checks it against a real step),
+prints one line while it works, and leaves a marker in numba's cache folder so later starts skip it. Anything that
+goes wrong leaves the kernels to compile at their first call as before: slower, never different.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+SIGNATURES = Path(__file__).with_name("kernel_signatures.json")
+
+
+def _kernels():
+    from fightdemo import kernels
+
+    return kernels
+
+
+def entry_points() -> list[str]:
+    """The kernels the step calls (numba dispatchers of :mod:`fightdemo.kernels` without a leading underscore)."""
+    k = _kernels()
+    return sorted(n for n, v in vars(k).items() if not n.startswith("_") and hasattr(v, "signatures"))
+
+
+def record() -> dict[str, list[str]]:
+    """Run a few steps of two fighters (every kernel) and the signatures each kernel was compiled for."""
+    from fightdemo.game.fighter import start_fighters
+    from fightdemo.game.models import load_models
+    from fightdemo.game.sim import step
+    from fightdemo.input.command import Command
+
+    models = load_models(threads=1, warm=False)
+    fs = start_fighters(models, 2, 0)
+    for i in range(150):  # walking in, strikes, the AI's avoidance: every kernel of the step runs
+        fs, _ = step(fs, [Command(move=(0.0, 0.6), punch=i % 40 == 5, kick=i % 40 == 25), Command(ai=True)], models)
+    k = _kernels()
+    sigs = {n: [repr(s) for s in getattr(k, n).signatures] for n in entry_points() if hasattr(getattr(k, n), "compile")}
+    return {n: v for n, v in sigs.items() if v}  # a kernel only ever called from another compiles with it
+
+
+def _signature(text: str):
+    from numba.core import types
+
+    env = {"Array": types.Array, "float64": types.float64, "int64": types.int64, "bool": types.boolean}
+    return tuple(eval(text, {"__builtins__": {}}, env))  # noqa: S307 - our own file, numba type names only
+
+
+def compile_share(part: int, parts: int) -> None:
+    """Compile every ``parts``-th kernel from ``part`` on (one worker's share) into numba's disk cache."""
+    k = _kernels()
+    sigs = json.loads(SIGNATURES.read_text())
+    for i, name in enumerate(sorted(sigs)):
+        if i % parts == part:
+            for s in sigs[name]:
+                getattr(k, name).compile(_signature(s))
+
+
+def _marker() -> Path | None:
+    """Where the marker of a finished precompile goes: numba's cache folder of the kernels, with a key of the kernels'
+    source, numba's version and this CPU (any of them changed: numba recompiles, so do we)."""
+    try:
+        import numba
+
+        k = _kernels()
+        import llvmlite.binding as llvm
+
+        folder = Path(k.pull_root._cache._cache_path)
+        cpu = numba.config.CPU_NAME or llvm.get_host_cpu_name()
+    except Exception:  # a numba without these internals: no marker, the kernels compile at first call
+        return None
+    key = hashlib.blake2b(Path(k.__file__).read_bytes() + SIGNATURES.read_bytes(), digest_size=8)
+    key.update(f"{numba.__version__} {cpu} {sys.version_info[:2]}".encode())
+    return folder / f"fightdemo-warm-{key.hexdigest()}"
+
+
+def pending() -> bool:
+    """Whether this start will precompile (a new machine, new kernels or a new numba)."""
+    marker = _marker()
+    return marker is not None and not marker.exists() and SIGNATURES.is_file()
+
+
+def precompile(log=None, jobs: int | None = None) -> float:
+    """Compile the kernels in ``jobs`` processes (default: one per core, at most 4) unless a previous start did;
+    returns the seconds it took (0.0 when they were cached)."""
+    marker = _marker()
+    if marker is None or marker.exists() or not SIGNATURES.is_file():
+        return 0.0
+    jobs = jobs or default_jobs()
+    say = log if log is not None else lambda m: print(m, file=sys.stderr, flush=True)
+    how = "" if jobs == 1 else f" in {jobs} processes"
+    say(f"fightdemo: first start on this machine: compiling the simulation for this CPU{how} (once, 15-20 s on "
+        f"two cores; cached in {marker.parent})")  # fmt: skip
+    t = time.perf_counter()
+    if jobs == 1:
+        try:
+            compile_share(0, 1)
+            ok = True
+        except Exception:  # a type numba no longer takes: those kernels compile at their first call instead
+            ok = False
+        return _done(marker, ok, time.perf_counter() - t, say)
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join(filter(None, [str(Path(__file__).parent.parent),
+                                                                      os.environ.get("PYTHONPATH")]))}  # fmt: skip
+    procs = [
+        subprocess.Popen([sys.executable, "-m", "fightdemo.warmup", "--compile", f"{p}/{jobs}"], env=env)
+        for p in range(jobs)
+    ]
+    ok = all([p.wait() == 0 for p in procs])
+    return _done(marker, ok, time.perf_counter() - t, say)
+
+
+def default_jobs() -> int:
+    """Worker processes for the precompile: one per core, at most 4. Measured on this project's 2-vCPU host (AMD
+    EPYC, an empty cache): one process compiled in 17 s (19.1 s to the first step), two in 15 s (16.7 s; 27 s of
+    CPU, as each process pays numba's start-up and compiles the kernels' shared helpers again)."""
+    return max(1, min(4, os.cpu_count() or 1))
+
+
+def _done(marker: Path, ok: bool, seconds: float, say) -> float:
+    say(
+        f"fightdemo: compiled in {seconds:.0f} s"
+        if ok
+        else "fightdemo: precompiling failed; the kernels compile as used"
+    )
+    try:  # either way not again: what a worker left undone compiles at its first call, and numba caches that too
+        marker.parent.mkdir(parents=True, exist_ok=True)
+        marker.write_text(f"{'compiled' if ok else 'failed'} in {seconds:.1f} s\n")
+    except OSError:
+        pass
+    return seconds
+
+
+def main(argv: list[str] | None = None) -> int:
+    import argparse
+
+    p = argparse.ArgumentParser(prog="python -m fightdemo.warmup", description=__doc__.splitlines()[0])
+    p.add_argument("--record", action="store_true", help=f"write {SIGNATURES.name} from a real step")
+    p.add_argument("--out", type=Path, default=SIGNATURES, help="with --record: write here instead")
+    p.add_argument("--compile", metavar="I/N", help="compile share I of N of the kernels (a precompile worker)")
+    args = p.parse_args(argv)
+    if args.record:
+        args.out.write_text(json.dumps(record(), indent=1) + "\n")
+        print(f"wrote {args.out}")
+    elif args.compile:
+        i, n = (int(v) for v in args.compile.split("/"))
+        compile_share(i, n)
+    else:
+        print(f"precompiled in {precompile():.1f} s")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
