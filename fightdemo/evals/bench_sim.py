@@ -213,7 +213,13 @@ def bench_sims(
             base_rounds.append(_baseline_round(Path(baseline)))
     loads.append(_load())
     host = {"load_before": loads[0], "load_after": loads[-1], "load_max": max(loads), "busy": max(loads) > BUSY_LOAD}
+    threads = {
+        name: getattr(models, name).thread_report()
+        for name in ("generator", "locomotion")
+        if hasattr(getattr(models, name), "thread_report")
+    }
     return {
+        "threads": threads,
         "fighters": [_fighter_row(n, r, rounds) | host for n, r in runs.items()],
         "matches": [row | host for row in _match_rows(mruns, rounds)],
         "rollback": _rollback_row(rb) | host,
@@ -374,6 +380,15 @@ def format_sim(result: dict) -> str:
         lines.append(f"  {r['fighters']} fighter{'s' if r['fighters'] > 1 else ''}, stage medians (ms): {st}")
         if not r["replay_same_motion"]:
             lines.append("  WARNING: the replayed motion differs, so the split into network calls and the rest is void")
+    for name, report in (result.get("threads") or {}).items():
+        for batch, by in sorted(report.items()):
+            if len(by) < 2:
+                continue
+            best = min(by, key=lambda t: by[t]["wall_ms"])
+            parts = [
+                f"{t} thread{'s' if t > 1 else ''} {v['wall_ms']:.2f} ms ({v['cpu_ms']:.2f} CPU)" for t, v in by.items()
+            ]
+            lines.append(f"  {name} at batch {batch} (last calls): {', '.join(parts)}: runs on {best}")
     rb = result.get("rollback")
     if rb:
         lines.append(

@@ -66,19 +66,20 @@ def move_set(clips: ClipDB, moves: str | Path | None) -> tuple[ClipDB, list[Stri
 def load_models(
     folder: str | Path | None = None,
     layers: str | Path | None = None,
-    threads: int = 1,
+    threads: int | str = "auto",
     moves: str | Path | None = MOVES_PATH,
     warm: bool = True,
 ) -> Models:
     """Load the shipped set (or ``folder``, or the user folder's models/, see :mod:`fightdemo.resources`); errors name
     the file and the reason.
 
-    ``threads``: onnxruntime intra-op threads of the generator (the small locomotion network runs on one). One: a
-    second thread only helps while a core sits idle for it. On this shared 2-core machine (load 11-16, other
-    sessions' tests) the generator's stage inside the step took 1.1-1.4 ms on one thread in every block timed,
-    against 1.2-14 ms on two (waiting for the second thread to be scheduled), the calls alone about the same; an idle
-    machine measured 0.58 against 1.05 ms at batch 1 for two threads (an earlier round), which the step's 33 ms frame
-    does not need.
+    ``threads``: onnxruntime intra-op threads of the generator and the locomotion network. ``"auto"`` (the default)
+    keeps a one- and a two-thread session of each and runs, per batch size, the one measured faster in the last
+    calls (:class:`fightdemo.nets.runtime.ModelRuntime`): a second thread helps only while a core sits idle for it.
+    On a quiet 2-vCPU host two threads made the 2-fighter step 1.64 ms against 1.83 (the generator's stage 0.50 against
+    0.69); on the same machine shared with other sessions' tests (load 11-16) two threads once took 1.2-14 ms against
+    1.1-1.4, which is why the choice is measured, and measured again, rather than fixed. Both give the same bits.
+    An integer fixes the generator's count (the locomotion network then runs on one).
     ``moves``: the designer's moves file
     (default ``assets/moves.toml``; None: only the strikes cut from the clips); a broken one is reported on stderr
     and left out. ``warm``: on a machine's first start, compile the step's kernels first, in parallel and with a
@@ -107,7 +108,7 @@ def load_models(
             print(f"fightdemo: {folder / name} missing; {behaviour} plays its stand-in", file=sys.stderr)
     return Models(
         generator=load_model(folder / FILES["generator"], "generator", threads=threads),
-        locomotion=load_model(folder / FILES["locomotion"], "locomotion", threads=1),
+        locomotion=load_model(folder / FILES["locomotion"], "locomotion", threads="auto" if threads == "auto" else 1),
         clips=clips,
         strikes=strikes,
         moves_error=error,

@@ -12,6 +12,8 @@ from __future__ import annotations
 import hashlib
 import json
 import os
+import time
+from collections import deque
 from pathlib import Path
 
 import numpy as np
@@ -22,6 +24,7 @@ from fightdemo.skeleton import CANONICAL
 SIDECAR_FORMAT = "fightdemo.generator.onnx/1"  # the sidecar schema (every network's, the name predates the others)
 # Measured at paper size (K=8, H=512), batch 2, on the 2-core dev CPU: 2 intra-op threads 1.3 ms, 1 thread 2.3 ms.
 DEFAULT_THREADS = min(2, os.cpu_count() or 1)
+MIN_SAMPLES, WINDOW, EXPLORE_EVERY = 5, 31, 50  # threads="auto": calls per count first, recent calls kept, tries
 
 
 class ModelError(ValueError):
@@ -137,9 +140,16 @@ class ModelRuntime:
 
     ``network`` is its entry of ``NETWORKS`` (``input``/``output`` its layouts). The LSTM baseline keeps
     its recurrent state between calls (per batch row); ``reset()`` clears it.
+
+    ``threads="auto"`` holds a one-thread and a two-thread session and times every call: per batch size it runs the
+    one whose recent calls were faster (:attr:`choices`, :meth:`thread_report`: wall and CPU ms per call), trying the
+    other now and then. The two give the same bits (onnxruntime splits the rows and columns of a product between
+    its threads, never the sums; tests check it), so the choice changes the time only, never the motion.
     """
 
-    def __init__(self, path: str | os.PathLike, network: str, threads: int = DEFAULT_THREADS, check_hash: bool = True):
+    def __init__(
+        self, path: str | os.PathLike, network: str, threads: int | str = DEFAULT_THREADS, check_hash: bool = True
+    ):
         import onnxruntime as ort
 
         path = Path(path)
@@ -149,10 +159,23 @@ class ModelRuntime:
         self.network = get_network(network)
         self.input, self.output = self.network.input, self.network.output
         self.meta = read_sidecar(path, check_hash, network)
+        if threads == "auto":
+            counts = (1, 2) if (os.cpu_count() or 1) >= 2 else (1,)
+        elif isinstance(threads, int) and threads >= 1:
+            counts = (threads,)
+        else:
+            raise ValueError(f"threads must be a positive integer or 'auto', got {threads!r}")
         try:
-            self.session = ort.InferenceSession(str(path), session_options(threads), providers=["CPUExecutionProvider"])
+            self.sessions = {
+                t: ort.InferenceSession(str(path), session_options(t), providers=["CPUExecutionProvider"])
+                for t in counts
+            }
         except Exception as e:  # onnxruntime raises its own pybind exception types
             raise ModelError(path, f"onnxruntime cannot load the file ({type(e).__name__}: {str(e)[:200]})") from None
+        self.session = self.sessions[counts[0]]
+        self.choices: dict[int, int] = {}  # batch size -> the thread count it runs on
+        self._times: dict[int, dict[int, tuple[deque, deque]]] = {}  # batch -> threads -> recent (wall, CPU) ms
+        self._calls: dict[int, int] = {}
         names = [i.name for i in self.session.get_inputs()]
         outs = [o.name for o in self.session.get_outputs()]
         if names != self.meta.get("inputs") or outs != self.meta.get("outputs"):
@@ -178,32 +201,70 @@ class ModelRuntime:
         if x.shape[-1] != self.n_in:
             raise ValueError(f"input has {x.shape[-1]} features, the {self.network.name} takes {self.n_in}")
         gating = None
+        pick = None if len(self.sessions) == 1 else self._pick(len(x))
+        session = self.session if pick is None else self.sessions[pick]
+        if pick is not None:
+            w, c = time.perf_counter(), time.process_time()
         if self.kind == "lstm":
             hs = self.meta["model"]["hidden"]
             if self._state is None or self._state[0].shape[1] != len(x):
                 self._state = (np.zeros((1, len(x), hs), np.float32), np.zeros((1, len(x), hs), np.float32))
-            y, h, c = self.session.run(self._out_names, {"x": x, "h": self._state[0], "c": self._state[1]})
+            y, h, c = session.run(self._out_names, {"x": x, "h": self._state[0], "c": self._state[1]})
             self._state = (h, c)
         elif self.kind == "moe":
-            y, gating = self.session.run(self._out_names, {"x": x})
+            y, gating = session.run(self._out_names, {"x": x})
         else:
-            (y,) = self.session.run(self._out_names, {"x": x})
+            (y,) = session.run(self._out_names, {"x": x})
+        if pick is not None:
+            self._record(len(x), pick, (time.perf_counter() - w) * 1e3, (time.process_time() - c) * 1e3)
         if single:
             return y[0], None if gating is None else gating[0]
         return y, gating
 
     __call__ = run
 
+    def _pick(self, batch: int) -> int:
+        """The thread count for this call: each count a few times first, then the one with the lowest recent median
+        wall time, and every :data:`EXPLORE_EVERY` calls another one (the host's load moves, so the choice does)."""
+        st = self._times.setdefault(batch, {t: (deque(maxlen=WINDOW), deque(maxlen=WINDOW)) for t in self.sessions})
+        n = self._calls[batch] = self._calls.get(batch, 0) + 1
+        fewest = min(st, key=lambda t: len(st[t][0]))
+        if len(st[fewest][0]) < MIN_SAMPLES:
+            return fewest
+        best = self.choices.get(batch, fewest)
+        if n % EXPLORE_EVERY == 0:
+            return next(t for t in st if t != best)
+        return best
+
+    def _record(self, batch: int, t: int, wall_ms: float, cpu_ms: float) -> None:
+        st = self._times[batch]
+        st[t][0].append(wall_ms)
+        st[t][1].append(cpu_ms)
+        if t != self.choices.get(batch) or batch not in self.choices:  # a try of another count: choose again
+            if all(len(v[0]) >= MIN_SAMPLES for v in st.values()):
+                self.choices[batch] = min(st, key=lambda k: sorted(st[k][0])[len(st[k][0]) // 2])
+
+    def thread_report(self) -> dict[int, dict[int, dict[str, float]]]:
+        """Per batch size and thread count: the recent median wall and CPU ms per call, and the calls timed."""
+        return {
+            b: {
+                t: {"wall_ms": float(np.median(w)), "cpu_ms": float(np.median(c)), "calls": len(w)}
+                for t, (w, c) in st.items()
+                if len(w)
+            }
+            for b, st in self._times.items()
+        }
+
 
 class GeneratorRuntime(ModelRuntime):
     """A loaded motion generator (:class:`ModelRuntime` of the "generator" network)."""
 
-    def __init__(self, path: str | os.PathLike, threads: int = DEFAULT_THREADS, check_hash: bool = True):
+    def __init__(self, path: str | os.PathLike, threads: int | str = DEFAULT_THREADS, check_hash: bool = True):
         super().__init__(path, "generator", threads, check_hash)
 
 
 def load_model(
-    path: str | os.PathLike, network: str, threads: int = DEFAULT_THREADS, check_hash: bool = True
+    path: str | os.PathLike, network: str, threads: int | str = DEFAULT_THREADS, check_hash: bool = True
 ) -> ModelRuntime:
     """Load an exported model of ``network`` (a name in ``NETWORKS``; ``.onnx`` with its ``.json`` sidecar) for
     inference."""
