@@ -19,6 +19,7 @@ The bytes are deterministic (same state, same bytes), so their hash is the state
 from __future__ import annotations
 
 import dataclasses
+import functools
 import hashlib
 import importlib
 import json
@@ -88,7 +89,7 @@ def load_state(data: bytes, models_id: str | None = None) -> GameState:
         n = dtype.itemsize * count
         if offset < 0 or offset + n > len(blob):
             raise SnapshotError(f"snapshot truncated: array {len(arrays)} needs bytes {offset}..{offset + n}")
-        arrays.append(np.frombuffer(blob, dtype, count, offset).reshape(shape).copy())
+        arrays.append(np.frombuffer(blob, dtype, count, offset).reshape(shape).copy())  # aligned, writable
     state = _decode(header["state"], arrays, "state")
     if not isinstance(state, GameState):
         raise SnapshotError("snapshot does not hold a GameState")
@@ -140,12 +141,32 @@ def _class_name(cls: type) -> str:
     return f"{cls.__module__}:{cls.__qualname__}"
 
 
-def _encode(v: Any, arrays: list[np.ndarray], path: str) -> Any:
+Path = Any  # where a value sits: "state", or (parent path, ".field" / "[index]") built lazily, formatted on error
+
+
+def _where(path: Path) -> str:
+    """``path`` as text (``state.fighters[1].character``); only errors need it, so the walk never formats it."""
+    parts = []
+    while isinstance(path, tuple):
+        path, key = path
+        parts.append(key)
+    return str(path) + "".join(str(k) for k in reversed(parts))
+
+
+@functools.cache
+def _plan(cls: type) -> tuple[tuple[str, ...], frozenset[str], tuple[dataclasses.Field, ...]]:
+    """A dataclass's saved field names (in order, as a set) and the fields it leaves out (:func:`_saved`)."""
+    fields = dataclasses.fields(cls)
+    saved = tuple(f.name for f in fields if _saved(f))
+    return saved, frozenset(saved), tuple(f for f in fields if not _saved(f))
+
+
+def _encode(v: Any, arrays: list[np.ndarray], path: Path) -> Any:
     if v is None or isinstance(v, (bool, int, float, str)):
         return v
     if isinstance(v, np.ndarray):
         if v.dtype.hasobject:
-            raise TypeError(f"{path}: object arrays are not saved")
+            raise TypeError(f"{_where(path)}: object arrays are not saved")
         arrays.append(np.ascontiguousarray(v))
         return {"a": len(arrays) - 1}
     if isinstance(v, np.generic):
@@ -153,25 +174,22 @@ def _encode(v: Any, arrays: list[np.ndarray], path: str) -> Any:
     if isinstance(v, np.random.Generator):
         return {"g": v.bit_generator.state}
     if isinstance(v, tuple) and hasattr(v, "_fields"):
-        return {
-            "n": _allowed(type(v), path),
-            "v": [_encode(x, arrays, f"{path}.{k}") for k, x in zip(v._fields, v, strict=True)],
-        }
+        name = _allowed(type(v), path)
+        return {"n": name, "v": [_encode(x, arrays, (path, f".{k}")) for k, x in zip(v._fields, v, strict=True)]}
     if isinstance(v, tuple):
-        return {"t": [_encode(x, arrays, f"{path}[{i}]") for i, x in enumerate(v)]}
+        return {"t": [_encode(x, arrays, (path, f"[{i}]")) for i, x in enumerate(v)]}
     if isinstance(v, list):
-        return {"l": [_encode(x, arrays, f"{path}[{i}]") for i, x in enumerate(v)]}
+        return {"l": [_encode(x, arrays, (path, f"[{i}]")) for i, x in enumerate(v)]}
     if isinstance(v, frozenset):
         return {"f": [_encode(x, arrays, path) for x in sorted(v, key=repr)]}
     if isinstance(v, dict):
-        return {"d": [[_encode(k, arrays, path), _encode(x, arrays, f"{path}[{k!r}]")] for k, x in v.items()]}
+        return {"d": [[_encode(k, arrays, path), _encode(x, arrays, (path, f"[{k!r}]"))] for k, x in v.items()]}
     if dataclasses.is_dataclass(v) and not isinstance(v, type):
         name = _allowed(type(v), path)
-        fields = {
-            f.name: _encode(getattr(v, f.name), arrays, f"{path}.{f.name}") for f in dataclasses.fields(v) if _saved(f)
-        }
-        return {"o": name, "v": fields}
-    raise TypeError(f"{path}: a {type(v).__name__} is not part of a snapshot (only data and fightdemo dataclasses)")
+        return {"o": name, "v": {f: _encode(getattr(v, f), arrays, (path, "." + f)) for f in _plan(type(v))[0]}}
+    raise TypeError(
+        f"{_where(path)}: a {type(v).__name__} is not part of a snapshot (only data and fightdemo dataclasses)"
+    )
 
 
 def _saved(f: dataclasses.Field) -> bool:
@@ -180,12 +198,13 @@ def _saved(f: dataclasses.Field) -> bool:
     return f.init and f.metadata.get("snapshot", True)
 
 
-def _allowed(cls: type, path: str) -> str:
+def _allowed(cls: type, path: Path) -> str:
     if not (cls.__module__ == "fightdemo" or cls.__module__.startswith("fightdemo.")):
-        raise TypeError(f"{path}: {_class_name(cls)} is not a fightdemo class")
+        raise TypeError(f"{_where(path)}: {_class_name(cls)} is not a fightdemo class")
     return _class_name(cls)
 
 
+@functools.cache
 def _resolve(name: Any) -> type:
     if not isinstance(name, str) or ":" not in name:
         raise SnapshotError(f"snapshot class name {name!r} is malformed")
@@ -203,62 +222,62 @@ def _resolve(name: Any) -> type:
     return obj
 
 
-def _decode(v: Any, arrays: list[np.ndarray], path: str) -> Any:
+def _decode(v: Any, arrays: list[np.ndarray], path: Path) -> Any:
     if v is None or isinstance(v, (bool, int, float, str)):
         return v
     if not isinstance(v, dict) or len(v) not in (1, 2):
-        raise SnapshotError(f"snapshot value at {path} is malformed")
+        raise SnapshotError(f"snapshot value at {_where(path)} is malformed")
     try:
         if "a" in v:
             return arrays[v["a"]]
+        if "o" in v:
+            return _dataclass(_resolve(v["o"]), v["v"], arrays, path)
         if "t" in v:
-            return tuple(_decode(x, arrays, f"{path}[{i}]") for i, x in enumerate(v["t"]))
+            return tuple([_decode(x, arrays, (path, f"[{i}]")) for i, x in enumerate(v["t"])])
         if "l" in v:
-            return [_decode(x, arrays, f"{path}[{i}]") for i, x in enumerate(v["l"])]
+            return [_decode(x, arrays, (path, f"[{i}]")) for i, x in enumerate(v["l"])]
+        if "d" in v:
+            return {_decode(k, arrays, path): _decode(x, arrays, (path, f"[{k!r}]")) for k, x in v["d"]}
         if "f" in v:
             return frozenset(_decode(x, arrays, path) for x in v["f"])
-        if "d" in v:
-            return {_decode(k, arrays, path): _decode(x, arrays, f"{path}[{k!r}]") for k, x in v["d"]}
         if "s" in v:
             return np.array(v["s"][1], dtype=np.dtype(v["s"][0]))[()]
         if "g" in v:
             return _generator(v["g"], path)
         if "n" in v:
             cls = _resolve(v["n"])
-            return cls(*(_decode(x, arrays, f"{path}.{k}") for k, x in zip(cls._fields, v["v"], strict=True)))
-        if "o" in v:
-            return _dataclass(_resolve(v["o"]), v["v"], arrays, path)
+            return cls(*(_decode(x, arrays, (path, f".{k}")) for k, x in zip(cls._fields, v["v"], strict=True)))
     except SnapshotError:
         raise
     except (TypeError, ValueError, KeyError, IndexError, AttributeError, RecursionError) as e:
-        raise SnapshotError(f"snapshot value at {path} is malformed: {e}") from None
-    raise SnapshotError(f"snapshot value at {path} has an unknown tag {sorted(v)}")
+        raise SnapshotError(f"snapshot value at {_where(path)} is malformed: {e}") from None
+    raise SnapshotError(f"snapshot value at {_where(path)} has an unknown tag {sorted(v)}")
 
 
-def _dataclass(cls: type, saved: dict, arrays: list[np.ndarray], path: str) -> Any:
-    fields = dataclasses.fields(cls)
-    names = {f.name for f in fields if _saved(f)}
+def _dataclass(cls: type, saved: dict, arrays: list[np.ndarray], path: Path) -> Any:
+    order, names, left_out = _plan(cls)
     if not isinstance(saved, dict) or saved.keys() != names:
         got = set(saved) if isinstance(saved, dict) else set()
         diff = sorted(names ^ got)
-        raise SnapshotError(f"snapshot {path}: {cls.__qualname__} fields differ from this code's ({', '.join(diff)})")
+        raise SnapshotError(
+            f"snapshot {_where(path)}: {cls.__qualname__} fields differ from this code's ({', '.join(diff)})"
+        )
     obj = object.__new__(cls)  # frozen dataclasses too; no __post_init__ re-run (the saved values were valid)
-    for f in fields:
-        if f.name in names:
-            value = _decode(saved[f.name], arrays, f"{path}.{f.name}")
-        elif f.default is not dataclasses.MISSING:
-            value = f.default
+    values = {f: _decode(saved[f], arrays, (path, "." + f)) for f in order}
+    for f in left_out:
+        if f.default is not dataclasses.MISSING:
+            values[f.name] = f.default
         elif f.default_factory is not dataclasses.MISSING:
-            value = f.default_factory()
+            values[f.name] = f.default_factory()
         else:
-            value = None
-        object.__setattr__(obj, f.name, value)
+            values[f.name] = None
+    obj.__dict__.update(values)
     return obj
 
 
-def _generator(state: Any, path: str) -> np.random.Generator:
+def _generator(state: Any, path: Path) -> np.random.Generator:
     if not isinstance(state, dict) or state.get("bit_generator") not in ("PCG64", "PCG64DXSM", "Philox", "SFC64"):
-        raise SnapshotError(f"snapshot random stream at {path} is malformed")
+        raise SnapshotError(f"snapshot random stream at {_where(path)} is malformed")
     bits = getattr(np.random, state["bit_generator"])()
     bits.state = state
     return np.random.Generator(bits)
