@@ -164,7 +164,7 @@ def test_sim_bench_alternates_rounds_and_reports_every_stage():
     assert rb["rollback_over_steps"] == rb["rollback_median_ms"] / (4 * rb["step_median_ms"])
     assert {"load_before", "load_after", "busy"} <= rows[0].keys() and "load_max" in rb and "loads" in res["host"]
     text = format_sim(res)
-    assert "restore the snapshot 4 frames back" in text and "host load average" in text
+    assert "restore the capture 4 frames back" in text and "host load average" in text
     assert "12 steps per row in 2 alternating rounds" in text and "WARNING" not in text
     assert text.count("stage medians") == 2 and text.count("CPU time") == 2 and "matches stepped together" in text
 

@@ -210,3 +210,32 @@ def test_a_moves_file_path_is_not_part_of_the_state(midgame):
     a, b = with_origin("assets/moves.toml:18"), with_origin("/elsewhere/assets/moves.toml:18")
     assert a == b and b"moves.toml" not in a
     assert load_state(a).fighters[0].attacks["punch"].strike.origin == "auto"
+
+
+def test_a_capture_keeps_its_random_streams_and_shares_the_rest(midgame):
+    from fightdemo.game.snapshot import capture
+
+    c = capture(midgame)
+    f, g = midgame.fighters[0], c.fighters[0]
+    assert g.rng is not f.rng and g.rng.bit_generator.state == f.rng.bit_generator.state
+    assert g.character is f.character and c.match is midgame.match  # immutable by convention: shared, not copied
+    f_before = f.rng.bit_generator.state
+    g.rng.random()  # drawing from the capture leaves the original's stream where it was
+    assert f.rng.bit_generator.state == f_before and save_state(capture(c)) != save_state(midgame)
+
+
+def test_sync_test_catches_a_step_that_changes_old_state_in_place(models, rules, monkeypatch):
+    """In-memory captures share arrays with later states; a step writing into an old array breaks them, and the sync
+    test (half its restores from captures) says where."""
+    calls = {"n": 0}
+    real = mt.match_step
+
+    def in_place(state, fighters, *a, **k):
+        calls["n"] += 1
+        if calls["n"] == 25:
+            fighters[1].character.root_pos[0] += 1e-6  # the state before this frame, which captures share
+        return real(state, fighters, *a, **k)
+
+    monkeypatch.setattr(rollback.mt, "match_step", in_place)
+    r = sync_test(_ai, models, rules, 40, window=2)
+    assert not r.ok and r.difference.startswith("state.fighters["), r.line()

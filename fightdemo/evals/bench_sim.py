@@ -43,22 +43,26 @@ def _rollback_round(models: Models, r: dict, frames: int) -> None:
     """A two-fighter match (AI against AI): every frame a snapshot, then the state ROLLBACK_FRAMES frames back restored
     and those frames re-simulated, as netplay does on a late input; times kept in ``r``."""
     from fightdemo.game.rollback import advance
-    from fightdemo.game.snapshot import load_state, save_state
+    from fightdemo.game.snapshot import capture, load_state, save_state
 
     ai = [Command(ai=True), Command(ai=True)]
     for _ in range(frames):
         t = time.perf_counter()
         blob = save_state(r["state"])
         r["save"].append((time.perf_counter() - t) * 1e3)
-        r["snaps"] = (r["snaps"] + [blob])[-ROLLBACK_FRAMES:]
+        t = time.perf_counter()
+        r["snaps"] = (r["snaps"] + [capture(r["state"])])[-ROLLBACK_FRAMES:]
+        r["capture"].append((time.perf_counter() - t) * 1e3)
+        t = time.perf_counter()
+        load_state(blob)
+        r["load"].append((time.perf_counter() - t) * 1e3)
         r["bytes"] = len(blob)
         t = time.perf_counter()
         r["state"], _, _ = advance(r["state"], ai, models, rematch=True)
         r["step"].append((time.perf_counter() - t) * 1e3)
         if len(r["snaps"]) == ROLLBACK_FRAMES:
             t = time.perf_counter()
-            st = load_state(r["snaps"][0])
-            r["load"].append((time.perf_counter() - t) * 1e3)
+            st = capture(r["snaps"][0])  # as netplay restores: the in-memory capture
             for _ in range(ROLLBACK_FRAMES):
                 st, _, _ = advance(st, ai, models, rematch=True)
             r["rollback"].append((time.perf_counter() - t) * 1e3)
@@ -164,7 +168,8 @@ def bench_sims(
     from fightdemo.game.rollback import new_game
     from fightdemo.game.rules import load_rules
 
-    rb = {"state": new_game(models, load_rules()), "snaps": [], "save": [], "load": [], "step": [], "rollback": []}
+    rb = {"state": new_game(models, load_rules()), "snaps": [], "save": [], "load": [], "capture": [], "step": []}
+    rb["rollback"] = []
     rb["same"], loads = True, [_load()]
     base_rounds: list[dict] = []
     ai = [Command(ai=True), Command(ai=True)]
@@ -236,6 +241,7 @@ def _rollback_row(r: dict) -> dict:
         "snapshot_bytes": r["bytes"],
         "save_median_ms": float(np.median(r["save"])),
         "load_median_ms": float(np.median(r["load"])),
+        "capture_median_ms": float(np.median(r["capture"])),
         "step_median_ms": step_ms,
         "rollback_median_ms": rb,
         "rollback_p95_ms": float(np.percentile(r["rollback"], 95)),
@@ -392,11 +398,11 @@ def format_sim(result: dict) -> str:
     rb = result.get("rollback")
     if rb:
         lines.append(
-            f"rollback (a 2-fighter match, AI against AI, {rb['rollbacks']} times): restore the snapshot "
+            f"rollback (a 2-fighter match, AI against AI, {rb['rollbacks']} times): restore the capture "
             f"{rb['frames_back']} frames back and re-simulate them {rb['rollback_median_ms']:.2f} ms median, "
             f"{rb['rollback_p95_ms']:.2f} p95 ({rb['rollback_over_steps']:.2f}x {rb['frames_back']} steps of "
-            f"{rb['step_median_ms']:.2f}); snapshot {rb['snapshot_bytes']:,} bytes, save "
-            f"{rb['save_median_ms']:.2f} ms, load {rb['load_median_ms']:.2f} ms"
+            f"{rb['step_median_ms']:.2f}); a capture {rb['capture_median_ms']:.3f} ms; as bytes (checksums, files): "
+            f"{rb['snapshot_bytes']:,} bytes, save {rb['save_median_ms']:.2f} ms, load {rb['load_median_ms']:.2f} ms"
             + ("" if rb["same_state"] else "; WARNING: re-simulated state differs")
         )
     host = result.get("host")

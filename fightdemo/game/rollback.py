@@ -20,7 +20,7 @@ from fightdemo.game.fighter import start_fighters
 from fightdemo.game.models import Models
 from fightdemo.game.rules import Rules
 from fightdemo.game.sim import StepInfo, step
-from fightdemo.game.snapshot import GameState, checksum, first_difference, load_state, save_state
+from fightdemo.game.snapshot import GameState, capture, checksum, first_difference, load_state, save_state
 from fightdemo.input.command import Command
 
 
@@ -96,12 +96,15 @@ def sync_test(
 ) -> SyncResult:
     """Play ``frames`` frames with ``command(fighter, frame)``; after every frame restore the state ``window`` frames
     back, re-simulate to the present and compare every re-simulated frame's checksum with the first run's. The game
-    goes on from the re-simulated state (so a restore that loses something shows up later too)."""
+    goes on from the re-simulated state (so a restore that loses something shows up later too). Restores alternate
+    between the snapshot's bytes (:func:`load_state`) and the in-memory capture netplay uses (:func:`capture`), so
+    both the format and the state's immutability are checked."""
     if window < 1:
         raise ValueError(f"--sync-test needs a window of at least 1 frame, got {window}")
     t0 = time.perf_counter()
     state = new_game(models, rules, seed, ai_levels)
     snaps: list[bytes] = [save_state(state)]  # snaps[f]: the state before frame f
+    caps: list[GameState | None] = [capture(state)]  # and as netplay keeps it in memory
     sums: list[str] = [checksum(snaps[0])]
     cmds: list[list[Command]] = []
     rollbacks = resim = 0
@@ -109,11 +112,12 @@ def sync_test(
         cmds.append([command(k + 1, f) for k in range(2)])
         state, _, _ = advance(state, cmds[f], models, seed, targeting, rematch=True)
         snaps.append(save_state(state))
+        caps.append(capture(state))
         sums.append(checksum(snaps[-1]))
         back = f + 1 - window
         if back >= 0:
             rollbacks += 1
-            state = load_state(snaps[back])
+            state = load_state(snaps[back]) if f % 2 else capture(caps[back])  # both ways of restoring
             for g in range(back, f + 1):
                 state, _, _ = advance(state, cmds[g], models, seed, targeting, rematch=True)
                 resim += 1
@@ -123,9 +127,9 @@ def sync_test(
                     return SyncResult(
                         f + 1, window, rollbacks, resim, g, where, sums[g + 1], time.perf_counter() - t0, len(again)
                     )
-            snaps[f + 1] = again
+            snaps[f + 1], caps[f + 1] = again, capture(state)
         if back - 1 >= 0:
-            snaps[back - 1] = b""  # only the last ``window`` + 1 snapshots are ever restored
+            snaps[back - 1], caps[back - 1] = b"", None  # only the last ``window`` + 1 are ever restored
         if progress and f % 300 == 299:
             print(f"\rsync test: frame {f + 1} / {frames}", end="", file=sys.stderr, flush=True)
     if progress:

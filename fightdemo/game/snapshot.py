@@ -31,6 +31,7 @@ from typing import Any
 import numpy as np
 
 from fightdemo import __version__
+from fightdemo.evolve import evolve
 
 MAGIC = b"FDSNAP\x00"
 VERSION = 1
@@ -49,6 +50,29 @@ class GameState:
     match: Any
     fighters: list
     rules: Any = None
+
+
+def capture(state: GameState) -> GameState:
+    """A copy of ``state`` that later steps cannot change, for rollback within one process (no bytes, ~100x cheaper
+    than :func:`save_state` + :func:`load_state`); restore by capturing the capture again.
+
+    The game's state is immutable by convention: every step builds new dataclasses, arrays and containers rather than
+    changing the old ones. The random streams are the exception (a draw advances them in place), so they are copied
+    and everything else is shared. The sync test restores such captures and checks every re-simulated frame against
+    the serialised snapshot's checksum, so a step that broke the convention would show up there.
+    """
+    return GameState(state.match, [_fresh_streams(f) for f in state.fighters], state.rules)
+
+
+def _fresh_streams(obj: Any) -> Any:
+    streams = {k: _copy_stream(v) for k, v in vars(obj).items() if isinstance(v, np.random.Generator)}
+    return evolve(obj, **streams) if streams else obj
+
+
+def _copy_stream(g: np.random.Generator) -> np.random.Generator:
+    bits = type(g.bit_generator)()
+    bits.state = g.bit_generator.state
+    return np.random.Generator(bits)
 
 
 def save_state(state: GameState, models_id: str = "") -> bytes:

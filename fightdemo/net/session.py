@@ -21,7 +21,7 @@ import numpy as np
 from fightdemo.game.models import Models
 from fightdemo.game.rollback import advance, new_game
 from fightdemo.game.rules import Rules
-from fightdemo.game.snapshot import checksum, load_state, save_state
+from fightdemo.game.snapshot import GameState, capture, checksum, save_state
 from fightdemo.input.command import Command
 from fightdemo.net.protocol import encode_command
 
@@ -88,7 +88,7 @@ class RollbackGame:
         self.next_local = delay  # the frame the next local command is for
         self.confirmed = delay - 1  # all remote commands up to here are known
         self.used: dict[int, Command] = {}  # frame -> the remote command it was simulated with
-        self.snaps: dict[int, bytes] = {}  # frame -> the state before it
+        self.snaps: dict[int, GameState] = {}  # frame -> the state before it (a capture: no bytes, 0.07 ms)
         self.sums: dict[int, str] = {}  # confirmed frame -> checksum of the state before it
         self.sent_sums = 0  # checksums up to this frame were handed out
         self.settled = -1  # frames up to here were checked for checksums and the match's end
@@ -160,7 +160,7 @@ class RollbackGame:
         remote = self._remote_for(frame)
         self.used[frame] = remote
         cmds = [self.inputs[0][frame], remote] if self.local == 0 else [remote, self.inputs[1][frame]]
-        self.snaps[frame] = save_state(self.state)
+        self.snaps[frame] = capture(self.state)
         self.state, _, stepped = advance(self.state, cmds, self.models, self.seed, self.targeting)
         self.acted[frame] = [f.command for f in self.state.fighters] if stepped else cmds
         self.over_after[frame] = self.state.match is not None and self.state.match.over
@@ -175,7 +175,7 @@ class RollbackGame:
         start, end = self.rollback_from, self.frame
         self.rollback_from = None
         t = time.perf_counter()
-        self.state = load_state(self.snaps[start])
+        self.state = capture(self.snaps[start])  # the stored capture stays as it was, for another rollback
         for f in range(start, end):
             self._simulate(f)
         self.stats.rollbacks += 1
@@ -206,7 +206,7 @@ class RollbackGame:
                 self.over_frame = f
             after = f + 1  # the state after frame f is the one before frame f + 1
             if after % CHECKSUM_EVERY == 0:
-                self.sums[after] = checksum(self.snaps[after] if after < self.frame else save_state(self.state))
+                self.sums[after] = checksum(save_state(self.snaps[after] if after < self.frame else self.state))
         self.settled = max(self.settled, final)
         for table in (self.snaps, self.used, self.over_after):
             for f in [f for f in table if f <= min(self.confirmed, self.settled) and f < self.frame - 1]:
