@@ -9,16 +9,25 @@ rounded to float32 anyway (the showcase's motion stayed bit for bit the same); t
 showcase's joints by at most 8.2e-9 m (``fightdemo/evals/motion_diff.py``). tests/test_kernels.py compares every
 kernel with the numpy code it replaced.
 
-The first run compiles them (tens of seconds of CPU) and writes the cache next to this file (``__pycache__``, or
-``NUMBA_CACHE_DIR`` where the package is read-only); later runs load it.
+The first run compiles them (:mod:`fightdemo.warmup` does it ahead of the first step, with a line saying so) and
+writes the cache next to this file (``__pycache__``, or ``NUMBA_CACHE_DIR`` where the package is read-only); later
+runs load it.
 """
 
 from __future__ import annotations
 
 import math
+import os
 
 import numpy as np
-from numba import guvectorize, njit
+
+# LLVM's optimisation level 1 instead of numba's default 3: the kernels are short loops over small arrays that O3's
+# vectorising and unrolling does not speed up, while it makes the first start compile for longer. Measured here (an
+# empty cache, one process): 14.8 s at O3, 10.4 s at O1, the showcase's motion hash the same and its step time within
+# the run-to-run spread (1.66-2.05 ms at O3, 1.44-2.12 at O1). Only where numba is not imported yet, and not over a
+# NUMBA_OPT the user set.
+os.environ.setdefault("NUMBA_OPT", "1")
+from numba import guvectorize, njit  # noqa: E402
 
 
 @guvectorize(

@@ -1,7 +1,8 @@
 """The first start on a new machine: the step's numba kernels compiled in parallel, with a line saying so.
 
 numba compiles a kernel at its first call and caches it on disk (:mod:`fightdemo.kernels`); the first step of a
-fresh install used to compile all of them one after the other, silently (17-30 s). :func:`precompile` instead compiles
+fresh install used to compile all of them one after the other, silently (17-30 s; now about 10 s to the first step on
+two cores, with LLVM's optimisation level 1 and two processes). :func:`precompile` instead compiles
 them ahead of that first step, split over one process per core, from the argument types recorded in
 ``kernel_signatures.json`` (``python -m fightdemo.warmup --record`` writes it; a test checks it against a real step),
 prints one line while it works, and leaves a marker in numba's cache folder so later starts skip it. Anything that
@@ -99,7 +100,7 @@ def precompile(log=None, jobs: int | None = None) -> float:
     jobs = jobs or default_jobs()
     say = log if log is not None else lambda m: print(m, file=sys.stderr, flush=True)
     how = "" if jobs == 1 else f" in {jobs} processes"
-    say(f"fightdemo: first start on this machine: compiling the simulation for this CPU{how} (once, 15-20 s on "
+    say(f"fightdemo: first start on this machine: compiling the simulation for this CPU{how} (once, about 10 s on "
         f"two cores; cached in {marker.parent})")  # fmt: skip
     t = time.perf_counter()
     if jobs == 1:

@@ -507,7 +507,7 @@ def _first_start_screen(ctx: Any, window: Any) -> None:
     fb = glfw.get_framebuffer_size(window)
     ctx.screen.use()
     ctx.clear(0.55, 0.6, 0.66)
-    hud = PlayerHud(names=("", ""), menu_title="FIRST START", menu=("COMPILING FOR THIS CPU", "ONCE: 15-20 S"))
+    hud = PlayerHud(names=("", ""), menu_title="FIRST START", menu=("COMPILING FOR THIS CPU", "ONCE: ABOUT 10 S"))
     HudRenderer(ctx).draw(replace(hud, selected=-1), fb, ctx.screen)
     glfw.swap_buffers(window)
     glfw.poll_events()
