@@ -155,6 +155,18 @@ def test_a_negative_zero_stick_is_not_taken_for_the_prediction(models, rules):
     assert g.add_remote(1, Command(move=(0.0, 0.0))) == "conflict"
 
 
+def test_without_input_delay_a_corrected_first_frame_is_not_final(models, rules):
+    """Input delay 0: frame 0 is predicted too; a correction of it leaves no frame final until the rollback ran."""
+    g = RollbackGame(models, rules, 0, delay=0, prediction=4)
+    for _ in range(3):
+        g.add_local(Command())
+    assert g.advance() and g.advance()
+    assert g.add_remote(0, Command(move=(0.0, 0.5))) == "new" and g.rollback_from == 0
+    assert g.final_frame() == -1
+    g.advance()
+    assert g.rollback_from is None and g.stats.rollbacks == 1 and g.final_frame() == 0
+
+
 def test_probe_is_stable_and_names_what_differs(models, rules, my_probe):
     assert probe(models, rules) == my_probe
     assert len(my_probe["game"]) == 16 and set(my_probe["networks"]) >= {"generator", "locomotion"}

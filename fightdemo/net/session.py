@@ -148,7 +148,8 @@ class RollbackGame:
 
     def final_frame(self) -> int:
         """The last frame whose state is final (simulated with both real commands)."""
-        return min(self.confirmed, self.frame - 1, (self.rollback_from or 10**9) - 1)
+        pending = 10**9 if self.rollback_from is None else self.rollback_from
+        return min(self.confirmed, self.frame - 1, pending - 1)
 
     def _remote_for(self, frame: int) -> Command:
         known = self.inputs[self.remote]
