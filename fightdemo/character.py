@@ -425,7 +425,7 @@ def update_many(
     ``release_frames``, by two-bone IK; ground clamp. ``feedback``: "predicted" feeds the network's own pose
     vector back (what it was trained on), "corrected" the cleaned pose (finite-difference velocities).
     The root update, the world axes, the swing and FK run compiled for all characters at once
-    (:func:`fightdemo.kernels.character_pose`); then the foot locks and leg IK on rotation matrices, and one
+    (:func:`fightdemo.kernels.character.character_pose`); then the foot locks and leg IK on rotation matrices, and one
     conversion to quaternions at the end.
     """
     if feedback not in ("predicted", "corrected"):
@@ -440,7 +440,7 @@ def update_many(
         np.empty((b, N_JOINTS, 4, 3)),
         np.empty((b, len(KEY_INDEX), 12)),
     )
-    root_pos, root_yaw = kernels.character_pose(
+    root_pos, root_yaw = kernels.character.character_pose(
         pred,
         batch([s.root_pos for s in states]),
         np.array([s.root_yaw for s in states]),
@@ -468,7 +468,7 @@ def update_many(
         drift,
         dt * FPS / max(release_frames, 1e-9),
     )
-    kernels.solve_legs(
+    kernels.character.solve_legs(
         m,
         pos,
         np.reshape(targets, (b, 2, 3)),
@@ -479,7 +479,7 @@ def update_many(
         TOE_HEIGHT,
     )
     rot = np.empty((b, N_JOINTS, 4))
-    kernels.quaternions(m.reshape(-1, 3, 3), rot.reshape(-1, 4))
+    kernels.rotation.quaternions(m.reshape(-1, 3, 3), rot.reshape(-1, 4))
 
     out, poses = (
         [],
@@ -511,7 +511,7 @@ def fk_matrices(m: np.ndarray, root_pos: np.ndarray) -> np.ndarray:
     bone lengths).
 
     Every joint is the root plus the bones of its ancestors: one product with the (21, 20) ancestry matrix. (The
-    step's FK runs compiled in :func:`fightdemo.kernels.character_pose`; tests compare the two.)
+    step's FK runs compiled in :func:`fightdemo.kernels.character.character_pose`; tests compare the two.)
     """
     bones = np.einsum("...jab,jb->...ja", m[..., _BONE_PARENTS, :, :], _BONE_OFFSETS)
     return root_pos[..., None, :] + _ANCESTRY @ bones
@@ -603,7 +603,8 @@ def generator_inputs(
     """The generator's input rows (B, input size) of several characters at once (:func:`generator_input`).
 
     ``to_root``: the characters' ``rotmat.yaw_matrices(root_yaw)`` when the caller has them (the step shares them).
-    The past samples go into the root spaces compiled (:func:`fightdemo.kernels.root_space`, the arithmetic of
+    The past samples go into the root spaces compiled
+    (:func:`fightdemo.kernels.root_space.root_space`, the arithmetic of
     :func:`history_in_root_space`).
     """
     hs, s, b = [st.history for st in states], _PAST, len(states)
@@ -611,7 +612,7 @@ def generator_inputs(
     if to_root is None:
         to_root = rotmat.yaw_matrices(yaw)
     past_root, past_keys = np.empty((b, PRESENT, len(ROOT_FIELDS))), np.empty((b, PRESENT) + hs[0].keys.shape[1:])
-    kernels.root_space(
+    kernels.root_space.root_space(
         batch([h.root_pos[s] for h in hs]),
         batch([h.root_yaw[s] for h in hs]),
         batch([h.root_vel[s] for h in hs]),
@@ -622,7 +623,7 @@ def generator_inputs(
         np.array([h.length[-1] for h in hs]),
         past_root,
     )
-    kernels.keys_root_space(batch([h.keys[s] for h in hs]), to_root, origin, past_keys)
+    kernels.root_space.keys_root_space(batch([h.keys[s] for h in hs]), to_root, origin, past_keys)
     keys = np.concatenate([past_keys, batch([f.keys for f in futures])], axis=1)
     x = GENERATOR_INPUT.empty((b,))
     x[:, _INPUT_SLICES["control_root"]] = np.concatenate([past_root, batch([f.root for f in futures])], axis=1).reshape(

@@ -129,11 +129,11 @@ def _lerp(a: np.ndarray, b: np.ndarray, t: np.ndarray) -> np.ndarray:
 def blend_keys(a: np.ndarray, b: np.ndarray, t: np.ndarray | float) -> np.ndarray:
     """Key-joint samples (..., 12) from a to b by t (broadcast to a[..., 0]): positions and velocities lerp, axes
     slerp. Float64 samples (the mix's) blend compiled; others (the idle clips' float32 crossfade) in numpy."""
-    if a.dtype == _F64 and b.dtype == _F64:  # the mix's case: one compiled pass (kernels.blend_keys)
+    if a.dtype == _F64 and b.dtype == _F64:  # the mix's case: one compiled pass (kernels.layering.blend_keys)
         shape = np.broadcast_shapes(a.shape, b.shape)
         flat = (-1, shape[-1])
         out = np.empty(shape)
-        kernels.blend_keys(
+        kernels.layering.blend_keys(
             np.ascontiguousarray(np.broadcast_to(a, shape)).reshape(flat),
             np.ascontiguousarray(np.broadcast_to(b, shape)).reshape(flat),
             np.ascontiguousarray(np.broadcast_to(np.asarray(t, dtype=float), shape[:-1])).reshape(-1),
@@ -144,7 +144,7 @@ def blend_keys(a: np.ndarray, b: np.ndarray, t: np.ndarray | float) -> np.ndarra
 
 
 def blend_keys_numpy(a: np.ndarray, b: np.ndarray, t: np.ndarray | float) -> np.ndarray:
-    """:func:`blend_keys` in numpy, in the inputs' precision (the reference of ``kernels.blend_keys``)."""
+    """:func:`blend_keys` in numpy, in the inputs' precision (the reference of ``kernels.layering.blend_keys``)."""
     t = np.broadcast_to(np.asarray(t, dtype=float), a.shape[:-1])
     out = np.empty(np.broadcast_shapes(a.shape, b.shape))
     tt = t[..., None]

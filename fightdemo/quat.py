@@ -55,10 +55,11 @@ def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 
 def rotate(q: np.ndarray, v: np.ndarray) -> np.ndarray:
-    """``R(q) @ v`` over the leading axes (broadcast); float64 in one compiled pass (:func:`fightdemo.kernels.rotate`,
-    the same arithmetic without numpy's temporaries: 60x faster on the clip database's series at start-up)."""
+    """``R(q) @ v`` over the leading axes (broadcast); float64 in one compiled pass
+    (:func:`fightdemo.kernels.rotation.rotate`, the same arithmetic without numpy's temporaries: 60x faster on the
+    clip database's series at start-up)."""
     if getattr(q, "dtype", None) == _F64 and getattr(v, "dtype", None) == _F64:
-        return kernels.rotate(q, v)
+        return kernels.rotation.rotate(q, v)
     w = q[..., :1]
     u = q[..., 1:]
     t = 2.0 * cross(u, v)

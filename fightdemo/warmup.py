@@ -28,10 +28,22 @@ def _kernels():
     return kernels
 
 
+def _kernel(name: str):
+    """The dispatcher of ``"module.function"`` in :mod:`fightdemo.kernels`."""
+    module, function = name.split(".")
+    return getattr(getattr(_kernels(), module), function)
+
+
 def entry_points() -> list[str]:
-    """The kernels the step calls (numba dispatchers of :mod:`fightdemo.kernels` without a leading underscore)."""
+    """The kernels the step calls, as ``"module.function"`` (numba dispatchers of the :mod:`fightdemo.kernels` stage
+    modules, without a leading underscore)."""
     k = _kernels()
-    return sorted(n for n, v in vars(k).items() if not n.startswith("_") and hasattr(v, "signatures"))
+    return sorted(
+        f"{m}.{n}"
+        for m in k.MODULES
+        for n, v in vars(getattr(k, m)).items()
+        if not n.startswith("_") and hasattr(v, "signatures") and v.__module__ == f"fightdemo.kernels.{m}"
+    )
 
 
 def record() -> dict[str, list[str]]:
@@ -45,9 +57,8 @@ def record() -> dict[str, list[str]]:
     fs = start_fighters(models, 2, 0)
     for i in range(150):  # walking in, strikes, the AI's avoidance: every kernel of the step runs
         fs, _ = step(fs, [Command(move=(0.0, 0.6), punch=i % 40 == 5, kick=i % 40 == 25), Command(ai=True)], models)
-    k = _kernels()
-    sigs = {n: [repr(s) for s in getattr(k, n).signatures] for n in entry_points() if hasattr(getattr(k, n), "compile")}
-    return {n: v for n, v in sigs.items() if v}  # a kernel only ever called from another compiles with it
+    sigs = {n: [repr(s) for s in _kernel(n).signatures] for n in entry_points() if hasattr(_kernel(n), "compile")}
+    return {n: v for n, v in sigs.items() if v}
 
 
 def _signature(text: str):
@@ -59,12 +70,11 @@ def _signature(text: str):
 
 def compile_share(part: int, parts: int) -> None:
     """Compile every ``parts``-th kernel from ``part`` on (one worker's share) into numba's disk cache."""
-    k = _kernels()
     sigs = json.loads(SIGNATURES.read_text())
     for i, name in enumerate(sorted(sigs)):
         if i % parts == part:
             for s in sigs[name]:
-                getattr(k, name).compile(_signature(s))
+                _kernel(name).compile(_signature(s))
 
 
 def _marker() -> Path | None:
@@ -76,11 +86,13 @@ def _marker() -> Path | None:
         k = _kernels()
         import llvmlite.binding as llvm
 
-        folder = Path(k.pull_root._cache._cache_path)
+        folder = Path(k.locomotion.pull_root._cache._cache_path)
         cpu = numba.config.CPU_NAME or llvm.get_host_cpu_name()
     except Exception:  # a numba without these internals: no marker, the kernels compile at first call
         return None
-    key = hashlib.blake2b(Path(k.__file__).read_bytes() + SIGNATURES.read_bytes(), digest_size=8)
+    key = hashlib.blake2b(SIGNATURES.read_bytes(), digest_size=8)
+    for m in k.MODULES:
+        key.update(Path(getattr(k, m).__file__).read_bytes())
     key.update(f"{numba.__version__} {cpu} {sys.version_info[:2]}".encode())
     return folder / f"fightdemo-warm-{key.hexdigest()}"
 
@@ -150,6 +162,11 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--compile", metavar="I/N", help="compile share I of N of the kernels (a precompile worker)")
     args = p.parse_args(argv)
     if args.record:
+        import tempfile
+
+        # an empty cache: every kernel compiles here, the ones only other kernels call too, so the record does not
+        # depend on what an earlier run left cached (numba must not be imported yet)
+        os.environ["NUMBA_CACHE_DIR"] = tempfile.mkdtemp(prefix="fightdemo-record-")
         args.out.write_text(json.dumps(record(), indent=1) + "\n")
         print(f"wrote {args.out}")
     elif args.compile:

@@ -249,19 +249,20 @@ def test_online_match_in_the_window_against_a_scripted_peer(tmp_path):
     root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
     env = {**os.environ, "PYTHONPATH": root + os.pathsep + os.environ.get("PYTHONPATH", "")}
     link = ["--rtt-ms", "100", "--jitter-ms", "20", "--loss", "0.05"]
-    host = subprocess.Popen(
-        ["xvfb-run", "-a", "-s", "-screen 0 640x360x24", sys.executable, "-m", "fightdemo.cli", "play", "--size",
-         "640x360", "--host", str(port), "--frames", "600", *link],
-        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=tmp_path, env=env,
-    )  # fmt: skip
-    join = subprocess.run(
+    join = subprocess.Popen(  # first: it says HELLO for 10 s, while the window opens and loads the models
         [sys.executable, "-m", "fightdemo.net.headless", "join", "--address", f"127.0.0.1:{port}", "--script",
-         "walk_punch", "--timeout", "60", "--json", str(tmp_path / "join.json"), *link, "--link-seed", "1"],
-        capture_output=True, text=True, timeout=120, env=env,
+         "walk_punch", "--timeout", "90", "--json", str(tmp_path / "join.json"), *link, "--link-seed", "1"],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env,
     )  # fmt: skip
-    out, err = host.communicate(timeout=120)
+    host = subprocess.run(
+        ["xvfb-run", "-a", "-s", "-screen 0 640x360x24", sys.executable, "-m", "fightdemo.cli", "play", "--size",
+         "640x360", "--host", str(port), "--frames", "900", *link],
+        capture_output=True, text=True, cwd=tmp_path, env=env, timeout=180,
+    )  # fmt: skip
+    out, err = host.stdout, host.stderr
+    join_err = join.communicate(timeout=120)[1]
     assert host.returncode == 0, err[-2000:]
-    assert "joined" in out and "netplay: playing;" in err, out + err[-2000:] + join.stderr[-2000:]
+    assert "joined" in out and "netplay: playing;" in err, out + err[-2000:] + join_err[-2000:]
     assert "checksums compared" in err and "0 packets dropped" in err
     assert "netplay tick" in out and "fps (frames after the first 10)" in out
-    assert "the other player left" in join.stderr or "connection lost" in join.stderr  # the window closed first
+    assert "the other player left" in join_err or "connection lost" in join_err  # the window closed first

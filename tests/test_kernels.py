@@ -44,8 +44,8 @@ def test_root_spaces_match_history_in_root_space():
     want_root, want_keys = history_in_root_space(pos, yaw_s, vel, length, keys, origin, yaw, now)
     to_root = rotmat.yaw_matrices(yaw)
     root, got_keys = np.empty_like(want_root), np.empty_like(want_keys)
-    kernels.root_space(pos, yaw_s, vel, length, to_root, origin, yaw, now, root)
-    kernels.keys_root_space(keys, to_root, origin, got_keys)
+    kernels.root_space.root_space(pos, yaw_s, vel, length, to_root, origin, yaw, now, root)
+    kernels.root_space.keys_root_space(keys, to_root, origin, got_keys)
     np.testing.assert_allclose(root, want_root, rtol=0, atol=1e-12)
     np.testing.assert_allclose(got_keys, want_keys, rtol=0, atol=1e-12)
 
@@ -64,7 +64,7 @@ def test_spring_roots_match_the_springs_and_root_space():
     y_v, y_a = halflife_to_damping(L.VELOCITY_HALFLIFE) / 2, halflife_to_damping(L.FACING_HALFLIFE) / 2
     e_v, e_a = np.exp(-y_v * L.SUB_TIMES), np.exp(-y_a * L.SUB_TIMES)
     out = np.empty_like(want)
-    v1, a1, r1 = kernels.spring_roots(
+    v1, a1, r1 = kernels.locomotion.spring_roots(
         pos, yaw, vel, acc, goal, rate, facing, now, rotmat.yaw_matrices(yaw), y_v, e_v, y_a, e_a, L.SUB_TIMES,
         np.arange(len(L.SUB_TIMES))[L.PICK], out,
     )  # fmt: skip
@@ -78,19 +78,19 @@ def test_drive_kickstart_and_phase_advance_match_the_numpy_code():
     fr = RNG.standard_normal((3, 7, 8))
     drive = np.array([[0.0, 0.0], [0.3, -0.2], [1.0, 0.5]])  # the first fighter undriven: copied as it is
     out = np.empty_like(fr)
-    kernels.drive_future(fr, drive, L.FUTURE_TIMES, out)
+    kernels.locomotion.drive_future(fr, drive, L.FUTURE_TIMES, out)
     np.testing.assert_allclose(out, L.driven(fr, drive), rtol=0, atol=1e-12)
     assert np.array_equal(out[0], fr[0])
     phases = RNG.standard_normal((4, 13, 2, 2)) * np.array([1.0, 0.01, 0.01, 2.0])[:, None, None, None]
     speed = np.array([1.0, 1.3, 0.0, 0.5])  # strong, still (feet put half a cycle apart), no floor, above the floor
     raised = np.empty_like(phases)
-    kernels.kickstart(phases, L.KICKSTART * L.PHASE_AMPLITUDE_PER_SPEED * speed, raised)
+    kernels.locomotion.kickstart(phases, L.KICKSTART * L.PHASE_AMPLITUDE_PER_SPEED * speed, raised)
     np.testing.assert_allclose(raised, L.kickstart_phases(phases, speed), rtol=0, atol=1e-12)
     assert np.array_equal(raised[2], phases[2])
     vec, pred = RNG.standard_normal((3, 2, 2)), RNG.standard_normal((3, 2, 2))
     delta, trust = RNG.uniform(0, 0.05, (3, 2)), np.array([[0.5, 0.5], [0.0, 0.5], [0.5, 0.0]])
     got = np.empty_like(vec)
-    kernels.advance_phases(vec, delta, pred, trust, got)
+    kernels.locomotion.advance_phases(vec, delta, pred, trust, got)
     np.testing.assert_allclose(got, advance(vec, delta, pred, trust), rtol=0, atol=1e-12)
 
 
@@ -99,14 +99,14 @@ def test_pull_root_and_phase_step_match_the_numpy_code():
     want = root.copy()
     want[..., :6] = 0.5 * want[..., :6] + 0.5 * fr[..., :6]
     want[..., 2:4] /= np.maximum(np.hypot(want[..., 2:3], want[..., 3:4]), 1e-9)
-    kernels.pull_root(root, fr, 0.5)
+    kernels.locomotion.pull_root(root, fr, 0.5)
     np.testing.assert_allclose(root, want, rtol=0, atol=1e-12)
     history, pred = RNG.standard_normal((2, 31, 2, 2)), RNG.standard_normal((2, 2, 2))
     delta, floor = np.array([[0.01, 0.04], [0.03, 0.03]]), np.array([0.02, 0.0])  # fighter 1's left foot too slow
     slow = delta < floor[:, None]
     present = advance(history[:, -1], np.where(slow, floor[:, None], delta), pred, np.where(slow, 0.0, 0.5))
     out = np.empty_like(history)
-    kernels.phase_step(history, delta, pred, floor, 0.5, out)
+    kernels.locomotion.phase_step(history, delta, pred, floor, 0.5, out)
     assert np.array_equal(out[:, :-1], history[:, 1:])
     np.testing.assert_allclose(out[:, -1], present, rtol=0, atol=1e-12)
 
@@ -121,7 +121,7 @@ def test_character_pose_matches_the_numpy_pipeline():
     update = rng.standard_normal((b, 3)) * 0.05
     m, pos = np.empty((b, C.N_JOINTS, 3, 3)), np.empty((b, C.N_JOINTS, 3))
     wpos, world, keys = np.empty((b, C.N_JOINTS, 3)), np.empty((b, C.N_JOINTS, 4, 3)), np.empty((b, 11, 12))
-    new_pos, new_yaw = kernels.character_pose(
+    new_pos, new_yaw = kernels.character.character_pose(
         pred, root_pos, root_yaw, update, C.PARENTS_ARR, C.OFFSETS, C.SWUNG, 0.5, C.KEY_INDEX, m, pos, wpos, world, keys
     )
     c, s = np.cos(root_yaw), np.sin(root_yaw)
@@ -156,7 +156,7 @@ def test_quaternions_and_leg_ik_match_the_numpy_code():
     m = quat.to_matrix(quat.normalize(rng.standard_normal((40, 4))))
     m[0], m[1] = np.eye(3), np.diag([-1.0, -1.0, 1.0])  # w largest; a half turn (z largest)
     q = np.empty((40, 4))
-    kernels.quaternions(m, q)
+    kernels.rotation.quaternions(m, q)
     np.testing.assert_allclose(q, quat.from_matrix(m), rtol=0, atol=1e-12)
     pose = C.initial_state(root_yaw=0.3)
     b = 2
@@ -166,7 +166,7 @@ def test_quaternions_and_leg_ik_match_the_numpy_code():
     targets[0, 0, 1] = -0.5  # below the floor: clamped to the ankle height
     lift = np.array([[0.0, 0.03], [0.06, 0.0]])
     want_m, want_pos = C.solve_legs(mm, pos, targets, lift)
-    kernels.solve_legs(mm, pos, targets, lift, C.LEGS.start, C._TOE_OFFSETS, C.ANKLE_HEIGHT, C.TOE_HEIGHT)
+    kernels.character.solve_legs(mm, pos, targets, lift, C.LEGS.start, C._TOE_OFFSETS, C.ANKLE_HEIGHT, C.TOE_HEIGHT)
     np.testing.assert_allclose(mm, want_m, rtol=0, atol=1e-12)
     np.testing.assert_allclose(pos, want_pos, rtol=0, atol=1e-12)
     assert pos[0, C.FOOT[0], 1] >= C.ANKLE_HEIGHT - 1e-12
@@ -192,4 +192,4 @@ def test_deepest_overlap_is_the_float_code():
         b[0, 1] = b[0, 0]  # a point
         radii = RNG.uniform(0.1, 0.3, (3, 4))
         want = colliders.deepest_overlap(a.tolist(), b.tolist(), radii.tolist())
-        assert kernels.deepest_overlap(a, b, radii) == want
+        assert kernels.contacts.deepest_overlap(a, b, radii) == want

@@ -13,7 +13,8 @@ def test_recorded_signatures_are_the_steps(tmp_path):
     out = tmp_path / "sigs.json"
     subprocess.run([sys.executable, "-m", "fightdemo.warmup", "--record", "--out", str(out)], check=True, timeout=300)
     assert json.loads(out.read_text()) == json.loads(warmup.SIGNATURES.read_text())
-    assert {"character_pose", "solve_legs", "spring_roots", "blend_keys"} <= set(json.loads(out.read_text()))
+    expected = {"character.character_pose", "character.solve_legs", "locomotion.spring_roots", "layering.blend_keys"}
+    assert expected <= set(json.loads(out.read_text()))
 
 
 def test_every_recorded_signature_parses():

@@ -64,7 +64,8 @@ def kickstart_phases(phases: np.ndarray, speed: float | np.ndarray) -> np.ndarra
     keeps standing. Raising the input phases to the amplitude the data has at the goal speed (feet
     half a cycle apart when they were still) starts the stepping; once the feet move, the network's own
     phases exceed the floor and take over. Rows already above the floor come back untouched.
-    The step runs the compiled :func:`fightdemo.kernels.kickstart`; this is its reference (tests compare them).
+    The step runs the compiled :func:`fightdemo.kernels.locomotion.kickstart`; this is its reference (tests compare
+    them).
     """
     floor = KICKSTART * PHASE_AMPLITUDE_PER_SPEED * np.asarray(speed, dtype=float)[..., None, None]
     s, c = phases[..., 0], phases[..., 1]
@@ -171,14 +172,14 @@ def spring_trajectories(
 
     ``to_root``: the fighters' ``rotmat.yaw_matrices(root_yaw)`` if the caller has them. The springs
     (:func:`velocity_spring`, :func:`angle_spring`), the path length and the root space run in one compiled pass
-    (:func:`fightdemo.kernels.spring_roots`).
+    (:func:`fightdemo.kernels.locomotion.spring_roots`).
     """
     root_pos, root_yaw = batch([c.root_pos for c in chars]), np.array([c.root_yaw for c in chars])
     if to_root is None:
         to_root = rotmat.yaw_matrices(root_yaw)
     y_v, y_a = halflife_to_damping(VELOCITY_HALFLIFE) / 2.0, halflife_to_damping(FACING_HALFLIFE) / 2.0
     roots = np.empty((len(chars), FUTURE_SAMPLES, len(ROOT_FIELDS)))
-    vel, acc, rate = kernels.spring_roots(
+    vel, acc, rate = kernels.locomotion.spring_roots(
         root_pos,
         root_yaw,
         batch([s.velocity for s in states]),
@@ -231,7 +232,8 @@ def govern(
 
 def driven(future_root: np.ndarray, drive_root: np.ndarray) -> np.ndarray:
     """Future root samples (..., 7, 8) with a constant extra velocity (..., 2: x, z in root space) added; rows without
-    drive as given. The step runs the compiled :func:`fightdemo.kernels.drive_future`; this is its reference."""
+    drive as given. The step runs the compiled :func:`fightdemo.kernels.locomotion.drive_future`; this is its
+    reference."""
     moving = drive_root.any(axis=-1)
     if not moving.any():
         return future_root
@@ -268,7 +270,7 @@ def locomotion_inputs(
     if to_root is None:
         to_root = rotmat.yaw_matrices(root_yaw)
     past = np.empty((b, PRESENT + 1, len(ROOT_FIELDS)))
-    kernels.root_space(
+    kernels.root_space.root_space(
         batch([h.root_pos[r] for h in hs]),
         batch([h.root_yaw[r] for h in hs]),
         batch([h.root_vel[r] for h in hs]),
@@ -280,7 +282,7 @@ def locomotion_inputs(
         past,
     )
     keys = np.empty((b, 1) + hs[0].keys.shape[1:])
-    kernels.keys_root_space(batch([h.keys[-1:] for h in hs]), to_root, root_pos, keys)
+    kernels.root_space.keys_root_space(batch([h.keys[-1:] for h in hs]), to_root, root_pos, keys)
     drive = np.empty((b, 2))
     for k, (c, st) in enumerate(zip(chars, states, strict=True)):  # world -> root space (x, z)
         co, si = math.cos(c.root_yaw), math.sin(c.root_yaw)
@@ -289,14 +291,14 @@ def locomotion_inputs(
     x = LOCOMOTION_INPUT.empty((b,))
     trajectory = np.empty((b, PRESENT + FUTURE_SAMPLES, len(ROOT_FIELDS)))
     trajectory[:, :PRESENT] = past[:, :-1]
-    kernels.drive_future(fr, drive, FUTURE_TIMES, trajectory[:, PRESENT:])
+    kernels.locomotion.drive_future(fr, drive, FUTURE_TIMES, trajectory[:, PRESENT:])
     LOCOMOTION_INPUT.set(x, "trajectory", trajectory)
     LOCOMOTION_INPUT.set(x, "state", keys[:, 0])
     ph = batch([st.phase_history for st in states])
     phases = np.concatenate([ph[:, PAST_ROWS], ph[:, -1:], batch([st.phase_future for st in states])], axis=1)
     raised = np.empty(phases.shape)
     speed = np.hypot(fr[:, -1, 4], fr[:, -1, 5])
-    kernels.kickstart(phases, KICKSTART * PHASE_AMPLITUDE_PER_SPEED * speed, raised)
+    kernels.locomotion.kickstart(phases, KICKSTART * PHASE_AMPLITUDE_PER_SPEED * speed, raised)
     LOCOMOTION_INPUT.set(x, "phases", raised)
     return x
 
@@ -311,18 +313,18 @@ def apply_outputs(
 ) -> list[tuple[Series, LocomotionState]]:
     """:func:`apply_output` for the network's output rows (B, output size) of several fighters at once.
 
-    The root channel's pull onto the springs and the phase update run compiled (:func:`fightdemo.kernels.pull_root`,
-    :func:`fightdemo.kernels.phase_step`).
+    The root channel's pull onto the springs and the phase update run compiled
+    (:func:`fightdemo.kernels.locomotion.pull_root`, :func:`fightdemo.kernels.locomotion.phase_step`).
     """
     y = np.asarray(y, dtype=float)
     b = len(states)
     root = np.ascontiguousarray(y[:, _OUT_ROOT]).reshape((b,) + _ROOT_SHAPE)
     keys = y[:, _OUT_KEYS].reshape((b,) + _KEYS_SHAPE)
     fr = np.asarray(future_roots, dtype=float)
-    kernels.pull_root(root, fr, TRAJECTORY_TRUST)
+    kernels.locomotion.pull_root(root, fr, TRAJECTORY_TRUST)
     predicted = y[:, _OUT_PHASES].reshape((b,) + _PHASES_SHAPE)
     history = np.empty((b,) + states[0].phase_history.shape)
-    kernels.phase_step(
+    kernels.locomotion.phase_step(
         batch([st.phase_history for st in states]),
         np.ascontiguousarray(y[:, _OUT_DELTA][:, : _DELTA_SHAPE[1]]),
         np.ascontiguousarray(predicted[:, 0]),

@@ -77,8 +77,8 @@ assert (np.arange(len(colliders.NAMES))[_TORSO] == colliders.TORSO).all()
 
 def _torso_overlap(ta: np.ndarray, tb: np.ndarray) -> float:
     """:func:`torso_penetration` of the torso capsules alone (3, 2, 3) each; nine pairs, compiled
-    (:func:`fightdemo.kernels.deepest_overlap`, :func:`colliders.deepest_overlap`'s arithmetic)."""
-    return float(kernels.deepest_overlap(ta, tb, _TORSO_RADII))
+    (:func:`fightdemo.kernels.contacts.deepest_overlap`, :func:`colliders.deepest_overlap`'s arithmetic)."""
+    return float(kernels.contacts.deepest_overlap(ta, tb, _TORSO_RADII))
 
 
 def torso_penetration(a: np.ndarray, b: np.ndarray) -> float:
