@@ -1,5 +1,7 @@
 """The runtime builds the networks' inputs exactly as the training features do."""
 
+import json
+
 import numpy as np
 
 from fightdemo.character import CharacterState, FootLock, History, generator_input
@@ -166,6 +168,9 @@ def test_sim_bench_alternates_rounds_and_reports_every_stage():
     text = format_sim(res)
     assert "restore the capture 4 frames back" in text and "host load average" in text
     assert "12 steps per row in 2 alternating rounds" in text and "WARNING" not in text
+    from fightdemo.evals.bench import show_sim, sim_record
+
+    assert show_sim(json.loads(json.dumps(sim_record(res)))) == text  # the docs' tables come from the JSON
     assert text.count("stage medians") == 2 and text.count("CPU time") == 2 and "matches stepped together" in text
 
 

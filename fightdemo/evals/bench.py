@@ -85,6 +85,12 @@ def add_bench_args(parser: argparse.ArgumentParser) -> None:
         "--render", action="store_true", help="also time rendering two skinned fighters at 1280x720 offscreen (EGL)"
     )
     o.add_argument("--only", choices=["sim", "render"], help="run only this section (skip the generator benchmark)")
+    o.add_argument(
+        "--show",
+        metavar="JSON",
+        help="print the simulation tables of an earlier run's --json file instead of measuring (docs/performance.md "
+        "is written from these, never typed)",
+    )
 
 
 def _stats(ts: list[float]) -> dict:
@@ -267,10 +273,50 @@ def format_results(r: dict) -> str:
     return "\n".join(lines)
 
 
+def sim_record(sim: dict) -> dict:
+    """The simulation results as the ``--json`` file keeps them (``simulation``: the rows older checkouts wrote
+    there, which ``--sim-baseline`` reads)."""
+    return {
+        "simulation": sim["fighters"],
+        "simulation_matches": sim["matches"],
+        "simulation_baseline": sim["baseline"],
+        "simulation_rollback": sim.get("rollback"),
+        "simulation_threads": sim.get("threads"),
+        "simulation_host": sim.get("host"),
+    }
+
+
+def show_sim(r: dict) -> str:
+    """The simulation tables of a ``--json`` file, as the run printed them (and the start-up line)."""
+    from fightdemo.evals.bench_sim import format_sim
+
+    if "simulation" not in r:
+        raise ValueError("this JSON holds no simulation rows (run fightdemo bench --only sim --json FILE)")
+    threads = {n: {int(b): {int(t): v for t, v in by.items()} for b, by in rep.items()}
+               for n, rep in (r.get("simulation_threads") or {}).items()}  # fmt: skip
+    sim = {
+        "fighters": r["simulation"],
+        "matches": r.get("simulation_matches"),
+        "baseline": r.get("simulation_baseline"),
+        "rollback": r.get("simulation_rollback"),
+        "threads": threads,
+        "host": r.get("simulation_host"),
+    }
+    text = format_sim(sim)
+    if r.get("startup"):
+        from fightdemo.evals.bench_startup import format_startup
+
+        text += "\n" + format_startup(r["startup"])
+    return text
+
+
 def run_bench(args: argparse.Namespace) -> int:
     """Run the generator benchmark section (and the simulation / render sections asked for); prints tables, writes JSON
     if asked."""
     r: dict = {}
+    if args.show:
+        print(show_sim(json.loads(Path(args.show).read_text())))
+        return 0
     if not args.only:
         r["latency"] = bench_latency(args.model, args.experts, args.hidden, args.threads, args.iters)
         if args.train_steps > 0:
@@ -287,8 +333,7 @@ def run_bench(args: argparse.Namespace) -> int:
         sim = bench_sims(
             models, (1, 2), rounds=args.sim_rounds, matches=tuple(args.sim_matches), baseline=args.sim_baseline
         )
-        r["simulation"] = sim["fighters"]  # the rows older checkouts wrote here, read by --sim-baseline
-        r["simulation_matches"], r["simulation_baseline"] = sim["matches"], sim["baseline"]
+        r |= sim_record(sim)
         print(format_sim(sim))
         if args.sim_startup:
             from fightdemo.evals.bench_startup import bench_startup, format_startup
