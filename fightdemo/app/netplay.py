@@ -14,7 +14,7 @@ from dataclasses import dataclass
 from fightdemo.game.models import Models
 from fightdemo.game.rules import Rules
 from fightdemo.input.command import Command
-from fightdemo.net.link import DEFAULT_PORT, Emulation, Link, parse_address
+from fightdemo.net.link import Emulation, Link, parse_address
 from fightdemo.net.peer import Peer, Settings
 from fightdemo.net.probe import probe
 
@@ -53,9 +53,7 @@ class WindowNetplay:
             address,
             log=log,
         )
-        self.where = (
-            f"port {self.link.port}" if role == "host" else f"{address[0]}:{address[1] if address else DEFAULT_PORT}"
-        )
+        self.where = f"port {self.link.port}" if address is None else f"{address[0]}:{address[1]}"
         if role == "host":
             log(
                 f"netplay: waiting for a player on UDP port {self.link.port} "

@@ -13,7 +13,7 @@ from fightdemo.control.attacks import Attack, attack_series, pick
 from fightdemo.control.locomotion import LocomotionState, stick_goal
 from fightdemo.evolve import evolve
 from fightdemo.game import avoidance, reactions, targeting
-from fightdemo.game.ai import AIState
+from fightdemo.game.ai import AIState, ai_level
 from fightdemo.game.matching import Play
 from fightdemo.game.models import Models
 from fightdemo.input.command import NOTHING_PRESSED, Command, pressed
@@ -121,14 +121,18 @@ START = ((0.0, 0.0, 0.0), (0.0, 0.0, 2.5))  # the line-up of every run: facing e
 START_YAW = (0.0, math.pi)
 
 
-def start_fighters(models: Models, n: int = 2, seed: int = 0) -> list[Fighter]:
+def start_fighters(models: Models, n: int = 2, seed: int = 0, ai_levels: tuple[str, ...] = ()) -> list[Fighter]:
     """``n`` fighters at the start positions (fighter 1 at the origin facing +z, fighter 2 facing it; more pairs 5 m
-    on)."""
-    return [
+    on); ``ai_levels``: the opponent AI's difficulty of the first fighters (:data:`fightdemo.game.ai.LEVELS`), the
+    others normal."""
+    fs = [
         new_fighter(
             models, np.array(START[k % 2]) + np.array([0.0, 0.0, 5.0 * (k // 2)]), START_YAW[k % 2], seed=seed + k
         )
         for k in range(n)
+    ]
+    return [replace(f, ai=AIState(level=ai_level(lv))) for f, lv in zip(fs, ai_levels, strict=False)] + fs[
+        len(ai_levels) :
     ]
 
 

@@ -15,7 +15,6 @@ from collections.abc import Callable
 from dataclasses import dataclass, replace
 
 from fightdemo.game import match as mt
-from fightdemo.game.ai import AIState, ai_level
 from fightdemo.game.fighter import start_fighters
 from fightdemo.game.models import Models
 from fightdemo.game.rules import Rules
@@ -26,10 +25,7 @@ from fightdemo.input.command import Command
 
 def new_game(models: Models, rules: Rules | None, seed: int = 0, ai_levels: tuple[str, ...] = ()) -> GameState:
     """Two fighters on their start marks (with a match when ``rules`` are given), as ``fightdemo run`` starts."""
-    fs = start_fighters(models, 2, seed)
-    fs = [replace(f, ai=AIState(level=ai_level(lv))) for f, lv in zip(fs, ai_levels, strict=False)] + fs[
-        len(ai_levels) :
-    ]
+    fs = start_fighters(models, 2, seed, ai_levels)
     return GameState(mt.new_match(rules) if rules is not None else None, fs, rules)
 
 

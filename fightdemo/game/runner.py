@@ -18,7 +18,6 @@ import numpy as np
 
 from fightdemo.character import CharacterState, to_bvh
 from fightdemo.game import match as mt
-from fightdemo.game.ai import AIState, ai_level
 from fightdemo.game.fighter import Fighter, start_fighters
 from fightdemo.game.models import Models
 from fightdemo.game.rules import Rules
@@ -95,10 +94,7 @@ def run(
     ``ai_levels``: the opponent AI's difficulty per fighter (:data:`fightdemo.game.ai.LEVELS`), default normal.
     """
     n = fighters or (2 if 2 in script.fighters() or ai_both else 1)
-    fs = start_fighters(models, n, seed)
-    fs = [replace(f, ai=AIState(level=ai_level(lv))) for f, lv in zip(fs, ai_levels, strict=False)] + fs[
-        len(ai_levels) :
-    ]
+    fs = start_fighters(models, n, seed, ai_levels)
     match = None
     if rules is not None and n == 2:
         match = mt.new_match(rules)

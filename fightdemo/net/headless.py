@@ -28,7 +28,7 @@ def play_loop(peer, command, max_seconds: float, on_tick=None) -> None:
     while peer.status not in ("done", "failed"):
         now = time.monotonic()
         if now - start > max_seconds:
-            peer._fail(f"gave up after {max_seconds:.0f} s")
+            peer.fail(f"gave up after {max_seconds:.0f} s")
             break
         if now < nxt:
             time.sleep(min(nxt - now, TICK_S))

@@ -102,7 +102,8 @@ class Peer:
             data = pr.pack(kind, self.session or 0, self.seq, payload, self.key)
         self.link.send(data, self.address)
 
-    def _fail(self, why: str) -> None:
+    def fail(self, why: str) -> None:
+        """End the match with ``why`` (logged once): refused, lost, desynced, given up."""
         if self.status not in ("done", "failed"):
             self.status, self.error = "failed", why
             self.log(f"netplay: {why}")
@@ -162,7 +163,7 @@ class Peer:
             return
         why = differences(self.probe, w.get("probe") if isinstance(w.get("probe"), dict) else {})
         if why:
-            self._fail(f"the host plays other motion: {'; '.join(why)}")
+            self.fail(f"the host plays other motion: {'; '.join(why)}")
             return
         self.session, self.settings = session, Settings(delay, pred, seed, end)
         self.log(f"netplay: joined {self.address[0]}:{self.address[1]}")
@@ -208,7 +209,7 @@ class Peer:
             self.checked += 1
             if a != b and self.desync_frame is None:
                 self.desync_frame = f
-                self._fail(f"desync at frame {f}: state checksum {a} here, {b} there; the match ends")
+                self.fail(f"desync at frame {f}: state checksum {a} here, {b} there; the match ends")
 
     def receive(self) -> None:
         for data, addr in self.link.receive():
@@ -231,7 +232,7 @@ class Peer:
                 elif p.type == pr.WELCOME and self.role == "join" and self.game is None:
                     self._on_welcome(p)
                 elif p.type == pr.REFUSE and self.role == "join" and self.game is None:
-                    self._fail(f"the host refused: {pr.decode_json(p.payload).get('reason', '')}")
+                    self.fail(f"the host refused: {pr.decode_json(p.payload).get('reason', '')}")
                 elif p.type == pr.INPUT and self.game is not None:
                     self._on_inputs(p)
                 elif p.type == pr.CHECKSUM and self.game is not None:
@@ -239,7 +240,7 @@ class Peer:
                 elif p.type == pr.BYE and self.game is not None:
                     if not self.game.finished:
                         reason = pr.decode_json(p.payload).get("reason", "left")
-                        self._fail(f"the other player left ({reason})")
+                        self.fail(f"the other player left ({reason})")
                     elif self.status == "ending":
                         self.status = "done"
                 else:
@@ -264,10 +265,10 @@ class Peer:
             if self.role == "join":
                 self._hello(now)
             if self.role == "join" and now - self.started > TIMEOUT_S * 2:
-                self._fail(f"no answer from {self.address[0]}:{self.address[1]} in {TIMEOUT_S * 2:.0f} s")
+                self.fail(f"no answer from {self.address[0]}:{self.address[1]} in {TIMEOUT_S * 2:.0f} s")
             return False
         if now - self.last_heard > TIMEOUT_S:
-            self._fail(f"connection lost: nothing from the other player for {TIMEOUT_S:.0f} s")
+            self.fail(f"connection lost: nothing from the other player for {TIMEOUT_S:.0f} s")
             return False
         g = self.game
         while g.next_local <= g.frame + g.delay:
