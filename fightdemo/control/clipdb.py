@@ -8,7 +8,7 @@ which is the fighter's own root space when the clip drives the fighter.
 from __future__ import annotations
 
 import json
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -18,6 +18,17 @@ from fightdemo.mocap.library import load_motion, read_index
 from fightdemo.skeleton import KEY_JOINTS
 
 DEFAULT_LABELS = ("punch", "kick", "slash", "combo", "idle", "dodge", "block", "fall", "getup", "taunt")
+# Steps back and aside for the learned avoidance's escapes: the first frames of these library clips (Reallusion's
+# walks and runs start from the fighting stance), stored as clips labelled "step".
+STEP_CUTS = {
+    "WalkBackward02": 90,
+    "WalkLeft02": 90,
+    "WalkRight02": 90,
+    "RunBackward": 90,
+    "RunLeft": 90,
+    "RunRight": 90,
+}
+STEP_LABEL = "step"
 _ARRAYS = ("root_pos", "root_rot", "root_vel", "length", "key_pos", "key_fwd", "key_up", "key_vel", "contacts")
 _KEYS = np.arange(len(KEY_JOINTS))
 _FUTURE = OFFSETS[PRESENT : PRESENT + FUTURE_SAMPLES]
@@ -143,6 +154,22 @@ def append_clip(db: ClipDB, motion, label: str) -> ClipDB:
         dict(db._futures),
         dict(db.memo),
     )
+
+
+def add_steps(db: ClipDB, library: str | Path, cuts: dict[str, int] = STEP_CUTS) -> tuple[ClipDB, list[str]]:
+    """``db`` with the step cuts it lacks appended (their library clips' first frames, labelled "step"), and the names
+    added; the clips already there keep their indices and arrays, so the game's motion does not change."""
+    have = {c["name"] for c in db.clips if c["label"] == STEP_LABEL}
+    added = []
+    for e in read_index(library):
+        n = cuts.get(e["name"])
+        if n is None or e["name"] in have:
+            continue
+        m = load_motion(library, e)
+        db = append_clip(db, replace(m, rotations=m.rotations[:n], hips=m.hips[:n]), STEP_LABEL)
+        added.append(e["name"])
+        have.add(e["name"])
+    return db, added
 
 
 HALF = ("key_fwd", "key_up", "key_vel", "root_vel", "contacts")  # unit axes and velocities keep 3 digits in float16
