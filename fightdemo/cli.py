@@ -75,15 +75,61 @@ def _cmd_stats(args: argparse.Namespace) -> int:
 
 def _cmd_clipdb(args: argparse.Namespace) -> int:
     from fightdemo.control.attacks import find_strikes
-    from fightdemo.control.clipdb import DEFAULT_LABELS, build_clipdb, save_clipdb
+    from fightdemo.control.clipdb import DEFAULT_LABELS, add_steps, build_clipdb, load_clipdb, save_clipdb
 
+    if args.add_steps_to:  # append in place: the clips already there stay byte for byte as they are
+        db, added = add_steps(load_clipdb(args.add_steps_to), args.clips)
+        if added:
+            save_clipdb(db, args.add_steps_to)
+        print(f"{args.add_steps_to}: {len(added)} step cuts added ({', '.join(added) or 'it had them all'})")
+        return 0
     db = build_clipdb(args.clips, tuple(args.labels or DEFAULT_LABELS))
+    added = []
+    if not args.no_steps:
+        db, added = add_steps(db, args.clips)
     save_clipdb(db, args.out)
     strikes = find_strikes(db)
     kinds = {k: sum(s.kind == k for s in strikes) for k in ("punch", "kick", "signature")}
     print(
-        f"wrote {args.out}: {len(db.clips)} clips, {sum(c['frames'] for c in db.clips):,} frames; "
+        f"wrote {args.out}: {len(db.clips)} clips, {sum(c['frames'] for c in db.clips):,} frames "
+        f"({len(added)} step cuts); "
         f"strikes found: {kinds['punch']} punches, {kinds['kick']} kicks, {kinds['signature']} signature moves"
+    )
+    return 0
+
+
+def _cmd_escapes(args: argparse.Namespace) -> int:
+    from fightdemo.control.clipdb import load_clipdb
+    from fightdemo.game.escape_search import synthesise_escapes, synthesise_escapes_in_game
+    from fightdemo.resources import models_dir
+
+    db_path = models_dir(args.models) / "clips.npz"
+    common = {"seed": args.seed, "hold_out": args.hold_out, "progress": not args.quiet, "jobs_n": args.jobs}
+    if args.rigid:
+        s = synthesise_escapes(
+            args.clips,
+            load_clipdb(db_path),
+            args.out,
+            per_strike=args.per_strike or 12,
+            mirrored=not args.no_mirror,
+            **common,
+        )
+    else:
+        s = synthesise_escapes_in_game(
+            args.clips,
+            models_dir(args.models),
+            args.out,
+            per_strike=args.per_strike,
+            top=args.top,
+            offset_step=args.offset_step,
+            **common,
+        )
+    kinds = ", ".join(f"{v} {k}" for k, v in sorted(s["best_kind"].items()))
+    rates = " ".join(f"+{d}: {100 * r:.0f}%" for d, r in s["best_escapes_per_delay"].items())
+    print(
+        f"wrote {args.out}: {s['rows']:,} situations of {s['training_strikes']} strikes against "
+        f"{len(s['escapes'])} escapes of {db_path} in {s['seconds']:.0f} s; best escape: {kinds}\n"
+        f"the best escape escapes ({'rigid replay' if args.rigid else 'in the game'}) at delay {rates}"
     )
     return 0
 
@@ -107,7 +153,7 @@ def _cmd_pairs(args: argparse.Namespace) -> int:
         print(f"{k:<18} {row['pairs']:>6} {row['landed']:>7} {row['missed']:>7}")
     held = ", ".join(f"{v} of {s['strikes'][k]} {k}" for k, v in s["held_out_strikes"].items())
     print(f"held-out strikes (no pair uses them): {held}")
-    print(f"rows: avoidance {s['rows']['avoidance']:,}, targeting {s['rows']['targeting']:,}")
+    print(f"rows: targeting {s['rows']['targeting']:,} (the avoidance network's: `fightdemo data escapes`)")
     return 0
 
 
@@ -370,6 +416,17 @@ def build_parser() -> argparse.ArgumentParser:
         "--out", default="models/clips.npz", help="database to write (.npz + .json index) (default: models/clips.npz)"
     )
     cdb.add_argument("--labels", nargs="*", help="clip labels to keep (default: the reference labels above)")
+    cdb.add_argument(
+        "--no-steps",
+        action="store_true",
+        help="leave out the steps back and aside (the first frames of the library's WalkBackward02, WalkLeft02, "
+        "WalkRight02, RunBackward, RunLeft, RunRight), which the learned avoidance may pick as escapes",
+    )
+    cdb.add_argument(
+        "--add-steps-to",
+        metavar="NPZ",
+        help="append the step cuts an existing database lacks, in place (its other clips stay as they are)",
+    )
     cdb.set_defaults(func=_cmd_clipdb)
 
     pre = dsub.add_parser(
@@ -387,17 +444,18 @@ def build_parser() -> argparse.ArgumentParser:
 
     prs = dsub.add_parser(
         "pairs",
-        help="synthesise attacker/defender pairs and the avoidance and targeting networks' datasets",
+        help="synthesise attacker/defender pairs and the targeting network's dataset",
         description="No paired fight mocap is reachable, so build pairs the way a simulation would: fighter B "
         "plays a strike of the move set (cut from the library as the game cuts it), fighter A stands around it "
         "(sampled distance, bearing, facing) in an idle clip and, in most pairs, starts a dodge, block or parry "
         "after a sampled reaction delay. Both replay kinematically with the game's 16 capsules; each pair records "
         "whether and where the strike lands or by how much it misses. Mirrored copies; a seeded share of the "
         "strikes is held out (no pair uses them; `fightdemo eval modules` measures on them). Writes pairs.json and "
-        "the datasets OUT/avoidance and OUT/targeting for `fightdemo train avoidance|targeting`.",
+        "the dataset OUT/targeting for `fightdemo train targeting` (the avoidance network's rows come from "
+        "`fightdemo data escapes`).",
     )
     prs.add_argument("--clips", required=True, help="clip library made by 'fightdemo data import'")
-    prs.add_argument("--out", required=True, help="folder to write pairs.json, avoidance/ and targeting/ to")
+    prs.add_argument("--out", required=True, help="folder to write pairs.json and targeting/ to")
     prs.add_argument("--pairs", type=int, default=600, help="pairs to sample (each also mirrored) (default: 600)")
     prs.add_argument("--seed", type=int, default=0, help="seed of the held-out strikes and the sampling (default: 0)")
     prs.add_argument(
@@ -412,6 +470,41 @@ def build_parser() -> argparse.ArgumentParser:
     prs.add_argument("--no-mirror", action="store_true", help="skip the mirrored copies")
     prs.add_argument("--quiet", action="store_true", help="no progress bar")
     prs.set_defaults(func=_cmd_pairs)
+
+    esc = dsub.add_parser(
+        "escapes",
+        help="label the avoidance network's situations by search: the best escape per strike, placement and delay",
+        description="For each training strike of the move set at placements where it lands on a defender who only "
+        "stands, and for each reaction delay (0-12 frames), play every escape of the clip database (its dodge, "
+        "block, parry and step clips at start offsets every 12 frames) in the game's own step (generator, "
+        "redirect, combat), score each (not hit or blocked, clearance, travel, skating) and keep the single best "
+        "as the label, with the input row the game built at the press. --top plays only the best of a rigid "
+        "replay's ranking; --rigid labels by the rigid replay alone (offsets every 6 frames; faster, measured "
+        "worse in the game). "
+        "Writes OUT/avoidance (for `fightdemo train avoidance`) and OUT/escapes.json (the held-out strikes for "
+        "`fightdemo eval modules --pairs OUT`). About 30 minutes on 2 cores.",
+    )
+    esc.add_argument("--clips", required=True, help="clip library made by 'fightdemo data import'")
+    esc.add_argument("--out", required=True, help="folder to write escapes.json and avoidance/ to")
+    esc.add_argument(
+        "--models", default=None, help="folder with clips.npz, whose escapes are searched (default: models/)"
+    )
+    esc.add_argument(
+        "--per-strike", type=int, default=None, help="placements drawn per strike (default: 5; --rigid: 12, and mirror)"
+    )
+    esc.add_argument(
+        "--top", type=int, default=None, help="play only the rigid replay's best TOP escapes in the game (default: all)"
+    )
+    esc.add_argument(
+        "--offset-step", type=int, default=None, help="frames between an escape clip's start offsets (default: 12)"
+    )
+    esc.add_argument("--rigid", action="store_true", help="label by the rigid replay alone (no game)")
+    esc.add_argument("--seed", type=int, default=0, help="seed of the held-out strikes and the placements (default: 0)")
+    esc.add_argument("--hold-out", type=float, default=0.2, help="share of each kind's strikes left out (default: 0.2)")
+    esc.add_argument("--no-mirror", action="store_true", help="--rigid: skip the mirrored strikes")
+    esc.add_argument("--jobs", type=int, default=None, help="worker processes (default: one per core)")
+    esc.add_argument("--quiet", action="store_true", help="no progress bar")
+    esc.set_defaults(func=_cmd_escapes)
 
     lay = dsub.add_parser("layout", help="print every named slice of the network input and output vectors")
     lay.set_defaults(func=_cmd_layout)

@@ -32,3 +32,19 @@ def pairs_library(folder: Path) -> Path:
     ]
     (folder / INDEX).write_text(json.dumps({"clips": entries}))
     return folder
+
+
+def escapes_library(folder: Path) -> Path:
+    """:func:`pairs_library` plus a "block" that only stands (it never catches a strike on the arms) and a step
+    clip moving 0.8 m to the side."""
+    pairs_library(folder)
+    rest = quat.identity((FRAMES, len(CANONICAL.names)))
+    stand = Motion("Shield_BlockStill", rest, np.tile([0.0, 0.9, 0.0], (FRAMES, 1)), 30.0, "synthetic")
+    aside = np.minimum(np.arange(FRAMES) / 12.0, 1.0) * 0.8
+    side = Motion("WalkLeft02", rest.copy(), np.stack([aside, np.full(FRAMES, 0.9), np.zeros(FRAMES)], -1), 30.0, "s")
+    index = json.loads((folder / INDEX).read_text())
+    index["clips"] += [
+        {**save_motion(folder, m, m.name), "label": label} for m, label in ((stand, "block"), (side, "walk"))
+    ]
+    (folder / INDEX).write_text(json.dumps(index))
+    return folder

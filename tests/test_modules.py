@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 from dataclasses import replace
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -18,17 +19,20 @@ from fightdemo.game.fighter import Engagement, new_fighter
 from fightdemo.game.models import load_models
 from fightdemo.game.pairs import strike_id
 from fightdemo.input.command import Command
+from fightdemo.layout import AVOIDANCE_OUTPUT
 
 
 class Counting:
     """A network runtime that counts its calls and the rows of each."""
 
     def __init__(self, net):
-        self.net, self.calls = net, []
+        self.net, self.calls, self.outputs = net, [], []
 
     def run(self, x):
         self.calls.append(len(x))
-        return self.net.run(x)
+        y = self.net.run(x)
+        self.outputs.append(y[0])
+        return y
 
 
 @pytest.fixture(scope="module")
@@ -46,26 +50,56 @@ def _play(m, strike, frames: int):
     a = new_fighter(m, np.zeros(3), 0.0)
     a = evolve(a, attacks={"punch": Attack(strike)}, engaged={"punch": Engagement("punch", 0, True, True)})
     fs = [a, new_fighter(m, np.array([0.2, 0.0, 0.9]), np.pi, seed=1)]
-    infos = []
+    infos, states = [], []
     for frame in range(frames):
         fs, info = sim.step(fs, [Command.idle(), Command(avoid=frame == 2)], m)
         infos.append(info)
-    return fs, infos
+        states.append(fs)
+    return fs, infos, states
 
 
-def test_learned_modules_make_the_series_in_one_call_per_network_per_step(models):
+def test_learned_modules_run_one_call_per_network_per_step(models):
     av, tg = Counting(models.avoidance_net), Counting(models.targeting_net)
     m = replace(choose(models, "learned", "learned"), avoidance_net=av, targeting_net=tg)
-    fs, infos = _play(m, _strike(models), 20)
+    fs, infos, states = _play(m, _strike(models), 20)
     assert all(np.isfinite(f.character.positions).all() for f in fs)
     assert len(tg.calls) >= 10 and all(n == 1 for n in tg.calls)  # the attacker's strike, every step it plays
-    assert len(av.calls) >= 10 and all(n == 1 for n in av.calls)  # the defender's avoidance from frame 3 on
+    assert av.calls == [1]  # the defender's avoidance picks its escape once, at the press
+
+
+def test_learned_avoidance_plays_the_escape_its_network_scores_best(models):
+    av = Counting(models.avoidance_net)
+    m = replace(choose(models, "learned", "analytic"), avoidance_net=av)
+    _, infos, states = _play(m, _strike(models), 6)
+    scores = AVOIDANCE_OUTPUT.get(av.outputs[0], "escape")[0, : len(models.escapes)]
+    best = models.escapes[int(np.argmax(scores))]
+    played = states[2][1].avoid
+    assert played == best and best.kind in ("dodge", "block")
     db = models.clips
-    after = [i.modules[1]["avoid"][0] for i in infos[4:] if "avoid" in i.modules[1]]
-    clip = fs[1].avoid
-    assert after and clip is not None and clip.kind == "dodge"
-    matched = db.future(clip.clip, clip.frame + 1)
-    assert not np.allclose(after[-1].root, matched[0])  # the network's series, not the matched clip's
+    assert [e["clip"] for e in infos[2].events if e["type"] == "avoid"] == [db.clips[best.clip]["name"]]
+    assert np.array_equal(infos[2].modules[1]["avoid"].series.root, db.future(best.clip, best.frame + 1)[0])
+    assert states[5][1].avoid.frame == best.frame + 3  # then played on like a matched clip
+
+
+def test_an_avoidance_network_without_escapes_is_refused(models, tmp_path):
+    import json as _json
+    import shutil
+
+    from fightdemo.game.models import sidecar_escapes
+    from fightdemo.nets.runtime import ModelError, load_model
+
+    src = models.avoidance_net.path
+    shutil.copy(src, tmp_path / "avoidance.onnx")
+    side = _json.loads(Path(src).with_suffix(".json").read_text())
+    side["training"]["data_summary"]["escape_search"]["escapes"][0][0] = "NoSuchClip"
+    (tmp_path / "avoidance.json").write_text(_json.dumps(side))
+    net = load_model(tmp_path / "avoidance.onnx", "avoidance", threads=1)
+    with pytest.raises(ModelError, match="NoSuchClip"):
+        sidecar_escapes(net, models.clips)
+    del side["training"]["data_summary"]["escape_search"]
+    (tmp_path / "avoidance.json").write_text(_json.dumps(side))
+    with pytest.raises(ModelError, match="lists no escapes"):
+        sidecar_escapes(load_model(tmp_path / "avoidance.onnx", "avoidance", threads=1), models.clips)
 
 
 def test_stand_ins_never_call_the_networks(models):
@@ -98,3 +132,13 @@ def test_eval_modules_command(models, tmp_path, capsys):
     assert main(args) == 2 and "held-out strikes" in capsys.readouterr().err
     with pytest.raises(ValueError, match="avoidance.onnx"):
         evaluate(replace(models, avoidance_net=None), tmp_path, ai_seconds=0, progress=False)
+
+
+def test_held_out_strikes_come_from_escapes_json_or_pairs_json(models, tmp_path):
+    from fightdemo.evals.modules import held_out_strikes
+
+    s = _strike(models)
+    (tmp_path / "escapes.json").write_text(json.dumps({"held_out": [strike_id(s)]}))
+    assert held_out_strikes(models, tmp_path) == [s]
+    with pytest.raises(ValueError, match="no escapes.json or pairs.json"):
+        held_out_strikes(models, tmp_path / "empty")

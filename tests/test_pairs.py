@@ -1,5 +1,5 @@
-"""Synthesised fighter pairs: outcomes of kinematic replays, mirrored copies, held-out strikes, the two networks'
-datasets, the redirected space, and ``fightdemo data pairs``."""
+"""Synthesised fighter pairs: outcomes of kinematic replays, mirrored copies, held-out strikes, the targeting
+dataset, the redirected space, and ``fightdemo data pairs``."""
 
 from __future__ import annotations
 
@@ -11,7 +11,7 @@ import pytest
 from fightdemo.cli import main
 from fightdemo.game.pairs import synthesise
 from fightdemo.game.pairspace import carry, redirected_space, relative
-from fightdemo.layout import AVOIDANCE_OUTPUT, NETWORKS, TARGETING_INPUT
+from fightdemo.layout import NETWORKS, TARGETING_INPUT
 from fightdemo.nets.data import open_dataset
 from tests.synthetic_pairs import pairs_library
 
@@ -46,13 +46,10 @@ def test_pairs_record_outcomes_mirrored_and_hold_strikes_out(made):
 
 def test_datasets_open_for_their_networks(made):
     out, summary = made
-    for name in ("avoidance", "targeting"):
-        data = open_dataset(out / name, name)
-        assert len(data.X) == summary["rows"][name] > 0 and np.isfinite(data.X).all() and np.isfinite(data.Y).all()
-        assert data.X.shape[1] == NETWORKS[name].input.size
-    a = open_dataset(out / "avoidance")
-    root = AVOIDANCE_OUTPUT.get(np.asarray(a.Y), "control_root")
-    assert np.abs(root[:, 0, 0]).max() < 1e-4 and (root[:, 0, 1] > 0.3).all()  # the defender ahead of the attacker
+    data = open_dataset(out / "targeting", "targeting")
+    assert len(data.X) == summary["rows"]["targeting"] > 0 and np.isfinite(data.X).all() and np.isfinite(data.Y).all()
+    assert data.X.shape[1] == NETWORKS["targeting"].input.size
+    assert not (out / "avoidance").exists()  # the avoidance network's rows are searched: fightdemo data escapes
     t = open_dataset(out / "targeting")
     opp = TARGETING_INPUT.get(np.asarray(t.X), "opponent_root")
     assert (np.hypot(opp[:, 0], opp[:, 1]) < 2.5).all()
@@ -84,6 +81,6 @@ def test_pairs_command(tmp_path, capsys):
     lib = pairs_library(tmp_path / "lib")
     assert main(["data", "pairs", "--clips", str(lib), "--out", str(tmp_path / "o"), "--pairs", "6", "--quiet"]) == 0
     text = capsys.readouterr().out
-    assert "punch/stand" in text and "held-out strikes" in text and "rows: avoidance" in text
+    assert "punch/stand" in text and "held-out strikes" in text and "rows: targeting" in text
     assert main(["data", "pairs", "--clips", str(tmp_path / "nothing"), "--out", str(tmp_path / "o2")]) == 2
     assert "not a clip library" in capsys.readouterr().err

@@ -23,12 +23,12 @@ from fightdemo.layout import FPS, GENERATOR_INPUT, POS, PRESENT
 from fightdemo.mocap.library import load_motion, read_index
 from fightdemo.mocap.motion import Motion
 from fightdemo.nets.runtime import ModelRuntime
+from fightdemo.skating import foot_skating
 from fightdemo.skeleton import CANONICAL, KEY_JOINTS, TOE_HEIGHT, fk
 
 ARMS = ("Shoulder", "UpperArm", "LowerArm", "Hand")
 SPINE = ("Spine", "Chest", "Neck", "Head")
 LEGS = ("UpperLeg", "LowerLeg", "Foot", "Toes")
-CONTACT_HEIGHT = (0.05, 0.11)  # toe, ankle heights (m) under which a foot counts as planted
 
 
 @dataclass(frozen=True)
@@ -95,21 +95,6 @@ def neural(
         inv = quat.inv(quat.from_yaw(np.array(state.root_yaw)))
         local.append(quat.rotate(inv, state.positions - state.root_pos))
     return np.stack(out), np.stack(local)
-
-
-def foot_skating(pos: np.ndarray, fps: float = FPS) -> float:
-    """cm per second of horizontal travel of planted feet: the toe while it touches the floor, else the
-    ankle while it does (so rolling over the toes is not counted as sliding)."""
-    total = 0.0
-    for s in "LR":
-        toe, ankle = pos[:, CANONICAL.index(f"Toes_{s}")], pos[:, CANONICAL.index(f"Foot_{s}")]
-        toe_down, ankle_down = toe[:, 1] < CONTACT_HEIGHT[0], ankle[:, 1] < CONTACT_HEIGHT[1]
-        step_toe = np.linalg.norm(np.diff(toe[:, [0, 2]], axis=0), axis=-1)
-        step_ankle = np.linalg.norm(np.diff(ankle[:, [0, 2]], axis=0), axis=-1)
-        both_toe = toe_down[1:] & toe_down[:-1]
-        both_ankle = ankle_down[1:] & ankle_down[:-1] & ~both_toe
-        total += float(step_toe[both_toe].sum() + step_ankle[both_ankle].sum())
-    return 100.0 * total / (len(pos) / fps)
 
 
 def penetration(pos: np.ndarray) -> float:

@@ -18,17 +18,16 @@ Every duel is the game's own step (generator, layering, capsules, combat), two f
 from __future__ import annotations
 
 import json
-from dataclasses import dataclass, replace
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 from tqdm import tqdm
 
-from fightdemo.control.attacks import Attack, Strike
+from fightdemo.control.attacks import Strike
 from fightdemo.evals.layering import foot_skating, jitter
-from fightdemo.evolve import evolve
 from fightdemo.game import runner, sim
-from fightdemo.game.fighter import REACH, Engagement, new_fighter
+from fightdemo.game.escape_duels import Placement, duel_start, placements
 from fightdemo.game.models import Models
 from fightdemo.game.pairs import strike_id
 from fightdemo.input.command import Command
@@ -37,13 +36,6 @@ from fightdemo.input.script import ScriptInput, random_script
 PRESS = (1, 4, 8)  # frames after the launch at which the defender presses avoid
 TAIL = 12  # frames played after the strike's end
 AVOID_MODULES, AIM_MODULES = ("matching", "learned"), ("analytic", "learned")
-
-
-@dataclass(frozen=True)
-class Placement:
-    distance: float
-    bearing: float  # rad: the defender's direction from the attacker's facing
-    facing: float  # rad: the defender's facing off straight at the attacker
 
 
 def choose(models: Models, avoid: str, targeting: str) -> Models:
@@ -63,14 +55,7 @@ def choose(models: Models, avoid: str, targeting: str) -> Models:
 def duel(models: Models, strike: Strike, at: Placement, press: int | None, targeting: bool = True, seed: int = 0):
     """Play ``strike`` from fighter 1 at the origin against fighter 2 at ``at``; fighter 2 presses avoid ``press``
     frames after the launch (None: never). Returns (hit, attacker positions (T, 21, 3), defender positions)."""
-    pos = at.distance * np.array([np.sin(at.bearing), 0.0, np.cos(at.bearing)])
-    yaw = float(np.arctan2(-pos[0], -pos[2]) + at.facing)
-    a = new_fighter(models, np.zeros(3), 0.0, seed=seed)
-    d = new_fighter(models, pos, yaw, seed=seed + 1)
-    a = evolve(
-        a, attacks={strike.kind: Attack(strike)}, engaged={strike.kind: Engagement(strike.kind, 0, True, targeting)}
-    )
-    fighters, hit = [a, d], False
+    fighters, hit = duel_start(models, strike, at, seed, targeting), False
     motion: list[list[np.ndarray]] = [[], []]
     idle = Command.idle()
     for frame in range(strike.end - strike.start + TAIL):
@@ -83,23 +68,17 @@ def duel(models: Models, strike: Strike, at: Placement, press: int | None, targe
 
 
 def held_out_strikes(models: Models, pairs: Path) -> list[Strike]:
-    """The shipped move set's strikes that ``pairs.json`` held out of every pair."""
-    doc = json.loads((Path(pairs) / "pairs.json").read_text())
+    """The shipped move set's strikes that the pairs (``pairs.json`` of ``fightdemo data pairs``, or ``escapes.json``
+    of ``fightdemo data escapes``) held out of every training row."""
+    names = [n for n in ("escapes.json", "pairs.json") if (Path(pairs) / n).is_file()]
+    if not names:
+        raise ValueError(f"{pairs}: no escapes.json or pairs.json (made by `fightdemo data escapes` or `data pairs`)")
+    doc = json.loads((Path(pairs) / names[0]).read_text())
     held = set(doc["held_out"])
     out = [s for s in models.strikes if strike_id(s) in held]
     if not out:
-        raise ValueError(f"{pairs}/pairs.json: none of its {len(held)} held-out strikes is in the shipped move set")
+        raise ValueError(f"{pairs}/{names[0]}: none of its {len(held)} held-out strikes is in the shipped move set")
     return out
-
-
-def placements(strike: Strike, count: int, rng: np.random.Generator) -> list[Placement]:
-    """Placements in reach of the strike's kind, all round the front (the pairs' own sampling never drew these)."""
-    return [
-        Placement(
-            float(rng.uniform(0.6, REACH[strike.kind])), float(rng.uniform(-0.8, 0.8)), float(rng.uniform(-0.4, 0.4))
-        )
-        for _ in range(count)
-    ]
 
 
 def _gap(apos: np.ndarray, dpos: np.ndarray, frame: int) -> float:

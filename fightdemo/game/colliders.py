@@ -80,12 +80,13 @@ def _clip01(x: np.ndarray) -> np.ndarray:
 
 
 def segment_distances(s: np.ndarray, t: np.ndarray) -> np.ndarray:
-    """Closest distances (N, M) between segments ``s`` (N, 2, 3) and ``t`` (M, 2, 3), all pairs at once.
+    """Closest distances (..., N, M) between segments ``s`` (..., N, 2, 3) and ``t`` (..., M, 2, 3), all pairs at
+    once (leading axes broadcast: the pair search scores many escapes in one call).
 
     Ericson, Real-Time Collision Detection 5.1.9, with degenerate (point) segments handled by clamping.
     """
-    p1, q1 = s[:, None, 0], s[:, None, 1]
-    p2, q2 = t[None, :, 0], t[None, :, 1]
+    p1, q1 = s[..., :, None, 0, :], s[..., :, None, 1, :]
+    p2, q2 = t[..., None, :, 0, :], t[..., None, :, 1, :]
     d1, d2, r = q1 - p1, q2 - p2, p1 - p2
     a = (d1 * d1).sum(-1)
     e = (d2 * d2).sum(-1)

@@ -269,10 +269,7 @@ def plan(
         height = 1.2
         if opponent is not None and opponent.strikes:
             height = 1.5 if "punch" in opponent.strikes else 1.0
-        avoid = avoidance.choose_avoidance(models.avoidance, at, height)
-        if models.avoidance_net is not None and models.layers.module("avoid") == "learned":
-            # the matched clip gives the window's length; game.learned makes the series (a dodge, never a block)
-            avoid = Play(avoid.clip, avoid.frame, avoid.frame + avoidance.WINDOW, "dodge")
+        avoid = avoidance.choose_avoidance(models.avoidance, at, height)  # game.learned may pick another escape
         # dodging cuts the fighter's own strikes off
         finished += [replace(e, interrupted=not e.hit) for e in engaged.values()]
         engaged, attacks = {}, {}

@@ -2,13 +2,20 @@
 
 :func:`fighter.plan` leaves the series these modules make as the stand-ins' (a strike's clip series unredirected,
 the motion-matched avoidance clip) when ``layers.toml`` picks ``module = "learned"``; :func:`apply` then builds every
-fighter's rows with the pair synthesis' own input code (:mod:`fightdemo.game.pairspace`), runs each network once for
-all fighters that need it, and carries the outputs back from T_B^A into each fighter's root space.
+fighter's rows with the pair synthesis' own input code (:mod:`fightdemo.game.pairspace`) and runs each network once
+for all fighters that need it:
+
+- targeting, every frame of a strike: the output is carried back from T_B^A into the attacker's root space;
+- avoidance, once, at the press: the network scores the escapes (:mod:`fightdemo.game.escapes`) and the best one
+  replaces the motion-matched clip, played from the clip database as motion matching plays its own (a block counts
+  as a block).
 
 Targeting runs first, so a defender's avoidance reads the strike's redirected series.
 """
 
 from __future__ import annotations
+
+from dataclasses import replace
 
 import numpy as np
 
@@ -32,7 +39,8 @@ from fightdemo.layout import AVOIDANCE_OUTPUT, TARGETING_OUTPUT
 def uses(models: Models, behaviour: str) -> bool:
     """Whether ``behaviour`` (avoid, targeting) runs its learned network: picked in the layer masks and loaded."""
     net = models.avoidance_net if behaviour == "avoid" else models.targeting_net
-    return net is not None and models.layers.module(behaviour) == "learned"
+    ready = net is not None and (behaviour != "avoid" or models.escapes is not None)
+    return ready and models.layers.module(behaviour) == "learned"
 
 
 def _back(root: np.ndarray, keys: np.ndarray, t_origin, t_yaw, pos, yaw) -> Series:
@@ -84,11 +92,11 @@ def _strike_series(f: Fighter, series: dict[str, Series]) -> Series:
     return series["idle"]
 
 
-def _avoidance(planned: list[Planned], models: Models) -> None:
+def _avoidance(planned: list[Planned], before: list[Fighter], models: Models) -> None:
     rows, where = [], []
     for k, (f, series, _) in enumerate(planned):
-        if f.avoid is None or "avoid" not in series:
-            continue
+        if f.avoid is None or before[k].avoid is not None or "avoid" not in series:
+            continue  # only an avoidance that starts this step picks its escape
         of, oseries, _ = planned[1 - k]
         o, c = of.character, f.character
         s = _strike_series(of, oseries)
@@ -100,19 +108,21 @@ def _avoidance(planned: list[Planned], models: Models) -> None:
         return
     x = avoidance_input(*(np.stack(col) for col in zip(*rows, strict=True)))
     y, _ = models.avoidance_net.run(x)
-    roots, keys = AVOIDANCE_OUTPUT.get(y, "control_root"), AVOIDANCE_OUTPUT.get(y, "control_keys")
+    scores = AVOIDANCE_OUTPUT.get(y, "escape")[:, : len(models.escapes)]
     for i, k in enumerate(where):
-        c, o = planned[k][0].character, planned[1 - k][0].character
-        origin, t_yaw = redirected_space(o.root_pos, c.root_pos)
-        planned[k][1]["avoid"] = _back(roots[i], keys[i], origin, t_yaw, c.root_pos, c.root_yaw)
+        play = models.escapes[int(np.argmax(scores[i]))]
+        f, series, offsets = planned[k]
+        planned[k] = Planned(replace(f, avoid=play), {**series, "avoid": play.series(models.clips)}, offsets)
 
 
-def apply(planned: list[Planned], models: Models) -> list[Planned]:
-    """Replace the stand-ins' series by the learned modules' where the layer masks pick them (two fighters only)."""
+def apply(planned: list[Planned], before: list[Fighter], models: Models) -> list[Planned]:
+    """Replace the stand-ins' series (and a starting avoidance's clip) by the learned modules' where the layer masks
+    pick them (two fighters only); ``before`` are the fighters as the step found them."""
     if len(planned) != 2:
         return planned
+    planned = list(planned)
     if uses(models, "targeting"):
         _targeting(planned, models)
     if uses(models, "avoid"):
-        _avoidance(planned, models)
+        _avoidance(planned, before, models)
     return planned

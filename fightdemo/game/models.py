@@ -12,11 +12,12 @@ from fightdemo.control.clipdb import ClipDB, load_clipdb, precompute
 from fightdemo.control.moves import DEFAULT_PATH as MOVES_PATH
 from fightdemo.control.moves import MovesError, load_moves
 from fightdemo.game.avoidance import avoidance_db
-from fightdemo.game.matching import FrameDB
+from fightdemo.game.escapes import Escape, EscapeError, escape_plays
+from fightdemo.game.matching import FrameDB, Play
 from fightdemo.game.reactions import ReactionDB, reaction_db
 from fightdemo.game.targeting import strikes_at_an_opponent
 from fightdemo.layering import LayerConfig, load_config
-from fightdemo.nets.runtime import ModelRuntime, load_model
+from fightdemo.nets.runtime import ModelError, ModelRuntime, load_model, sidecar_path
 
 FILES = {"generator": "generator.onnx", "locomotion": "locomotion.onnx", "clips": "clips.npz"}
 OPTIONAL = {"avoid": ("avoidance", "avoidance.onnx"), "targeting": ("targeting", "targeting.onnx")}  # learned modules
@@ -35,6 +36,7 @@ class Models:
     buttons: dict[str, frozenset[str]] = field(default_factory=dict)  # button -> kinds of the moves it launches
     avoidance_net: ModelRuntime | None = None  # learned avoidance (layers.toml: avoid.module = "learned")
     targeting_net: ModelRuntime | None = None  # learned targeting (targeting.module = "learned")
+    escapes: list[Play] | None = None  # the avoidance network's slots as plays of ``clips`` (its sidecar's escapes)
 
     def __post_init__(self) -> None:
         if not self.buttons:
@@ -117,4 +119,20 @@ def load_models(
         reactions=reaction_db(clips),
         avoidance_net=nets.get("avoid"),
         targeting_net=nets.get("targeting"),
+        escapes=sidecar_escapes(nets["avoid"], clips) if "avoid" in nets else None,
     )
+
+
+def sidecar_escapes(net: ModelRuntime, clips: ClipDB) -> list[Play]:
+    """The escapes the avoidance network scores, from its sidecar, as plays of ``clips``; a :class:`ModelError` when
+    the sidecar lists none (a network from before the searched escapes) or the clips lack one."""
+    where = sidecar_path(net.path)
+    try:
+        listed = net.meta["training"]["data_summary"]["escape_search"]["escapes"]
+        escapes = [Escape.from_json(v) for v in listed]
+    except (KeyError, TypeError, ValueError, IndexError):
+        raise ModelError(net.path, "its sidecar lists no escapes (re-train it on `fightdemo data escapes`)") from None
+    try:
+        return escape_plays(clips, escapes, str(where))
+    except EscapeError as e:
+        raise ModelError(net.path, str(e)) from None

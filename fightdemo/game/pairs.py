@@ -1,5 +1,5 @@
 """Synthesised fighter pairs (no paired fight mocap is reachable): kinematic replays of a strike against a defender
-who stands or avoids, and the avoidance and targeting networks' training rows built from them.
+who stands or avoids, and the targeting network's training rows built from them.
 
 A pair: fighter B plays a strike of the move set (cut from the clip library as the game cuts it); fighter A is placed
 around B with a sampled distance, bearing and facing, stands in an idle clip and, unless it only stands, starts an
@@ -9,11 +9,9 @@ active frames (where, first frame) or by how much they miss (the smallest cleara
 (both clips mirrored, the placement reflected). A seeded share of the strikes is held out: no pair uses them, and the
 evaluation (``fightdemo eval modules``) measures on them.
 
-Rows (all in the spaces the runtime builds them in, :mod:`fightdemo.game.pairspace`):
+Rows (in the spaces the runtime builds them in, :mod:`fightdemo.game.pairspace`; the avoidance network's rows are
+searched per situation instead, :mod:`fightdemo.game.escape_search`):
 
-- avoidance, from the pairs in which A avoided and the strike missed, every frame of the avoidance while the strike
-  plays: the strike's series, A's pose and the limb distances in A's root space -> A's next series in T_B^A; a pair
-  counts 1 + its margin in 10 cm steps (at most 4 times), so clear escapes weigh more than grazes.
 - targeting, from the pairs in which the strike landed, every frame of the strike: the strike's series and A (its
   key joints and root) in B's root space -> the strike's series in T_B^A, as the correction to the clip's series
   carried rigidly into T_B^A (:func:`~fightdemo.game.pairspace.rigid_in_redirected_space`; the runtime adds it
@@ -34,13 +32,12 @@ from tqdm import tqdm
 
 from fightdemo.control.attacks import Strike, find_strikes
 from fightdemo.control.clipdb import build_clipdb
-from fightdemo.features import FUTURE_SAMPLES, KEY_INDEX, OFFSETS, PRESENT, Frames, control_series, mirror, pose
+from fightdemo.features import FUTURE_SAMPLES, KEY_INDEX, OFFSETS, PRESENT, Frames, control_series, mirror
 from fightdemo.features import world_frames as motion_frames
 from fightdemo.game import colliders
 from fightdemo.game.combat import ACTIVE
 from fightdemo.game.fighter import REACH
 from fightdemo.game.pairspace import (
-    avoidance_input,
     carry,
     opponent_root,
     redirected_space,
@@ -60,7 +57,6 @@ BEARING = 0.8  # rad either side of B's facing where A stands
 FACING = 0.4  # rad either side of facing B
 DELAY = (0, 12)  # frames from the strike's start to the avoidance's
 PERTURB = (0.5, 0.3)  # targeting copies: rad round B, metres nearer or farther
-MARGIN_STEP, MAX_WEIGHT = 0.10, 4
 _FUTURE = OFFSETS[PRESENT : PRESENT + FUTURE_SAMPLES]
 _MIRROR_LIMB = {"Hand_L": "Hand_R", "Hand_R": "Hand_L", "Foot_L": "Foot_R", "Foot_R": "Foot_L", "all": "all"}
 
@@ -225,25 +221,6 @@ def _series(clip: Clip, at: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return control_series(clip.frames, at, at, offsets=_FUTURE)
 
 
-def avoidance_rows(pair: Pair, s: Strike, pb: Placed, segs: list[Placed], which: np.ndarray) -> tuple:
-    """(X, Y) of the frames in which A plays its avoidance while B's strike plays (the last frame has no next)."""
-    ts = np.flatnonzero(which == 1)[:-1]
-    if not len(ts):
-        return None
-    pa = segs[1]
-    r = ts - ts[0]
-    b_root, b_keys = _series(pb.clip, pb.idx[ts] + 1)
-    yaw_ba, off_ba = relative(pb.root_pos[ts], pb.root_yaw[ts], pa.root_pos[r], pa.root_yaw[r])
-    o_root, o_keys = carry(b_root, b_keys, yaw_ba, off_ba)
-    pose_keys = pose(pa.clip.frames, pa.idx[r])[:, KEY_INDEX]
-    x = avoidance_input(o_root, o_keys, pose_keys)
-    a_root, a_keys = _series(pa.clip, pa.idx[r] + 1)
-    t_origin, t_yaw = redirected_space(pb.root_pos[ts], pa.root_pos[r])
-    yaw_at, off_at = relative(pa.root_pos[r], pa.root_yaw[r], t_origin, t_yaw)
-    y_root, y_keys = carry(a_root, a_keys, yaw_at, off_at)
-    return x, _output("avoidance", y_root, y_keys)
-
-
 def _output(network: str, root: np.ndarray, keys: np.ndarray) -> np.ndarray:
     lay = NETWORKS[network].output
     y = lay.empty((len(root),))
@@ -390,8 +367,8 @@ def synthesise(
     targeting_copies: int = 3,
     progress: bool = True,
 ) -> dict:
-    """Sample ``count`` pairs (plus their mirrored copies), replay them, write pairs.json and the avoidance and
-    targeting datasets under ``out``; returns the summary."""
+    """Sample ``count`` pairs (plus their mirrored copies), replay them, write pairs.json and the targeting dataset
+    under ``out``; returns the summary."""
     t_start = time.time()
     out = Path(out)
     db = build_clipdb(library)
@@ -410,7 +387,7 @@ def synthesise(
     clips = load_clips(library, names, mirrored)
     rng = np.random.default_rng(seed)
     pairs = sample_pairs(strikes, train, idles, avoids, count, rng)
-    writers = {n: _Writer(n) for n in ("avoidance", "targeting")}
+    writers = {"targeting": _Writer("targeting")}
     done: list[Pair] = []
     variants = (False, True) if mirrored else (False,)
     for n, base in enumerate(tqdm(pairs, desc="pairs", unit="pair", disable=not progress)):
@@ -438,12 +415,6 @@ def synthesise(
             p = outcome(p, s, pb, segs, which)
             done.append(p)
             name, group = f"pair{n}{'_mirror' if is_mirror else ''}", s.name
-            if p.avoid and not p.landed:
-                rows = avoidance_rows(p, s, pb, segs, which)
-                if rows is not None:
-                    reps = 1 + min(int(p.margin / MARGIN_STEP), MAX_WEIGHT - 1)
-                    for _ in range(reps):
-                        writers["avoidance"].add(*rows, name, group, avoid.label, is_mirror)
             if p.landed:
                 writers["targeting"].add(
                     *targeting_rows(p, s, pb, segs, which, rng, targeting_copies), name, group, s.kind, is_mirror

@@ -99,6 +99,7 @@ def _logic(
             for e in nf.finished
         ]
         planned.append(p)
+    planned = learned.apply(planned, fighters, models)
     if n == 2:  # an avoidance that starts while the opponent's strike is still coming counts as reacting to it
         for k in range(2):
             f = planned[k].fighter
@@ -205,7 +206,6 @@ def step_groups(
     events: list[list[dict]] = []
     for g, c in zip(groups, commands, strict=True):
         p, e = _logic(g, c, models, targeting)
-        p = learned.apply(p, models)
         planned += p
         events.append(e)
     t0 = time.perf_counter()
