@@ -473,16 +473,16 @@ def build_parser() -> argparse.ArgumentParser:
 
     esc = dsub.add_parser(
         "escapes",
-        help="label the avoidance network's situations by search: the best escape per strike, placement and delay",
+        help="score every escape of each strike, placement and delay in the game (the avoidance network's data)",
         description="For each training strike of the move set at placements where it lands on a defender who only "
         "stands, and for each reaction delay (0-12 frames), play every escape of the clip database (its dodge, "
         "block, parry and step clips at start offsets every 12 frames) in the game's own step (generator, "
-        "redirect, combat), score each (not hit or blocked, clearance, travel, skating) and keep the single best "
-        "as the label, with the input row the game built at the press. --top plays only the best of a rigid "
-        "replay's ranking; --rigid labels by the rigid replay alone (offsets every 6 frames; faster, measured "
-        "worse in the game). "
-        "Writes OUT/avoidance (for `fightdemo train avoidance`) and OUT/escapes.json (the held-out strikes for "
-        "`fightdemo eval modules --pairs OUT`). About 30 minutes on 2 cores.",
+        "redirect, combat) and score each (not hit or blocked, clearance, travel, skating): every score is a "
+        "target of the network, the best the label, with the input row the game built at the press. --top plays "
+        "only the best of a rigid replay's ranking; --rigid scores by the rigid replay alone (offsets every 6 "
+        "frames; faster, measured worse in the game). Writes OUT/avoidance (for `fightdemo train avoidance`) and "
+        "OUT/escapes.json (the held-out strikes for "
+        "`fightdemo eval modules --pairs OUT`). About 40 minutes on 2 cores.",
     )
     esc.add_argument("--clips", required=True, help="clip library made by 'fightdemo data import'")
     esc.add_argument("--out", required=True, help="folder to write escapes.json and avoidance/ to")

@@ -175,10 +175,12 @@ REDIRECTED_OUTPUT = (
     ("control_root", (FUTURE_SAMPLES, len(ROOT_FIELDS)), ROOT_FIELDS),
     ("control_keys", (FUTURE_SAMPLES, N_KEYS, len(JOINT_FIELDS)), JOINT_FIELDS),
 )
-# The avoidance network picks one escape (game.escapes: a dodge, block, parry or step window of the clip database) per
-# situation: one score per slot, the best escape's slot labelled by search (game.escape_search); a regression onto
-# the series averaged the left, right and back escapes of similar inputs into one that escaped nowhere.
+# The avoidance network scores the escapes (game.escapes: dodge, block, parry and step windows of the clip database)
+# and the game plays the best: one score per slot, regressed onto each escape's score found by search in the game
+# (game.escape_search; unused slots at ESCAPE_FLOOR). A regression onto the series averaged the left, right and back
+# escapes of similar inputs into one that escaped nowhere.
 ESCAPE_SLOTS = 384
+ESCAPE_FLOOR = -0.5  # the score of an unused slot (an escape that touches scores its clearance, at least -0.3)
 AVOIDANCE_OUTPUT = Layout.of(
     "avoidance_output", ("escape", (ESCAPE_SLOTS,), tuple(f"e{i}" for i in range(ESCAPE_SLOTS)))
 )
@@ -207,13 +209,12 @@ class Network:
     input: Layout
     output: Layout
     gating: str
-    loss: str = "mse"  # "choice": the output scores slots, trained by cross-entropy on the searched one
 
 
 NETWORKS = {
     "generator": Network("generator", GENERATOR_INPUT, GENERATOR_OUTPUT, "gating"),
     "locomotion": Network("locomotion", LOCOMOTION_INPUT, LOCOMOTION_OUTPUT, "phases"),
-    "avoidance": Network("avoidance", AVOIDANCE_INPUT, AVOIDANCE_OUTPUT, "gating", loss="choice"),
+    "avoidance": Network("avoidance", AVOIDANCE_INPUT, AVOIDANCE_OUTPUT, "gating"),
     "targeting": Network("targeting", TARGETING_INPUT, TARGETING_OUTPUT, "gating"),
 }
 DEFAULT_NETWORK = "generator"  # what a dataset, checkpoint or sidecar that names no network is for

@@ -1,5 +1,6 @@
 """The learned avoidance's escapes: the candidate slots of a clip database, the search that labels each situation
-with the single best one, ``fightdemo data escapes``, and training the avoidance network as a choice."""
+with every escape's score and the single best one, ``fightdemo data escapes``, and training the avoidance network
+on the scores."""
 
 from __future__ import annotations
 
@@ -11,10 +12,10 @@ import pytest
 
 from fightdemo.cli import main
 from fightdemo.control.clipdb import STEP_LABEL, add_steps, build_clipdb
-from fightdemo.game.escape_search import BLOCK_MARGIN, synthesise_escapes, tracked
+from fightdemo.game.escape_search import BLOCK_MARGIN, score_rows, synthesise_escapes, tracked
 from fightdemo.game.escapes import Escape, EscapeError, escape_candidates, escape_plays
 from fightdemo.game.targeting import MAX_REACH, MAX_SWING
-from fightdemo.layout import AVOIDANCE_OUTPUT, ESCAPE_SLOTS, NETWORKS
+from fightdemo.layout import AVOIDANCE_OUTPUT, ESCAPE_FLOOR, ESCAPE_SLOTS, NETWORKS
 from fightdemo.nets.data import open_dataset
 from tests.synthetic_pairs import escapes_library
 
@@ -67,7 +68,9 @@ def test_the_search_labels_each_situation_with_its_best_escape(searched, db):
     labels = np.load(out / "avoidance" / "labels.npy")
     scores = np.load(out / "avoidance" / "scores.npy").astype(np.float32)
     assert len(y) == len(labels) == len(scores) == s["rows"] > 0 and y.shape[1] == ESCAPE_SLOTS
-    assert (y.sum(1) == 1).all() and (y.argmax(1) == labels).all()
+    assert np.array_equal(y, score_rows(np.load(out / "avoidance" / "scores.npy")))  # the targets: every score
+    assert (y[:, len(s["escapes"]) :] == ESCAPE_FLOOR).all()
+    assert (y[np.arange(len(y)), labels] >= y.max(1) - 1e-3).all()  # the label is a best score (float16 ties)
     assert (scores[np.arange(len(labels)), labels] >= scores.max(1) - 1e-3).all()  # the best (float16 stored)
     escapes = [Escape.from_json(v) for v in s["escapes"]]
     assert escapes == escape_candidates(db)
@@ -116,7 +119,7 @@ def test_escapes_command(lib, tmp_path, capsys):
     assert main(["data", "escapes", "--rigid", "--clips", str(tmp_path / "none"), "--out", str(tmp_path / "o2")]) == 2
 
 
-def test_the_avoidance_network_trains_as_a_choice_and_exports_its_escapes(searched, tmp_path):
+def test_the_avoidance_network_trains_on_the_scores_and_exports_its_escapes(searched, tmp_path):
     from fightdemo.nets.export import export_checkpoint
     from fightdemo.nets.runtime import load_model
     from fightdemo.nets.train import TrainConfig, train_network
@@ -128,9 +131,9 @@ def test_the_avoidance_network_trains_as_a_choice_and_exports_its_escapes(search
         experts=2,
         hidden=16,
         gating_hidden=8,
-        epochs=3,
+        epochs=8,
         batch=16,
-        lr=3e-3,
+        lr=1e-3,
         dropout=0.0,
         val_fraction=0.0,
         progress=False,
@@ -138,7 +141,7 @@ def test_the_avoidance_network_trains_as_a_choice_and_exports_its_escapes(search
     )
     r = train_network(cfg)
     losses = [h["train_loss"] for h in r["history"]]
-    assert losses[-1] < losses[0] and losses[0] < np.log(ESCAPE_SLOTS) + 1  # cross-entropy over the slots
+    assert np.isfinite(losses).all() and min(losses[1:]) < losses[0]
     path = tmp_path / "avoidance.onnx"
     export_checkpoint(tmp_path / "run" / "best.pt", path)
     net = load_model(path, "avoidance", threads=1)

@@ -14,8 +14,9 @@ best escape avoided fewer strikes in the game than motion matching. So each situ
   (:func:`fightdemo.game.sim.step_groups`) until the strike's active frames end;
 - each escape scores ``escaped + margin - TRAVEL_COST * travel - SKATE_COST * skating`` from what the game did: not
   hit (a block counts), the smallest capsule clearance of the striking limb (a blocked strike counts
-  :data:`~fightdemo.game.escape_search.BLOCK_MARGIN`), the defender's travel and its feet's skating; the single best
-  is the label (ties: the lowest slot), and the input row is the one the game built at the press.
+  :data:`~fightdemo.game.escape_search.BLOCK_MARGIN`), the defender's travel and its feet's skating. Every escape's
+  score is a target of the network (which regresses them; the game plays the best), the single best is kept as the
+  label (ties: the lowest slot), and the input row is the one the game built at the press.
 """
 
 from __future__ import annotations

@@ -15,7 +15,8 @@ counts :data:`BLOCK_MARGIN`), ``travel`` the metres the root moves over the wind
 skating (cm/s). Ties go to the lowest slot, so the label is a function of the situation, not an average of escapes.
 
 Rows: the avoidance network's input at the press (the strike's future series, A's pose and the limb distances, in
-A's root space: the runtime's own code, :mod:`fightdemo.game.pairspace`) -> the best escape's slot (one-hot).
+A's root space: the runtime's own code, :mod:`fightdemo.game.pairspace`) -> every escape's score (the network
+regresses them and the game plays the best; labels.npy keeps the best slot of each row).
 """
 
 from __future__ import annotations
@@ -53,7 +54,7 @@ from fightdemo.game.pairs import (
 )
 from fightdemo.game.pairspace import avoidance_input, carry, relative, rotate_y
 from fightdemo.game.targeting import MAX_REACH, MAX_SWING, strikes_at_an_opponent
-from fightdemo.layout import ESCAPE_SLOTS
+from fightdemo.layout import ESCAPE_FLOOR, ESCAPE_SLOTS
 from fightdemo.mocap.library import read_index
 from fightdemo.skating import foot_skating
 
@@ -182,6 +183,14 @@ def score_escapes(
     return np.round(score, 6), escaped
 
 
+def score_rows(scores: np.ndarray) -> np.ndarray:
+    """The network's targets (N, ESCAPE_SLOTS) from the searched scores (N, escapes) as stored (float16; NaN where an
+    escape was not played): every slot's score, the unplayed and unused ones at ESCAPE_FLOOR."""
+    y = np.full((len(scores), ESCAPE_SLOTS), ESCAPE_FLOOR, np.float32)
+    y[:, : scores.shape[1]] = np.nan_to_num(scores.astype(np.float32), nan=ESCAPE_FLOOR)
+    return y
+
+
 _SHARED: dict = {}  # the pool's workers read the replay material from here (forked, never pickled)
 
 
@@ -224,9 +233,7 @@ def _situations(job: tuple[int, tuple[Strike, bool, int]]):
     o_root, o_keys = carry(b_root, b_keys, yaw, off)
     pose_keys = pose(pa.clip.frames, pa.idx[d])[:, KEY_INDEX]
     x = avoidance_input(o_root, o_keys, pose_keys)
-    y = np.zeros((len(d), ESCAPE_SLOTS), np.float32)
-    y[np.arange(len(d)), best] = 1.0
-    return x, y, np.stack(scores), np.array(best), np.array(escaped), d, skipped
+    return x, score_rows(np.stack(scores)), np.stack(scores), np.array(best), np.array(escaped), d, skipped
 
 
 def _strike_variant(s0: Strike, mirrored: bool) -> Strike:
@@ -255,7 +262,7 @@ def synthesise_escapes(
     progress: bool = True,
     jobs_n: int | None = None,
 ) -> dict:
-    """Search the best escape of every situation and write the avoidance dataset (X, Y one-hot, scores) and
+    """Search the best escape of every situation and write the avoidance dataset (X, Y the scores, labels) and
     escapes.json (the held-out strikes, the escapes, the summary) under ``out``; returns the summary."""
     t_start = time.time()
     out = Path(out)
@@ -409,13 +416,12 @@ def synthesise_escapes_in_game(
             if not rows:
                 continue
             x = np.stack([r[0] for r in rows])
-            y = np.zeros((len(rows), ESCAPE_SLOTS), np.float32)
-            y[np.arange(len(rows)), [r[1] for r in rows]] = 1.0
-            writer.add(x, y, f"s{n}", s.name, s.kind, False)
-            for _, best, slots, score, escaped, d in rows:
-                full = np.full(len(escapes), np.nan, np.float16)
-                full[slots] = score
-                all_scores.append(full)
+            full = np.full((len(rows), len(escapes)), np.nan, np.float16)
+            for i, r in enumerate(rows):
+                full[i, r[2]] = r[3]
+            writer.add(x, score_rows(full), f"s{n}", s.name, s.kind, False)
+            all_scores += list(full)
+            for _, best, _, _, escaped, d in rows:
                 labels.append(best)
                 per_delay[(d, "rows")] += 1
                 per_delay[(d, "best_escapes")] += escaped

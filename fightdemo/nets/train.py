@@ -175,26 +175,18 @@ class _Normalised(torch.nn.Module):
         return self.gen.forward_normalised(xn)
 
 
-def row_losses(yn: torch.Tensor, target: torch.Tensor, loss: str) -> torch.Tensor:
-    """Per-element losses: squared normalised errors ("mse"), or for a "choice" network (its output scores slots,
-    the target is one-hot on the searched slot) the cross-entropy of each row."""
-    if loss == "choice":
-        return torch.nn.functional.cross_entropy(yn, target.argmax(-1), reduction="none")
-    return (yn - target) ** 2
-
-
 @torch.no_grad()
 def validate(
     gen: Generator, data: D.NetworkData, samples: np.ndarray, window: int, d: Dist, batch: int = 2048
 ) -> float:
-    """Mean loss over ``samples`` (sharded over ranks): squared normalised error, or cross-entropy (a choice)."""
+    """Mean squared normalised error over ``samples`` (sharded over ranks)."""
     gen.eval()
     mine = samples[d.rank :: d.world]
     per = max(1, batch // max(1, window))
     total, count = 0.0, 0.0
     for xb, yb in D.batches(data, mine, range(len(mine)), per, window):
         xb, yb = torch.from_numpy(xb).to(d.device), torch.from_numpy(yb).to(d.device)
-        err = row_losses(gen.forward_normalised(gen.normalise(xb))[0], gen.normalise_y(yb), data.network.loss)
+        err = (gen.forward_normalised(gen.normalise(xb))[0] - gen.normalise_y(yb)) ** 2
         total += float(err.sum(dtype=torch.float64))
         count += err.numel()
     total, count = _reduce([total, count], d)
@@ -280,10 +272,7 @@ def train_network(cfg: TrainConfig) -> dict:
     elif ck is not None:
         stats = tuple(ck["model"][k].numpy() for k in ("x_mean", "x_std", "y_mean", "y_std"))
     elif d.main:
-        y_stats = D.moments(data.Y, train_rows)
-        if network.loss == "choice":  # the outputs are scores (logits): not normalised
-            y_stats = (np.zeros_like(y_stats[0]), np.ones_like(y_stats[1]))
-        stats = (*D.moments(data.X, train_rows), *y_stats)
+        stats = (*D.moments(data.X, train_rows), *D.moments(data.Y, train_rows))
     if d.world > 1 and ck is None and init is None:
         box = [stats]
         dist.broadcast_object_list(box, src=0)
@@ -369,7 +358,7 @@ def train_network(cfg: TrainConfig) -> dict:
         for i, (xb, yb) in enumerate(D.batches(data, samples, order, per_rank, window)):
             xb, yb = torch.from_numpy(xb).to(d.device), torch.from_numpy(yb).to(d.device)
             yn = model(gen.normalise(xb))[0]
-            loss = torch.mean(row_losses(yn, gen.normalise_y(yb), network.loss))
+            loss = torch.mean((yn - gen.normalise_y(yb)) ** 2)
             opt.zero_grad(set_to_none=True)
             loss.backward()
             opt.step()
