@@ -328,31 +328,38 @@ def synthesise_escapes(
         "hold_out": hold_out,
         "mirrored": mirrored,
         "library": str(library),
-        "delays": list(DELAYS),
+        **_outcomes(escapes, DELAYS, train, held, kinds, per_delay),
+        "placements_not_landing": unplaced,
+        "situations_hit_before_the_escape": skipped,
+        "score": {**_SCORE, "pose_cost": POSE_COST, "lag": LAG, "tracking": True},
+    }
+    return _write(out, writer, summary, all_scores, labels, held, t_start)
+
+
+def _outcomes(escapes, delays, train, held, kinds: Counter, per_delay: Counter) -> dict:
+    """The summary's part both searches share: the escapes, the strikes, and how often the best escape escapes."""
+    return {
+        "delays": list(delays),
         "escapes": [e.to_json() for e in escapes],
         "escape_kinds": dict(Counter(e.kind for e in escapes)),
         "training_strikes": len(train),
         "held_out_strikes": len(held),
-        "placements_not_landing": unplaced,
-        "situations_hit_before_the_escape": skipped,
         "best_kind": dict(kinds),
         "best_escapes_per_delay": {
             d: round(per_delay[(d, "best_escapes")] / per_delay[(d, "rows")], 3)
-            for d in DELAYS
+            for d in delays
             if per_delay[(d, "rows")]
         },
-        "score": {
-            "margin_cap": MARGIN_CAP,
-            "block_margin": BLOCK_MARGIN,
-            "travel_cost": TRAVEL_COST,
-            "skate_cost": SKATE_COST,
-            "pose_cost": POSE_COST,
-            "lag": LAG,
-            "tracking": True,
-        },
     }
+
+
+_SCORE = {"margin_cap": MARGIN_CAP, "block_margin": BLOCK_MARGIN, "travel_cost": TRAVEL_COST, "skate_cost": SKATE_COST}
+
+
+def _write(out: Path, writer: _Writer, summary: dict, scores: list, labels: list, held: set, t_start: float) -> dict:
+    """Write the avoidance dataset (X, Y, meta.json, scores.npy, labels.npy) and escapes.json; the summary."""
     meta = writer.write(out / "avoidance", {"escape_search": summary})
-    np.save(out / "avoidance" / "scores.npy", np.concatenate(all_scores))
+    np.save(out / "avoidance" / "scores.npy", np.concatenate(scores))
     np.save(out / "avoidance" / "labels.npy", np.array(labels, np.int16))
     summary["rows"] = meta["summary"]["rows"]
     summary["seconds"] = round(time.time() - t_start, 1)
@@ -420,7 +427,7 @@ def synthesise_escapes_in_game(
             for i, r in enumerate(rows):
                 full[i, r[2]] = r[3]
             writer.add(x, score_rows(full), f"s{n}", s.name, s.kind, False)
-            all_scores += list(full)
+            all_scores.append(full)
             for _, best, _, _, escaped, d in rows:
                 labels.append(best)
                 per_delay[(d, "rows")] += 1
@@ -441,30 +448,7 @@ def synthesise_escapes_in_game(
         "hold_out": hold_out,
         "library": str(library),
         "models": str(models_dir),
-        "delays": list(ED.DELAYS),
-        "escapes": [e.to_json() for e in escapes],
-        "escape_kinds": dict(Counter(e.kind for e in escapes)),
-        "training_strikes": len(train),
-        "held_out_strikes": len(held),
-        "best_kind": dict(kinds),
-        "best_escapes_per_delay": {
-            d: round(per_delay[(d, "best_escapes")] / per_delay[(d, "rows")], 3)
-            for d in ED.DELAYS
-            if per_delay[(d, "rows")]
-        },
-        "score": {
-            "margin_cap": MARGIN_CAP,
-            "block_margin": BLOCK_MARGIN,
-            "travel_cost": TRAVEL_COST,
-            "skate_cost": SKATE_COST,
-            "rigid_pose_cost": POSE_COST,
-            "rigid_lag": LAG,
-        },
+        **_outcomes(escapes, ED.DELAYS, train, held, kinds, per_delay),
+        "score": {**_SCORE, "rigid_pose_cost": POSE_COST, "rigid_lag": LAG},
     }
-    meta = writer.write(out / "avoidance", {"escape_search": summary})
-    np.save(out / "avoidance" / "scores.npy", np.stack(all_scores))
-    np.save(out / "avoidance" / "labels.npy", np.array(labels, np.int16))
-    summary["rows"] = meta["summary"]["rows"]
-    summary["seconds"] = round(time.time() - t_start, 1)
-    (out / "escapes.json").write_text(json.dumps({"summary": summary, "held_out": sorted(held)}, indent=1))
-    return summary
+    return _write(out, writer, summary, all_scores, labels, held, t_start)
