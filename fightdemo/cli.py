@@ -100,11 +100,32 @@ def _cmd_clipdb(args: argparse.Namespace) -> int:
 
 def _cmd_escapes(args: argparse.Namespace) -> int:
     from fightdemo.control.clipdb import load_clipdb
-    from fightdemo.game.escape_search import synthesise_escapes, synthesise_escapes_in_game
+    from fightdemo.game.escape_search import (
+        SKATE_COST,
+        TRAVEL_COST,
+        rescore,
+        synthesise_escapes,
+        synthesise_escapes_in_game,
+    )
     from fightdemo.resources import models_dir
 
     db_path = models_dir(args.models) / "clips.npz"
     common = {"seed": args.seed, "hold_out": args.hold_out, "progress": not args.quiet, "jobs_n": args.jobs}
+    costs = {
+        "travel_cost": TRAVEL_COST if args.travel_cost is None else args.travel_cost,
+        "skate_cost": SKATE_COST if args.skate_cost is None else args.skate_cost,
+    }
+    if args.rescore:
+        s = rescore(args.out, **costs)
+        kinds = ", ".join(f"{v} {k}" for k, v in sorted(s["best_kind"].items()))
+        rates = " ".join(f"+{d}: {100 * r:.0f}%" for d, r in s["best_escapes_per_delay"].items())
+        print(
+            f"rescored {args.out} (travel {costs['travel_cost']}/m, skating {costs['skate_cost']} per cm/s): "
+            f"best escape: {kinds}\nthe best escape escapes (in the game) at delay {rates}"
+        )
+        return 0
+    if args.clips is None:
+        raise ValueError("data escapes: --clips is required (except with --rescore)")
     if args.rigid:
         s = synthesise_escapes(
             args.clips,
@@ -122,6 +143,7 @@ def _cmd_escapes(args: argparse.Namespace) -> int:
             per_strike=args.per_strike,
             top=args.top,
             offset_step=args.offset_step,
+            **costs,
             **common,
         )
     kinds = ", ".join(f"{v} {k}" for k, v in sorted(s["best_kind"].items()))
@@ -482,9 +504,10 @@ def build_parser() -> argparse.ArgumentParser:
         "only the best of a rigid replay's ranking; --rigid scores by the rigid replay alone (offsets every 6 "
         "frames; faster, measured worse in the game). Writes OUT/avoidance (for `fightdemo train avoidance`) and "
         "OUT/escapes.json (the held-out strikes for "
-        "`fightdemo eval modules --pairs OUT`). About 40 minutes on 2 cores.",
+        "`fightdemo eval modules --pairs OUT`) and what the game did with every escape (OUT/avoidance/outcomes.npz, "
+        "which --rescore weighs again with other costs in seconds). About 40 minutes on 2 cores.",
     )
-    esc.add_argument("--clips", required=True, help="clip library made by 'fightdemo data import'")
+    esc.add_argument("--clips", default=None, help="clip library made by 'fightdemo data import' (required)")
     esc.add_argument("--out", required=True, help="folder to write escapes.json and avoidance/ to")
     esc.add_argument(
         "--models", default=None, help="folder with clips.npz, whose escapes are searched (default: models/)"
@@ -499,6 +522,17 @@ def build_parser() -> argparse.ArgumentParser:
         "--offset-step", type=int, default=None, help="frames between an escape clip's start offsets (default: 12)"
     )
     esc.add_argument("--rigid", action="store_true", help="label by the rigid replay alone (no game)")
+    esc.add_argument(
+        "--skate-cost", type=float, default=None, help="score lost per cm/s of the defender's skating (default: 0.005)"
+    )
+    esc.add_argument(
+        "--travel-cost", type=float, default=None, help="score lost per metre the defender travels (default: 0.05)"
+    )
+    esc.add_argument(
+        "--rescore",
+        action="store_true",
+        help="weigh the outcomes an in-game search stored in OUT again with these costs (no game; rows unchanged)",
+    )
     esc.add_argument("--seed", type=int, default=0, help="seed of the held-out strikes and the placements (default: 0)")
     esc.add_argument("--hold-out", type=float, default=0.2, help="share of each kind's strikes left out (default: 0.2)")
     esc.add_argument("--no-mirror", action="store_true", help="--rigid: skip the mirrored strikes")

@@ -185,3 +185,52 @@ def test_escapes_played_in_the_game_go_through_the_runtime_path(game):
 def test_in_game_search_needs_the_move_sets_strikes_in_the_library(lib, tmp_path, capsys):
     args = ["data", "escapes", "--clips", str(lib), "--out", str(tmp_path / "o"), "--quiet"]
     assert main(args) == 2 and "no training strike of the move set is in" in capsys.readouterr().err
+
+
+def test_rescore_weighs_the_stored_outcomes_again(tmp_path, capsys):
+    import json
+
+    from fightdemo.game.escape_duels import closed_loop_score
+
+    # two situations x three escapes: (hit, blocked, clearance, travel, skating); NaN: not played
+    outcomes = np.array(
+        [
+            [[0, 0, 0.3, 0.5, 10.0], [0, 0, 0.2, 0.4, 2.0], [1, 0, -0.1, 0.1, 1.0]],
+            [[0, 1, 0.0, 0.0, 5.0], [np.nan] * 5, [1, 0, -0.2, 0.0, 0.0]],
+        ],
+        np.float32,
+    )
+    out = tmp_path / "esc"
+    (out / "avoidance").mkdir(parents=True)
+    np.savez_compressed(out / "avoidance" / "outcomes.npz", outcomes=outcomes, delays=np.array([0, 3], np.int16))
+    kinds = ["block", "step", "dodge"]
+    summary = {"escapes": [{"kind": k} for k in kinds], "score": {"skate_cost": 0.005}}
+    (out / "escapes.json").write_text(json.dumps({"summary": summary, "held_out": []}))
+    (out / "avoidance" / "meta.json").write_text(json.dumps({"summary": {"escape_search": summary}}))
+
+    score = closed_loop_score(outcomes)
+    assert score[0, 0] > score[0, 1] > score[0, 2] and np.isnan(score[1, 1])
+    assert score[1, 0] == pytest.approx(1 + 0.1 - 0.005 * 5)  # a block counts as escaped with the block margin
+    assert score[1, 2] == pytest.approx(-0.2)  # hit: the clearance below zero alone
+
+    assert main(["data", "escapes", "--out", str(out), "--rescore", "--skate-cost", "0.02"]) == 0
+    assert "best escape: 1 block, 1 step" in capsys.readouterr().out
+    labels = np.load(out / "avoidance" / "labels.npy")
+    assert labels.tolist() == [1, 0]  # the skating escape loses its lead at 0.02 per cm/s
+    y = np.load(out / "avoidance" / "Y.npy")
+    assert y.shape == (2, ESCAPE_SLOTS) and y[1, 1] == ESCAPE_FLOOR and y[0, 3:].max() == ESCAPE_FLOOR
+    assert np.allclose(y[0, :3], closed_loop_score(outcomes[0], skate_cost=0.02), atol=1e-3)
+    doc = json.loads((out / "escapes.json").read_text())
+    assert doc["summary"]["score"]["skate_cost"] == 0.02 and doc["summary"]["best_escapes_per_delay"] == {
+        "0": 1.0,
+        "3": 1.0,
+    }
+    meta = json.loads((out / "avoidance" / "meta.json").read_text())
+    assert meta["summary"]["escape_search"]["score"]["skate_cost"] == 0.02
+
+
+def test_rescore_needs_stored_outcomes(tmp_path, capsys):
+    assert main(["data", "escapes", "--out", str(tmp_path), "--rescore"]) == 2
+    assert "no outcomes to rescore" in capsys.readouterr().err
+    assert main(["data", "escapes", "--out", str(tmp_path)]) == 2
+    assert "--clips is required" in capsys.readouterr().err

@@ -162,14 +162,20 @@ def _learned_avoid(models: Models):
     return replace(models.layers, behaviours={**b, "avoid": replace(b["avoid"], module="learned")})
 
 
-def closed_loop_score(outcomes: list) -> np.ndarray:
-    """The score of each escape from what the game did (see the module's docstring)."""
-    out = []
-    for hit, blocked, clear, travel, skating in outcomes:
-        escaped = not hit
-        margin = BLOCK_MARGIN if blocked and not hit else (min(clear, MARGIN_CAP) if escaped else min(clear, 0.0))
-        out.append(escaped + margin - TRAVEL_COST * travel - SKATE_COST * skating)
-    return np.round(np.array(out), 6)
+OUTCOME_FIELDS = ("hit", "blocked", "clearance", "travel", "skating")  # the columns of an outcome row
+
+
+def closed_loop_score(outcomes, travel_cost: float = TRAVEL_COST, skate_cost: float = SKATE_COST) -> np.ndarray:
+    """The score of each escape from what the game did (see the module's docstring): ``outcomes`` (..., 5) in the
+    order of :data:`OUTCOME_FIELDS` (NaN rows, escapes not played, score NaN)."""
+    o = np.asarray(outcomes, float)
+    hit, blocked, clear, travel, skating = np.moveaxis(o, -1, 0)
+    escaped = hit == 0
+    margin = np.where(
+        escaped & (blocked != 0), BLOCK_MARGIN, np.where(escaped, np.minimum(clear, MARGIN_CAP), np.minimum(clear, 0.0))
+    )
+    score = escaped + margin - travel_cost * travel - skate_cost * skating
+    return np.round(np.where(np.isnan(hit), np.nan, score), 6)
 
 
 def rigid_top(
@@ -208,18 +214,40 @@ OFFSET_STEP = 12  # frames between two start offsets of one escape clip (every e
 _WORKER: dict = {}
 
 
-def _worker_init(models_dir: str, clips, idle: str, material: Material, escapes, seed: int, per_strike: int, top: int):
+def _worker_init(
+    models_dir: str,
+    clips,
+    idle: str,
+    material: Material,
+    escapes,
+    seed: int,
+    per_strike: int,
+    top: int,
+    travel_cost: float = TRAVEL_COST,
+    skate_cost: float = SKATE_COST,
+):
     from fightdemo.game.escapes import escape_plays
     from fightdemo.game.models import load_models
 
     models = load_models(models_dir, threads=1)
     models = replace(models, escapes=escape_plays(models.clips, escapes, f"{models_dir}/clips.npz"))
-    _WORKER.update(models=models, clips=clips, idle=idle, material=material, seed=seed, per_strike=per_strike, top=top)
+    _WORKER.update(
+        models=models,
+        clips=clips,
+        idle=idle,
+        material=material,
+        seed=seed,
+        per_strike=per_strike,
+        top=top,
+        travel_cost=travel_cost,
+        skate_cost=skate_cost,
+    )
 
 
 def strike_situations(job: tuple[int, Strike]) -> list[tuple]:
     """Every landing placement x delay of one training strike, played in the game: (x, best slot, slots tried,
-    their scores, whether the best escaped, delay) per situation. Seeded by the job's index."""
+    their scores, whether the best escaped, delay, the outcomes (slots, 5)) per situation. Seeded by the job's
+    index."""
     n, s = job
     w = _WORKER
     models, rng = w["models"], np.random.default_rng([w["seed"], n])
@@ -239,7 +267,8 @@ def strike_situations(job: tuple[int, Strike]) -> list[tuple]:
             else:
                 slots = list(range(n_esc))
             x, outcomes = play_escapes(models, s, state, slots)
-            score = closed_loop_score(outcomes)
+            o = np.array(outcomes, float)
+            score = closed_loop_score(o, w["travel_cost"], w["skate_cost"])
             i = int(np.argmax(score))  # slots ascend: ties go to the lowest
-            out.append((x, slots[i], slots, score, bool(not outcomes[i][0]), d))
+            out.append((x, slots[i], slots, score, bool(not outcomes[i][0]), d, o))
     return out

@@ -378,10 +378,13 @@ def synthesise_escapes_in_game(
     progress: bool = True,
     jobs_n: int | None = None,
     offset_step: int | None = None,
+    travel_cost: float = TRAVEL_COST,
+    skate_cost: float = SKATE_COST,
 ) -> dict:
     """The closed-loop search (:mod:`fightdemo.game.escape_duels`): for each training strike of the shipped move set,
     the rigid search's best escapes of each landing placement and delay played in the game, the best kept; writes
-    the same dataset and escapes.json as :func:`synthesise_escapes`."""
+    the same dataset and escapes.json as :func:`synthesise_escapes`, and what the game did with every escape
+    (avoidance/outcomes.npz), so :func:`rescore` can weigh it again without playing it again."""
     from fightdemo.control.clipdb import load_clipdb
     from fightdemo.game import escape_duels as ED
     from fightdemo.game.models import load_models
@@ -405,10 +408,10 @@ def synthesise_escapes_in_game(
         raise PairsError(f"{models_dir}: no training strike of the move set is in {library}")
     clips = load_clips(library, {s.name for s in train} | {idles[0]} | {e.clip for e in escapes}, False)
     m = Material(clips, escapes)
-    init = (str(models_dir), clips, idles[0], m, escapes, seed, per_strike, top)
+    init = (str(models_dir), clips, idles[0], m, escapes, seed, per_strike, top, travel_cost, skate_cost)
     workers = max(1, min(jobs_n or (os.cpu_count() or 1), len(train)))
     writer = _Writer("avoidance")
-    all_scores, labels, per_delay, kinds = [], [], Counter(), Counter()
+    all_scores, labels, per_delay, kinds, outcomes, row_delays = [], [], Counter(), Counter(), [], []
     jobs = list(enumerate(train))
     if workers > 1:
         pool = multiprocessing.get_context("fork").Pool(workers, ED._worker_init, init)
@@ -424,11 +427,15 @@ def synthesise_escapes_in_game(
                 continue
             x = np.stack([r[0] for r in rows])
             full = np.full((len(rows), len(escapes)), np.nan, np.float16)
+            played = np.full((len(rows), len(escapes), len(ED.OUTCOME_FIELDS)), np.nan, np.float32)
             for i, r in enumerate(rows):
                 full[i, r[2]] = r[3]
+                played[i, r[2]] = r[6]
             writer.add(x, score_rows(full), f"s{n}", s.name, s.kind, False)
             all_scores.append(full)
-            for _, best, _, _, escaped, d in rows:
+            outcomes.append(played)
+            for _, best, _, _, escaped, d, _ in rows:
+                row_delays.append(d)
                 labels.append(best)
                 per_delay[(d, "rows")] += 1
                 per_delay[(d, "best_escapes")] += escaped
@@ -449,6 +456,53 @@ def synthesise_escapes_in_game(
         "library": str(library),
         "models": str(models_dir),
         **_outcomes(escapes, ED.DELAYS, train, held, kinds, per_delay),
-        "score": {**_SCORE, "rigid_pose_cost": POSE_COST, "rigid_lag": LAG},
+        "score": {
+            **_SCORE,
+            "travel_cost": travel_cost,
+            "skate_cost": skate_cost,
+            "rigid_pose_cost": POSE_COST,
+            "rigid_lag": LAG,
+        },
     }
+    (out / "avoidance").mkdir(parents=True, exist_ok=True)
+    np.savez_compressed(
+        out / "avoidance" / "outcomes.npz",
+        outcomes=np.concatenate(outcomes),
+        delays=np.array(row_delays, np.int16),
+        fields=np.array(ED.OUTCOME_FIELDS),
+    )
     return _write(out, writer, summary, all_scores, labels, held, t_start)
+
+
+def rescore(out: str | Path, travel_cost: float = TRAVEL_COST, skate_cost: float = SKATE_COST) -> dict:
+    """Weigh the outcomes an in-game search stored (avoidance/outcomes.npz under ``out``) with other costs and write
+    the targets, scores, labels and escapes.json's summary again; the rows (X) stay. Returns the summary."""
+    from fightdemo.game import escape_duels as ED
+
+    out = Path(out)
+    path = out / "avoidance" / "outcomes.npz"
+    if not path.is_file():
+        raise PairsError(f"{path}: no outcomes to rescore (written by `fightdemo data escapes` in the game)")
+    with np.load(path) as f:
+        outcomes, delays = f["outcomes"], f["delays"]
+    doc = json.loads((out / "escapes.json").read_text())
+    summary = doc["summary"]
+    scores = ED.closed_loop_score(outcomes, travel_cost, skate_cost)
+    labels = np.argmax(np.nan_to_num(scores, nan=-np.inf), axis=1)  # ties: the lowest slot
+    escaped = outcomes[np.arange(len(labels)), labels, 0] == 0
+    kinds = Counter(summary["escapes"][int(b)]["kind"] if e else "none" for b, e in zip(labels, escaped, strict=True))
+    summary["best_kind"] = dict(kinds)
+    summary["best_escapes_per_delay"] = {
+        str(d): round(float(escaped[delays == d].mean()), 3) for d in sorted(set(delays.tolist()))
+    }
+    summary["score"] = {**summary["score"], "travel_cost": travel_cost, "skate_cost": skate_cost}
+    scores16 = scores.astype(np.float16)
+    np.save(out / "avoidance" / "Y.npy", score_rows(scores16))
+    np.save(out / "avoidance" / "scores.npy", scores16)
+    np.save(out / "avoidance" / "labels.npy", labels.astype(np.int16))
+    meta_path = out / "avoidance" / "meta.json"
+    meta = json.loads(meta_path.read_text())
+    meta.setdefault("summary", {})["escape_search"] = summary
+    meta_path.write_text(json.dumps(meta, indent=1))
+    (out / "escapes.json").write_text(json.dumps(doc, indent=1))
+    return summary
