@@ -101,6 +101,7 @@ def _cmd_clipdb(args: argparse.Namespace) -> int:
 def _cmd_escapes(args: argparse.Namespace) -> int:
     from fightdemo.control.clipdb import load_clipdb
     from fightdemo.game.escape_search import (
+        GAME_SKATE_COST,
         SKATE_COST,
         TRAVEL_COST,
         rescore,
@@ -113,7 +114,7 @@ def _cmd_escapes(args: argparse.Namespace) -> int:
     common = {"seed": args.seed, "hold_out": args.hold_out, "progress": not args.quiet, "jobs_n": args.jobs}
     costs = {
         "travel_cost": TRAVEL_COST if args.travel_cost is None else args.travel_cost,
-        "skate_cost": SKATE_COST if args.skate_cost is None else args.skate_cost,
+        "skate_cost": (SKATE_COST if args.rigid else GAME_SKATE_COST) if args.skate_cost is None else args.skate_cost,
     }
     if args.rescore:
         s = rescore(args.out, **costs)
@@ -127,6 +128,8 @@ def _cmd_escapes(args: argparse.Namespace) -> int:
     if args.clips is None:
         raise ValueError("data escapes: --clips is required (except with --rescore)")
     if args.rigid:
+        if args.skate_cost is not None or args.travel_cost is not None:
+            raise ValueError("data escapes: --rigid scores with its own costs (--skate-cost/--travel-cost: the game's)")
         s = synthesise_escapes(
             args.clips,
             load_clipdb(db_path),
@@ -156,26 +159,26 @@ def _cmd_escapes(args: argparse.Namespace) -> int:
     return 0
 
 
-def _cmd_pairs(args: argparse.Namespace) -> int:
-    from fightdemo.game.pairs import synthesise
+def _cmd_aims(args: argparse.Namespace) -> int:
+    from fightdemo.game.aim_search import synthesise_aims
+    from fightdemo.resources import models_dir
 
-    s = synthesise(
+    s = synthesise_aims(
         args.clips,
+        models_dir(args.models),
         args.out,
-        count=args.pairs,
+        per_strike=args.per_strike,
         seed=args.seed,
         hold_out=args.hold_out,
-        mirrored=not args.no_mirror,
-        targeting_copies=args.targeting_copies,
         progress=not args.quiet,
+        jobs_n=args.jobs,
     )
-    print(f"wrote {args.out}: {s['pairs']} pairs in {s['seconds']} s")
-    print(f"{'strike/defender':<18} {'pairs':>6} {'landed':>7} {'missed':>7}")
-    for k, row in sorted(s["table"].items()):
-        print(f"{k:<18} {row['pairs']:>6} {row['landed']:>7} {row['missed']:>7}")
-    held = ", ".join(f"{v} of {s['strikes'][k]} {k}" for k, v in s["held_out_strikes"].items())
-    print(f"held-out strikes (no pair uses them): {held}")
-    print(f"rows: targeting {s['rows']['targeting']:,} (the avoidance network's: `fightdemo data escapes`)")
+    print(
+        f"wrote {args.out}: {s['rows']:,} placements of {s['training_strikes']} strikes x {len(s['aims'])} aims in "
+        f"{s['seconds']:.0f} s ({s['held_out_strikes']} strikes held out)\n"
+        f"the strike lands with the best aim in {100 * s['best_aim_lands']:.1f} % of placements, with the analytic "
+        f"redirect's aim in {100 * s['analytic_aim_lands']:.1f} %"
+    )
     return 0
 
 
@@ -464,34 +467,27 @@ def build_parser() -> argparse.ArgumentParser:
     pre.add_argument("--map", help="TOML skeleton map for your own skeleton")
     pre.set_defaults(func=_cmd_preview)
 
-    prs = dsub.add_parser(
-        "pairs",
-        help="synthesise attacker/defender pairs and the targeting network's dataset",
-        description="No paired fight mocap is reachable, so build pairs the way a simulation would: fighter B "
-        "plays a strike of the move set (cut from the library as the game cuts it), fighter A stands around it "
-        "(sampled distance, bearing, facing) in an idle clip and, in most pairs, starts a dodge, block or parry "
-        "after a sampled reaction delay. Both replay kinematically with the game's 16 capsules; each pair records "
-        "whether and where the strike lands or by how much it misses. Mirrored copies; a seeded share of the "
-        "strikes is held out (no pair uses them; `fightdemo eval modules` measures on them). Writes pairs.json and "
-        "the dataset OUT/targeting for `fightdemo train targeting` (the avoidance network's rows come from "
-        "`fightdemo data escapes`).",
+    aim = dsub.add_parser(
+        "aims",
+        help="score every aim of each strike and placement in the game (the targeting network's data)",
+        description="For each training strike of the move set at placements drawn as `fightdemo eval modules` "
+        "draws them, aim the strike at each of 36 points round the defender (its head, chest or hips, deeper "
+        "along the line of the strike and sideways; the analytic redirect's aim is one of them) and play it in the "
+        "game's own step (generator, redirect, combat): each aim scores 1 when the strike hits, less 0.1 per metre "
+        "between the aim and where the clip's limb peaks as cut, so the smallest change that lands scores best. "
+        "Every score is a target of the network. Writes OUT/targeting (for `fightdemo train targeting`) and "
+        "OUT/aims.json (the held-out strikes, the same as `fightdemo data escapes` with the same --seed and "
+        "--hold-out). About 15 minutes on 2 cores.",
     )
-    prs.add_argument("--clips", required=True, help="clip library made by 'fightdemo data import'")
-    prs.add_argument("--out", required=True, help="folder to write pairs.json and targeting/ to")
-    prs.add_argument("--pairs", type=int, default=600, help="pairs to sample (each also mirrored) (default: 600)")
-    prs.add_argument("--seed", type=int, default=0, help="seed of the held-out strikes and the sampling (default: 0)")
-    prs.add_argument(
-        "--hold-out", type=float, default=0.2, help="share of each kind's strikes no pair uses (default: 0.2)"
-    )
-    prs.add_argument(
-        "--targeting-copies",
-        type=int,
-        default=3,
-        help="targeting rows per landed pair: as placed, then moved round and nearer/farther (default: 3)",
-    )
-    prs.add_argument("--no-mirror", action="store_true", help="skip the mirrored copies")
-    prs.add_argument("--quiet", action="store_true", help="no progress bar")
-    prs.set_defaults(func=_cmd_pairs)
+    aim.add_argument("--clips", required=True, help="clip library made by 'fightdemo data import'")
+    aim.add_argument("--out", required=True, help="folder to write aims.json and targeting/ to")
+    aim.add_argument("--models", default=None, help="folder of the move set and networks played (default: models/)")
+    aim.add_argument("--per-strike", type=int, default=16, help="placements drawn per training strike (default: 16)")
+    aim.add_argument("--seed", type=int, default=0, help="seed of the held-out strikes and the placements (default: 0)")
+    aim.add_argument("--hold-out", type=float, default=0.2, help="share of each kind's strikes left out (default: 0.2)")
+    aim.add_argument("--jobs", type=int, default=None, help="worker processes (default: one per core)")
+    aim.add_argument("--quiet", action="store_true", help="no progress bar")
+    aim.set_defaults(func=_cmd_aims)
 
     esc = dsub.add_parser(
         "escapes",
@@ -523,7 +519,10 @@ def build_parser() -> argparse.ArgumentParser:
     )
     esc.add_argument("--rigid", action="store_true", help="label by the rigid replay alone (no game)")
     esc.add_argument(
-        "--skate-cost", type=float, default=None, help="score lost per cm/s of the defender's skating (default: 0.005)"
+        "--skate-cost",
+        type=float,
+        default=None,
+        help="score lost per cm/s of the defender's skating in the game (default: 0.01)",
     )
     esc.add_argument(
         "--travel-cost", type=float, default=None, help="score lost per metre the defender travels (default: 0.05)"

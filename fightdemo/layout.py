@@ -159,9 +159,9 @@ AVOIDANCE_INPUT = Layout.of(
 )
 
 # Targeting module (paper appendix A.3): the strike's own future series (attacker's root space), the opponent's
-# key-joint positions and root; gating on the strike's future key-joint speeds -> the strike's series in T_B^A
-# (origin at the attacker's root, forward from the attacker to the opponent), as its difference from the clip's
-# series carried rigidly into T_B^A (game.pairspace.rigid_in_redirected_space), so the network learns the redirect.
+# key-joint positions and root; gating on the strike's future key-joint speeds -> a score per aim (game.aims): the
+# opponent's head, chest or hips, pushed deeper along the line of the strike and sideways. The game aims the strike
+# at the best-scored one, picked at the launch, and bends it there with the analytic redirect's arithmetic.
 TARGETING_INPUT = Layout.of(
     "targeting_input",
     ("control_root", (FUTURE_SAMPLES, len(ROOT_FIELDS)), ROOT_FIELDS),
@@ -171,10 +171,6 @@ TARGETING_INPUT = Layout.of(
     ("gating", (FUTURE_SAMPLES, N_KEYS), KEY_JOINTS),
 )
 
-REDIRECTED_OUTPUT = (
-    ("control_root", (FUTURE_SAMPLES, len(ROOT_FIELDS)), ROOT_FIELDS),
-    ("control_keys", (FUTURE_SAMPLES, N_KEYS, len(JOINT_FIELDS)), JOINT_FIELDS),
-)
 # The avoidance network scores the escapes (game.escapes: dodge, block, parry and step windows of the clip database)
 # and the game plays the best: one score per slot, regressed onto each escape's score found by search in the game
 # (game.escape_search; unused slots at ESCAPE_FLOOR). A regression onto the series averaged the left, right and back
@@ -184,7 +180,11 @@ ESCAPE_FLOOR = -0.5  # the score of an unused slot (an escape that touches score
 AVOIDANCE_OUTPUT = Layout.of(
     "avoidance_output", ("escape", (ESCAPE_SLOTS,), tuple(f"e{i}" for i in range(ESCAPE_SLOTS)))
 )
-TARGETING_OUTPUT = Layout.of("targeting_output", *REDIRECTED_OUTPUT)
+AIM_JOINTS = ("Head", "Chest", "Hips")  # the opponent's joints an aim starts from (the analytic redirect's targets)
+AIM_DEPTHS = (-0.15, 0.0, 0.2, 0.4)  # metres further along the line from the attacker (past its overshoot)
+AIM_LATERALS = (-0.2, 0.0, 0.2)  # metres sideways
+AIM_NAMES = tuple(f"{j}_d{d:+.2f}_l{w:+.2f}" for j in AIM_JOINTS for d in AIM_DEPTHS for w in AIM_LATERALS)
+TARGETING_OUTPUT = Layout.of("targeting_output", ("aim", (len(AIM_NAMES),), AIM_NAMES))
 
 LAYOUTS = {
     lay.name: lay

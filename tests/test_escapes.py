@@ -204,11 +204,11 @@ def test_rescore_weighs_the_stored_outcomes_again(tmp_path, capsys):
     (out / "avoidance").mkdir(parents=True)
     np.savez_compressed(out / "avoidance" / "outcomes.npz", outcomes=outcomes, delays=np.array([0, 3], np.int16))
     kinds = ["block", "step", "dodge"]
-    summary = {"escapes": [{"kind": k} for k in kinds], "score": {"skate_cost": 0.005}}
+    summary = {"escapes": [[f"clip{i}", 0, 36, k] for i, k in enumerate(kinds)], "score": {"skate_cost": 0.005}}
     (out / "escapes.json").write_text(json.dumps({"summary": summary, "held_out": []}))
     (out / "avoidance" / "meta.json").write_text(json.dumps({"summary": {"escape_search": summary}}))
 
-    score = closed_loop_score(outcomes)
+    score = closed_loop_score(outcomes, skate_cost=0.005)
     assert score[0, 0] > score[0, 1] > score[0, 2] and np.isnan(score[1, 1])
     assert score[1, 0] == pytest.approx(1 + 0.1 - 0.005 * 5)  # a block counts as escaped with the block margin
     assert score[1, 2] == pytest.approx(-0.2)  # hit: the clearance below zero alone

@@ -63,7 +63,7 @@ def test_learned_modules_run_one_call_per_network_per_step(models):
     m = replace(choose(models, "learned", "learned"), avoidance_net=av, targeting_net=tg)
     fs, infos, states = _play(m, _strike(models), 20)
     assert all(np.isfinite(f.character.positions).all() for f in fs)
-    assert len(tg.calls) >= 10 and all(n == 1 for n in tg.calls)  # the attacker's strike, every step it plays
+    assert tg.calls == [1]  # the attacker's strike picks its aim once, at the launch
     assert av.calls == [1]  # the defender's avoidance picks its escape once, at the press
 
 
@@ -102,6 +102,26 @@ def test_an_avoidance_network_without_escapes_is_refused(models, tmp_path):
         sidecar_escapes(load_model(tmp_path / "avoidance.onnx", "avoidance", threads=1), models.clips)
 
 
+def test_learned_targeting_aims_where_its_network_scores_best(models):
+    from fightdemo.game import aims
+    from fightdemo.game.aim_search import ForcedAim
+
+    slot = next(i for i, a in enumerate(aims.AIMS) if a.joint == "Hips" and a.depth > 0 and a.lateral > 0)
+    m = replace(choose(models, "matching", "learned"), targeting_net=ForcedAim([slot]))
+    fs, infos, states = _play(m, _strike(models), 3)
+    e = states[0][0].engaged["punch"]
+    d = new_fighter(models, np.array([0.2, 0.0, 0.9]), np.pi, seed=1)
+    lead = _strike(models).peak - _strike(models).start
+    want = aims.aim_point(slot, d.character.positions, d.character.history.root_vel[-1], lead, np.zeros(3))
+    assert e.aim == slot and np.allclose(e.target, want)  # aimed at the hips, deeper and sideways
+    assert states[2][0].engaged["punch"].aim == slot  # held: no second pick
+    analytic = choose(models, "matching", "analytic")
+    fa, _, sa = _play(analytic, _strike(models), 3)
+    assert sa[0][0].engaged["punch"].aim is None
+    assert not np.allclose(sa[0][0].engaged["punch"].target, e.target)
+    assert not np.allclose(fa[0].character.positions, fs[0].character.positions)  # another aim, another strike
+
+
 def test_stand_ins_never_call_the_networks(models):
     av, tg = Counting(models.avoidance_net), Counting(models.targeting_net)
     m = replace(choose(models, "matching", "analytic"), avoidance_net=av, targeting_net=tg)
@@ -134,11 +154,14 @@ def test_eval_modules_command(models, tmp_path, capsys):
         evaluate(replace(models, avoidance_net=None), tmp_path, ai_seconds=0, progress=False)
 
 
-def test_held_out_strikes_come_from_escapes_json_or_pairs_json(models, tmp_path):
+def test_held_out_strikes_come_from_escapes_json_or_aims_json(models, tmp_path):
     from fightdemo.evals.modules import held_out_strikes
 
     s = _strike(models)
     (tmp_path / "escapes.json").write_text(json.dumps({"held_out": [strike_id(s)]}))
     assert held_out_strikes(models, tmp_path) == [s]
-    with pytest.raises(ValueError, match="no escapes.json or pairs.json"):
+    (tmp_path / "a").mkdir()
+    (tmp_path / "a" / "aims.json").write_text(json.dumps({"held_out": [strike_id(s)]}))
+    assert held_out_strikes(models, tmp_path / "a") == [s]
+    with pytest.raises(ValueError, match="no escapes.json or aims.json"):
         held_out_strikes(models, tmp_path / "empty")

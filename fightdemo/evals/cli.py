@@ -249,9 +249,8 @@ def register(subparsers) -> None:
         "modules",
         formatter_class=HelpFormatter,
         help="learned avoidance and targeting networks against motion matching and the analytic redirect",
-        description="On the strikes `fightdemo data escapes` (or `data pairs`) held out, at placements drawn with a "
-        "seed "
-        "of their own: the avoid rate of a defender who presses avoid 1, 4 and 8 frames after the launch (strikes "
+        description="On the strikes `fightdemo data escapes` and `data aims` held out, at placements drawn with a "
+        "seed of their own: the avoid rate of a defender who presses avoid 1, 4 and 8 frames after the launch (strikes "
         "that land on a defender who only stands), the hit rate of targeted strikes on a standing defender, foot "
         "skating and jerk of the resulting motion, and --ai-seconds of AI vs AI with each choice (the default is "
         "`fightdemo run --random 600 --ai-both`). Every duel is the game's own step. Prints the tables; --json "
@@ -260,7 +259,7 @@ def register(subparsers) -> None:
     mod.add_argument(
         "--pairs",
         default="data/escapes",
-        help="folder of `fightdemo data escapes` or `data pairs`: its escapes.json or pairs.json names the held-out "
+        help="folder of `fightdemo data escapes` or `data aims`: its escapes.json or aims.json names the held-out "
         "strikes (default: data/escapes)",
     )
     mod.add_argument("--models", default=None, help="folder with the models (default: models/)")

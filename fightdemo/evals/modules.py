@@ -68,11 +68,11 @@ def duel(models: Models, strike: Strike, at: Placement, press: int | None, targe
 
 
 def held_out_strikes(models: Models, pairs: Path) -> list[Strike]:
-    """The shipped move set's strikes that the pairs (``pairs.json`` of ``fightdemo data pairs``, or ``escapes.json``
-    of ``fightdemo data escapes``) held out of every training row."""
-    names = [n for n in ("escapes.json", "pairs.json") if (Path(pairs) / n).is_file()]
+    """The shipped move set's strikes that the searches (``escapes.json`` of ``fightdemo data escapes``,
+    ``aims.json`` of ``fightdemo data aims``; or an older ``pairs.json``) held out of every training row."""
+    names = [n for n in ("escapes.json", "aims.json", "pairs.json") if (Path(pairs) / n).is_file()]
     if not names:
-        raise ValueError(f"{pairs}: no escapes.json or pairs.json (made by `fightdemo data escapes` or `data pairs`)")
+        raise ValueError(f"{pairs}: no escapes.json or aims.json (made by `fightdemo data escapes` or `data aims`)")
     doc = json.loads((Path(pairs) / names[0]).read_text())
     held = set(doc["held_out"])
     out = [s for s in models.strikes if strike_id(s) in held]
@@ -171,8 +171,14 @@ def evaluate(
 ) -> dict:
     """Every measurement of the module above (``parts``: the duels of either module only); ``ai_seconds=0`` leaves
     the AI runs out."""
-    if models.avoidance_net is None or models.targeting_net is None:
-        raise ValueError("models/avoidance.onnx and models/targeting.onnx are needed (see docs/modules.md)")
+    need = {"avoidance.onnx": models.avoidance_net, "targeting.onnx": models.targeting_net}
+    wanted = {
+        "avoidance.onnx": "avoidance" in parts or ai_seconds > 0,
+        "targeting.onnx": "targeting" in parts or ai_seconds > 0,
+    }
+    missing = [name for name, net in need.items() if net is None and wanted[name]]
+    if missing:
+        raise ValueError(f"{' and '.join(missing)} needed in the models folder (see docs/modules.md)")
     strikes = held_out_strikes(models, pairs)
     report = {"held_out_strikes": [strike_id(s) for s in strikes], "seed": seed, "per_strike": per_strike}
     if "avoidance" in parts:

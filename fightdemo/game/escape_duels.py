@@ -12,7 +12,7 @@ best escape avoided fewer strikes in the game than motion matching. So each situ
   copy presses avoid with that escape forced through the runtime's own learned-avoidance path (a stand-in network
   that records the input row and scores the queued slot highest), all copies stepped together
   (:func:`fightdemo.game.sim.step_groups`) until the strike's active frames end;
-- each escape scores ``escaped + margin - TRAVEL_COST * travel - SKATE_COST * skating`` from what the game did: not
+- each escape scores ``escaped + margin - TRAVEL_COST * travel - GAME_SKATE_COST * skating`` from what the game did: not
   hit (a block counts), the smallest capsule clearance of the striking limb (a blocked strike counts
   :data:`~fightdemo.game.escape_search.BLOCK_MARGIN`), the defender's travel and its feet's skating. Every escape's
   score is a target of the network (which regresses them; the game plays the best), the single best is kept as the
@@ -32,8 +32,8 @@ from fightdemo.game import colliders, sim
 from fightdemo.game.combat import ACTIVE
 from fightdemo.game.escape_search import (
     BLOCK_MARGIN,
+    GAME_SKATE_COST,
     MARGIN_CAP,
-    SKATE_COST,
     TRAVEL_COST,
     Material,
     score_escapes,
@@ -165,7 +165,7 @@ def _learned_avoid(models: Models):
 OUTCOME_FIELDS = ("hit", "blocked", "clearance", "travel", "skating")  # the columns of an outcome row
 
 
-def closed_loop_score(outcomes, travel_cost: float = TRAVEL_COST, skate_cost: float = SKATE_COST) -> np.ndarray:
+def closed_loop_score(outcomes, travel_cost: float = TRAVEL_COST, skate_cost: float = GAME_SKATE_COST) -> np.ndarray:
     """The score of each escape from what the game did (see the module's docstring): ``outcomes`` (..., 5) in the
     order of :data:`OUTCOME_FIELDS` (NaN rows, escapes not played, score NaN)."""
     o = np.asarray(outcomes, float)
@@ -224,7 +224,7 @@ def _worker_init(
     per_strike: int,
     top: int,
     travel_cost: float = TRAVEL_COST,
-    skate_cost: float = SKATE_COST,
+    skate_cost: float = GAME_SKATE_COST,
 ):
     from fightdemo.game.escapes import escape_plays
     from fightdemo.game.models import load_models

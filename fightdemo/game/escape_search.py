@@ -64,6 +64,7 @@ TRIES = 12  # draws per placement until one lands
 BEARING_SPREAD, DISTANCE_SPREAD, FACING = 0.3, (-0.35, 0.15), 0.4  # rad, metres, rad round the limb's peak
 MARGIN_CAP, BLOCK_MARGIN = 0.3, 0.1  # metres
 TRAVEL_COST, SKATE_COST = 0.05, 0.005  # per metre travelled, per cm/s of the clip's skating
+GAME_SKATE_COST = 0.01  # per cm/s the defender skated in the game (at 0.005 the picks skated 15 % more than matching)
 POSE_COST = 0.5  # per metre of mean key-joint distance from A's pose at the press to the escape's first frame
 LAG = 3  # frames the generator follows a new series late: A shows the escape's frame t - delay - LAG at frame t
 
@@ -379,7 +380,7 @@ def synthesise_escapes_in_game(
     jobs_n: int | None = None,
     offset_step: int | None = None,
     travel_cost: float = TRAVEL_COST,
-    skate_cost: float = SKATE_COST,
+    skate_cost: float = GAME_SKATE_COST,
 ) -> dict:
     """The closed-loop search (:mod:`fightdemo.game.escape_duels`): for each training strike of the shipped move set,
     the rigid search's best escapes of each landing placement and delay played in the game, the best kept; writes
@@ -474,7 +475,7 @@ def synthesise_escapes_in_game(
     return _write(out, writer, summary, all_scores, labels, held, t_start)
 
 
-def rescore(out: str | Path, travel_cost: float = TRAVEL_COST, skate_cost: float = SKATE_COST) -> dict:
+def rescore(out: str | Path, travel_cost: float = TRAVEL_COST, skate_cost: float = GAME_SKATE_COST) -> dict:
     """Weigh the outcomes an in-game search stored (avoidance/outcomes.npz under ``out``) with other costs and write
     the targets, scores, labels and escapes.json's summary again; the rows (X) stay. Returns the summary."""
     from fightdemo.game import escape_duels as ED
@@ -490,7 +491,8 @@ def rescore(out: str | Path, travel_cost: float = TRAVEL_COST, skate_cost: float
     scores = ED.closed_loop_score(outcomes, travel_cost, skate_cost)
     labels = np.argmax(np.nan_to_num(scores, nan=-np.inf), axis=1)  # ties: the lowest slot
     escaped = outcomes[np.arange(len(labels)), labels, 0] == 0
-    kinds = Counter(summary["escapes"][int(b)]["kind"] if e else "none" for b, e in zip(labels, escaped, strict=True))
+    kinds_of = [Escape.from_json(v).kind for v in summary["escapes"]]
+    kinds = Counter(kinds_of[int(b)] if e else "none" for b, e in zip(labels, escaped, strict=True))
     summary["best_kind"] = dict(kinds)
     summary["best_escapes_per_delay"] = {
         str(d): round(float(escaped[delays == d].mean()), 3) for d in sorted(set(delays.tolist()))

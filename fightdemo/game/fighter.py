@@ -12,7 +12,7 @@ from fightdemo.character import CharacterState, initial_state
 from fightdemo.control.attacks import Attack, attack_series, pick
 from fightdemo.control.locomotion import LocomotionState, stick_goal
 from fightdemo.evolve import evolve
-from fightdemo.game import avoidance, reactions, targeting
+from fightdemo.game import aims, avoidance, reactions, targeting
 from fightdemo.game.ai import AIState, ai_level
 from fightdemo.game.matching import Play
 from fightdemo.game.models import Models
@@ -56,6 +56,7 @@ class Engagement:
     blocked: bool = False
     interrupted: bool = False  # cut off before it could connect (a hit on the attacker, or its own dodge)
     target: np.ndarray | None = None  # world point the strike is aimed at (held from COMMIT frames before its peak)
+    aim: int | None = None  # the learned targeting's aim slot (game.aims), picked at the launch
 
 
 @dataclass(frozen=True)
@@ -166,6 +167,25 @@ def opponent_view(f: Fighter) -> Opponent:
     return Opponent(c.root_pos, c.root_yaw, c.positions, c.history.root_vel[-1], strikes, f.reaction is not None)
 
 
+def strike_goal(
+    e: Engagement | None, opponent: Opponent, lead: int, peak_height: float, attacker_pos: np.ndarray
+) -> np.ndarray:
+    """The world point a strike ``lead`` frames before its peak is aimed at: held from COMMIT frames before the peak;
+    else the learned aim's point if one was picked (game.aims), else the analytic target (led by the velocity)."""
+    if e is not None and e.target is not None and lead <= COMMIT:
+        return e.target
+    if e is not None and e.aim is not None:
+        return aims.aim_point(e.aim, opponent.positions, opponent.velocity, lead, attacker_pos)
+    return targeting.target_point(opponent.positions, opponent.velocity, lead, peak_height)
+
+
+def aimed_series(db, a: Attack, root, keys, pos: np.ndarray, yaw: float, goal: np.ndarray) -> Series:
+    """The strike's series (root, keys: the clip's) bent so its limb's peak lands on ``goal`` (world), for an
+    attacker at ``pos``, ``yaw``."""
+    limb = targeting.striking_limb(db, a)
+    return targeting.redirect_arrays(root, keys, a, targeting.aim(db, a, limb, targeting.to_local(pos, yaw, goal)))
+
+
 def _in_range(kind: str, me: CharacterState, opp: Opponent | None) -> bool:
     if opp is None or opp.reacting:
         return False
@@ -246,18 +266,13 @@ def plan(
             peak = targeting.peak_in_root_space(db, a, limb)
             lead = a.strike.peak - (a.strike.start + a.frame)
             e = engaged.get(name)
-            if e is not None and e.target is not None and lead <= COMMIT:
-                goal = e.target
-            else:
-                goal = targeting.target_point(opponent.positions, opponent.velocity, lead, peak[1])
-                if e is not None:
-                    engaged[name] = evolve(e, target=goal)
-            if learned_aim:  # the clip's series: game.learned redirects it (all fighters in one call)
+            goal = strike_goal(e, opponent, lead, float(peak[1]), c.root_pos)
+            if e is not None and not (e.target is not None and lead <= COMMIT):
+                engaged[name] = evolve(e, target=goal)
+            if learned_aim and (e is None or e.aim is None):  # game.learned picks the aim (all fighters in one call)
                 series[name] = Series(root, keys)
             else:
-                series[name] = targeting.redirect_arrays(
-                    root, keys, a, targeting.aim(db, a, limb, targeting.to_local(c.root_pos, c.root_yaw, goal))
-                )
+                series[name] = aimed_series(db, a, root, keys, c.root_pos, c.root_yaw, goal)
         else:
             series[name] = Series(root, keys)
     if edges.avoid and avoid is None and not stunned and models.avoidance is not None:

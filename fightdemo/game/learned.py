@@ -5,7 +5,9 @@ the motion-matched avoidance clip) when ``layers.toml`` picks ``module = "learne
 fighter's rows with the pair synthesis' own input code (:mod:`fightdemo.game.pairspace`) and runs each network once
 for all fighters that need it:
 
-- targeting, every frame of a strike: the output is carried back from T_B^A into the attacker's root space;
+- targeting, once, at a strike's launch: the network scores the aims (:mod:`fightdemo.game.aims`) and the strike is
+  aimed at the best one from then on (it follows the opponent until the strike commits), bent there by the analytic
+  redirect's arithmetic;
 - avoidance, once, at the press: the network scores the escapes (:mod:`fightdemo.game.escapes`) and the best one
   replaces the motion-matched clip, played from the clip database as motion matching plays its own (a block counts
   as a block).
@@ -20,18 +22,10 @@ from dataclasses import replace
 import numpy as np
 
 from fightdemo.features import KEY_INDEX
-from fightdemo.game.fighter import COMMIT, Fighter, Planned
+from fightdemo.game.fighter import COMMIT, Fighter, Planned, aimed_series, opponent_view, strike_goal
 from fightdemo.game.models import Models
-from fightdemo.game.pairspace import (
-    avoidance_input,
-    carry,
-    opponent_root,
-    redirected_space,
-    relative,
-    rigid_in_redirected_space,
-    rotate_y,
-    targeting_input,
-)
+from fightdemo.game.pairspace import avoidance_input, carry, opponent_root, relative, rotate_y, targeting_input
+from fightdemo.game.targeting import peak_in_root_space, striking_limb
 from fightdemo.layering import Series
 from fightdemo.layout import AVOIDANCE_OUTPUT, TARGETING_OUTPUT
 
@@ -50,18 +44,15 @@ def _back(root: np.ndarray, keys: np.ndarray, t_origin, t_yaw, pos, yaw) -> Seri
     return Series(r, k)
 
 
-def _targeting(planned: list[Planned], models: Models) -> None:
+def _targeting(planned: list[Planned], before: list[Fighter], models: Models) -> None:
     rows, where = [], []
     for k, (f, series, _) in enumerate(planned):
-        opp = planned[1 - k][0].character
-        c = f.character
+        opp, c = before[1 - k].character, f.character
         for name, a in f.attacks.items():
             e = f.engaged.get(name)
-            if a.done or e is None or not e.targeted or name not in series:
-                continue
-            lead = a.strike.peak - (a.strike.start + a.frame)
-            aim_at = e.target if e.target is not None and lead <= COMMIT else opp.root_pos
-            s = series[name]
+            if a.done or e is None or not e.targeted or e.aim is not None or name not in series:
+                continue  # only a strike without an aim picks one (once: at its launch)
+            s = series[name]  # the clip's series, as fighter.plan leaves it for the learned aim
             rows.append(
                 (
                     s.root,
@@ -70,18 +61,23 @@ def _targeting(planned: list[Planned], models: Models) -> None:
                     opponent_root(opp.root_pos, opp.root_yaw, opp.history.root_vel[-1], c.root_pos, c.root_yaw),
                 )
             )
-            where.append((k, name, aim_at))
+            where.append((k, name))
     if not rows:
         return
     x = targeting_input(*(np.stack(col) for col in zip(*rows, strict=True)))
     y, _ = models.targeting_net.run(x)
-    roots, keys = TARGETING_OUTPUT.get(y, "control_root"), TARGETING_OUTPUT.get(y, "control_keys")
-    for i, (k, name, aim_at) in enumerate(where):
-        c, s = planned[k][0].character, planned[k][1][name]
-        aim_at = np.asarray(aim_at, dtype=float)
-        base_root, base_keys = rigid_in_redirected_space(s.root, s.keys, c.root_pos, c.root_yaw, aim_at)
-        origin, yaw = redirected_space(c.root_pos, aim_at)
-        planned[k][1][name] = _back(base_root + roots[i], base_keys + keys[i], origin, yaw, c.root_pos, c.root_yaw)
+    scores = TARGETING_OUTPUT.get(y, "aim")
+    for i, (k, name) in enumerate(where):
+        f, series, offsets = planned[k]
+        a, c, s = f.attacks[name], f.character, series[name]
+        e = replace(f.engaged[name], aim=int(np.argmax(scores[i])))  # ties: the lowest slot
+        lead = a.strike.peak - (a.strike.start + a.frame)
+        peak = peak_in_root_space(models.clips, a, striking_limb(models.clips, a))
+        goal = strike_goal(e, opponent_view(before[1 - k]), lead, float(peak[1]), c.root_pos)
+        e = replace(e, target=goal) if not (f.engaged[name].target is not None and lead <= COMMIT) else e
+        fighter = replace(f, engaged={**f.engaged, name: e})
+        aimed = aimed_series(models.clips, a, s.root, s.keys, c.root_pos, c.root_yaw, goal)
+        planned[k] = Planned(fighter, {**series, name: aimed}, offsets)
 
 
 def _strike_series(f: Fighter, series: dict[str, Series]) -> Series:
@@ -122,7 +118,7 @@ def apply(planned: list[Planned], before: list[Fighter], models: Models) -> list
         return planned
     planned = list(planned)
     if uses(models, "targeting"):
-        _targeting(planned, models)
+        _targeting(planned, before, models)
     if uses(models, "avoid"):
         _avoidance(planned, before, models)
     return planned

@@ -1,62 +1,33 @@
-"""Synthesised fighter pairs (no paired fight mocap is reachable): kinematic replays of a strike against a defender
-who stands or avoids, and the targeting network's training rows built from them.
+"""Kinematic replays of a strike against a defender (no paired fight mocap is reachable), the rigid material of the
+avoidance search (:mod:`fightdemo.game.escape_search`), and the dataset writer the searches share.
 
 A pair: fighter B plays a strike of the move set (cut from the clip library as the game cuts it); fighter A is placed
-around B with a sampled distance, bearing and facing, stands in an idle clip and, unless it only stands, starts an
-avoidance clip (dodge, block, parry) after a sampled reaction delay. Both replay their clips rigidly placed, with the
-game's 16 capsules per fighter; the pair records whether the strike's limb capsules touch A during the strike's
-active frames (where, first frame) or by how much they miss (the smallest clearance). Every pair has a mirrored copy
-(both clips mirrored, the placement reflected). A seeded share of the strikes is held out: no pair uses them, and the
-evaluation (``fightdemo eval modules``) measures on them.
-
-Rows (in the spaces the runtime builds them in, :mod:`fightdemo.game.pairspace`; the avoidance network's rows are
-searched per situation instead, :mod:`fightdemo.game.escape_search`):
-
-- targeting, from the pairs in which the strike landed, every frame of the strike: the strike's series and A (its
-  key joints and root) in B's root space -> the strike's series in T_B^A, as the correction to the clip's series
-  carried rigidly into T_B^A (:func:`~fightdemo.game.pairspace.rigid_in_redirected_space`; the runtime adds it
-  back); two more copies move A round B and nearer or farther (the strike's T_B^A series stays that of the
-  placement where it landed), so the network learns to turn a strike onto an opponent who is not where the clip's
-  strike goes.
+around B with a distance, bearing and facing, stands in an idle clip and may start an avoidance clip after a
+reaction delay. Both replay their clips rigidly placed, with the game's 16 capsules per fighter; the pair records
+whether the strike's limb capsules touch A during the strike's active frames (where, first frame) or by how much they
+miss (the smallest clearance). A seeded share of the strikes is held out (:func:`held_out`): no training row uses
+them, and the evaluation (``fightdemo eval modules``) measures on them.
 """
 
 from __future__ import annotations
 
 import json
-import time
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from tqdm import tqdm
 
-from fightdemo.control.attacks import Strike, find_strikes
-from fightdemo.control.clipdb import build_clipdb
-from fightdemo.features import FUTURE_SAMPLES, KEY_INDEX, OFFSETS, PRESENT, Frames, control_series, mirror
+from fightdemo.control.attacks import Strike
+from fightdemo.features import FUTURE_SAMPLES, OFFSETS, PRESENT, Frames, control_series, mirror
 from fightdemo.features import world_frames as motion_frames
 from fightdemo.game import colliders
 from fightdemo.game.combat import ACTIVE
-from fightdemo.game.fighter import REACH
 from fightdemo.game.pairspace import (
-    carry,
-    opponent_root,
-    redirected_space,
-    relative,
-    rigid_in_redirected_space,
     rotate_y,
-    targeting_input,
 )
-from fightdemo.game.targeting import strikes_at_an_opponent
 from fightdemo.layout import FPS, NETWORKS
 from fightdemo.mocap.library import load_motion, read_index
 
-AVOID_LABELS = ("dodge", "block")
-STAND_SHARE = 0.3  # of the pairs, A only stands
-DISTANCE = (0.5, 0.35)  # metres: from 0.5 to the strike kind's reach + 0.35
-BEARING = 0.8  # rad either side of B's facing where A stands
-FACING = 0.4  # rad either side of facing B
-DELAY = (0, 12)  # frames from the strike's start to the avoidance's
-PERTURB = (0.5, 0.3)  # targeting copies: rad round B, metres nearer or farther
 _FUTURE = OFFSETS[PRESENT : PRESENT + FUTURE_SAMPLES]
 _MIRROR_LIMB = {"Hand_L": "Hand_R", "Hand_R": "Hand_L", "Foot_L": "Foot_R", "Foot_R": "Foot_L", "all": "all"}
 
@@ -221,54 +192,6 @@ def _series(clip: Clip, at: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return control_series(clip.frames, at, at, offsets=_FUTURE)
 
 
-def _output(network: str, root: np.ndarray, keys: np.ndarray) -> np.ndarray:
-    lay = NETWORKS[network].output
-    y = lay.empty((len(root),))
-    lay.set(y, "control_root", root)
-    lay.set(y, "control_keys", keys)
-    return y
-
-
-def targeting_rows(
-    pair: Pair, s: Strike, pb: Placed, segs: list[Placed], which: np.ndarray, rng: np.random.Generator, copies: int
-) -> tuple:
-    """(X, Y) of every frame of B's strike: A as placed, then ``copies - 1`` times moved round B and nearer/farther
-    (the target stays the strike's T_B^A series at the placement where it landed)."""
-    ts = np.arange(s.end - s.start)
-    where = a_frames(segs, which)
-    a_root = np.stack([segs[w].root_pos[r] for w, r in (where[t] for t in ts)])
-    a_yaw = np.array([segs[w].root_yaw[r] for w, r in (where[t] for t in ts)])
-    a_keys = np.stack([segs[w].positions()[r][KEY_INDEX] for w, r in (where[t] for t in ts)])
-    a_vel = np.stack([segs[w].velocities()[r] for w, r in (where[t] for t in ts)])
-    b_pos, b_yaw = pb.root_pos[ts], pb.root_yaw[ts]
-    root, keys = _series(pb.clip, pb.idx[ts] + 1)
-    t_origin, t_yaw = redirected_space(b_pos, a_root)
-    yaw_bt, off_bt = relative(b_pos, b_yaw, t_origin, t_yaw)
-    landed = carry(root, keys, yaw_bt, off_bt)
-    xs, ys = [], []
-    for c in range(copies):
-        turn, push = (
-            (0.0, 0.0) if c == 0 else (rng.uniform(-PERTURB[0], PERTURB[0]), rng.uniform(-PERTURB[1], PERTURB[1]))
-        )
-        centre = b_pos * np.array([1.0, 0.0, 1.0])
-        d = a_root - centre
-        u = rotate_y(d, turn)
-        u = u / np.maximum(np.linalg.norm(u, axis=-1, keepdims=True), 1e-6)
-        keys_w = _move_round(a_keys, centre[:, None], turn, push * u[:, None])
-        root_w = _move_round(a_root, centre, turn, push * u)
-        opp_keys = rotate_y(keys_w - b_pos[:, None], -b_yaw[:, None])
-        opp = opponent_root(root_w, a_yaw + turn, rotate_y(a_vel, turn), b_pos, b_yaw)
-        xs.append(targeting_input(root, keys, opp_keys, opp))
-        base = rigid_in_redirected_space(root, keys, b_pos, b_yaw, root_w)
-        ys.append(_output("targeting", landed[0] - base[0], landed[1] - base[1]))
-    return np.concatenate(xs), np.concatenate(ys)
-
-
-def _move_round(p: np.ndarray, centre: np.ndarray, turn: float, push: np.ndarray) -> np.ndarray:
-    """Points turned by ``turn`` about the vertical through ``centre``, then moved by ``push``."""
-    return rotate_y(p - centre, turn) + centre + push
-
-
 def load_clips(library: str | Path, names: set[str], mirrored: bool) -> dict[tuple[str, bool], Clip]:
     """The library's clips called ``names`` (and their mirrored copies) as replay material."""
     out = {}
@@ -280,30 +203,6 @@ def load_clips(library: str | Path, names: set[str], mirrored: bool) -> dict[tup
             out[(e["name"], is_mirror)] = Clip(
                 e["name"], e.get("label", ""), motion_frames(motion), capsules_of(motion)
             )
-    return out
-
-
-def sample_pairs(
-    strikes: list[Strike], train: list[int], idles: list[str], avoids: list[str], count: int, rng: np.random.Generator
-) -> list[Pair]:
-    out = []
-    for _ in range(count):
-        k = train[int(rng.integers(len(train)))]
-        s = strikes[k]
-        stand = rng.random() < STAND_SHARE or not avoids
-        out.append(
-            Pair(
-                strike=k,
-                mirrored=False,
-                avoid="" if stand else avoids[int(rng.integers(len(avoids)))],
-                idle=idles[int(rng.integers(len(idles)))],
-                idle_start=int(rng.integers(0, 30)),
-                distance=float(rng.uniform(DISTANCE[0], REACH[s.kind] + DISTANCE[1])),
-                bearing=float(rng.uniform(-BEARING, BEARING)),
-                facing=float(rng.uniform(-FACING, FACING)),
-                delay=int(rng.integers(DELAY[0], DELAY[1] + 1)),
-            )
-        )
     return out
 
 
@@ -355,102 +254,3 @@ class _Writer:
         }
         (out / "meta.json").write_text(json.dumps(meta, indent=1))
         return meta
-
-
-def synthesise(
-    library: str | Path,
-    out: str | Path,
-    count: int = 4000,
-    seed: int = 0,
-    hold_out: float = 0.2,
-    mirrored: bool = True,
-    targeting_copies: int = 3,
-    progress: bool = True,
-) -> dict:
-    """Sample ``count`` pairs (plus their mirrored copies), replay them, write pairs.json and the targeting dataset
-    under ``out``; returns the summary."""
-    t_start = time.time()
-    out = Path(out)
-    db = build_clipdb(library)
-    strikes = strikes_at_an_opponent(db, find_strikes(db))
-    if not strikes:
-        raise PairsError(f"{library}: no strikes in the clip library")
-    held = held_out(strikes, hold_out, seed)
-    train = [k for k, s in enumerate(strikes) if strike_id(s) not in held]
-    if not train:
-        raise PairsError(f"{library}: every strike is held out (--hold-out {hold_out})")
-    idles = sorted({c["name"] for c in db.clips if c["label"] == "idle"})
-    avoids = sorted({c["name"] for c in db.clips if c["label"] in AVOID_LABELS})
-    if not idles:
-        raise PairsError(f"{library}: no idle clips for the defender to stand in")
-    names = {db.clips[s.clip]["name"] for s in strikes} | set(idles) | set(avoids)
-    clips = load_clips(library, names, mirrored)
-    rng = np.random.default_rng(seed)
-    pairs = sample_pairs(strikes, train, idles, avoids, count, rng)
-    writers = {"targeting": _Writer("targeting")}
-    done: list[Pair] = []
-    variants = (False, True) if mirrored else (False,)
-    for n, base in enumerate(tqdm(pairs, desc="pairs", unit="pair", disable=not progress)):
-        for is_mirror in variants:
-            s0 = strikes[base.strike]
-            s = Strike(
-                s0.clip,
-                s0.start,
-                s0.peak,
-                s0.end,
-                _MIRROR_LIMB[s0.limb] if is_mirror else s0.limb,
-                s0.kind,
-                s0.speed,
-                s0.name,
-                s0.button,
-                s0.origin,
-            )
-            p = _with(base, mirrored=is_mirror)
-            if is_mirror:
-                p = _with(p, bearing=-p.bearing, facing=-p.facing)
-            b = clips[(s.name, is_mirror)]
-            idle = clips[(p.idle, is_mirror)]
-            avoid = clips[(p.avoid, is_mirror)] if p.avoid else None
-            pb, segs, which = replay(p, s, b, idle, avoid)
-            p = outcome(p, s, pb, segs, which)
-            done.append(p)
-            name, group = f"pair{n}{'_mirror' if is_mirror else ''}", s.name
-            if p.landed:
-                writers["targeting"].add(
-                    *targeting_rows(p, s, pb, segs, which, rng, targeting_copies), name, group, s.kind, is_mirror
-                )
-    summary = pair_summary(done, strikes, held)
-    summary |= {
-        "seed": seed,
-        "count": count,
-        "hold_out": hold_out,
-        "mirrored": mirrored,
-        "library": str(library),
-        "targeting_copies": targeting_copies,
-    }
-    out.mkdir(parents=True, exist_ok=True)
-    metas = {n: w.write(out / n, {"pairs_summary": summary}) for n, w in writers.items()}
-    summary["rows"] = {n: m["summary"]["rows"] if m else 0 for n, m in metas.items()}
-    summary["seconds"] = round(time.time() - t_start, 1)
-    (out / "pairs.json").write_text(
-        json.dumps({"summary": summary, "held_out": sorted(held), "pairs": [p.__dict__ for p in done]}, indent=0)
-    )
-    return summary
-
-
-def pair_summary(pairs: list[Pair], strikes: list[Strike], held: set[str]) -> dict:
-    """Counts of pairs per strike kind, defender behaviour and outcome, and the held-out strikes."""
-    table: dict[str, dict[str, int]] = {}
-    for p in pairs:
-        kind = strikes[p.strike].kind
-        who = "stand" if not p.avoid else "avoid"
-        row = table.setdefault(f"{kind}/{who}", {"pairs": 0, "landed": 0, "missed": 0})
-        row["pairs"] += 1
-        row["landed" if p.landed else "missed"] += 1
-    kinds = sorted({s.kind for s in strikes})
-    return {
-        "pairs": len(pairs),
-        "table": table,
-        "strikes": {k: sum(s.kind == k for s in strikes) for k in kinds},
-        "held_out_strikes": {k: sum(s.kind == k and strike_id(s) in held for s in strikes) for k in kinds},
-    }

@@ -71,13 +71,6 @@ def carry(root: np.ndarray, keys: np.ndarray, yaw, offset) -> tuple[np.ndarray, 
     return r, k
 
 
-def rigid_in_redirected_space(root, keys, pos, yaw, opponent_pos) -> tuple[np.ndarray, np.ndarray]:
-    """A fighter's own series (root space (pos, yaw)) carried unchanged into T_B^A towards ``opponent_pos``: the
-    base the targeting network's output corrects (it learns the redirect, not the rigid transform)."""
-    origin, t_yaw = redirected_space(pos, opponent_pos)
-    return carry(root, keys, *relative(pos, yaw, origin, t_yaw))
-
-
 def limb_distances(opponent_keys: np.ndarray, pose_keys: np.ndarray) -> np.ndarray:
     """Distances (..., 7, 4, 11) from the opponent's hands and feet at each future sample to the defender's key
     joints now, both in the defender's root space."""

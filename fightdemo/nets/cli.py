@@ -107,14 +107,14 @@ _TRAIN_HELP = {
         "locomotion dataset",
     ),
     "avoidance": (
-        "train the avoidance module (MoE, paper appendix A.4) on synthesised pairs",
-        "Train the avoidance module (opponent's series, own pose and limb distances -> own series in T_B^A, gated by "
-        "the opponent's future key-joint speeds) on OUT/avoidance of `fightdemo data pairs`",
+        "train the avoidance module (MoE, paper appendix A.4) on escapes scored in the game",
+        "Train the avoidance module (opponent's series, own pose and limb distances -> a score per escape, gated by "
+        "the opponent's future key-joint speeds) on OUT/avoidance of `fightdemo data escapes`",
     ),
     "targeting": (
-        "train the targeting module (MoE, paper appendix A.3) on synthesised pairs",
-        "Train the targeting module (strike's series, opponent's key joints and root -> the strike's series in "
-        "T_B^A, gated by the strike's future key-joint speeds) on OUT/targeting of `fightdemo data pairs`",
+        "train the targeting module (MoE, paper appendix A.3) on aims scored in the game",
+        "Train the targeting module (strike's series, opponent's key joints and root -> a score per aim round the "
+        "opponent, gated by the strike's future key-joint speeds) on OUT/targeting of `fightdemo data aims`",
     ),
 }
 

@@ -1,0 +1,204 @@
+"""Targeting labels found by search in the game: for each training strike x placement, every aim
+(:mod:`fightdemo.game.aims`) played out by the game's own step, scored, the scores kept as the network's targets.
+
+A situation is the evaluation's duel (:func:`fightdemo.game.escape_duels.duel_start`): the attacker at the origin
+launches a training strike of the shipped move set at a defender who stands at a placement drawn as the evaluation
+draws them (every placement, not only those where the analytic redirect lands). The duel is copied once per aim, each
+copy's strike is aimed there through the runtime's own learned-targeting path (a stand-in network that records the
+input row and scores the queued aim highest), and the copies are stepped together to the strike's end + 12 frames.
+
+Score of an aim: ``hit - CHANGE_COST * change``, where ``hit`` is 1 when the strike hits the defender and ``change``
+the metres between the aim point at the launch and where the clip's limb peaks as cut: among the aims that land, the
+smallest change wins (ties: the lowest slot). The network regresses every aim's score and the game aims at the best.
+"""
+
+from __future__ import annotations
+
+import json
+import multiprocessing
+import os
+import time
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+from tqdm import tqdm
+
+from fightdemo.control.attacks import Attack, Strike, find_strikes
+from fightdemo.control.clipdb import build_clipdb
+from fightdemo.game import aims, sim
+from fightdemo.game.escape_duels import Placement, _copies, duel_start, placements
+from fightdemo.game.models import Models
+from fightdemo.game.pairs import PairsError, _Writer, held_out, strike_id
+from fightdemo.game.pairspace import rotate_y
+from fightdemo.game.targeting import peak_in_root_space, strikes_at_an_opponent, striking_limb
+from fightdemo.input.command import Command
+from fightdemo.layout import TARGETING_OUTPUT
+from fightdemo.mocap.library import read_index
+from fightdemo.skating import foot_skating
+
+PER_STRIKE = 16  # placements per training strike
+CHANGE_COST = 0.1  # score per metre between the aim and the clip's own peak
+TAIL = 12  # frames played past the strike's end (as the evaluation)
+OUTCOME_FIELDS = ("hit", "change", "skating")
+
+
+class ForcedAim:
+    """A stand-in targeting network: records each input row and scores the next queued aim highest, so the game's
+    learned-targeting path aims there."""
+
+    def __init__(self, slots: list[int]):
+        self.queue, self.inputs = list(slots), []
+
+    def run(self, x: np.ndarray):
+        self.inputs.append(np.array(x))
+        y = np.zeros((len(x), TARGETING_OUTPUT.size), np.float32)
+        for i in range(len(x)):
+            y[i, self.queue.pop(0)] = 1.0
+        return y, None
+
+
+def _learned_aim(models: Models):
+    b = models.layers.behaviours
+    return replace(models.layers, behaviours={**b, "targeting": replace(b["targeting"], module="learned")})
+
+
+def changes(models: Models, strike: Strike, state: list) -> tuple[np.ndarray, int]:
+    """Metres between each aim's point at the launch and where the clip's limb peaks as cut (both world), and the
+    slot of the analytic redirect's aim."""
+    a, d = state[0].character, state[1].character
+    attack = Attack(strike)
+    local = peak_in_root_space(models.clips, attack, striking_limb(models.clips, attack))
+    peak = a.root_pos + rotate_y(local, a.root_yaw)
+    lead = strike.peak - strike.start
+    goals = [aims.aim_point(k, d.positions, d.history.root_vel[-1], lead, a.root_pos) for k in range(len(aims.AIMS))]
+    return np.linalg.norm(np.array(goals) - peak, axis=1), aims.analytic_slot(d.positions, float(peak[1]))
+
+
+def play_aims(models: Models, strike: Strike, at: Placement, slots: list[int]) -> tuple[np.ndarray, np.ndarray, int]:
+    """The duel at ``at`` once per aim of ``slots``, stepped together: the input row the game built at the launch,
+    per slot (hit, change, the attacker's skating), and the analytic redirect's slot."""
+    forced = ForcedAim(slots)
+    m = replace(models, targeting_net=forced, layers=_learned_aim(models))
+    start = duel_start(m, strike, at)
+    groups = _copies(start, len(slots))
+    idle = Command.idle()
+    hit = np.zeros(len(slots), bool)
+    motion: list[list[np.ndarray]] = [[] for _ in slots]
+    for _ in range(strike.end - strike.start + TAIL):
+        groups, infos = sim.step_groups(groups, [[idle, idle]] * len(groups), m)
+        for k, (g, info) in enumerate(zip(groups, infos, strict=True)):
+            hit[k] |= any(e["type"] == "hit" and e["attacker"] == 1 for e in info.events)
+            motion[k].append(g[0].character.positions.copy())
+    if len(forced.inputs) != len(slots):
+        raise RuntimeError(f"{len(forced.inputs)} aims picked for {len(slots)} copies (the launch did not pick one)")
+    moved, analytic = changes(models, strike, start)
+    skating = np.array([foot_skating(np.stack(p)) for p in motion])
+    return forced.inputs[0][0], np.stack([hit.astype(float), moved[slots], skating], axis=1), analytic
+
+
+def aim_score(outcomes: np.ndarray, change_cost: float = CHANGE_COST) -> np.ndarray:
+    """Each aim's score from its outcomes (..., 3) in the order of :data:`OUTCOME_FIELDS`."""
+    o = np.asarray(outcomes, float)
+    return np.round(o[..., 0] - change_cost * o[..., 1], 6)
+
+
+_WORKER: dict = {}
+
+
+def _worker_init(models_dir: str, seed: int, per_strike: int) -> None:
+    from fightdemo.game.models import load_models
+
+    _WORKER.update(models=load_models(models_dir, threads=1), seed=seed, per_strike=per_strike)
+
+
+def strike_situations(job: tuple[int, Strike]) -> list[tuple[np.ndarray, np.ndarray, int]]:
+    """Every placement of one training strike, every aim played: (input row, outcomes, analytic slot) each. Seeded by
+    the job's index, so the result does not depend on the number of workers."""
+    n, s = job
+    w = _WORKER
+    rng = np.random.default_rng([w["seed"], n])
+    return [play_aims(w["models"], s, at, list(range(len(aims.AIMS)))) for at in placements(s, w["per_strike"], rng)]
+
+
+def synthesise_aims(
+    library: str | Path,
+    models_dir: str | Path,
+    out: str | Path,
+    per_strike: int = PER_STRIKE,
+    seed: int = 0,
+    hold_out: float = 0.2,
+    progress: bool = True,
+    jobs_n: int | None = None,
+) -> dict:
+    """Search every aim of each training strike x placement in the game; write the targeting dataset (X, Y the
+    scores, labels.npy the best aims, outcomes.npz what the game did) and aims.json (the held-out strikes: the same
+    ones as `fightdemo data escapes` with this seed and share) under ``out``; returns the summary."""
+    from fightdemo.game.models import load_models
+
+    t_start = time.time()
+    out, models_dir = Path(out), Path(models_dir)
+    lib = build_clipdb(library)
+    held = held_out(strikes_at_an_opponent(lib, find_strikes(lib)), hold_out, seed)
+    library_names = {e["name"] for e in read_index(library)}
+    train = [
+        s for s in load_models(models_dir, threads=1).strikes if strike_id(s) not in held and s.name in library_names
+    ]
+    if not train:
+        raise PairsError(f"{models_dir}: no training strike of the move set is in {library}")
+    jobs = list(enumerate(train))
+    workers = max(1, min(jobs_n or (os.cpu_count() or 1), len(jobs)))
+    init = (str(models_dir), seed, per_strike)
+    if workers > 1:
+        pool = multiprocessing.get_context("fork").Pool(workers, _worker_init, init)
+        results = pool.imap(strike_situations, jobs)
+    else:
+        pool = None
+        _worker_init(*init)
+        results = map(strike_situations, jobs)
+    writer, outcomes, analytic = _Writer("targeting"), [], []
+    try:
+        bar = tqdm(results, total=len(jobs), desc="aims in the game", unit="strike", disable=not progress)
+        for (n, s), rows in zip(jobs, bar, strict=True):
+            if not rows:
+                continue
+            o = np.stack([r[1] for r in rows])
+            writer.add(np.stack([r[0] for r in rows]), aim_score(o), f"s{n}", s.name, s.kind, False)
+            outcomes.append(o)
+            analytic += [r[2] for r in rows]
+    finally:
+        if pool:
+            pool.close()
+            pool.join()
+    if not outcomes:
+        raise PairsError(f"{models_dir}: no placement to search (--per-strike is 0?)")
+    o = np.concatenate(outcomes)
+    best = np.argmax(aim_score(o), axis=1)  # ties: the lowest slot
+    rows = np.arange(len(o))
+    summary = {
+        "method": "closed loop",
+        "seed": seed,
+        "per_strike": per_strike,
+        "hold_out": hold_out,
+        "library": str(library),
+        "models": str(models_dir),
+        "aims": [a.name for a in aims.AIMS],
+        "training_strikes": len(train),
+        "held_out_strikes": len(held),
+        "best_aim_lands": round(float(o[rows, best, 0].mean()), 3),
+        "analytic_aim_lands": round(float(o[rows, np.array(analytic), 0].mean()), 3),
+        "aim_lands": {a.name: round(float(o[:, i, 0].mean()), 3) for i, a in enumerate(aims.AIMS)},
+        "score": {"change_cost": CHANGE_COST, "tail": TAIL},
+    }
+    meta = writer.write(out / "targeting", {"aim_search": summary})
+    np.save(out / "targeting" / "labels.npy", best.astype(np.int16))
+    np.savez_compressed(
+        out / "targeting" / "outcomes.npz",
+        outcomes=o.astype(np.float32),
+        analytic=np.array(analytic, np.int16),
+        fields=np.array(OUTCOME_FIELDS),
+    )
+    summary["rows"] = meta["summary"]["rows"]
+    summary["seconds"] = round(time.time() - t_start, 1)
+    (out / "aims.json").write_text(json.dumps({"summary": summary, "held_out": sorted(held)}, indent=1))
+    return summary
