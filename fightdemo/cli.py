@@ -172,6 +172,7 @@ def _cmd_aims(args: argparse.Namespace) -> int:
         hold_out=args.hold_out,
         progress=not args.quiet,
         jobs_n=args.jobs,
+        moving=args.moving,
     )
     print(
         f"wrote {args.out}: {s['rows']:,} placements of {s['training_strikes']} strikes x {len(s['aims'])} aims in "
@@ -473,16 +474,24 @@ def build_parser() -> argparse.ArgumentParser:
         description="For each training strike of the move set at placements drawn as `fightdemo eval modules` "
         "draws them, aim the strike at each of 36 points round the defender (its head, chest or hips, deeper "
         "along the line of the strike and sideways; the analytic redirect's aim is one of them) and play it in the "
-        "game's own step (generator, redirect, combat): each aim scores 1 when the strike hits, less 0.1 per metre "
-        "between the aim and where the clip's limb peaks as cut, so the smallest change that lands scores best. "
+        "game's own step (generator, redirect, combat), against a defender who stands (--moving: also walks): "
+        "each aim scores 1 when the strike hits, less 0.1 per metre between the aim and where the clip's limb "
+        "peaks as cut, so the smallest change that lands scores best. "
         "Every score is a target of the network. Writes OUT/targeting (for `fightdemo train targeting`) and "
         "OUT/aims.json (the held-out strikes, the same as `fightdemo data escapes` with the same --seed and "
-        "--hold-out). About 15 minutes on 2 cores.",
+        "--hold-out). About 20 minutes on 2 cores.",
     )
     aim.add_argument("--clips", required=True, help="clip library made by 'fightdemo data import'")
     aim.add_argument("--out", required=True, help="folder to write aims.json and targeting/ to")
     aim.add_argument("--models", default=None, help="folder of the move set and networks played (default: models/)")
     aim.add_argument("--per-strike", type=int, default=16, help="placements drawn per training strike (default: 16)")
+    aim.add_argument(
+        "--moving",
+        type=int,
+        default=0,
+        help="walks of the defender (seeded directions, 0.6 of the stick) each placement is also played with; the "
+        "score is the mean over them and standing (default: 0, a defender who stands)",
+    )
     aim.add_argument("--seed", type=int, default=0, help="seed of the held-out strikes and the placements (default: 0)")
     aim.add_argument("--hold-out", type=float, default=0.2, help="share of each kind's strikes left out (default: 0.2)")
     aim.add_argument("--jobs", type=int, default=None, help="worker processes (default: one per core)")

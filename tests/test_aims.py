@@ -45,16 +45,31 @@ def game():
 def test_every_aim_is_played_through_the_runtime_path(game):
     strike = next(s for s in game.strikes if s.kind == "punch")
     slots = [0, 4, len(aims.AIMS) - 1]
-    x, outcomes, analytic = play_aims(game, strike, Placement(0.9, 0.2, 0.0), slots)
+    x, outcomes, analytic = play_aims(game, strike, Placement(0.9, 0.2, 0.0), slots, ((0.0, 0.0), (0.0, -0.6)))
     assert x.shape == (NETWORKS["targeting"].input.size,) and np.isfinite(x).all()
-    assert outcomes.shape == (3, 3) and set(outcomes[:, 0]) <= {0.0, 1.0} and (outcomes[:, 1:] >= 0).all()
+    assert (
+        outcomes.shape == (2, 3, 3) and set(outcomes[..., 0].ravel()) <= {0.0, 1.0} and (outcomes[..., 1:] >= 0).all()
+    )
+    assert np.array_equal(outcomes[0, :, 1], outcomes[1, :, 1])  # the change is the aim's, at the launch
     assert aims.AIMS[analytic].depth == 0.0 and aims.AIMS[analytic].lateral == 0.0
     far_x, far, _ = play_aims(game, strike, Placement(3.0, 0.0, 0.0), slots)
-    assert far[:, 0].sum() == 0 and not np.array_equal(far_x, x)  # 3 m away no aim lands; the row sees where it is
-    score = aim_score(outcomes)
-    assert np.allclose(score, outcomes[:, 0] - CHANGE_COST * outcomes[:, 1], atol=1e-6)
-    again = play_aims(game, strike, Placement(0.9, 0.2, 0.0), slots)
+    assert far.shape == (1, 3, 3) and far[..., 0].sum() == 0 and not np.array_equal(far_x, x)  # 3 m: no aim lands
+    score = aim_score(outcomes)  # the mean over the defender standing and walking
+    both = outcomes[..., 0] - CHANGE_COST * outcomes[..., 1]
+    assert score.shape == (3,) and np.allclose(score, both.mean(axis=0), atol=1e-6)
+    again = play_aims(game, strike, Placement(0.9, 0.2, 0.0), slots, ((0.0, 0.0), (0.0, -0.6)))
     assert np.array_equal(again[0], x) and np.array_equal(again[1], outcomes)  # deterministic
+
+
+def test_defender_moves_stand_first_then_walk_in_seeded_directions():
+    from fightdemo.game.aim_search import WALK, defender_moves
+
+    moves = defender_moves(np.random.default_rng(3), 2)
+    assert moves[0] == (0.0, 0.0) and len(moves) == 3
+    assert all(np.hypot(*m) == pytest.approx(WALK) for m in moves[1:])
+    assert moves == defender_moves(np.random.default_rng(3), 2) and defender_moves(np.random.default_rng(3), 0) == (
+        (0.0, 0.0),
+    )
 
 
 def test_the_analytic_slot_played_learned_is_the_analytic_redirect(game):
@@ -64,7 +79,7 @@ def test_the_analytic_slot_played_learned_is_the_analytic_redirect(game):
     at = Placement(1.0, -0.3, 0.1)
     _, o, analytic = play_aims(game, strike, at, list(range(len(aims.AIMS))))
     hit, _, _ = duel(choose(game, "matching", "analytic"), strike, at, None)
-    assert bool(o[analytic, 0]) == hit
+    assert bool(o[0, analytic, 0]) == hit
 
 
 def test_the_targeting_network_trains_on_aim_scores(game, tmp_path):

@@ -3,13 +3,15 @@
 
 A situation is the evaluation's duel (:func:`fightdemo.game.escape_duels.duel_start`): the attacker at the origin
 launches a training strike of the shipped move set at a defender who stands at a placement drawn as the evaluation
-draws them (every placement, not only those where the analytic redirect lands). The duel is copied once per aim, each
-copy's strike is aimed there through the runtime's own learned-targeting path (a stand-in network that records the
-input row and scores the queued aim highest), and the copies are stepped together to the strike's end + 12 frames.
+draws them (every placement, not only those where the analytic redirect lands). The duel is copied once per aim and
+per defender's move (it stands, or walks in a seeded direction from the launch: :data:`MOVING` walks), each copy's
+strike is aimed there through the runtime's own learned-targeting path (a stand-in network that records the input
+row and scores the queued aim highest), and the copies are stepped together to the strike's end + 12 frames.
 
-Score of an aim: ``hit - CHANGE_COST * change``, where ``hit`` is 1 when the strike hits the defender and ``change``
-the metres between the aim point at the launch and where the clip's limb peaks as cut: among the aims that land, the
-smallest change wins (ties: the lowest slot). The network regresses every aim's score and the game aims at the best.
+Score of an aim: the mean over the defender's moves of ``hit - CHANGE_COST * change``, where ``hit`` is 1 when the
+strike hits the defender and ``change`` the metres between the aim point at the launch and where the clip's limb
+peaks as cut: the aims that land whether the defender stands or walks score best, and of those the smallest change
+(ties: the lowest slot). The network regresses every aim's score and the game aims at the best.
 """
 
 from __future__ import annotations
@@ -38,6 +40,8 @@ from fightdemo.mocap.library import read_index
 from fightdemo.skating import foot_skating
 
 PER_STRIKE = 16  # placements per training strike
+MOVING = 0  # walks of the defender (a seeded direction, from the launch) each placement is also played with
+WALK = 0.6  # the walking defender's stick (of 1)
 CHANGE_COST = 0.1  # score per metre between the aim and the clip's own peak
 TAIL = 12  # frames played past the strike's end (as the evaluation)
 OUTCOME_FIELDS = ("hit", "change", "skating")
@@ -75,41 +79,54 @@ def changes(models: Models, strike: Strike, state: list) -> tuple[np.ndarray, in
     return np.linalg.norm(np.array(goals) - peak, axis=1), aims.analytic_slot(d.positions, float(peak[1]))
 
 
-def play_aims(models: Models, strike: Strike, at: Placement, slots: list[int]) -> tuple[np.ndarray, np.ndarray, int]:
-    """The duel at ``at`` once per aim of ``slots``, stepped together: the input row the game built at the launch,
-    per slot (hit, change, the attacker's skating), and the analytic redirect's slot."""
-    forced = ForcedAim(slots)
+def play_aims(
+    models: Models, strike: Strike, at: Placement, slots: list[int], moves: tuple = ((0.0, 0.0),)
+) -> tuple[np.ndarray, np.ndarray, int]:
+    """The duel at ``at`` once per aim of ``slots`` and per defender's stick of ``moves`` (held from the launch;
+    (0, 0): it stands), all stepped together: the input row the game built at the launch (the same for every copy),
+    the outcomes (moves, slots, 3: hit, change, the attacker's skating) and the analytic redirect's slot."""
+    forced = ForcedAim([k for _ in moves for k in slots])
     m = replace(models, targeting_net=forced, layers=_learned_aim(models))
     start = duel_start(m, strike, at)
-    groups = _copies(start, len(slots))
+    n = len(moves) * len(slots)
+    groups = _copies(start, n)
     idle = Command.idle()
-    hit = np.zeros(len(slots), bool)
-    motion: list[list[np.ndarray]] = [[] for _ in slots]
+    cmds = [[idle, Command(move=mv) if mv != (0.0, 0.0) else idle] for mv in moves for _ in slots]
+    hit = np.zeros(n, bool)
+    motion: list[list[np.ndarray]] = [[] for _ in range(n)]
     for _ in range(strike.end - strike.start + TAIL):
-        groups, infos = sim.step_groups(groups, [[idle, idle]] * len(groups), m)
+        groups, infos = sim.step_groups(groups, cmds, m)
         for k, (g, info) in enumerate(zip(groups, infos, strict=True)):
             hit[k] |= any(e["type"] == "hit" and e["attacker"] == 1 for e in info.events)
             motion[k].append(g[0].character.positions.copy())
-    if len(forced.inputs) != len(slots):
-        raise RuntimeError(f"{len(forced.inputs)} aims picked for {len(slots)} copies (the launch did not pick one)")
+    if len(forced.inputs) != n:
+        raise RuntimeError(f"{len(forced.inputs)} aims picked for {n} copies (the launch did not pick one)")
     moved, analytic = changes(models, strike, start)
     skating = np.array([foot_skating(np.stack(p)) for p in motion])
-    return forced.inputs[0][0], np.stack([hit.astype(float), moved[slots], skating], axis=1), analytic
+    out = np.stack([hit.astype(float), np.tile(moved[slots], len(moves)), skating], axis=1)
+    return forced.inputs[0][0], out.reshape(len(moves), len(slots), 3), analytic
 
 
 def aim_score(outcomes: np.ndarray, change_cost: float = CHANGE_COST) -> np.ndarray:
-    """Each aim's score from its outcomes (..., 3) in the order of :data:`OUTCOME_FIELDS`."""
+    """Each aim's score from its outcomes (..., moves, aims, 3) in the order of :data:`OUTCOME_FIELDS`: the mean
+    over the defender's moves of hit - ``change_cost`` * change -> (..., aims)."""
     o = np.asarray(outcomes, float)
-    return np.round(o[..., 0] - change_cost * o[..., 1], 6)
+    return np.round((o[..., 0] - change_cost * o[..., 1]).mean(axis=-2), 6)
+
+
+def defender_moves(rng: np.random.Generator, moving: int) -> tuple:
+    """The defender's sticks a placement is played with: standing, and ``moving`` walks in seeded directions."""
+    angles = rng.uniform(-np.pi, np.pi, moving)
+    return ((0.0, 0.0), *((WALK * float(np.cos(a)), WALK * float(np.sin(a))) for a in angles))
 
 
 _WORKER: dict = {}
 
 
-def _worker_init(models_dir: str, seed: int, per_strike: int) -> None:
+def _worker_init(models_dir: str, seed: int, per_strike: int, moving: int = MOVING) -> None:
     from fightdemo.game.models import load_models
 
-    _WORKER.update(models=load_models(models_dir, threads=1), seed=seed, per_strike=per_strike)
+    _WORKER.update(models=load_models(models_dir, threads=1), seed=seed, per_strike=per_strike, moving=moving)
 
 
 def strike_situations(job: tuple[int, Strike]) -> list[tuple[np.ndarray, np.ndarray, int]]:
@@ -118,7 +135,9 @@ def strike_situations(job: tuple[int, Strike]) -> list[tuple[np.ndarray, np.ndar
     n, s = job
     w = _WORKER
     rng = np.random.default_rng([w["seed"], n])
-    return [play_aims(w["models"], s, at, list(range(len(aims.AIMS)))) for at in placements(s, w["per_strike"], rng)]
+    spots = placements(s, w["per_strike"], rng)
+    every = list(range(len(aims.AIMS)))
+    return [play_aims(w["models"], s, at, every, defender_moves(rng, w["moving"])) for at in spots]
 
 
 def synthesise_aims(
@@ -130,6 +149,7 @@ def synthesise_aims(
     hold_out: float = 0.2,
     progress: bool = True,
     jobs_n: int | None = None,
+    moving: int = MOVING,
 ) -> dict:
     """Search every aim of each training strike x placement in the game; write the targeting dataset (X, Y the
     scores, labels.npy the best aims, outcomes.npz what the game did) and aims.json (the held-out strikes: the same
@@ -148,7 +168,7 @@ def synthesise_aims(
         raise PairsError(f"{models_dir}: no training strike of the move set is in {library}")
     jobs = list(enumerate(train))
     workers = max(1, min(jobs_n or (os.cpu_count() or 1), len(jobs)))
-    init = (str(models_dir), seed, per_strike)
+    init = (str(models_dir), seed, per_strike, moving)
     if workers > 1:
         pool = multiprocessing.get_context("fork").Pool(workers, _worker_init, init)
         results = pool.imap(strike_situations, jobs)
@@ -172,9 +192,10 @@ def synthesise_aims(
             pool.join()
     if not outcomes:
         raise PairsError(f"{models_dir}: no placement to search (--per-strike is 0?)")
-    o = np.concatenate(outcomes)
+    o = np.concatenate(outcomes)  # (placements, moves, aims, 3)
     best = np.argmax(aim_score(o), axis=1)  # ties: the lowest slot
-    rows = np.arange(len(o))
+    rows, an = np.arange(len(o)), np.array(analytic)
+    lands = o[..., 0]  # (placements, moves, aims)
     summary = {
         "method": "closed loop",
         "seed": seed,
@@ -185,10 +206,13 @@ def synthesise_aims(
         "aims": [a.name for a in aims.AIMS],
         "training_strikes": len(train),
         "held_out_strikes": len(held),
-        "best_aim_lands": round(float(o[rows, best, 0].mean()), 3),
-        "analytic_aim_lands": round(float(o[rows, np.array(analytic), 0].mean()), 3),
-        "aim_lands": {a.name: round(float(o[:, i, 0].mean()), 3) for i, a in enumerate(aims.AIMS)},
-        "score": {"change_cost": CHANGE_COST, "tail": TAIL},
+        "moving": moving,
+        "best_aim_lands": round(float(lands[rows, :, best].mean()), 3),
+        "analytic_aim_lands": round(float(lands[rows, :, an].mean()), 3),
+        "best_aim_lands_standing": round(float(lands[rows, 0, best].mean()), 3),
+        "analytic_aim_lands_standing": round(float(lands[rows, 0, an].mean()), 3),
+        "aim_lands": {a.name: round(float(lands[:, :, i].mean()), 3) for i, a in enumerate(aims.AIMS)},
+        "score": {"change_cost": CHANGE_COST, "tail": TAIL, "mean_over": "the defender standing and walking"},
     }
     meta = writer.write(out / "targeting", {"aim_search": summary})
     np.save(out / "targeting" / "labels.npy", best.astype(np.int16))
