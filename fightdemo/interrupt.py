@@ -217,6 +217,18 @@ def _raise(signum: int, frame) -> None:
     raise Interrupted(signum)
 
 
+def _interrupt_in(e: BaseException) -> KeyboardInterrupt | None:
+    """The interrupt behind ``e``: itself, or one a compiled call wrapped (numba's dispatcher turns a signal that
+    lands inside it into a SystemError caused by the interrupt)."""
+    seen = set()
+    while e is not None and id(e) not in seen:
+        if isinstance(e, KeyboardInterrupt):
+            return e
+        seen.add(id(e))
+        e = e.__cause__ or e.__context__
+    return None
+
+
 def run_command(
     func: Callable[[argparse.Namespace], int | None], args: argparse.Namespace, exit_now: bool = False
 ) -> int:
@@ -233,7 +245,13 @@ def run_command(
     old = {s: signal.signal(s, _raise) for s in (signal.SIGINT, signal.SIGTERM)}
     watchdog = _Watchdog()
     try:
-        return int(func(args) or 0)
+        try:
+            return int(func(args) or 0)
+        except SystemError as wrapped:
+            inner = _interrupt_in(wrapped)
+            if inner is None:
+                raise
+            raise inner from None
     except KeyboardInterrupt as e:
         signal.signal(signal.SIGINT, signal.SIG_IGN)
         signal.signal(signal.SIGTERM, signal.SIG_IGN)

@@ -104,6 +104,24 @@ def test_run_command_turns_a_signal_into_130_and_one_line(capsys):
     assert interrupt.run_command(lambda args: 3, None) == 3  # and without a signal, the command's own status
 
 
+def test_a_signal_a_compiled_call_wrapped_is_still_an_interrupt(capsys):
+    def work(args):
+        interrupt.keep(lambda: "the frames so far")
+        try:
+            raise interrupt.Interrupted(signal.SIGINT)
+        except KeyboardInterrupt as e:  # what numba's dispatcher does with a signal that lands inside it
+            raise SystemError("CPUDispatcher(<function character_pose>) returned a result with an exception set") from e
+
+    assert interrupt.run_command(work, None) == interrupt.EXIT_INTERRUPTED
+    assert capsys.readouterr().err == "fightdemo: interrupted (SIGINT); kept: the frames so far\n"
+
+    def broken(args):
+        raise SystemError("not an interrupt")
+
+    with pytest.raises(SystemError, match="not an interrupt"):
+        interrupt.run_command(broken, None)
+
+
 def test_deferred_holds_a_signal_until_the_section_ends(capsys):
     done = []
 
