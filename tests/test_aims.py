@@ -125,3 +125,17 @@ def test_aims_command_needs_the_move_sets_strikes_in_the_library(tmp_path, capsy
     lib = pairs_library(tmp_path / "lib")
     args = ["data", "aims", "--clips", str(lib), "--out", str(tmp_path / "o"), "--quiet"]
     assert main(args) == 2 and "no training strike of the move set is in" in capsys.readouterr().err
+
+
+def _init(seen: list) -> None:
+    seen.append("here")
+
+
+def test_in_workers_keeps_the_jobs_order_with_and_without_a_pool():
+    from fightdemo.game.escape_duels import in_workers
+
+    seen: list = []
+    with in_workers(abs, [-3, 1, -2], 1, _init, (seen,)) as results:
+        assert list(results) == [3, 1, 2] and seen == ["here"]  # one worker: set up and run here
+    with in_workers(abs, [-3, 1, -2, 5], 2, _init, ([],)) as results:
+        assert list(results) == [3, 1, 2, 5]

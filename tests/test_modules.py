@@ -104,10 +104,11 @@ def test_an_avoidance_network_without_escapes_is_refused(models, tmp_path):
 
 def test_learned_targeting_aims_where_its_network_scores_best(models):
     from fightdemo.game import aims
-    from fightdemo.game.aim_search import ForcedAim
+    from fightdemo.game.escape_duels import Forced
+    from fightdemo.layout import TARGETING_OUTPUT
 
     slot = next(i for i, a in enumerate(aims.AIMS) if a.joint == "Hips" and a.depth > 0 and a.lateral > 0)
-    m = replace(choose(models, "matching", "learned"), targeting_net=ForcedAim([slot]))
+    m = replace(choose(models, "matching", "learned"), targeting_net=Forced([slot], TARGETING_OUTPUT.size))
     fs, infos, states = _play(m, _strike(models), 3)
     e = states[0][0].engaged["punch"]
     d = new_fighter(models, np.array([0.2, 0.0, 0.9]), np.pi, seed=1)

@@ -1,13 +1,12 @@
-"""The shared parts of the searches' material: held-out strikes and the redirected space."""
+"""The shared parts of the searches' material: held-out strikes and moving series between spaces."""
 
 from __future__ import annotations
 
 import numpy as np
-import pytest
 
 from fightdemo.control.attacks import Strike
 from fightdemo.game.pairs import held_out, strike_id
-from fightdemo.game.pairspace import carry, redirected_space, relative
+from fightdemo.game.pairspace import carry, relative
 
 
 def _strikes(kind: str, n: int) -> list[Strike]:
@@ -35,5 +34,3 @@ def test_carry_moves_series_between_spaces_and_back():
     one[..., 2] = 1.0  # a key joint 1 m ahead
     _, moved = carry(np.zeros((1, 7, 8)), one, np.array([np.pi / 2]), np.array([[1.0, 0.0, 0.0]]))
     assert np.allclose(moved[0, 0, 0, :3], [2.0, 0.0, 0.0])
-    origin, t_yaw = redirected_space(np.array([1.0, 0.5, 1.0]), np.array([2.0, 0.0, 1.0]))
-    assert np.allclose(origin, [1.0, 0.0, 1.0]) and t_yaw == pytest.approx(np.pi / 2)

@@ -17,7 +17,6 @@ peaks as cut: the aims that land whether the defender stands or walks score best
 from __future__ import annotations
 
 import json
-import multiprocessing
 import os
 import time
 from dataclasses import replace
@@ -29,7 +28,7 @@ from tqdm import tqdm
 from fightdemo.control.attacks import Attack, Strike, find_strikes
 from fightdemo.control.clipdb import build_clipdb
 from fightdemo.game import aims, sim
-from fightdemo.game.escape_duels import Placement, _copies, duel_start, placements
+from fightdemo.game.escape_duels import Forced, Placement, _copies, duel_start, in_workers, placements
 from fightdemo.game.models import Models
 from fightdemo.game.pairs import PairsError, _Writer, held_out, strike_id
 from fightdemo.game.pairspace import rotate_y
@@ -45,21 +44,6 @@ WALK = 0.6  # the walking defender's stick (of 1)
 CHANGE_COST = 0.1  # score per metre between the aim and the clip's own peak
 TAIL = 12  # frames played past the strike's end (as the evaluation)
 OUTCOME_FIELDS = ("hit", "change", "skating")
-
-
-class ForcedAim:
-    """A stand-in targeting network: records each input row and scores the next queued aim highest, so the game's
-    learned-targeting path aims there."""
-
-    def __init__(self, slots: list[int]):
-        self.queue, self.inputs = list(slots), []
-
-    def run(self, x: np.ndarray):
-        self.inputs.append(np.array(x))
-        y = np.zeros((len(x), TARGETING_OUTPUT.size), np.float32)
-        for i in range(len(x)):
-            y[i, self.queue.pop(0)] = 1.0
-        return y, None
 
 
 def _learned_aim(models: Models):
@@ -85,7 +69,7 @@ def play_aims(
     """The duel at ``at`` once per aim of ``slots`` and per defender's stick of ``moves`` (held from the launch;
     (0, 0): it stands), all stepped together: the input row the game built at the launch (the same for every copy),
     the outcomes (moves, slots, 3: hit, change, the attacker's skating) and the analytic redirect's slot."""
-    forced = ForcedAim([k for _ in moves for k in slots])
+    forced = Forced([k for _ in moves for k in slots], TARGETING_OUTPUT.size)
     m = replace(models, targeting_net=forced, layers=_learned_aim(models))
     start = duel_start(m, strike, at)
     n = len(moves) * len(slots)
@@ -169,15 +153,8 @@ def synthesise_aims(
     jobs = list(enumerate(train))
     workers = max(1, min(jobs_n or (os.cpu_count() or 1), len(jobs)))
     init = (str(models_dir), seed, per_strike, moving)
-    if workers > 1:
-        pool = multiprocessing.get_context("fork").Pool(workers, _worker_init, init)
-        results = pool.imap(strike_situations, jobs)
-    else:
-        pool = None
-        _worker_init(*init)
-        results = map(strike_situations, jobs)
     writer, outcomes, analytic = _Writer("targeting"), [], []
-    try:
+    with in_workers(strike_situations, jobs, workers, _worker_init, init) as results:
         bar = tqdm(results, total=len(jobs), desc="aims in the game", unit="strike", disable=not progress)
         for (n, s), rows in zip(jobs, bar, strict=True):
             if not rows:
@@ -186,10 +163,6 @@ def synthesise_aims(
             writer.add(np.stack([r[0] for r in rows]), aim_score(o), f"s{n}", s.name, s.kind, False)
             outcomes.append(o)
             analytic += [r[2] for r in rows]
-    finally:
-        if pool:
-            pool.close()
-            pool.join()
     if not outcomes:
         raise PairsError(f"{models_dir}: no placement to search (--per-strike is 0?)")
     o = np.concatenate(outcomes)  # (placements, moves, aims, 3)

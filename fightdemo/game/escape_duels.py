@@ -21,6 +21,8 @@ best escape avoided fewer strikes in the game than motion matching. So each situ
 
 from __future__ import annotations
 
+import multiprocessing
+from contextlib import contextmanager
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -80,18 +82,34 @@ def duel_start(models: Models, strike: Strike, at: Placement, seed: int = 0, tar
 
 
 class Forced:
-    """A stand-in avoidance network: records each input row and scores the next queued slot highest, so the game's
-    learned-avoidance path plays exactly that escape."""
+    """A stand-in network (avoidance by default): records each input row and scores the next queued slot highest, so
+    the game's learned path plays exactly that escape (or aim, with the targeting output's ``size``)."""
 
-    def __init__(self, slots: list[int]):
-        self.queue, self.inputs = list(slots), []
+    def __init__(self, slots: list[int], size: int = AVOIDANCE_OUTPUT.size):
+        self.queue, self.inputs, self.size = list(slots), [], size
 
     def run(self, x: np.ndarray):
         self.inputs.append(np.array(x))
-        y = np.zeros((len(x), AVOIDANCE_OUTPUT.size), np.float32)
+        y = np.zeros((len(x), self.size), np.float32)
         for i in range(len(x)):
             y[i, self.queue.pop(0)] = 1.0
         return y, None
+
+
+@contextmanager
+def in_workers(fn, jobs: list, workers: int, init, initargs: tuple):
+    """``fn`` over ``jobs`` in order, in ``workers`` forked processes each set up by ``init(*initargs)`` (here, when
+    one)."""
+    if workers <= 1:
+        init(*initargs)
+        yield map(fn, jobs)
+        return
+    pool = multiprocessing.get_context("fork").Pool(workers, init, initargs)
+    try:
+        yield pool.imap(fn, jobs)
+    finally:
+        pool.close()
+        pool.join()
 
 
 def _copies(fighters: list[Fighter], n: int) -> list[list[Fighter]]:

@@ -414,14 +414,7 @@ def synthesise_escapes_in_game(
     writer = _Writer("avoidance")
     all_scores, labels, per_delay, kinds, outcomes, row_delays = [], [], Counter(), Counter(), [], []
     jobs = list(enumerate(train))
-    if workers > 1:
-        pool = multiprocessing.get_context("fork").Pool(workers, ED._worker_init, init)
-        results = pool.imap(ED.strike_situations, jobs)
-    else:
-        pool = None
-        ED._worker_init(*init)
-        results = map(ED.strike_situations, jobs)
-    try:
+    with ED.in_workers(ED.strike_situations, jobs, workers, ED._worker_init, init) as results:
         bar = tqdm(results, total=len(jobs), desc="escapes in the game", unit="strike", disable=not progress)
         for (n, s), rows in zip(jobs, bar, strict=True):
             if not rows:
@@ -441,10 +434,6 @@ def synthesise_escapes_in_game(
                 per_delay[(d, "rows")] += 1
                 per_delay[(d, "best_escapes")] += escaped
                 kinds[escapes[best].kind if escaped else "none"] += 1
-    finally:
-        if pool:
-            pool.close()
-            pool.join()
     if not labels:
         raise PairsError(f"{models_dir}: no training strike lands on a standing defender")
     summary = {

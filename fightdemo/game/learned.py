@@ -37,13 +37,6 @@ def uses(models: Models, behaviour: str) -> bool:
     return ready and models.layers.module(behaviour) == "learned"
 
 
-def _back(root: np.ndarray, keys: np.ndarray, t_origin, t_yaw, pos, yaw) -> Series:
-    """A series in T_B^A (origin, yaw) carried into the root space (pos, yaw)."""
-    y, off = relative(t_origin, t_yaw, pos, yaw)
-    r, k = carry(root, keys, y, off)
-    return Series(r, k)
-
-
 def _targeting(planned: list[Planned], before: list[Fighter], models: Models) -> None:
     rows, where = [], []
     for k, (f, series, _) in enumerate(planned):

@@ -1,9 +1,10 @@
-"""The redirected space T_B^A and the avoidance and targeting networks' input vectors, shared by the pair synthesis
-(training rows) and the runtime (one batched call per network per step), so both build them with the same code.
+"""The avoidance and targeting networks' input vectors, shared by the searches (training rows) and the runtime (one
+batched call per network per step), so both build them with the same code, and moving series between spaces.
 
-T_B^A (paper section 5): origin at the attacker B's root, forward axis from B towards the defender A, Y up. A space
-is given by its origin (3,) and yaw (rad about +Y, 0 facing +Z) in the world; a series in one space is carried into
-another by :func:`carry` with the yaw and offset of the first space in the second (:func:`relative`).
+A space (a fighter's root space, or T_B^A of paper section 5: origin at the attacker B's root, forward from B
+towards the defender A) is given by its origin (3,) and yaw (rad about +Y, 0 facing +Z) in the world; a series in
+one space is carried into another by :func:`carry` with the yaw and offset of the first space in the second
+(:func:`relative`).
 """
 
 from __future__ import annotations
@@ -39,14 +40,6 @@ def relative(origin: np.ndarray, yaw: np.ndarray, to_origin: np.ndarray, to_yaw:
     return np.asarray(yaw) - np.asarray(to_yaw), rotate_y(
         np.asarray(origin) - np.asarray(to_origin), -np.asarray(to_yaw)
     )
-
-
-def redirected_space(attacker_pos: np.ndarray, defender_pos: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Origin (..., 3) and yaw (...) of T_B^A for attacker (B) and defender (A) root positions (..., 3)."""
-    d = np.asarray(defender_pos) - np.asarray(attacker_pos)
-    origin = np.asarray(attacker_pos, dtype=float).copy()
-    origin[..., 1] = 0.0
-    return origin, np.arctan2(d[..., 0], d[..., 2])
 
 
 def carry(root: np.ndarray, keys: np.ndarray, yaw, offset) -> tuple[np.ndarray, np.ndarray]:
