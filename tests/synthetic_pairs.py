@@ -48,3 +48,29 @@ def escapes_library(folder: Path) -> Path:
     ]
     (folder / INDEX).write_text(json.dumps(index))
     return folder
+
+
+def train_tiny(data: Path, work: Path, network: str, epochs: int, batch: int):
+    """A small mixture of experts trained on ``data`` under ``work``/run and exported to ``work``/NETWORK.onnx:
+    (the training result, the loaded runtime)."""
+    from fightdemo.nets.export import export_checkpoint
+    from fightdemo.nets.runtime import load_model
+    from fightdemo.nets.train import TrainConfig, train_network
+
+    cfg = TrainConfig(
+        data=str(data),
+        out=str(work / "run"),
+        experts=2,
+        hidden=16,
+        gating_hidden=8,
+        epochs=epochs,
+        batch=batch,
+        lr=1e-3,
+        dropout=0.0,
+        val_fraction=0.0,
+        progress=False,
+        threads=1,
+    )
+    result = train_network(cfg)
+    export_checkpoint(work / "run" / "best.pt", work / f"{network}.onnx")
+    return result, load_model(work / f"{network}.onnx", network, threads=1)

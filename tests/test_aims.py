@@ -14,7 +14,7 @@ from fightdemo.game.aim_search import CHANGE_COST, aim_score, play_aims
 from fightdemo.game.escape_duels import Placement
 from fightdemo.layout import NETWORKS, TARGETING_OUTPUT
 from fightdemo.skeleton import CANONICAL
-from tests.synthetic_pairs import pairs_library
+from tests.synthetic_pairs import pairs_library, train_tiny
 
 
 def test_the_aims_name_the_output_slots_and_include_the_analytic_aim():
@@ -84,9 +84,6 @@ def test_the_analytic_slot_played_learned_is_the_analytic_redirect(game):
 
 def test_the_targeting_network_trains_on_aim_scores(game, tmp_path):
     from fightdemo.game.pairs import _Writer
-    from fightdemo.nets.export import export_checkpoint
-    from fightdemo.nets.runtime import load_model
-    from fightdemo.nets.train import TrainConfig, train_network
 
     strike = next(s for s in game.strikes if s.kind == "punch")
     w = _Writer("targeting")
@@ -96,24 +93,8 @@ def test_the_targeting_network_trains_on_aim_scores(game, tmp_path):
         y[0, [0, 4, 20]] = aim_score(o)
         w.add(x[None], y, f"s{i}", strike.name, strike.kind, False)
     w.write(tmp_path / "targeting", {"aim_search": {"aims": [a.name for a in aims.AIMS]}})
-    cfg = TrainConfig(
-        data=str(tmp_path / "targeting"),
-        out=str(tmp_path / "run"),
-        experts=2,
-        hidden=16,
-        gating_hidden=8,
-        epochs=4,
-        batch=2,
-        lr=1e-3,
-        dropout=0.0,
-        val_fraction=0.0,
-        progress=False,
-        threads=1,
-    )
-    r = train_network(cfg)
+    r, net = train_tiny(tmp_path / "targeting", tmp_path, "targeting", epochs=4, batch=2)
     assert np.isfinite([h["train_loss"] for h in r["history"]]).all()
-    export_checkpoint(tmp_path / "run" / "best.pt", tmp_path / "targeting.onnx")
-    net = load_model(tmp_path / "targeting.onnx", "targeting", threads=1)
     m = replace(game, targeting_net=net)
     from fightdemo.evals.modules import choose, duel
 

@@ -120,31 +120,12 @@ def test_escapes_command(lib, tmp_path, capsys):
 
 
 def test_the_avoidance_network_trains_on_the_scores_and_exports_its_escapes(searched, tmp_path):
-    from fightdemo.nets.export import export_checkpoint
-    from fightdemo.nets.runtime import load_model
-    from fightdemo.nets.train import TrainConfig, train_network
+    from tests.synthetic_pairs import train_tiny
 
     out, s = searched
-    cfg = TrainConfig(
-        data=str(out / "avoidance"),
-        out=str(tmp_path / "run"),
-        experts=2,
-        hidden=16,
-        gating_hidden=8,
-        epochs=8,
-        batch=16,
-        lr=1e-3,
-        dropout=0.0,
-        val_fraction=0.0,
-        progress=False,
-        threads=1,
-    )
-    r = train_network(cfg)
+    r, net = train_tiny(out / "avoidance", tmp_path, "avoidance", epochs=8, batch=16)
     losses = [h["train_loss"] for h in r["history"]]
     assert np.isfinite(losses).all() and min(losses[1:]) < losses[0]
-    path = tmp_path / "avoidance.onnx"
-    export_checkpoint(tmp_path / "run" / "best.pt", path)
-    net = load_model(path, "avoidance", threads=1)
     assert net.meta["training"]["data_summary"]["escape_search"]["escapes"] == s["escapes"]
     x = np.asarray(open_dataset(out / "avoidance").X[:8])
     scores = AVOIDANCE_OUTPUT.get(net.run(x)[0], "escape")
