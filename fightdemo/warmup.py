@@ -1,12 +1,17 @@
-"""The first start on a new machine: the step's numba kernels compiled in parallel, with a line saying so.
+"""The first start on a new machine: the step's numba kernels loaded from the compiled copies the package ships, or
+else compiled in parallel with a line saying so.
 
 numba compiles a kernel at its first call and caches it on disk (:mod:`fightdemo.kernels`); the first step of a
-fresh install used to compile all of them one after the other, silently (17-30 s; now about 10 s to the first step on
-two cores, with LLVM's optimisation level 1 and two processes). :func:`precompile` instead compiles
-them ahead of that first step, split over one process per core, from the argument types recorded in
-``kernel_signatures.json`` (``python -m fightdemo.warmup --record`` writes it; a test checks it against a real step),
-prints one line while it works, and leaves a marker in numba's cache folder so later starts skip it. Anything that
-goes wrong leaves the kernels to compile at their first call as before: slower, never different.
+fresh install used to compile all of them one after the other, silently (17-30 s; about 10 s to the first step on
+two cores with LLVM's optimisation level 1 and two processes). The kernels are compiled for numba's ``generic`` CPU
+(portable x86-64 code, the same bits as the host's own: :mod:`fightdemo.kernels`), so the package can ship them:
+``kernels/compiled.zip`` holds numba's cache files of every kernel, for one numba, Python and machine, written by
+``python -m fightdemo.warmup --ship`` (a test checks that it matches the kernels' source). :func:`precompile` copies
+them into numba's cache folder where they fit; where they do not (another numba or Python, changed kernels, a user's
+own NUMBA_CPU_NAME) it compiles the kernels ahead of the first step, split over one process per core, from the
+argument types recorded in ``kernel_signatures.json`` (``--record`` writes it; a test checks it against a real step),
+with one line while it works. Either way it leaves a marker in the cache folder so later starts skip it. Anything that
+goes wrong leaves the kernels to compile at their first call: slower, never different.
 """
 
 from __future__ import annotations
@@ -90,17 +95,23 @@ def _marker() -> Path | None:
         cpu = numba.config.CPU_NAME or llvm.get_host_cpu_name()
     except Exception:  # a numba without these internals: no marker, the kernels compile at first call
         return None
-    key = hashlib.blake2b(SIGNATURES.read_bytes(), digest_size=8)
-    for m in k.MODULES:
-        key.update(Path(getattr(k, m).__file__).read_bytes())
+    key = hashlib.blake2b(k.shipped.sources_key().encode(), digest_size=8)
     key.update(f"{numba.__version__} {cpu} {sys.version_info[:2]}".encode())
     return folder / f"fightdemo-warm-{key.hexdigest()}"
 
 
+def load_cached() -> bool:
+    """Every recorded kernel signature loaded into its dispatcher (from numba's cache where it is there, else compiled
+    here); whether all of them came from the cache."""
+    compile_share(0, 1)
+    return not any(_kernel(name).stats.cache_misses for name in json.loads(SIGNATURES.read_text()))
+
+
 def pending() -> bool:
-    """Whether this start will precompile (a new machine, new kernels or a new numba)."""
+    """Whether this start will compile the kernels (a new machine, new kernels or a new numba, where the shipped
+    compiled kernels do not fit)."""
     marker = _marker()
-    return marker is not None and not marker.exists() and SIGNATURES.is_file()
+    return marker is not None and not marker.exists() and SIGNATURES.is_file() and not _kernels().SEEDED
 
 
 def precompile(log=None, jobs: int | None = None) -> float:
@@ -109,6 +120,9 @@ def precompile(log=None, jobs: int | None = None) -> float:
     marker = _marker()
     if marker is None or marker.exists() or not SIGNATURES.is_file():
         return 0.0
+    t = time.perf_counter()
+    if _kernels().SEEDED and load_cached():
+        return _mark(marker, f"loaded the shipped kernels in {time.perf_counter() - t:.2f} s")
     jobs = jobs or default_jobs()
     say = log if log is not None else lambda m: print(m, file=sys.stderr, flush=True)
     how = "" if jobs == 1 else f" in {jobs} processes"
@@ -145,12 +159,18 @@ def _done(marker: Path, ok: bool, seconds: float, say) -> float:
         if ok
         else "fightdemo: precompiling failed; the kernels compile as used"
     )
-    try:  # either way not again: what a worker left undone compiles at its first call, and numba caches that too
+    # either way not again: what a worker left undone compiles at its first call, and numba caches that too
+    _mark(marker, f"{'compiled' if ok else 'failed'} in {seconds:.1f} s")
+    return seconds
+
+
+def _mark(marker: Path, text: str) -> float:
+    try:
         marker.parent.mkdir(parents=True, exist_ok=True)
-        marker.write_text(f"{'compiled' if ok else 'failed'} in {seconds:.1f} s\n")
+        marker.write_text(text + "\n")
     except OSError:
         pass
-    return seconds
+    return 0.0
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -159,6 +179,7 @@ def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(prog="python -m fightdemo.warmup", description=__doc__.splitlines()[0])
     p.add_argument("--record", action="store_true", help=f"write {SIGNATURES.name} from a real step")
     p.add_argument("--out", type=Path, default=SIGNATURES, help="with --record: write here instead")
+    p.add_argument("--ship", action="store_true", help="compile every kernel afresh into kernels/compiled.zip")
     p.add_argument("--compile", metavar="I/N", help="compile share I of N of the kernels (a precompile worker)")
     args = p.parse_args(argv)
     if args.record:
@@ -167,8 +188,14 @@ def main(argv: list[str] | None = None) -> int:
         # an empty cache: every kernel compiles here, the ones only other kernels call too, so the record does not
         # depend on what an earlier run left cached (numba must not be imported yet)
         os.environ["NUMBA_CACHE_DIR"] = tempfile.mkdtemp(prefix="fightdemo-record-")
+        os.environ["FIGHTDEMO_NO_SHIPPED_KERNELS"] = "1"
         args.out.write_text(json.dumps(record(), indent=1) + "\n")
         print(f"wrote {args.out}")
+    elif args.ship:
+        from fightdemo.kernels import shipped
+
+        made = shipped.ship()
+        print(f"wrote {shipped.ARCHIVE} ({shipped.ARCHIVE.stat().st_size / 1e3:.0f} kB) for {json.dumps(made)}")
     elif args.compile:
         i, n = (int(v) for v in args.compile.split("/"))
         compile_share(i, n)

@@ -180,3 +180,9 @@ def test_startup_line_marks_the_goal():
     r = {"warm_s": 2.5, "warm_cpu_s": 1.9, "warm_runs_s": [2.4, 2.5, 2.9], "cold_s": 30.0, "cold_cpu_s": 17.0}
     assert "warm 2.50 s (median of 2.40, 2.50, 2.90; within the 3 s goal" in format_startup(r | {"goal_s": 3.0})
     assert "OVER the 2 s goal" in format_startup(r | {"goal_s": 2.0})
+    assert "first start" not in format_startup(r | {"goal_s": 2.0})  # a run saved before the shipped kernels
+    first = r | {"goal_s": 1.5, "first_s": 1.4, "first_cpu_s": 1.2, "first_goal_s": 5.0}
+    assert "first start after an install 1.40 s (the shipped compiled kernels; within the 5 s goal" in format_startup(
+        first
+    )
+    assert "OVER the 5 s goal" in format_startup(first | {"first_s": 6.0})

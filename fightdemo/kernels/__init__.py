@@ -27,8 +27,16 @@ import os
 # the run-to-run spread (1.66-2.05 ms at O3, 1.44-2.12 at O1). Set before the stage modules import numba, and not
 # over a NUMBA_OPT the user set.
 os.environ.setdefault("NUMBA_OPT", "1")
+# numba's generic x86-64 CPU rather than this host's: portable code, so the package can ship it compiled
+# (:mod:`.shipped`). No fastmath means no reordered arithmetic, and the golden showcase and AI run measured the same
+# motion hashes as with the host's own code (AMD EPYC); a user's own NUMBA_CPU_NAME is kept.
+os.environ.setdefault("NUMBA_CPU_NAME", "generic")
 
-MODULES = ("rotation", "root_space", "locomotion", "layering", "character", "contacts")
+from fightdemo.kernels import shipped  # noqa: E402
+
+MODULES = shipped.STAGES
+# the shipped compiled kernels copied into numba's cache before the stage modules import (some compile at import)
+SEEDED = not os.environ.get("FIGHTDEMO_NO_SHIPPED_KERNELS") and shipped.seed()
 
 from fightdemo.kernels import character, contacts, layering, locomotion, root_space, rotation  # noqa: E402
 
