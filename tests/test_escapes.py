@@ -163,6 +163,25 @@ def test_escapes_played_in_the_game_go_through_the_runtime_path(game):
     assert np.array_equal(x, again) and [o[0] for o in outcomes] == [o[0] for o in outcomes2]
 
 
+def test_escapes_are_played_over_the_evaluations_window(game, monkeypatch):
+    """Skating is scored from the press to the strike's end + SKATE_TAIL frames (where `eval modules` stops), while
+    travel is taken at the end of the active frames."""
+    from fightdemo.game import escape_duels as ED
+
+    strike = next(s for s in game.strikes if s.kind == "punch")
+    _, states = ED.standing_run(game, strike, [ED.Placement(0.8, 0.0, 0.0)], (2,))
+    steps, step = [], ED.sim.step_groups
+    monkeypatch.setattr(ED.sim, "step_groups", lambda *a, **k: steps.append(1) or step(*a, **k))
+    _, long = ED.play_escapes(game, strike, states[2][0], [0])
+    frame0 = states[2][0][0].attacks[strike.kind].frame
+    assert len(steps) == strike.end - strike.start + ED.SKATE_TAIL - frame0
+    monkeypatch.setattr(ED, "SKATE_TAIL", 0)
+    steps.clear()
+    _, short = ED.play_escapes(game, strike, states[2][0], [0])
+    assert len(steps) == max(strike.peak + ED.ACTIVE[1], strike.end - 1) - strike.start - frame0 + 1
+    assert long[0][3] == short[0][3]  # the same travel
+
+
 def test_in_game_search_needs_the_move_sets_strikes_in_the_library(lib, tmp_path, capsys):
     args = ["data", "escapes", "--clips", str(lib), "--out", str(tmp_path / "o"), "--quiet"]
     assert main(args) == 2 and "no training strike of the move set is in" in capsys.readouterr().err

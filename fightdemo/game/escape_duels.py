@@ -11,7 +11,7 @@ best escape avoided fewer strikes in the game than motion matching. So each situ
 - at each reaction delay the state is copied once per escape (every one, or the rigid search's ``top`` best), and every
   copy presses avoid with that escape forced through the runtime's own learned-avoidance path (a stand-in network
   that records the input row and scores the queued slot highest), all copies stepped together
-  (:func:`fightdemo.game.sim.step_groups`) until the strike's active frames end;
+  (:func:`fightdemo.game.sim.step_groups`) until 12 frames after the strike's end (the evaluation's window);
 - each escape scores ``escaped + margin - TRAVEL_COST * travel - GAME_SKATE_COST * skating`` from what the game did: not
   hit (a block counts), the smallest capsule clearance of the striking limb (a blocked strike counts
   :data:`~fightdemo.game.escape_search.BLOCK_MARGIN`), the defender's travel and its feet's skating. Every escape's
@@ -142,21 +142,23 @@ def standing_run(models: Models, strike: Strike, spots: list[Placement], delays:
 
 
 def play_escapes(models: Models, strike: Strike, state: list[Fighter], slots: list[int]) -> tuple[np.ndarray, list]:
-    """Every escape of ``slots`` pressed from ``state`` (a copy each, stepped together to the end of the strike's
-    active frames): the input row the game built at the press and per slot (hit, blocked, clearance, travel,
-    skating)."""
+    """Every escape of ``slots`` pressed from ``state`` (a copy each, stepped together to the strike's end +
+    :data:`SKATE_TAIL` frames, the evaluation's window): the input row the game built at the press and per slot (hit,
+    blocked, clearance, travel to the end of the active frames, skating from the press to the window's end)."""
     forced = Forced(slots)
     m = replace(models, avoidance_net=forced, layers=_learned_avoid(models))
     groups = _copies(state, len(slots))
     frame0 = state[0].attacks[strike.kind].frame if strike.kind in state[0].attacks else 0
     end = strike.peak - strike.start + ACTIVE[1]
+    last = max(end, strike.end - strike.start + SKATE_TAIL - 1)
     rows = colliders.STRIKING_INDEX[strike.limb]
     idle, press = Command.idle(), Command(avoid=True)
     hit, blocked = np.zeros(len(slots), bool), np.zeros(len(slots), bool)
     clear = np.full(len(slots), np.inf)
     motion: list[list[np.ndarray]] = [[g[1].character.positions.copy()] for g in groups]
     start_root = np.array([g[1].character.root_pos for g in groups])
-    for i, frame in enumerate(range(frame0, end + 1)):
+    end_root = start_root
+    for i, frame in enumerate(range(frame0, last + 1)):
         cmds = [[idle, press if i == 0 else idle]] * len(groups)
         groups, infos = sim.step_groups(groups, cmds, m)
         rel = strike.start + frame + 1 - strike.peak
@@ -166,11 +168,13 @@ def play_escapes(models: Models, strike: Strike, state: list[Fighter], slots: li
             if ACTIVE[0] <= rel <= ACTIVE[1]:
                 clear[k] = min(clear[k], _clearance(g[0], g[1], rows))
             motion[k].append(g[1].character.positions.copy())
+        if frame == end:
+            end_root = np.array([g[1].character.root_pos for g in groups])
     if len(forced.inputs) != len(slots):
         raise RuntimeError(
             f"{len(forced.inputs)} avoidance picks for {len(slots)} escapes (the press did not start one)"
         )
-    travel = np.hypot(*(np.array([g[1].character.root_pos for g in groups]) - start_root)[:, [0, 2]].T)
+    travel = np.hypot(*(end_root - start_root)[:, [0, 2]].T)
     skating = np.array([foot_skating(np.stack(p)) for p in motion])
     return forced.inputs[0][0], list(zip(hit, blocked, clear, travel, skating, strict=True))
 
@@ -228,6 +232,7 @@ def rigid_top(
 
 DELAYS = (0, 3, 6, 9, 12)  # frames from the launch to the press
 PER_STRIKE = 5  # placements drawn per training strike (those where it lands on a standing defender are kept)
+SKATE_TAIL = 12  # frames after the strike's end over which skating is scored, as `fightdemo eval modules` measures it
 OFFSET_STEP = 12  # frames between two start offsets of one escape clip (every escape is played: fewer, coarser)
 _WORKER: dict = {}
 

@@ -450,6 +450,7 @@ def synthesise_escapes_in_game(
             **_SCORE,
             "travel_cost": travel_cost,
             "skate_cost": skate_cost,
+            "skate_tail": ED.SKATE_TAIL,
             "rigid_pose_cost": POSE_COST,
             "rigid_lag": LAG,
         },
