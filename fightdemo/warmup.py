@@ -101,10 +101,20 @@ def _marker() -> Path | None:
 
 
 def load_cached() -> bool:
-    """Every recorded kernel signature loaded into its dispatcher (from numba's cache where it is there, else compiled
-    here); whether all of them came from the cache."""
-    compile_share(0, 1)
-    return not any(_kernel(name).stats.cache_misses for name in json.loads(SIGNATURES.read_text()))
+    """Every recorded kernel signature loaded into its dispatcher from numba's cache, compiling nothing; whether all
+    of them were there (else none is compiled here, and the caller compiles them)."""
+    sigs = {name: [_signature(t) for t in texts] for name, texts in json.loads(SIGNATURES.read_text()).items()}
+    try:
+        for name, types in sigs.items():
+            d = _kernel(name)
+            if any(d._cache.load_overload(t, d.targetctx) is None for t in types):
+                return False
+        for name, types in sigs.items():  # all there: into the dispatchers (each loads its own again, from disk)
+            for t in types:
+                _kernel(name).compile(t)
+    except Exception:  # a damaged cache file, numba's internals moved: compile them
+        return False
+    return not any(_kernel(name).stats.cache_misses for name in sigs)
 
 
 def pending() -> bool:
@@ -122,7 +132,8 @@ def precompile(log=None, jobs: int | None = None) -> float:
         return 0.0
     t = time.perf_counter()
     if _kernels().SEEDED and load_cached():
-        return _mark(marker, f"loaded the shipped kernels in {time.perf_counter() - t:.2f} s")
+        _mark(marker, f"loaded the shipped kernels in {time.perf_counter() - t:.2f} s")
+        return 0.0
     jobs = jobs or default_jobs()
     say = log if log is not None else lambda m: print(m, file=sys.stderr, flush=True)
     how = "" if jobs == 1 else f" in {jobs} processes"
@@ -164,13 +175,13 @@ def _done(marker: Path, ok: bool, seconds: float, say) -> float:
     return seconds
 
 
-def _mark(marker: Path, text: str) -> float:
+def _mark(marker: Path, text: str) -> None:
+    """Leave the marker that later starts skip the precompile by (a read-only cache: they check again)."""
     try:
         marker.parent.mkdir(parents=True, exist_ok=True)
         marker.write_text(text + "\n")
     except OSError:
         pass
-    return 0.0
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -59,10 +59,22 @@ def test_precompile_with_the_shipped_kernels_starts_no_worker(tmp_path, monkeypa
     monkeypatch.setattr(warmup, "load_cached", lambda: True)
     _Worker.started = []
     monkeypatch.setattr(warmup.subprocess, "Popen", _Worker)
+    assert warmup.pending() is False  # no marker yet, but nothing to compile
     lines = []
     assert warmup.precompile(log=lines.append) == 0.0 and _Worker.started == [] and lines == []
     assert marker.read_text().startswith("loaded the shipped kernels")
-    assert not warmup.pending()
+
+
+def test_shipped_kernels_that_do_not_load_are_compiled(tmp_path, monkeypatch):
+    marker = tmp_path / "cache" / "fightdemo-warm-x"
+    monkeypatch.setattr(warmup, "_marker", lambda: marker)
+    monkeypatch.setattr(kernels, "SEEDED", True)
+    monkeypatch.setattr(warmup, "load_cached", lambda: False)  # copied, but numba finds them unfit
+    _Worker.started = []
+    monkeypatch.setattr(warmup.subprocess, "Popen", _Worker)
+    lines = []
+    assert warmup.precompile(log=lines.append, jobs=2) >= 0.0
+    assert [a[-1] for a in _Worker.started] == ["0/2", "1/2"] and lines[0].startswith("fightdemo: first start")
 
 
 def test_the_shipped_archive_is_the_current_kernels():
@@ -88,16 +100,37 @@ def test_seed_copies_once_and_only_what_fits(tmp_path, monkeypatch):
         assert all((tmp_path / n).read_bytes() == z.read(n) for n in files)
     (tmp_path / files[0]).write_bytes(b"numba's own since")
     assert shipped.seed() and (tmp_path / files[0]).read_bytes() == b"numba's own since"  # once per target
+    assert not [f for f in tmp_path.iterdir() if f.name.startswith(".")]  # no half-written file left
     other = tmp_path / "other"
     monkeypatch.setattr(shipped, "cache_folder", lambda: other)
     monkeypatch.setattr(shipped, "target", lambda: {**shipped.manifest(), "numba": "0.0"})
     assert not shipped.seed() and not other.exists()
 
 
+def test_a_damaged_archive_copies_nothing_and_raises_nothing(tmp_path, monkeypatch):
+    data = bytearray(shipped.ARCHIVE.read_bytes())
+    with zipfile.ZipFile(shipped.ARCHIVE) as z:
+        info = next(i for i in z.infolist() if i.filename.endswith(".nbc"))
+    start = info.header_offset + 30 + len(info.filename) + len(info.extra)
+    data[start : start + 64] = bytes(64)  # the member's deflate stream
+    broken = tmp_path / "compiled.zip"
+    broken.write_bytes(bytes(data))
+    monkeypatch.setattr(shipped, "ARCHIVE", broken)
+    monkeypatch.setattr(shipped, "cache_folder", lambda: tmp_path / "cache")
+    assert shipped.seed() is False and not (tmp_path / "cache" / info.filename).exists()
+
+
+def test_the_seeded_folder_is_the_one_numba_loads_from():
+    from pathlib import Path
+
+    assert shipped.cache_folder() == Path(kernels.locomotion.pull_root._cache._cache_path)
+
+
 def test_a_fresh_cache_loads_the_shipped_kernels_without_compiling(tmp_path):
     """A new machine (an empty numba cache): every kernel of the step comes from the archive, none compiles."""
-    if shipped.manifest() != shipped.target():
-        pytest.skip(f"compiled.zip is for {shipped.manifest()}, this process is {shipped.target()}")
+    if not shipped.fits_platform():
+        pytest.skip(f"compiled.zip is for another OS, machine or Python: {shipped.manifest()}")
+    assert shipped.manifest() == shipped.target(), "run `python -m fightdemo.warmup --ship` (or install numba 0.68.1)"
     code = (
         "import json; from fightdemo import kernels, warmup; t = warmup.precompile(); "
         "sigs = json.loads(warmup.SIGNATURES.read_text()); "

@@ -12,9 +12,11 @@ kernel with the numpy code it replaced.
 One module per stage of the step: :mod:`.rotation` (shared rotation helpers), :mod:`.root_space` (the network
 inputs' root spaces), :mod:`.locomotion`, :mod:`.layering`, :mod:`.character` and :mod:`.contacts`.
 
-The first run compiles them (:mod:`fightdemo.warmup` does it ahead of the first step, with a line saying so) and
-writes the cache next to this file (``__pycache__``, or ``NUMBA_CACHE_DIR`` where the package is read-only); later
-runs load it.
+numba caches them next to this file (``__pycache__``, or ``NUMBA_CACHE_DIR``, or the user's cache where the package
+is read-only). The package ships them compiled (:mod:`.shipped`): a first start copies those into the cache; where
+they do not fit (another numba, Python or platform), :mod:`fightdemo.warmup` compiles them ahead of the first step,
+with a line saying so. ``FIGHTDEMO_NO_SHIPPED_KERNELS=1`` turns the shipped kernels off: nothing copied, and the
+kernels compile for this host's own CPU.
 """
 
 from __future__ import annotations
@@ -27,16 +29,18 @@ import os
 # the run-to-run spread (1.66-2.05 ms at O3, 1.44-2.12 at O1). Set before the stage modules import numba, and not
 # over a NUMBA_OPT the user set.
 os.environ.setdefault("NUMBA_OPT", "1")
-# numba's generic x86-64 CPU rather than this host's: portable code, so the package can ship it compiled
-# (:mod:`.shipped`). No fastmath means no reordered arithmetic, and the golden showcase and AI run measured the same
-# motion hashes as with the host's own code (AMD EPYC); a user's own NUMBA_CPU_NAME is kept.
-os.environ.setdefault("NUMBA_CPU_NAME", "generic")
-
 from fightdemo.kernels import shipped  # noqa: E402
+
+USE_SHIPPED = not os.environ.get("FIGHTDEMO_NO_SHIPPED_KERNELS") and shipped.fits_platform()
+# Where the shipped kernels fit this platform: numba's generic CPU rather than this host's, the portable code they
+# were compiled as. No fastmath means no reordered arithmetic: the golden showcase and AI run measured the same
+# motion hashes as with the host's own code (AMD EPYC). A user's own NUMBA_CPU_NAME is kept (then nothing fits).
+if USE_SHIPPED:
+    os.environ.setdefault("NUMBA_CPU_NAME", "generic")
 
 MODULES = shipped.STAGES
 # the shipped compiled kernels copied into numba's cache before the stage modules import (some compile at import)
-SEEDED = not os.environ.get("FIGHTDEMO_NO_SHIPPED_KERNELS") and shipped.seed()
+SEEDED = bool(USE_SHIPPED and shipped.seed())
 
 from fightdemo.kernels import character, contacts, layering, locomotion, root_space, rotation  # noqa: E402
 

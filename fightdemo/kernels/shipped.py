@@ -39,15 +39,30 @@ def sources_key() -> str:
     return key.hexdigest()
 
 
+def _platform() -> dict:
+    return {
+        "platform": sys.platform,
+        "machine": platform.machine(),
+        "python": f"{sys.version_info[0]}.{sys.version_info[1]}{getattr(sys, 'abiflags', '')}",
+    }
+
+
+def fits_platform() -> bool:
+    """Whether the shipped archive was compiled on this OS, machine and Python (read before numba is imported)."""
+    made = manifest()
+    return made is not None and all(made.get(k) == v for k, v in _platform().items())
+
+
 def target() -> dict:
-    """What numba's cache files of this process are compiled for: numba, Python, machine, numba's CPU name and
-    features, the optimisation level and the kernels' source."""
+    """What numba's cache files of this process are compiled for: OS, machine, Python, numba, LLVM's target triple,
+    numba's CPU name and features, the optimisation level and the kernels' source."""
+    import llvmlite.binding as llvm
     import numba
 
     return {
+        **_platform(),
         "numba": numba.__version__,
-        "python": f"{sys.version_info[0]}.{sys.version_info[1]}",
-        "machine": platform.machine(),
+        "triple": llvm.get_process_triple(),
         "cpu": numba.config.CPU_NAME,
         "features": numba.config.CPU_FEATURES,
         "opt": int(numba.config.OPT),
@@ -77,19 +92,21 @@ def manifest() -> dict | None:
     try:
         with zipfile.ZipFile(ARCHIVE) as z:
             return json.loads(z.read(MANIFEST))
-    except (OSError, zipfile.BadZipFile, KeyError, ValueError):
+    except Exception:  # missing, damaged (zlib.error, ...) or not JSON
         return None
 
 
 def _marker(folder: Path, want: dict) -> Path:
+    """The file that says ``folder`` holds the shipped files of ``want``."""
     key = hashlib.blake2b(json.dumps(want, sort_keys=True).encode(), digest_size=8)
     return folder / f"fightdemo-shipped-{key.hexdigest()}"
 
 
 def seed() -> bool:
     """Copy the shipped cache files into numba's cache folder, once per :func:`target`, where they were compiled for
-    it; whether the shipped files are there for this process. Each file is written beside its place and renamed into
-    it, so a reader never sees half of one."""
+    it; whether the shipped files are there for this process. Each file is written under a name of its own beside its
+    place and renamed into it, so a reader (another process starting too) never sees half of one. Any failure
+    copies nothing more and answers False: the kernels then compile as without the archive."""
     try:
         want, folder = target(), cache_folder()
         if folder is None or manifest() != want:
@@ -100,20 +117,22 @@ def seed() -> bool:
         with zipfile.ZipFile(ARCHIVE) as z:
             for name in z.namelist():
                 if name != MANIFEST:
-                    part = folder / f".{name}.part"
-                    part.write_bytes(z.read(name))
+                    data = z.read(name)
+                    fd, part = tempfile.mkstemp(prefix=f".{name}.", dir=folder)
+                    with os.fdopen(fd, "wb") as f:
+                        f.write(data)
                     os.replace(part, folder / name)
         marker.write_text("seeded from the shipped compiled.zip\n")
         return True
-    except (OSError, zipfile.BadZipFile, KeyError, ValueError, AttributeError, ImportError):
-        return False  # numba's internals moved: the kernels compile as without the archive
+    except Exception:  # a damaged archive (zlib.error, ...), an unwritable folder, numba's internals moved
+        return False
 
 
 def ship(out: Path = ARCHIVE) -> dict:
     """Compile every kernel in an empty cache (a fresh process) and write its cache files with their manifest to
     ``out``; returns the manifest."""
     with tempfile.TemporaryDirectory(prefix="fightdemo-ship-") as tmp:
-        env = {**os.environ, "NUMBA_CACHE_DIR": tmp, "FIGHTDEMO_NO_SHIPPED_KERNELS": "1"}
+        env = {**os.environ, "NUMBA_CACHE_DIR": tmp, "FIGHTDEMO_NO_SHIPPED_KERNELS": "1", "NUMBA_CPU_NAME": "generic"}
         code = (
             "import json; from fightdemo import warmup; from fightdemo.kernels import shipped; "
             "warmup.compile_share(0, 1); print(json.dumps(shipped.target()))"
