@@ -173,6 +173,7 @@ def _cmd_aims(args: argparse.Namespace) -> int:
         progress=not args.quiet,
         jobs_n=args.jobs,
         moving=args.moving,
+        prewalk=args.prewalk,
     )
     print(
         f"wrote {args.out}: {s['rows']:,} placements of {s['training_strikes']} strikes x {len(s['aims'])} aims in "
@@ -491,6 +492,13 @@ def build_parser() -> argparse.ArgumentParser:
         default=0,
         help="walks of the defender (seeded directions, 0.6 of the stick) each placement is also played with; the "
         "score is the mean over them and standing (default: 0, a defender who stands)",
+    )
+    aim.add_argument(
+        "--prewalk",
+        type=int,
+        default=0,
+        help="with --moving: the walks start this many frames before the launch, so the defender is already moving "
+        "when the strike starts (as in a fight), each walk its own training row (default: 0, from the launch)",
     )
     aim.add_argument("--seed", type=int, default=0, help="seed of the held-out strikes and the placements (default: 0)")
     aim.add_argument("--hold-out", type=float, default=0.2, help="share of each kind's strikes left out (default: 0.2)")

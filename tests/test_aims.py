@@ -46,7 +46,8 @@ def test_every_aim_is_played_through_the_runtime_path(game):
     strike = next(s for s in game.strikes if s.kind == "punch")
     slots = [0, 4, len(aims.AIMS) - 1]
     x, outcomes, analytic = play_aims(game, strike, Placement(0.9, 0.2, 0.0), slots, ((0.0, 0.0), (0.0, -0.6)))
-    assert x.shape == (NETWORKS["targeting"].input.size,) and np.isfinite(x).all()
+    assert x.shape == (2, NETWORKS["targeting"].input.size) and np.isfinite(x).all()
+    assert np.array_equal(x[0], x[1])  # walking from the launch: the launch's row is the standing one
     assert (
         outcomes.shape == (2, 3, 3) and set(outcomes[..., 0].ravel()) <= {0.0, 1.0} and (outcomes[..., 1:] >= 0).all()
     )
@@ -59,6 +60,26 @@ def test_every_aim_is_played_through_the_runtime_path(game):
     assert score.shape == (3,) and np.allclose(score, both.mean(axis=0), atol=1e-6)
     again = play_aims(game, strike, Placement(0.9, 0.2, 0.0), slots, ((0.0, 0.0), (0.0, -0.6)))
     assert np.array_equal(again[0], x) and np.array_equal(again[1], outcomes)  # deterministic
+
+
+def test_a_defender_who_walked_before_the_launch_is_its_own_situation(game):
+    """With --prewalk the walking defender is moving when the strike launches, where the placement put it: its
+    input row differs from the standing one's, and each walk is a training row scored by its own outcomes."""
+    from fightdemo.game.aim_search import situations, walked_start
+
+    strike = next(s for s in game.strikes if s.kind == "punch")
+    at, stick = Placement(1.0, 0.1, 0.0), (0.6, 0.0)
+    a, d = walked_start(game, strike, at, stick, 12)
+    stand = walked_start(game, strike, at, (0.0, 0.0), 12)
+    assert np.hypot(*d.character.history.root_vel[-1][[0, 2]]) > 0.2  # moving at the launch
+    assert np.hypot(*(d.character.root_pos - stand[1].character.root_pos)[[0, 2]]) < 0.15  # near the placement
+    assert strike.kind in a.attacks and a.engaged[strike.kind].frame == a.character.frame == 12
+    slots = [0, 4]
+    x, o, analytic = play_aims(game, strike, at, slots, ((0.0, 0.0), stick), prewalk=12)
+    assert x.shape == (2, NETWORKS["targeting"].input.size) and not np.array_equal(x[0], x[1])
+    rows = situations(x, o, analytic, 12)
+    assert [r[3] for r in rows] == [False, True] and all(r[1].shape == (1, 2, 3) for r in rows)
+    assert np.array_equal(rows[1][1][0], o[1]) and situations(x, o, analytic, 0)[0][1] is o
 
 
 def test_defender_moves_stand_first_then_walk_in_seeded_directions():
@@ -91,7 +112,7 @@ def test_the_targeting_network_trains_on_aim_scores(game, tmp_path):
         x, o, _ = play_aims(game, strike, Placement(d, 0.1 * i, 0.0), [0, 4, 20])
         y = np.zeros((1, TARGETING_OUTPUT.size), np.float32)
         y[0, [0, 4, 20]] = aim_score(o)
-        w.add(x[None], y, f"s{i}", strike.name, strike.kind, False)
+        w.add(x, y, f"s{i}", strike.name, strike.kind, False)
     w.write(tmp_path / "targeting", {"aim_search": {"aims": [a.name for a in aims.AIMS]}})
     r, net = train_tiny(tmp_path / "targeting", tmp_path, "targeting", epochs=4, batch=2)
     assert np.isfinite([h["train_loss"] for h in r["history"]]).all()

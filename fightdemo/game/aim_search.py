@@ -27,8 +27,10 @@ from tqdm import tqdm
 
 from fightdemo.control.attacks import Attack, Strike, find_strikes
 from fightdemo.control.clipdb import build_clipdb
+from fightdemo.evolve import evolve
 from fightdemo.game import aims, sim
 from fightdemo.game.escape_duels import Forced, Placement, _copies, duel_start, in_workers, placements
+from fightdemo.game.fighter import Engagement, new_fighter
 from fightdemo.game.models import Models
 from fightdemo.game.pairs import PairsError, _Writer, held_out, strike_id
 from fightdemo.game.pairspace import rotate_y
@@ -41,6 +43,7 @@ from fightdemo.skating import foot_skating
 PER_STRIKE = 16  # placements per training strike
 MOVING = 0  # walks of the defender (a seeded direction, from the launch) each placement is also played with
 WALK = 0.6  # the walking defender's stick (of 1)
+PREWALK = 0  # frames a walking defender has walked when the strike launches (0: it starts walking at the launch)
 CHANGE_COST = 0.1  # score per metre between the aim and the clip's own peak
 TAIL = 12  # frames played past the strike's end (as the evaluation)
 OUTCOME_FIELDS = ("hit", "change", "skating")
@@ -63,17 +66,49 @@ def changes(models: Models, strike: Strike, state: list) -> tuple[np.ndarray, in
     return np.linalg.norm(np.array(goals) - peak, axis=1), aims.analytic_slot(d.positions, float(peak[1]))
 
 
+def walked_start(models: Models, strike: Strike, at: Placement, stick: tuple, frames: int) -> list:
+    """The duel at ``at`` launched after the defender has walked ``frames`` frames with ``stick`` (the attacker idle,
+    both facing each other), from where the walk ends at the placement: the state at the launch, the defender
+    moving. ``frames`` 0: :func:`duel_start`."""
+    if frames <= 0 or stick == (0.0, 0.0):
+        return duel_start(models, strike, at)
+    idle, walk = Command.idle(), Command(move=stick)
+    first = duel_start(models, strike, at)
+    goal = first[1].character.root_pos
+    shift = np.zeros(3)
+    for _ in range(2):  # walk from the placement, then again from as far back as that walk went
+        a = new_fighter(models, np.zeros(3), 0.0, seed=0)
+        d = new_fighter(models, goal - shift, first[1].character.root_yaw, seed=1)
+        fs = [a, d]
+        for _ in range(frames):
+            fs, _ = sim.step(fs, [idle, walk], models)
+        shift = shift + fs[1].character.root_pos - goal
+        shift[1] = 0.0
+    a = fs[0]
+    frame = a.character.frame
+    a = evolve(
+        a, attacks={strike.kind: Attack(strike)}, engaged={strike.kind: Engagement(strike.kind, frame, True, True)}
+    )
+    return [a, fs[1]]
+
+
 def play_aims(
-    models: Models, strike: Strike, at: Placement, slots: list[int], moves: tuple = ((0.0, 0.0),)
+    models: Models,
+    strike: Strike,
+    at: Placement,
+    slots: list[int],
+    moves: tuple = ((0.0, 0.0),),
+    prewalk: int = PREWALK,
 ) -> tuple[np.ndarray, np.ndarray, int]:
-    """The duel at ``at`` once per aim of ``slots`` and per defender's stick of ``moves`` (held from the launch;
-    (0, 0): it stands), all stepped together: the input row the game built at the launch (the same for every copy),
-    the outcomes (moves, slots, 3: hit, change, the attacker's skating) and the analytic redirect's slot."""
+    """The duel at ``at`` once per aim of ``slots`` and per defender's stick of ``moves`` (held from the launch, or
+    ``prewalk`` frames before it: :func:`walked_start`; (0, 0): it stands), all stepped together: the input rows the
+    game built at the launch (moves, input size: the same for every aim), the outcomes (moves, slots, 3: hit,
+    change, the attacker's skating) and the analytic redirect's slot (of the standing duel)."""
     forced = Forced([k for _ in moves for k in slots], TARGETING_OUTPUT.size)
     m = replace(models, targeting_net=forced, layers=_learned_aim(models))
-    start = duel_start(m, strike, at)
+    starts = [walked_start(models, strike, at, mv, prewalk) for mv in moves]
     n = len(moves) * len(slots)
-    groups = _copies(start, n)
+    groups = [g for start in starts for g in _copies(start, len(slots))]
     idle = Command.idle()
     cmds = [[idle, Command(move=mv) if mv != (0.0, 0.0) else idle] for mv in moves for _ in slots]
     hit = np.zeros(n, bool)
@@ -85,10 +120,12 @@ def play_aims(
             motion[k].append(g[0].character.positions.copy())
     if len(forced.inputs) != n:
         raise RuntimeError(f"{len(forced.inputs)} aims picked for {n} copies (the launch did not pick one)")
-    moved, analytic = changes(models, strike, start)
+    moved = np.concatenate([changes(models, strike, start)[0][slots] for start in starts])
+    analytic = changes(models, strike, starts[0])[1]
     skating = np.array([foot_skating(np.stack(p)) for p in motion])
-    out = np.stack([hit.astype(float), np.tile(moved[slots], len(moves)), skating], axis=1)
-    return forced.inputs[0][0], out.reshape(len(moves), len(slots), 3), analytic
+    out = np.stack([hit.astype(float), moved, skating], axis=1)
+    rows = np.stack([forced.inputs[i * len(slots)][0] for i in range(len(moves))])
+    return rows, out.reshape(len(moves), len(slots), 3), analytic
 
 
 def aim_score(outcomes: np.ndarray, change_cost: float = CHANGE_COST) -> np.ndarray:
@@ -107,21 +144,36 @@ def defender_moves(rng: np.random.Generator, moving: int) -> tuple:
 _WORKER: dict = {}
 
 
-def _worker_init(models_dir: str, seed: int, per_strike: int, moving: int = MOVING) -> None:
+def _worker_init(models_dir: str, seed: int, per_strike: int, moving: int = MOVING, prewalk: int = PREWALK) -> None:
     from fightdemo.game.models import load_models
 
-    _WORKER.update(models=load_models(models_dir, threads=1), seed=seed, per_strike=per_strike, moving=moving)
+    _WORKER.update(
+        models=load_models(models_dir, threads=1), seed=seed, per_strike=per_strike, moving=moving, prewalk=prewalk
+    )
 
 
-def strike_situations(job: tuple[int, Strike]) -> list[tuple[np.ndarray, np.ndarray, int]]:
-    """Every placement of one training strike, every aim played: (input row, outcomes, analytic slot) each. Seeded by
-    the job's index, so the result does not depend on the number of workers."""
+def situations(rows: np.ndarray, outcomes: np.ndarray, analytic: int, prewalk: int) -> list[tuple]:
+    """The training rows of one placement's :func:`play_aims`: (input row, outcomes (moves, aims, 3), analytic slot,
+    walked) each. A defender who walks from the launch shows the launch's input row to every move: one row, scored
+    over them all; one who walked before the launch (``prewalk``) shows one row per move, scored by its own."""
+    if prewalk <= 0:
+        return [(rows[0], outcomes, analytic, False)]
+    return [(rows[i], outcomes[i : i + 1], analytic, i > 0) for i in range(len(rows))]
+
+
+def strike_situations(job: tuple[int, Strike]) -> list[tuple]:
+    """Every placement of one training strike, every aim played: :func:`situations` each. Seeded by the job's index,
+    so the result does not depend on the number of workers."""
     n, s = job
     w = _WORKER
     rng = np.random.default_rng([w["seed"], n])
     spots = placements(s, w["per_strike"], rng)
     every = list(range(len(aims.AIMS)))
-    return [play_aims(w["models"], s, at, every, defender_moves(rng, w["moving"])) for at in spots]
+    out = []
+    for at in spots:
+        played = play_aims(w["models"], s, at, every, defender_moves(rng, w["moving"]), w["prewalk"])
+        out += situations(*played, w["prewalk"])
+    return out
 
 
 def synthesise_aims(
@@ -134,6 +186,7 @@ def synthesise_aims(
     progress: bool = True,
     jobs_n: int | None = None,
     moving: int = MOVING,
+    prewalk: int = PREWALK,
 ) -> dict:
     """Search every aim of each training strike x placement in the game; write the targeting dataset (X, Y the
     scores, labels.npy the best aims, outcomes.npz what the game did) and aims.json (the held-out strikes: the same
@@ -152,8 +205,8 @@ def synthesise_aims(
         raise PairsError(f"{models_dir}: no training strike of the move set is in {library}")
     jobs = list(enumerate(train))
     workers = max(1, min(jobs_n or (os.cpu_count() or 1), len(jobs)))
-    init = (str(models_dir), seed, per_strike, moving)
-    writer, outcomes, analytic = _Writer("targeting"), [], []
+    init = (str(models_dir), seed, per_strike, moving, prewalk)
+    writer, outcomes, analytic, walked = _Writer("targeting"), [], [], []
     with in_workers(strike_situations, jobs, workers, _worker_init, init) as results:
         bar = tqdm(results, total=len(jobs), desc="aims in the game", unit="strike", disable=not progress)
         for (n, s), rows in zip(jobs, bar, strict=True):
@@ -163,11 +216,12 @@ def synthesise_aims(
             writer.add(np.stack([r[0] for r in rows]), aim_score(o), f"s{n}", s.name, s.kind, False)
             outcomes.append(o)
             analytic += [r[2] for r in rows]
+            walked += [r[3] for r in rows]
     if not outcomes:
         raise PairsError(f"{models_dir}: no placement to search (--per-strike is 0?)")
     o = np.concatenate(outcomes)  # (placements, moves, aims, 3)
     best = np.argmax(aim_score(o), axis=1)  # ties: the lowest slot
-    rows, an = np.arange(len(o)), np.array(analytic)
+    rows, an, stands = np.arange(len(o)), np.array(analytic), ~np.array(walked)
     lands = o[..., 0]  # (placements, moves, aims)
     summary = {
         "method": "closed loop",
@@ -180,12 +234,17 @@ def synthesise_aims(
         "training_strikes": len(train),
         "held_out_strikes": len(held),
         "moving": moving,
+        "prewalk": prewalk,
         "best_aim_lands": round(float(lands[rows, :, best].mean()), 3),
         "analytic_aim_lands": round(float(lands[rows, :, an].mean()), 3),
-        "best_aim_lands_standing": round(float(lands[rows, 0, best].mean()), 3),
-        "analytic_aim_lands_standing": round(float(lands[rows, 0, an].mean()), 3),
+        "best_aim_lands_standing": round(float(lands[rows, 0, best][stands].mean()), 3),
+        "analytic_aim_lands_standing": round(float(lands[rows, 0, an][stands].mean()), 3),
         "aim_lands": {a.name: round(float(lands[:, :, i].mean()), 3) for i, a in enumerate(aims.AIMS)},
-        "score": {"change_cost": CHANGE_COST, "tail": TAIL, "mean_over": "the defender standing and walking"},
+        "score": {
+            "change_cost": CHANGE_COST,
+            "tail": TAIL,
+            "mean_over": "one row per walk (walked before the launch)" if prewalk > 0 else "standing and walking",
+        },
     }
     meta = writer.write(out / "targeting", {"aim_search": summary})
     np.save(out / "targeting" / "labels.npy", best.astype(np.int16))
