@@ -100,4 +100,5 @@ def test_recorded_match_has_the_hud_and_the_runs_motion(tmp_path, ctx):
     rec = record(tmp_path / "replay.toml", tmp_path / "frames", models, size=(160, 90), progress=False, rules=rules)
     assert rec["motion_sha256"] == ran["motion_sha256"] and rec["motion_frames"] == ran["frames"]
     assert rec["images"] > rec["steps"]  # the KO slow-down shows the steps after the KO over more images
-    assert rec["result"] == ran["match"]["result"] and "(KO)" in rec["result"]
+    # a KO ends it (with the learned avoidance the default this script ends in a double KO)
+    assert rec["result"] == ran["match"]["result"] and "KO)" in rec["result"]
