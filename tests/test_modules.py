@@ -142,7 +142,7 @@ def test_eval_modules_command(models, tmp_path, capsys):
     assert report["held_out_strikes"] == held
     for part, key in (("avoidance", "avoid_rate"), ("targeting", "hit_rate")):
         assert set(report[part]["modules"]) >= {"learned"} and all(key in r for r in report[part]["modules"].values())
-    assert set(report["ai_runs"]) == {"stand-ins", "learned avoidance", "learned targeting"}
+    assert set(report["ai_runs"]) == {"stand-ins", "learned avoidance", "learned targeting", "both learned"}
     text = table(report)
     assert "avoid +4" in text and "hit rate" in text and "AI vs AI" in text
     out = tmp_path / "r.json"

@@ -144,6 +144,7 @@ CHOICES = {
     "stand-ins": ("matching", "analytic"),
     "learned avoidance": ("learned", "analytic"),
     "learned targeting": ("matching", "learned"),
+    "both learned": ("learned", "learned"),
 }
 
 
