@@ -120,8 +120,9 @@ def play_aims(
             motion[k].append(g[0].character.positions.copy())
     if len(forced.inputs) != n:
         raise RuntimeError(f"{len(forced.inputs)} aims picked for {n} copies (the launch did not pick one)")
-    moved = np.concatenate([changes(models, strike, start)[0][slots] for start in starts])
-    analytic = changes(models, strike, starts[0])[1]
+    per_start = [changes(models, strike, start) for start in starts]
+    moved = np.concatenate([c[0][slots] for c in per_start])
+    analytic = per_start[0][1]
     skating = np.array([foot_skating(np.stack(p)) for p in motion])
     out = np.stack([hit.astype(float), moved, skating], axis=1)
     rows = np.stack([forced.inputs[i * len(slots)][0] for i in range(len(moves))])

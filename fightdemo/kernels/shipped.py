@@ -11,6 +11,7 @@ copied and the kernels compile as before (:mod:`fightdemo.warmup`). Nothing here
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import json
 import os
@@ -30,9 +31,10 @@ MANIFEST = "manifest.json"  # in ARCHIVE: what the files were compiled for
 STAGES = ("rotation", "root_space", "locomotion", "layering", "character", "contacts")
 
 
+@functools.cache
 def sources_key() -> str:
     """A hash of what the compiled kernels depend on in this package: the stage modules' source and the recorded
-    argument types."""
+    argument types (read once per process: the seeding and the precompile's marker both need it)."""
     key = hashlib.blake2b(SIGNATURES.read_bytes(), digest_size=8)
     for m in STAGES:
         key.update((HERE / f"{m}.py").read_bytes())
