@@ -12,9 +12,10 @@ from __future__ import annotations
 import math
 import os
 import tomllib
-from collections.abc import Callable, Iterable, Mapping
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 
@@ -523,6 +524,96 @@ def layers_from_state(
     """Layers for every weighted behaviour that has a series this step (a module that produced none is left out)."""
     offsets = offsets or {}
     return [make_layer(config, n, series[n], w, offsets.get(n)) for n, w in state.weights.items() if n in series]
+
+
+class _Stack(NamedTuple):
+    """What :func:`mix_fighters` derives from a fighter's weighted behaviours (by name, in order), cached: their
+    priorities (L, 12) and gains (L, 12), whether the compiled mix takes them (no additive-mode layer, every channel
+    owned), and the layers read when nothing ramps (the top owners)."""
+
+    pri: np.ndarray
+    gains: np.ndarray
+    compiled: bool
+    tops: tuple[int, ...]
+
+
+def _stack(names: tuple[str, ...], config: LayerConfig) -> _Stack:
+    key = (id(config), names)
+    hit = _STACKS.get(key)
+    if hit is not None and hit[0] is config:
+        return hit[1]
+    bs = [config.behaviour(n) for n in names]
+    pri = np.array([b.priorities for b in bs], dtype=float).reshape(len(bs), N_CHANNELS)
+    gains = np.array([b.gains for b in bs], dtype=float).reshape(len(bs), N_CHANNELS)
+    owned_any, _, (top_root, top_keys) = _plan(pri)
+    compiled = bool(len(bs)) and all(b.mode == "override" for b in bs) and bool(owned_any.all())
+    st = _Stack(pri, gains, compiled, tuple(sorted({top_root, *(layer for layer, _ in top_keys)})))
+    if len(_STACKS) > 256:
+        _STACKS.clear()
+    _STACKS[key] = (config, st)
+    return st
+
+
+_STACKS: dict = {}
+_NO_OFFSET = np.zeros(3)
+
+
+def mix_fighters(
+    blends: Sequence[BlendState],
+    series: Sequence[Mapping[str, Series]],
+    offsets: Sequence[Mapping[str, np.ndarray | None]],
+    config: LayerConfig,
+) -> list[Series]:
+    """``mix(layers_from_state(blend, series, config, offsets))`` of every fighter, the override layers of all of them
+    in one compiled call (:func:`fightdemo.kernels.layering.mix_many`); a fighter with an additive-mode layer (or a
+    channel nobody owns) takes :func:`mix`. Series that no channel reads (a weight-1 layer below another on every
+    channel) are not made: a :class:`LazySeries` stays unmade, as in :func:`mix`."""
+    rows, out = [], [None] * len(blends)
+    for k, (b, sr) in enumerate(zip(blends, series, strict=True)):
+        names = tuple(n for n in b.weights if n in sr)
+        st = _stack(names, config)
+        if not st.compiled:
+            out[k] = mix(layers_from_state(b, sr, config, offsets[k]))
+            continue
+        raw = [b.weights[n] for n in names]
+        clamped = [min(max(float(w), 0.0), 1.0) for w in raw]
+        rows.append((k, names, st, raw, clamped, st.tops if min(clamped) >= 1.0 else range(len(names))))
+    if not rows:
+        return out
+    nf, nl = len(rows), max(len(r[1]) for r in rows)
+    roots, keys = np.empty((nf, nl) + _SERIES_ROOT), np.empty((nf, nl) + _SERIES_KEYS)
+    counts, weights, layer_w = np.zeros(nf, np.int64), np.zeros((nf, nl)), np.zeros((nf, nl))
+    pri, gains, offs = np.full((nf, nl, N_CHANNELS), -np.inf), np.zeros((nf, nl, N_CHANNELS)), np.zeros((nf, nl, 3))
+    for i, (k, names, st, raw, clamped, read) in enumerate(rows):
+        n, sr, of = len(names), series[k], offsets[k]
+        counts[i], weights[i, :n], layer_w[i, :n], pri[i, :n], gains[i, :n] = n, clamped, raw, st.pri, st.gains
+        for j in read:
+            s = sr[names[j]]
+            roots[i, j], keys[i, j] = s.root, s.keys
+        for j, name in enumerate(names):
+            o = of.get(name)
+            if o is not None:
+                offs[i, j] = o
+    out_root, out_keys = np.empty((nf,) + _SERIES_ROOT), np.empty((nf,) + _SERIES_KEYS)
+    kernels.layering.mix_many(
+        roots,
+        keys,
+        counts,
+        weights,
+        pri,
+        layer_w,
+        gains,
+        offs,
+        _POS_S.start,
+        _POS_S.start + 1,
+        _DX,
+        _DZ,
+        out_root,
+        out_keys,
+    )
+    for i, row in enumerate(rows):
+        out[row[0]] = Series(out_root[i], out_keys[i])
+    return out
 
 
 # ---------------------------------------------------------------------------------------------- full series

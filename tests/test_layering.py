@@ -23,6 +23,7 @@ from fightdemo.layering import (
     load_config,
     make_layer,
     mix,
+    mix_fighters,
     parse_config,
     reload_if_changed,
     step_blend,
@@ -320,3 +321,51 @@ def test_lazy_series_is_made_once_when_read_and_skipped_when_overridden():
     assert calls == [1] and isinstance(lazy, Series)
     with pytest.raises(AttributeError):
         lazy.other  # noqa: B018
+
+
+def test_mix_fighters_is_mix_of_each_fighter():
+    """The compiled mix over all fighters gives each fighter's :func:`mix`: ramps, ties between equal priorities (the
+    later layer on top), offsets, one layer alone; an additive-mode layer takes the Python mix. Bit for bit but for
+    a ramping root's direction, whose angle libm's atan2 may round 1 ulp away from numpy's."""
+    cfg = parse_config(
+        {
+            "idle": {"priority": {"all": 0}, "gains": {"spine": 1.0, "arm_l": 0.5}},
+            "locomotion": {"priority": {"all": 1}, "gains": {"spine": 1.0}},
+            "punch": {"priority": {"spine": 2, "arm_l": 2, "arm_r": 2, "Hips": 0.5}, "gains": {"arm_r": 1.0}},
+            "kick": {"priority": {"root": 0.5, "spine": 2, "leg_l": 3}, "gains": {"root": 0.3, "leg_l": 1.0}},
+            "avoid": {"priority": {"all": 1}},
+            "taunt": {"priority": {}, "gains": {"spine": 1.0}, "mode": "additive"},
+        }
+    )
+    rng = np.random.default_rng(7)
+    cases = [
+        ({"idle": 1.0}, {}),
+        ({"idle": 1.0, "locomotion": 1.0, "punch": 1.0}, {"punch": np.array([0.1, -0.2, 0.0])}),
+        ({"idle": 1.0, "locomotion": 0.4}, {"idle": np.array([0.0, 0.3, 0.0])}),
+        ({"locomotion": 1.0, "idle": 1.0, "avoid": 1.0}, {}),  # equal priorities: the later layer wins
+        ({"idle": 1.0, "locomotion": 0.7, "kick": 0.25, "punch": 0.5}, {"kick": np.array([-0.1, 0.05, 0.2])}),
+        ({"idle": 0.3, "avoid": 0.6, "locomotion": 1.0}, {"idle": np.array([-0.0, 0.0, 0.0])}),
+        ({"idle": 1.0, "taunt": 0.5}, {}),  # additive mode: the Python mix
+    ]
+    blends, all_series, offsets, want = [], [], [], []
+    for k, (weights, offs) in enumerate(cases * 3):
+        sr = {n: series(100 * k + j) for j, n in enumerate(weights)}
+        w = {n: float(v) if k < len(cases) else float(min(1.0, v * rng.uniform(0.5, 1.5))) for n, v in weights.items()}
+        b = BlendState(w, tuple(w))
+        blends.append(b)
+        all_series.append(sr)
+        offsets.append(offs)
+        want.append(mix(layers_from_state(b, sr, cfg, offs)))
+    got = mix_fighters(blends, all_series, offsets, cfg)
+    other = [c for c in range(8) if c not in R_DIR]
+    for g, m in zip(got, want, strict=True):
+        assert np.array_equal(g.keys, m.keys) and np.array_equal(g.root[:, other], m.root[:, other])
+        np.testing.assert_allclose(g.root[:, R_DIR], m.root[:, R_DIR], rtol=0, atol=1e-15)
+    # a walk at full weight over the idle layer on every channel: the idle series is never made
+    made = []
+    lazy = LazySeries(lambda: (made.append(1), (series(1).root, series(1).keys))[1])
+    b = BlendState({"idle": 1.0, "locomotion": 1.0}, ("idle", "locomotion"))
+    (out,) = mix_fighters([b], [{"idle": lazy, "locomotion": series(2)}], [{}], cfg)
+    assert not made and np.array_equal(out.keys, series(2).keys)
+    with pytest.raises(ValueError, match="owned by no layer"):
+        mix_fighters([BlendState({"punch": 1.0}, ("punch",))], [{"punch": series(3)}], [{}], cfg)

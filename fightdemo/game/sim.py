@@ -22,7 +22,7 @@ from fightdemo.game.ai import ai_command
 from fightdemo.game.fighter import Fighter, Planned, active_behaviours, opponent_view, plan
 from fightdemo.game.models import Models
 from fightdemo.input.command import Command
-from fightdemo.layering import Series, layers_from_state, mix, step_blend
+from fightdemo.layering import Series, mix_fighters, step_blend
 from fightdemo.layout import FPS, GENERATOR_OUTPUT
 from fightdemo.skeleton import CANONICAL
 
@@ -218,18 +218,18 @@ def step_groups(
     )
     y_loc, _ = models.locomotion.run(locomotion_inputs(chars, springs, future_roots, to_root))
     t1 = time.perf_counter()
-    staged: list[Staged] = []
     loco = apply_outputs(y_loc, springs, future_roots)
-    for p, (loco_series, loco_state) in zip(planned, loco, strict=True):
-        series = {**p.series, "locomotion": loco_series}
-        blend = step_blend(p.fighter.blend, active_behaviours(p.fighter), DT, models.layers)
-        staged.append(
-            Staged(
-                evolve(p.fighter, locomotion=loco_state, blend=blend),
-                mix(layers_from_state(blend, series, models.layers, p.offsets)),
-                {name: Module(series[name], w) for name, w in blend.weights.items() if name in series},
-            )
+    series = [{**p.series, "locomotion": ls} for p, (ls, _) in zip(planned, loco, strict=True)]
+    blends = [step_blend(p.fighter.blend, active_behaviours(p.fighter), DT, models.layers) for p in planned]
+    futures = mix_fighters(blends, series, [p.offsets for p in planned], models.layers)
+    staged = [
+        Staged(
+            evolve(p.fighter, locomotion=state, blend=blend),
+            future,
+            {name: Module(sr[name], w) for name, w in blend.weights.items() if name in sr},
         )
+        for p, (_, state), blend, sr, future in zip(planned, loco, blends, series, futures, strict=True)
+    ]
     x_gen = generator_inputs([s.fighter.character for s in staged], [s.future for s in staged], to_root)
     t2 = time.perf_counter()
     y_gen, gating = models.generator.run(x_gen)

@@ -1,5 +1,5 @@
-"""The control interface's stage: two key-joint series blended (positions and velocities linearly, the axes by a
-quaternion slerp).
+"""The control interface's stage: every fighter's layers mixed in one call (:func:`mix_many`), and two key-joint series
+blended (positions and velocities linearly, the axes by a quaternion slerp).
 
 Compiled with numba (:mod:`fightdemo.kernels`: no fastmath, cached on disk); tests/test_kernels.py compares each with
 the numpy code it replaced.
@@ -16,38 +16,152 @@ from fightdemo.kernels.rotation import _axes_quat
 
 
 @njit(cache=True)
+def _blend_row(a, b, tn, out):  # pragma: no cover
+    """One key-joint sample (12,) of :func:`blend_keys` into ``out``."""
+    if tn >= 1.0:
+        out[:] = b
+        return
+    if tn <= 0.0:
+        out[:] = a
+        return
+    m, qa, qb = np.empty((3, 3)), np.empty(4), np.empty(4)
+    for e in (0, 1, 2, 9, 10, 11):
+        out[e] = a[e] + tn * (b[e] - a[e])
+    _axes_quat(a[3], a[4], a[5], a[6], a[7], a[8], m, qa)
+    _axes_quat(b[3], b[4], b[5], b[6], b[7], b[8], m, qb)
+    d = qa[0] * qb[0] + qa[1] * qb[1] + qa[2] * qb[2] + qa[3] * qb[3]
+    sign = 1.0
+    if d < 0:
+        sign, d = -1.0, -d
+    theta = math.acos(min(max(d, -1.0), 1.0))
+    s = math.sin(theta)
+    if s < 1e-6:
+        wa, wb = 1.0 - tn, tn
+    else:
+        wa, wb = math.sin((1.0 - tn) * theta) / s, math.sin(tn * theta) / s
+    w = wa * qa[0] + wb * sign * qb[0]
+    x = wa * qa[1] + wb * sign * qb[1]
+    y = wa * qa[2] + wb * sign * qb[2]
+    z = wa * qa[3] + wb * sign * qb[3]
+    k = max(math.sqrt(w * w + x * x + y * y + z * z), 1e-12)
+    w, x, y, z = w / k, x / k, y / k, z / k
+    out[3], out[4], out[5] = 2 * x * z + 2 * w * y, 2 * y * z - 2 * w * x, 1 - 2 * x * x - 2 * y * y
+    out[6], out[7], out[8] = 2 * x * y - 2 * w * z, 1 - 2 * x * x - 2 * z * z, 2 * y * z + 2 * w * x
+
+
+@njit(cache=True)
 def blend_keys(a, b, t, out):  # pragma: no cover
     """``layering.blend_keys`` of key-joint samples (N, 12) from ``a`` to ``b`` by ``t`` (N,): positions and
     velocities lerp, the forward/up axes slerp (as quaternions of their Gram-Schmidt frames); t >= 1 gives ``b``,
     t <= 0 ``a``."""
-    m, qa, qb = np.empty((3, 3)), np.empty(4), np.empty(4)
     for n in range(a.shape[0]):
-        tn = t[n]
-        if tn >= 1.0:
-            out[n] = b[n]
-            continue
-        if tn <= 0.0:
-            out[n] = a[n]
-            continue
-        for e in (0, 1, 2, 9, 10, 11):
-            out[n, e] = a[n, e] + tn * (b[n, e] - a[n, e])
-        _axes_quat(a[n, 3], a[n, 4], a[n, 5], a[n, 6], a[n, 7], a[n, 8], m, qa)
-        _axes_quat(b[n, 3], b[n, 4], b[n, 5], b[n, 6], b[n, 7], b[n, 8], m, qb)
-        d = qa[0] * qb[0] + qa[1] * qb[1] + qa[2] * qb[2] + qa[3] * qb[3]
-        sign = 1.0
-        if d < 0:
-            sign, d = -1.0, -d
-        theta = math.acos(min(max(d, -1.0), 1.0))
-        s = math.sin(theta)
-        if s < 1e-6:
-            wa, wb = 1.0 - tn, tn
-        else:
-            wa, wb = math.sin((1.0 - tn) * theta) / s, math.sin(tn * theta) / s
-        w = wa * qa[0] + wb * sign * qb[0]
-        x = wa * qa[1] + wb * sign * qb[1]
-        y = wa * qa[2] + wb * sign * qb[2]
-        z = wa * qa[3] + wb * sign * qb[3]
-        k = max(math.sqrt(w * w + x * x + y * y + z * z), 1e-12)
-        w, x, y, z = w / k, x / k, y / k, z / k
-        out[n, 3], out[n, 4], out[n, 5] = 2 * x * z + 2 * w * y, 2 * y * z - 2 * w * x, 1 - 2 * x * x - 2 * y * y
-        out[n, 6], out[n, 7], out[n, 8] = 2 * x * y - 2 * w * z, 1 - 2 * x * x - 2 * z * z, 2 * y * z + 2 * w * x
+        _blend_row(a[n], b[n], t[n], out[n])
+
+
+@njit(cache=True)
+def _np_mod(x, y):  # pragma: no cover
+    """numpy's float ``np.mod``: fmod, moved onto the divisor's sign."""
+    m = np.fmod(x, y)
+    if m != 0.0:
+        if (y < 0.0) != (m < 0.0):
+            m += y
+    else:
+        m = math.copysign(0.0, y)
+    return m
+
+
+@njit(cache=True)
+def _blend_root(acc, b, t, dx, dz):  # pragma: no cover
+    """``layering.blend_root`` of root samples (7, 8) by a weight 0 < t < 1, in place of ``acc``: every field lerps,
+    the direction (columns dx, dz) by its angle."""
+    for s in range(acc.shape[0]):
+        a_x, a_z, b_x, b_z = acc[s, dx], acc[s, dz], b[s, dx], b[s, dz]
+        for e in range(acc.shape[1]):
+            acc[s, e] = acc[s, e] + t * (b[s, e] - acc[s, e])
+        ang_a, ang_b = math.atan2(a_x, a_z), math.atan2(b_x, b_z)
+        ang = ang_a + t * (_np_mod(ang_b - ang_a + np.pi, 2 * np.pi) - np.pi)
+        acc[s, dx], acc[s, dz] = math.sin(ang), math.cos(ang)
+
+
+@njit(cache=True)
+def mix_many(
+    roots, keys, counts, weights, pri, layer_weights, gains, offsets, pos_x, pos_z, dx, dz, out_root, out_keys
+):  # pragma: no cover
+    """``layering.mix`` of every fighter's override layers (no base series, no additive-mode layer): fighter f's
+    ``counts[f]`` layers, in list order, with series ``roots[f, l]`` (7, 8) and ``keys[f, l]`` (7, 11, 12), blend
+    weights ``weights[f, l]`` (clamped to 0..1), priorities ``pri[f, l]`` (12, -inf where not owned), then the
+    additive offsets ``offsets[f, l]`` (3,) scaled by ``layer_weights[f, l] * gains[f, l]`` (12,). Root columns
+    ``pos_x``, ``pos_z`` take the offset's x, z; ``dx``, ``dz`` are the direction's. Into ``out_root`` (F, 7, 8) and
+    ``out_keys`` (F, 7, 11, 12)."""
+    nf, nch = roots.shape[0], pri.shape[2]
+    nk = nch - 1
+    order = np.empty((roots.shape[1], nch), np.int64)
+    acc_keys = np.empty((nk, keys.shape[2], 12))
+    have = np.empty(nch, np.bool_)
+    w = np.empty(nch)
+    for f in range(nf):
+        n = counts[f]
+        full = True
+        for l in range(n):
+            if weights[f, l] < 1.0:
+                full = False
+        if full:  # nothing ramping: each channel from its top owner (ties: the later layer)
+            for c in range(nch):
+                top = 0
+                for l in range(n):
+                    if pri[f, l, c] >= pri[f, top, c]:
+                        top = l
+                if c == 0:
+                    out_root[f] = roots[f, top]
+                else:
+                    out_keys[f, :, c - 1] = keys[f, top, :, c - 1]
+        else:  # owners stacked by ascending priority per channel (a stable sort), each blended over the ones below
+            for c in range(nch):
+                for r in range(n):
+                    l = r
+                    while l > 0 and pri[f, order[l - 1, c], c] > pri[f, r, c]:
+                        order[l, c] = order[l - 1, c]
+                        l -= 1
+                    order[l, c] = r
+            acc_root = out_root[f]
+            acc_root[:] = roots[f, order[0, 0]]
+            for c in range(nk):
+                acc_keys[c] = keys[f, order[0, c + 1], :, c]
+            have[:] = False
+            for r in range(n):
+                for c in range(nch):
+                    owned = math.isfinite(pri[f, order[r, c], c])
+                    w[c] = (weights[f, order[r, c]] if have[c] else 1.0) if owned else 0.0
+                    have[c] = have[c] or owned
+                if w[0] >= 1.0:
+                    acc_root[:] = roots[f, order[r, 0]]
+                elif w[0] > 0.0:
+                    _blend_root(acc_root, roots[f, order[r, 0]], w[0], dx, dz)
+                for c in range(nk):
+                    wk = w[c + 1]
+                    if wk >= 1.0:
+                        acc_keys[c] = keys[f, order[r, c + 1], :, c]
+                    elif wk > 0.0:
+                        src = keys[f, order[r, c + 1]]
+                        for s in range(acc_keys.shape[1]):
+                            _blend_row(acc_keys[c, s].copy(), src[s, c], wk, acc_keys[c, s])
+            for c in range(nk):
+                out_keys[f, :, c] = acc_keys[c]
+        for l in range(n):  # the additive offsets, layer by layer
+            off = offsets[f, l]
+            if off[0] == 0.0 and off[1] == 0.0 and off[2] == 0.0:
+                continue
+            g0 = layer_weights[f, l] * gains[f, l, 0]
+            any_g = g0 != 0.0
+            for c in range(1, nch):
+                any_g = any_g or layer_weights[f, l] * gains[f, l, c] != 0.0
+            if not any_g:
+                continue
+            for s in range(out_root.shape[1]):
+                out_root[f, s, pos_x] += g0 * off[0]
+                out_root[f, s, pos_z] += g0 * off[2]
+            for c in range(nk):
+                g = layer_weights[f, l] * gains[f, l, c + 1]
+                for s in range(out_keys.shape[1]):
+                    for e in range(3):
+                        out_keys[f, s, c, e] += g * off[e]
