@@ -282,7 +282,7 @@ def _feet_step(
     release_step: float,
 ) -> tuple[list[FootLock], list[list[float]], list[float]]:
     """The foot locks of every character advanced one frame: the new locks, IK targets (B * 2 lists of 3) and swing
-    lifts (B * 2).
+    lifts (B * 2). The reference of the compiled :func:`feet_step`, which the step runs.
 
     ``m`` (B, 21, 3, 3) is updated in place: a locked foot keeps the rotation captured at its lock's onset,
     blended out with the lock's weight (a locked foot that kept turning with the network's prediction would
@@ -349,6 +349,55 @@ def _feet_step(
             fwd = [w * r[i][2] + v * mf[i][2] for i in range(3)]
             m[k, FOOT[j]] = rotmat.axes_matrix_floats(fwd, up)
     return locks, targets, lifts
+
+
+def feet_step(
+    states: Sequence[CharacterState],
+    m: np.ndarray,
+    free: np.ndarray,
+    velocity: np.ndarray,
+    contact: np.ndarray,
+    dt: float,
+    enabled: bool,
+    drift: float,
+    release_step: float,
+) -> tuple[list[FootLock], np.ndarray, np.ndarray]:
+    """:func:`_feet_step` compiled for all characters at once (:func:`fightdemo.kernels.character.feet_step`, the same
+    arithmetic): the new locks (views of one array per field), the IK targets (B, 2, 3) and the swing lifts (B, 2)."""
+    b = len(states)
+    locks = [s.feet for s in states]
+    new_target, new_weight = np.empty((b, 2, 3)), np.empty((b, 2))
+    new_locked, new_rotation = np.empty((b, 2), bool), np.empty((b, 2, 3, 3))
+    goals, lifts = np.empty((b, 2, 3)), np.empty((b, 2))
+    kernels.character.feet_step(
+        m,
+        np.ascontiguousarray(free),
+        np.ascontiguousarray(velocity),
+        contact,
+        batch([s.positions[_FEET] for s in states]),
+        batch([f.target for f in locks]).astype(float, copy=False),
+        batch([f.weight for f in locks]).astype(float, copy=False),
+        batch([f.locked for f in locks]).astype(bool, copy=False),
+        batch([f.rotation for f in locks]).astype(float, copy=False),
+        FOOT,
+        bool(enabled),
+        float(drift),
+        float(release_step),
+        float(dt),
+        SWING_CLEARANCE,
+        SWING_SPEED,
+        new_target,
+        new_weight,
+        new_locked,
+        new_rotation,
+        goals,
+        lifts,
+    )
+    return (
+        [FootLock(new_target[k], new_weight[k], new_locked[k], contact[k], new_rotation[k]) for k in range(b)],
+        goals,
+        lifts,
+    )
 
 
 # ---------------------------------------------------------------------------------------------- state
@@ -430,7 +479,7 @@ def update_many(
     """
     if feedback not in ("predicted", "corrected"):
         raise ValueError(f"feedback must be 'predicted' or 'corrected', got {feedback!r}")
-    b = len(states)
+    b, release = len(states), dt * FPS / max(release_frames, 1e-9)
     y = np.asarray(y, dtype=float).reshape(b, -1)
     pred = np.ascontiguousarray(y[:, _POSE]).reshape(b, N_JOINTS, 12)
     contact = y[:, _FOOT_CONTACT_COLUMNS] > contact_threshold
@@ -457,22 +506,14 @@ def update_many(
         predicted_keys,
     )
     root_yaw = root_yaw.tolist()
-    feet, targets, lift = _feet_step(
-        states,
-        m,
-        pos[:, _FEET],
-        world[:, _FEET, 3],
-        contact,
-        dt,
-        foot_lock,
-        drift,
-        dt * FPS / max(release_frames, 1e-9),
+    feet, targets, lift = feet_step(
+        states, m, pos[:, _FEET], world[:, _FEET, 3], contact, dt, foot_lock, drift, release
     )
     kernels.character.solve_legs(
         m,
         pos,
-        np.reshape(targets, (b, 2, 3)),
-        np.reshape(lift, (b, 2)),
+        targets,
+        lift,
         LEGS.start,
         _TOE_OFFSETS,
         ANKLE_HEIGHT,

@@ -1,5 +1,7 @@
 """The compiled kernels (fightdemo.kernels) against the numpy code they replace in the step."""
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
@@ -193,3 +195,33 @@ def test_deepest_overlap_is_the_float_code():
         radii = RNG.uniform(0.1, 0.3, (3, 4))
         want = colliders.deepest_overlap(a.tolist(), b.tolist(), radii.tolist())
         assert kernels.contacts.deepest_overlap(a, b, radii) == want
+
+
+@pytest.mark.parametrize("enabled", [True, False])
+def test_feet_step_is_the_float_code(enabled):
+    """The compiled foot locks are :func:`character._feet_step` bit for bit over frames of random contacts: onsets,
+    holds, drifts past the limit, fades (where every held foot of the batch blends), and locks switched off."""
+    from fightdemo.character import _FEET, FOOT, FootLock, _feet_step, feet_step, initial_state
+
+    rng = np.random.default_rng(3 + enabled)
+    b = 5
+    states = [initial_state(root_pos=np.array([k, 0.0, 0.0]), root_yaw=0.3 * k) for k in range(b)]
+    ref = list(states)
+    for frame in range(40):
+        m = quat.to_matrix(quat.normalize(rng.normal(size=(b, 21, 4))))
+        free = ref[0].positions[_FEET][None] + rng.normal(scale=0.1, size=(b, 2, 3))
+        vel = rng.normal(size=(b, 2, 3))
+        contact = rng.random((b, 2)) < (0.8 if frame % 10 < 6 else 0.1)
+        m_ref, m_new = m.copy(), m.copy()
+        locks_ref, targets_ref, lifts_ref = _feet_step(ref, m_ref, free, vel, contact, 1 / 30, enabled, 0.15, 1 / 4)
+        locks, targets, lifts = feet_step(states, m_new, free, vel, contact, 1 / 30, enabled, 0.15, 1 / 4)
+        assert np.array_equal(m_new, m_ref)
+        assert np.array_equal(targets, np.reshape(targets_ref, (b, 2, 3))) and lifts.ravel().tolist() == lifts_ref
+        for a, r in zip(locks, locks_ref, strict=True):
+            assert isinstance(a, FootLock)
+            for name in ("target", "weight", "locked", "contact", "rotation"):
+                assert np.array_equal(getattr(a, name), getattr(r, name)), name
+        pos = rng.normal(scale=0.05, size=(b, 21, 3)) + states[0].positions
+        ref = [replace(s, feet=f, positions=p) for s, f, p in zip(ref, locks_ref, pos, strict=True)]
+        states = [replace(s, feet=f, positions=p) for s, f, p in zip(states, locks, pos, strict=True)]
+    assert not enabled or any(0 < w < 1 for lk in locks_ref for w in lk.weight)

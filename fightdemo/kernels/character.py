@@ -139,3 +139,87 @@ def solve_legs(m, pos, targets, lift, first, toe_offsets, ankle_height, toe_heig
             m[ch, up] = _matmul3(rot, m[ch, up])
             _swing(bc, c_new - b_new, 1.0, rot)
             m[ch, lo] = _matmul3(rot, m[ch, lo])
+
+
+@njit(cache=True)
+def _bigger(a, b):  # pragma: no cover
+    """Python's ``max(a, b)``: ``b`` only where it is larger (ties and NaN keep ``a``)."""
+    return b if b > a else a
+
+
+@njit(cache=True)
+def feet_step(
+    m,
+    free,
+    velocity,
+    contact,
+    shown,
+    target,
+    weight,
+    locked,
+    rotation,
+    foot,
+    enabled,
+    drift,
+    release_step,
+    dt,
+    clearance,
+    swing_speed,
+    new_target,
+    new_weight,
+    new_locked,
+    new_rotation,
+    goals,
+    lifts,
+):  # pragma: no cover
+    """``character._feet_step`` of every character's two feet: the foot locks (``target`` (B, 2, 3), ``weight``,
+    ``locked`` (B, 2), ``rotation`` (B, 2, 3, 3)) advanced one frame into the ``new_`` arrays, the IK ``goals``
+    (B, 2, 3) and swing ``lifts`` (B, 2). ``free``, ``velocity`` (B, 2, 3): the feet before IK and their predicted
+    velocities; ``contact`` (B, 2) the predicted contacts; ``shown`` (B, 2, 3) the feet as last shown; ``foot`` the
+    two foot joints. A held foot's rotation in ``m`` (B, 21, 3, 3) becomes the one captured at its lock's onset,
+    blended with the prediction by the hold's weight while any hold of the batch fades in or out."""
+    fading = False
+    for k in range(m.shape[0]):
+        for j in range(2):
+            f0, f1, f2 = free[k, j, 0], free[k, j, 1], free[k, j, 2]
+            t0, t1, t2 = target[k, j, 0], target[k, j, 1], target[k, j, 2]
+            w_old, held, touching = weight[k, j], locked[k, j], contact[k, j]
+            if not enabled:
+                w, now = 0.0, False
+            else:
+                onset = touching and not held and w_old <= 0.0
+                if onset:
+                    t0, t1, t2 = f0 + w_old * (t0 - f0), f1 + w_old * (t1 - f1), f2 + w_old * (t2 - f2)
+                dx, dy, dz = f0 - t0, f1 - t1, f2 - t2
+                now = (held or onset) and touching and not math.sqrt(dx * dx + dy * dy + dz * dz) > drift
+                w = 1.0 if now else _bigger(0.0, w_old - release_step)
+            new_target[k, j, 0], new_target[k, j, 1], new_target[k, j, 2] = t0, t1, t2
+            new_weight[k, j], new_locked[k, j] = w, now
+            g0, g1, g2 = f0 + w * (t0 - f0), f1 + w * (t1 - f1), f2 + w * (t2 - f2)
+            goals[k, j, 0], goals[k, j, 1], goals[k, j, 2] = g0, g1, g2
+            if now and not held:  # a new hold: capture the foot's rotation
+                new_rotation[k, j] = m[k, foot[j]]
+            else:
+                new_rotation[k, j] = rotation[k, j]
+            if w > 0.0 and w != 1.0:
+                fading = True
+            vx = _bigger(abs(velocity[k, j, 0]), abs((g0 - shown[k, j, 0]) / dt))
+            vz = _bigger(abs(velocity[k, j, 2]), abs((g2 - shown[k, j, 2]) / dt))
+            s = math.sqrt(vx * vx + vz * vz) / swing_speed
+            s = 0.0 if 0.0 > s else s
+            lifts[k, j] = clearance * (1.0 if 1.0 < s else s) * (1.0 - w)
+    up, fwd = np.empty(3), np.empty(3)
+    for k in range(m.shape[0]):
+        for j in range(2):
+            w = new_weight[k, j]
+            if not w > 0.0:
+                continue
+            r, mf = new_rotation[k, j], m[k, foot[j]]
+            if not fading:  # no hold fading in or out: held or free as they are
+                mf[:] = r
+            else:  # every held foot's up and forward axes blended with the prediction
+                v = 1.0 - w
+                for i in range(3):
+                    up[i] = w * r[i, 1] + v * mf[i, 1]
+                    fwd[i] = w * r[i, 2] + v * mf[i, 2]
+                _axes(fwd[0], fwd[1], fwd[2], up[0], up[1], up[2], mf)
