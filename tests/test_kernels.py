@@ -201,7 +201,7 @@ def test_deepest_overlap_is_the_float_code():
 def test_feet_step_is_the_float_code(enabled):
     """The compiled foot locks are :func:`character._feet_step` bit for bit over frames of random contacts: onsets,
     holds, drifts past the limit, fades (where every held foot of the batch blends), and locks switched off."""
-    from fightdemo.character import _FEET, FOOT, FootLock, _feet_step, feet_step, initial_state
+    from fightdemo.character import _FEET, FootLock, _feet_step, feet_step, initial_state
 
     rng = np.random.default_rng(3 + enabled)
     b = 5
