@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 from typing import NamedTuple
 
@@ -137,23 +138,27 @@ def start_fighters(models: Models, n: int = 2, seed: int = 0, ai_levels: tuple[s
     ]
 
 
-def _idle_arrays(models: Models, idle: Idle, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray, Idle]:
-    """The idle stance clip's future series as its arrays (the clip's read-only float32 future outside a crossfade, so
-    that the lock-on rotation converts and rotates them in one copy), and the next idle state: at the clip's end a
-    random other idle clip takes over with a crossfade."""
+def _idle_arrays(
+    models: Models, idle: Idle, rng: np.random.Generator
+) -> tuple[Callable[[], tuple[np.ndarray, np.ndarray]], Idle]:
+    """The idle stance clip's future series, as a function making its arrays (the clip's read-only float32 future
+    outside a crossfade, so that the lock-on rotation converts and rotates them in one copy; the crossfade is blended
+    only if the mix reads the series), and the next idle state: at the clip's end a random other idle clip takes over
+    with a crossfade."""
     db = models.clips
     root, keys = db.future(idle.clip, idle.frame + 1)
+    make = lambda: (root, keys)  # noqa: E731
     if idle.previous is not None and idle.fade > 0:
         t = 1.0 - idle.fade / IDLE_SWITCH_FRAMES
         proot, pkeys = db.future(*idle.previous)
-        root, keys = blend_root(proot, root, t), blend_keys(pkeys, keys, t)
+        make = lambda: (blend_root(proot, root, t), blend_keys(pkeys, keys, t))  # noqa: E731
     frame = idle.frame + 1
     previous = None if idle.previous is None or idle.fade <= 1 else (idle.previous[0], idle.previous[1] + 1)
     nxt = Idle(idle.clip, frame, previous, max(idle.fade - 1, 0))
     if frame >= db.clips[idle.clip]["frames"] - 31:
         choices = [k for k in db.find(label="idle") if k != idle.clip] or [idle.clip]
         nxt = Idle(int(rng.choice(choices)), 0, (idle.clip, frame), IDLE_SWITCH_FRAMES)
-    return root, keys, nxt
+    return make, nxt
 
 
 ATTACK_BUTTONS = ("punch", "kick", "signature", "advanced_l", "advanced_r")  # the inputs that launch moves
@@ -289,19 +294,15 @@ def plan(
         finished += [replace(e, interrupted=not e.hit) for e in engaged.values()]
         engaged, attacks = {}, {}
         series = {}
-    idle_root, idle_keys, idle_state = _idle_arrays(models, f.idle, f.rng)
+    idle_arrays, idle_state = _idle_arrays(models, f.idle, f.rng)
     loco_in = f.locomotion
     facing = 0.0
     if opponent is not None and f.lock_on and not stunned:
         facing = targeting.bearing(c.root_pos, c.root_yaw, opponent.root_pos)
         loco_in = evolve(loco_in, facing_goal=c.root_yaw + facing)
-        series["idle"] = LazySeries(
-            lambda: targeting.rotate_arrays(idle_root, idle_keys, targeting.turn_angles(facing))
-        )
+        series["idle"] = LazySeries(lambda: targeting.rotate_arrays(*idle_arrays(), targeting.turn_angles(facing)))
     else:
-        series["idle"] = LazySeries(
-            lambda: (idle_root, idle_keys)
-        )  # made (converted to float64) only if the mix reads it
+        series["idle"] = LazySeries(idle_arrays)  # made (converted to float64) only if the mix reads it
     if avoid is not None:
         series["avoid"] = avoid.series(db)
     if reaction is not None:
