@@ -285,3 +285,13 @@ def test_push_offset_follows_the_impact_and_fades():
     assert MIN_PUSH <= np.linalg.norm(first) <= MAX_PUSH
     norms = [np.linalg.norm(push_offset(v, k)) for k in range(PUSH_FRAMES + 2)]
     assert all(a > b for a, b in zip(norms[:PUSH_FRAMES], norms[1 : PUSH_FRAMES + 1], strict=True)) and norms[-1] == 0.0
+
+
+def test_capsules_of_many_fighters_are_each_fighters_capsules():
+    rng = np.random.default_rng(5)
+    rot = quat.normalize(rng.normal(size=(3, 21, 4)))
+    pos = rng.normal(size=(3, 21, 3))
+    many = colliders.capsules_many(rot, pos)
+    assert many.shape == (3, 16, 2, 3)
+    for k in range(3):
+        assert np.array_equal(many[k], colliders.capsules(rot[k], pos[k]))

@@ -11,6 +11,7 @@ import math
 
 import numpy as np
 
+from fightdemo import kernels
 from fightdemo.skeleton import CANONICAL, END_OFFSETS
 
 REGIONS = ("head", "torso", "arms", "legs")
@@ -63,6 +64,17 @@ def capsules(rotations: np.ndarray, positions: np.ndarray) -> np.ndarray:
         _rotate(q, v) for q, v in zip(rotations.take(_ENDS_JOINT, axis=0).tolist(), _ENDS_OFFSET, strict=True)
     ]
     return out
+
+
+def capsules_many(rotations: np.ndarray, positions: np.ndarray) -> np.ndarray:
+    """:func:`capsules` of every fighter at once (F, 16, 2, 3), from rotations (F, 21, 4) and positions (F, 21, 3): one
+    gather and one compiled rotation (``kernels.rotation.rotate``, the arithmetic of :func:`_rotate`) for all."""
+    out = positions.take(_AB, axis=1)
+    out[:, _ENDS, 1] += kernels.rotation.rotate(rotations.take(_ENDS_JOINT, axis=1), _ENDS_OFFSET_ARRAY)
+    return out
+
+
+_ENDS_OFFSET_ARRAY = np.array(_ENDS_OFFSET)
 
 
 def _rotate(q: list[float], v: list[float]) -> list[float]:

@@ -14,7 +14,7 @@ from typing import NamedTuple
 import numpy as np
 
 from fightdemo import rotmat
-from fightdemo.character import generator_inputs, update_many
+from fightdemo.character import batch, generator_inputs, update_many
 from fightdemo.control.locomotion import apply_outputs, locomotion_inputs, spring_trajectories
 from fightdemo.evolve import evolve
 from fightdemo.game import colliders, combat, learned, reactions
@@ -125,10 +125,10 @@ def _logic(
 
 
 def _contacts(
-    before: list[Fighter], fighters: list[Fighter], models: Models
+    before: list[Fighter], fighters: list[Fighter], caps: list[np.ndarray], models: Models
 ) -> tuple[list[Fighter], list[dict], tuple[float, float]]:
-    """Torso push-apart and strike hits between two fighters; hits start the defender's reaction."""
-    caps = [colliders.capsules(f.character.rotations, f.character.positions) for f in fighters]
+    """Torso push-apart and strike hits between two fighters with capsules ``caps`` (16, 2, 3) each; hits start the
+    defender's reaction."""
     fa, fb, pen0, pen1, shift = combat.push_apart(fighters[0], fighters[1], caps[0], caps[1])
     fs = [fa, fb]
     if pen0 > 0.0:  # the push moved them: move their capsules with them
@@ -238,11 +238,12 @@ def step_groups(
     moved = [evolve(s.fighter, character=c) for s, c in zip(staged, chars, strict=True)]
     t4 = time.perf_counter()
     out, pens, k = [], [], 0
+    caps = colliders.capsules_many(batch([c.rotations for c in chars]), batch([c.positions for c in chars]))
     for g in groups:
         group = moved[k : k + len(g)]
         pen = None
         if len(g) == 2:
-            group, hits, pen = _contacts(g, group, models)
+            group, hits, pen = _contacts(g, group, [caps[k], caps[k + 1]], models)
             events[len(out)] += hits
         out.append(group)
         pens.append(pen)
