@@ -52,15 +52,6 @@ class StepInfo:
     )  # per fighter: the mixed series the generator was fed (root space before the step)
 
 
-class Staged(NamedTuple):
-    """One fighter after the control interface: its locomotion state and blend advanced, the mixed future series the
-    generator is fed, and every module's part in it."""
-
-    fighter: Fighter
-    future: Series
-    modules: dict[str, Module]
-
-
 def _logic(
     fighters: list[Fighter], commands: list[Command], models: Models, targeting: bool
 ) -> tuple[list[Planned], list[dict]]:
@@ -199,74 +190,87 @@ def step_groups(
     the whole step's).
 
     Behaviour logic and contacts stay within a group; the springs, the locomotion network, the control interface,
-    the generator and the character update run over every fighter at once.
+    the generator and the character update run over every fighter at once, each stage an array pass over all of them.
     """
-    tl = time.perf_counter()
+    marks = [time.perf_counter()]
+    planned, events = _logic_stage(groups, commands, models, targeting)
+    marks.append(time.perf_counter())
+    chars = [p.fighter.character for p in planned]
+    to_root = rotmat.yaw_matrices(np.array([c.root_yaw for c in chars]))  # every fighter's root space, shared below
+    future_roots, springs = spring_trajectories(
+        chars, [p.fighter.locomotion for p in planned], [p.fighter.goal_velocity for p in planned], to_root
+    )
+    y_loc, _ = models.locomotion.run(locomotion_inputs(chars, springs, future_roots, to_root))
+    marks.append(time.perf_counter())
+    loco = apply_outputs(y_loc, springs, future_roots)
+    series = [{**p.series, "locomotion": ls} for p, (ls, _) in zip(planned, loco, strict=True)]
+    blends = [step_blend(p.fighter.blend, active_behaviours(p.fighter), DT, models.layers) for p in planned]
+    futures = mix_fighters(blends, series, [p.offsets for p in planned], models.layers)
+    x_gen = generator_inputs(chars, futures, to_root)
+    marks.append(time.perf_counter())
+    y_gen, gating = models.generator.run(x_gen)
+    marks.append(time.perf_counter())
+    moved = [
+        evolve(p.fighter, locomotion=state, blend=blend, character=c)
+        for p, (_, state), blend, c in zip(planned, loco, blends, update_many(chars, y_gen), strict=True)
+    ]
+    marks.append(time.perf_counter())
+    out, pens = _contacts_stage(groups, moved, events, models)
+    marks.append(time.perf_counter())
+    times = {s: (b - a) * 1e3 for s, a, b in zip(STAGES, marks[:-1], marks[1:], strict=True)}
+    modules = [
+        {name: Module(sr[name], w) for name, w in b.weights.items() if name in sr}
+        for b, sr in zip(blends, series, strict=True)
+    ]
+    infos, k = [], 0
+    for g, ev, pen in zip(out, events, pens, strict=True):
+        n = len(g)
+        infos.append(
+            StepInfo(
+                times,
+                [dict(f.blend.weights) for f in g],
+                None if gating is None else gating[k : k + n],
+                ev,
+                pen,
+                modules[k : k + n],
+                futures[k : k + n],
+            )
+        )
+        k += n
+    return out, infos
+
+
+def _logic_stage(
+    groups: list[list[Fighter]], commands: list[list[Command]], models: Models, targeting: bool
+) -> tuple[list[Planned], list[list[dict]]]:
+    """Every group's behaviour logic (:func:`_logic`): the planned fighters of all groups in order, the events per
+    group."""
     planned: list[Planned] = []
     events: list[list[dict]] = []
     for g, c in zip(groups, commands, strict=True):
         p, e = _logic(g, c, models, targeting)
         planned += p
         events.append(e)
-    t0 = time.perf_counter()
-    chars = [p.fighter.character for p in planned]
-    to_root = rotmat.yaw_matrices(
-        np.array([c.root_yaw for c in chars])
-    )  # every fighter's root space, shared by the inputs below
-    future_roots, springs = spring_trajectories(
-        chars, [p.fighter.locomotion for p in planned], [p.fighter.goal_velocity for p in planned], to_root
-    )
-    y_loc, _ = models.locomotion.run(locomotion_inputs(chars, springs, future_roots, to_root))
-    t1 = time.perf_counter()
-    loco = apply_outputs(y_loc, springs, future_roots)
-    series = [{**p.series, "locomotion": ls} for p, (ls, _) in zip(planned, loco, strict=True)]
-    blends = [step_blend(p.fighter.blend, active_behaviours(p.fighter), DT, models.layers) for p in planned]
-    futures = mix_fighters(blends, series, [p.offsets for p in planned], models.layers)
-    staged = [
-        Staged(
-            evolve(p.fighter, locomotion=state, blend=blend),
-            future,
-            {name: Module(sr[name], w) for name, w in blend.weights.items() if name in sr},
-        )
-        for p, (_, state), blend, sr, future in zip(planned, loco, blends, series, futures, strict=True)
-    ]
-    x_gen = generator_inputs([s.fighter.character for s in staged], [s.future for s in staged], to_root)
-    t2 = time.perf_counter()
-    y_gen, gating = models.generator.run(x_gen)
-    t3 = time.perf_counter()
-    chars = update_many([s.fighter.character for s in staged], y_gen)
-    moved = [evolve(s.fighter, character=c) for s, c in zip(staged, chars, strict=True)]
-    t4 = time.perf_counter()
-    out, pens, k = [], [], 0
+    return planned, events
+
+
+def _contacts_stage(
+    groups: list[list[Fighter]], moved: list[Fighter], events: list[list[dict]], models: Models
+) -> tuple[list[list[Fighter]], list[tuple[float, float] | None]]:
+    """Every fighter's capsules at once, then each pair's push-apart and hits (:func:`_contacts`, their events added to
+    the group's); the new groups and each group's torso overlap before and after (None for a fighter alone)."""
+    chars = [f.character for f in moved]
     caps = colliders.capsules_many(batch([c.rotations for c in chars]), batch([c.positions for c in chars]))
-    for g in groups:
-        group = moved[k : k + len(g)]
-        pen = None
+    out, pens, k = [], [], 0
+    for i, g in enumerate(groups):
+        group, pen = moved[k : k + len(g)], None
         if len(g) == 2:
             group, hits, pen = _contacts(g, group, [caps[k], caps[k + 1]], models)
-            events[len(out)] += hits
+            events[i] += hits
         out.append(group)
         pens.append(pen)
         k += len(g)
-    t5 = time.perf_counter()
-    marks = (tl, t0, t1, t2, t3, t4, t5)
-    times = {s: (b - a) * 1e3 for s, a, b in zip(STAGES, marks, marks[1:], strict=False)}
-    infos, k = [], 0
-    for g, ev, pen in zip(out, events, pens, strict=True):
-        part = staged[k : k + len(g)]
-        infos.append(
-            StepInfo(
-                times,
-                [dict(f.blend.weights) for f in g],
-                None if gating is None else gating[k : k + len(g)],
-                ev,
-                pen,
-                [s.modules for s in part],
-                [s.future for s in part],
-            )
-        )
-        k += len(g)
-    return out, infos
+    return out, pens
 
 
 assert GENERATOR_OUTPUT.part("pose").shape[0] == len(CANONICAL.names)
