@@ -489,9 +489,10 @@ def update_many(
         np.empty((b, N_JOINTS, 4, 3)),
         np.empty((b, len(KEY_INDEX), 12)),
     )
+    old_root = batch([s.root_pos for s in states])
     root_pos, root_yaw = kernels.character.character_pose(
         pred,
-        batch([s.root_pos for s in states]),
+        old_root,
         np.array([s.root_yaw for s in states]),
         np.ascontiguousarray(y[:, _ROOT_UPDATE][:, [DX, DZ, DYAW]]),
         PARENTS_ARR,
@@ -522,21 +523,18 @@ def update_many(
     rot = np.empty((b, N_JOINTS, 4))
     kernels.rotation.quaternions(m.reshape(-1, 3, 3), rot.reshape(-1, 4))
 
-    out, poses = (
-        [],
-        np.array(pred) if feedback == "predicted" else None,
-    )  # the fed-back poses: one copy for all characters
+    # the root's step and path length of every character at once (vecdot: the same products and sums as ``step @ step``)
+    steps = root_pos - old_root
+    lengths = np.array([s.history.length[-1] for s in states]) + np.sqrt(np.vecdot(steps, steps))
+    velocities = steps / dt
+    out, poses = [], np.array(pred) if feedback == "predicted" else None  # the fed-back poses: one copy for all
     for k, s in enumerate(states):
-        step = root_pos[k] - s.root_pos
-        length = s.history.length[-1] + math.sqrt(float(step @ step))
-        if (
-            feedback == "predicted"
-        ):  # the network's own prediction: the clean, self-consistent trajectories it was trained on
-            keys, pose = predicted_keys[k], poses[k]
+        if feedback == "predicted":  # the network's own prediction: the clean, self-consistent trajectories it was
+            keys, pose = predicted_keys[k], poses[k]  # trained on
         else:
             vel = (pos[k] - s.positions) / dt
             keys, pose = world_keys(rot[k], pos[k], vel), pose_vector(rot[k], pos[k], vel, root_pos[k], root_yaw[k])
-        history = s.history.push(root_pos[k], root_yaw[k], step / dt, length, keys)
+        history = s.history.push(root_pos[k], root_yaw[k], velocities[k], lengths[k], keys)
         out.append(CharacterState(root_pos[k], root_yaw[k], rot[k], pos[k], pose, feet[k], history, s.frame + 1))
     return out
 

@@ -283,10 +283,8 @@ def locomotion_inputs(
     )
     keys = np.empty((b, 1) + hs[0].keys.shape[1:])
     kernels.root_space.keys_root_space(batch([h.keys[-1:] for h in hs]), to_root, root_pos, keys)
-    drive = np.empty((b, 2))
-    for k, (c, st) in enumerate(zip(chars, states, strict=True)):  # world -> root space (x, z)
-        co, si = math.cos(c.root_yaw), math.sin(c.root_yaw)
-        drive[k] = co * st.drive[0] - si * st.drive[2], si * st.drive[0] + co * st.drive[2]
+    co, si, d = np.cos(root_yaw), np.sin(root_yaw), batch([st.drive for st in states])  # world -> root space (x, z)
+    drive = np.stack([co * d[:, 0] - si * d[:, 2], si * d[:, 0] + co * d[:, 2]], axis=1)
     fr = np.asarray(future_roots, dtype=float)
     x = LOCOMOTION_INPUT.empty((b,))
     trajectory = np.empty((b, PRESENT + FUTURE_SAMPLES, len(ROOT_FIELDS)))
