@@ -156,6 +156,9 @@ def test_sim_bench_alternates_rounds_and_reports_every_stage():
         assert r["cpu_over_wall"] == r["step_cpu_median_ms"] / r["step_median_ms"]
         assert r["cpu_step_over_calls"] == r["step_cpu_median_ms"] / r["calls_alone_cpu_ms"]
         assert 0 < r["without_networks_cpu_ms"]
+        # the calls again, each pair after as long a busy-wait as the step's time without them
+        assert r["wait_ms"] == r["without_networks_ms"] and r["calls_after_wait_ms"] > 0
+        assert r["after_wait_over_alone"] == r["calls_after_wait_ms"] / r["calls_alone_ms"]
     one, two = res["matches"]
     assert (one["matches"], two["matches"], two["fighters"], two["steps"]) == (1, 2, 4, 6)
     assert "added_match_ms" not in one
@@ -172,6 +175,7 @@ def test_sim_bench_alternates_rounds_and_reports_every_stage():
 
     assert show_sim(json.loads(json.dumps(sim_record(res)))) == text  # the docs' tables come from the JSON
     assert text.count("stage medians") == 2 and text.count("CPU time") == 2 and "matches stepped together" in text
+    assert text.count("of busy-waiting") == 2
 
 
 def test_startup_line_marks_the_goal():

@@ -113,6 +113,24 @@ def _calls_alone(models: Models, batch: int, calls: int) -> tuple[list[float], l
     return out[0], out[1]
 
 
+def _calls_after_wait(models: Models, batch: int, calls: int, wait_ms: float) -> list[float]:
+    """Wall times (ms) of the generator and locomotion calls at ``batch`` rows, each pair after ``wait_ms`` of
+    busy-waiting (a loop on the clock that touches next to no memory): what the calls cost after as long away from them
+    as the rest of the step takes, without the step's own work. On a host whose caches other processes share, this
+    alone makes the calls slower than back to back."""
+    xs = [np.zeros((batch, net.n_in), np.float32) for net in (models.generator, models.locomotion)]
+    out = []
+    for _ in range(calls):
+        t = time.perf_counter()
+        while time.perf_counter() - t < wait_ms / 1e3:
+            pass
+        t = time.perf_counter()
+        models.generator.run(xs[0])
+        models.locomotion.run(xs[1])
+        out.append((time.perf_counter() - t) * 1e3)
+    return out
+
+
 def _baseline_round(path: Path) -> dict:
     """One round of the baseline checkout's own simulation benchmark, as its JSON rows by fighter count."""
     with tempfile.TemporaryDirectory() as tmp:
@@ -159,6 +177,7 @@ def bench_sims(
             "replayed": [],
             "replayed_cpu": [],
             "calls_cpu": [],
+            "after": [],
         }
         for n in counts
     }
@@ -202,6 +221,8 @@ def bench_sims(
             r["calls_cpu"].append((time.process_time() - c) * 1e3 / (frames // 3))
             r["gen"] += g
             r["loco"] += lo
+            r["wait"] = float(np.median(r["replayed"]))
+            r["after"] += _calls_after_wait(models, n, frames // 3, r["wait"])
         for m, r in mruns.items():
             steps = match_frames + (warmup // 3 if rnd == 0 else 0)
             for i in range(steps):
@@ -282,6 +303,10 @@ def _fighter_row(n: int, r: dict, rounds: int) -> dict:
         "cpu_step_over_calls": cpu_ms / float(np.median(r["calls_cpu"])),
         # the generator call as the step times it (its stage), against the same call alone: the same calls, one block
         "generator_inside_over_alone": float(np.median(r["stages"]["inference"])) / gen_ms,
+        # the calls after as long a busy-wait as the step's own time without them: the host's part of "inside"
+        "wait_ms": r["wait"],
+        "calls_after_wait_ms": float(np.median(r["after"])),
+        "after_wait_over_alone": float(np.median(r["after"])) / calls,
     }
 
 
@@ -381,6 +406,14 @@ def format_sim(result: dict) -> str:
             f"inside the step (its stage) {r['stages_median_ms']['inference']:.2f} ms, "
             f"{r['generator_inside_over_alone']:.2f}x the call alone"
         )
+    for r in rows:
+        if "calls_after_wait_ms" in r:
+            lines.append(
+                f"  {r['fighters']} fighter{'s' if r['fighters'] > 1 else ''}, the calls after {r['wait_ms']:.2f} ms "
+                f"of busy-waiting (the step's time without them, none of its work): {r['calls_after_wait_ms']:.2f} ms, "
+                f"{r['after_wait_over_alone']:.2f}x back to back (calls inside: "
+                f"{r['networks_in_loop_ms'] / r['calls_alone_ms']:.2f}x)"
+            )
     for r in rows:
         st = " ".join(f"{k} {v:.2f}" for k, v in r["stages_median_ms"].items())
         lines.append(f"  {r['fighters']} fighter{'s' if r['fighters'] > 1 else ''}, stage medians (ms): {st}")
