@@ -53,15 +53,21 @@ def entry_points() -> list[str]:
 
 def record() -> dict[str, list[str]]:
     """Run a few steps of two fighters (every kernel) and the signatures each kernel was compiled for."""
+    import numpy as np
+
     from fightdemo.game.fighter import start_fighters
     from fightdemo.game.models import load_models
     from fightdemo.game.sim import step
     from fightdemo.input.command import Command
+    from fightdemo.layering import N_CHANNELS, Layer, mix
 
     models = load_models(threads=1, warm=False)
     fs = start_fighters(models, 2, 0)
     for i in range(150):  # walking in, strikes, the AI's avoidance: every kernel of the step runs
-        fs, _ = step(fs, [Command(move=(0.0, 0.6), punch=i % 40 == 5, kick=i % 40 == 25), Command(ai=True)], models)
+        fs, info = step(fs, [Command(move=(0.0, 0.6), punch=i % 40 == 5, kick=i % 40 == 25), Command(ai=True)], models)
+    # the Python mix's ramp (what a fighter with an additive-mode layer takes instead of the compiled mix): blend_keys
+    s = info.mixed[0]
+    mix([Layer("a", s, 1.0, np.zeros(N_CHANNELS)), Layer("b", s, 0.5, np.ones(N_CHANNELS))])
     sigs = {n: [repr(s) for s in _kernel(n).signatures] for n in entry_points() if hasattr(_kernel(n), "compile")}
     return {n: v for n, v in sigs.items() if v}
 
