@@ -176,6 +176,8 @@ def test_sim_bench_alternates_rounds_and_reports_every_stage():
     assert show_sim(json.loads(json.dumps(sim_record(res)))) == text  # the docs' tables come from the JSON
     assert text.count("stage medians") == 2 and text.count("CPU time") == 2 and "matches stepped together" in text
     assert text.count("of busy-waiting") == 2
+    res["baseline_matches"] = [dict(two, code="abc1234")]  # a baseline's match rows print under this code's
+    assert format_sim(res).count("abc1234") == 1
 
 
 def test_startup_line_marks_the_goal():
@@ -190,3 +192,31 @@ def test_startup_line_marks_the_goal():
         first
     )
     assert "OVER the 5 s goal" in format_startup(first | {"first_s": 6.0})
+
+
+def test_sim_bench_baseline_rows_take_the_median_of_its_rounds(tmp_path):
+    """The baseline's fighter and match rows are the medians of its rounds, and its added match is against its own
+    one-match row, as this code's are."""
+    from fightdemo.evals.bench_sim import _baseline_match_rows, _baseline_rows
+
+    def fighter(step):
+        return {
+            "step_median_ms": step,
+            "step_p95_ms": step + 1,
+            "step_cpu_median_ms": step,
+            "generator_alone_ms": 0.4,
+            "locomotion_alone_ms": 0.1,
+            "without_networks_ms": step / 2,
+            "steps": 10,
+        }
+
+    def match(m, step):
+        return {"step_median_ms": step, "step_p95_ms": step + 1, "step_cpu_median_ms": step, "calls_alone_ms": m * 0.2,
+                "steps": 5}  # fmt: skip
+
+    rounds = [{"fighters": {2: fighter(s)}, "matches": {1: match(1, s), 16: match(16, 8 * s)}} for s in (1.0, 2.0, 3.0)]
+    (f2,) = _baseline_rows(rounds, tmp_path)
+    assert f2["step_median_ms"] == 2.0 and f2["step_over_calls"] == 2.0 / 0.5 and f2["code"] == tmp_path.name
+    one, sixteen = _baseline_match_rows(rounds, tmp_path)
+    assert (one["matches"], sixteen["matches"], sixteen["steps"]) == (1, 16, 15)
+    assert sixteen["added_match_ms"] == (16.0 - 2.0) / 15 and sixteen["network_share_ms"] == 0.2

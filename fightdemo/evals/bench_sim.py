@@ -132,7 +132,8 @@ def _calls_after_wait(models: Models, batch: int, calls: int, wait_ms: float) ->
 
 
 def _baseline_round(path: Path) -> dict:
-    """One round of the baseline checkout's own simulation benchmark, as its JSON rows by fighter count."""
+    """One round of the baseline checkout's own simulation benchmark: its JSON rows by fighter count (``fighters``)
+    and by number of matches (``matches``; empty where it had none)."""
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp) / "bench.json"
         env = {**os.environ, "PYTHONPATH": str(path)}
@@ -141,7 +142,11 @@ def _baseline_round(path: Path) -> dict:
         if done.returncode != 0 or not out.is_file():
             tail = (done.stderr or done.stdout).strip().splitlines()[-1:] or ["no output"]
             raise ValueError(f"{path}: its `fightdemo bench --only sim` failed ({tail[0][:200]})")
-        return {r["fighters"]: r for r in json.loads(out.read_text())["simulation"]}
+        data = json.loads(out.read_text())
+        return {
+            "fighters": {r["fighters"]: r for r in data["simulation"]},
+            "matches": {r["matches"]: r for r in data.get("simulation_matches") or []},
+        }
 
 
 def bench_sims(
@@ -251,6 +256,7 @@ def bench_sims(
         "rollback": _rollback_row(rb) | host,
         "host": host | {"loads": loads},
         "baseline": _baseline_rows(base_rounds, Path(baseline)) if baseline is not None else None,
+        "baseline_matches": _baseline_match_rows(base_rounds, Path(baseline)) if baseline is not None else None,
     }
 
 
@@ -337,17 +343,49 @@ def _match_rows(mruns: dict, rounds: int) -> list[dict]:
     return rows
 
 
-def _baseline_rows(rounds: list[dict], path: Path) -> list[dict]:
-    """The baseline's rows: per fighter count the median over its rounds of each round's figures."""
+def _rev(path: Path) -> str:
+    """The checkout's short commit (its folder's name where git cannot say)."""
     try:
-        rev = subprocess.run(
+        return subprocess.run(
             ["git", "-C", str(path), "rev-parse", "--short", "HEAD"], capture_output=True, text=True, check=True
         ).stdout.strip()
     except (OSError, subprocess.CalledProcessError):
-        rev = path.name
+        return path.name
+
+
+def _baseline_match_rows(rounds: list[dict], path: Path) -> list[dict]:
+    """The baseline's matches rows: per number of matches the median over its rounds of each round's figures, and
+    each added match against its share of the network calls, as :func:`_match_rows` has them."""
+    rev, rows = _rev(path), []
+    for m in sorted(set.intersection(*(set(r["matches"]) for r in rounds)) if rounds else ()):
+        rs = [r["matches"][m] for r in rounds]
+        keys = ("step_median_ms", "step_p95_ms", "step_cpu_median_ms", "calls_alone_ms")
+        med = {k: float(np.median([r[k] for r in rs])) for k in keys}
+        rows.append(
+            med
+            | {
+                "matches": m,
+                "fighters": 2 * m,
+                "code": rev,
+                "steps": sum(r["steps"] for r in rs),
+                "ms_per_match": med["step_median_ms"] / m,
+                "real_time": med["step_median_ms"] <= DT * 1e3,
+            }
+        )
+    for row in rows[1:]:
+        one = rows[0]
+        added = (row["step_median_ms"] - one["step_median_ms"]) / (row["matches"] - one["matches"])
+        share = row["calls_alone_ms"] / row["matches"]
+        row |= {"added_match_ms": added, "network_share_ms": share, "added_match_over_share": added / share}
+    return rows
+
+
+def _baseline_rows(rounds: list[dict], path: Path) -> list[dict]:
+    """The baseline's rows: per fighter count the median over its rounds of each round's figures."""
+    rev = _rev(path)
     rows = []
-    for n in rounds[0]:
-        rs = [r[n] for r in rounds]
+    for n in rounds[0]["fighters"]:
+        rs = [r["fighters"][n] for r in rounds]
         keys = ("step_median_ms", "step_p95_ms", "step_cpu_median_ms", "generator_alone_ms", "locomotion_alone_ms")
         med = {k: float(np.median([r[k] for r in rs])) for k in keys + ("without_networks_ms",)}
         calls = med["generator_alone_ms"] + med["locomotion_alone_ms"]
@@ -450,10 +488,10 @@ def format_sim(result: dict) -> str:
         lines += [
             f"matches stepped together (AI against AI; {ms[0]['steps']} steps per row; goals: 16 matches within "
             f"{DT * 1e3:.1f} ms, an added match <= {GOALS['added_match_over_share']}x its share of the network calls)",
-            f"  {'matches':>8} {'fighters':>8} {'step ms':>8} {'p95 ms':>7} {'cpu ms':>7} {'calls alone':>11} "
-            f"{'per match':>9} {'added match':>11} {'its share':>9} {'added/share':>11}",
+            f"  {'matches':>8} {'fighters':>8} {'code':>8} {'step ms':>8} {'p95 ms':>7} {'cpu ms':>7} "
+            f"{'calls alone':>11} {'per match':>9} {'added match':>11} {'its share':>9} {'added/share':>11}",
         ]
-        for r in ms:
+        for r in ms + (result.get("baseline_matches") or []):
             extra = (
                 f"{r['added_match_ms']:>11.2f} {r['network_share_ms']:>9.2f} "
                 f"{_mark(r['added_match_over_share'], GOALS['added_match_over_share']):>11}"
@@ -461,7 +499,8 @@ def format_sim(result: dict) -> str:
                 else f"{'':>11} {'':>9} {'':>11}"
             )
             lines.append(
-                f"  {r['matches']:>8} {r['fighters']:>8} {r['step_median_ms']:>8.2f} {r['step_p95_ms']:>7.2f} "
+                f"  {r['matches']:>8} {r['fighters']:>8} {r.get('code', 'this'):>8} {r['step_median_ms']:>8.2f} "
+                f"{r['step_p95_ms']:>7.2f} "
                 f"{r['step_cpu_median_ms']:>7.2f} {r['calls_alone_ms']:>11.2f} {r['ms_per_match']:>9.2f} {extra}"
                 + ("" if r["real_time"] else "  slower than real time")
             )
