@@ -483,6 +483,8 @@ def step_blend(state: BlendState, active: Iterable[str], dt: float, config: Laye
     """Advance the ramps by dt: active behaviours rise to 1 over blend_in frames, the others fall to 0 over
     blend_out."""
     active = tuple(dict.fromkeys(active))
+    if active == state.active and tuple(state.weights) == active and all(w == 1.0 for w in state.weights.values()):
+        return state  # every active behaviour at full weight and nothing fading out: the ramps stay where they are
     weights = dict(state.weights)
     for name in active:
         weights.setdefault(name, 0.0)

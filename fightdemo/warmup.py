@@ -56,6 +56,7 @@ def record() -> dict[str, list[str]]:
     import numpy as np
 
     from fightdemo.game.fighter import start_fighters
+    from fightdemo.game.matching import bend_path
     from fightdemo.game.models import load_models
     from fightdemo.game.sim import step
     from fightdemo.input.command import Command
@@ -68,6 +69,7 @@ def record() -> dict[str, list[str]]:
     # the Python mix's ramp (what a fighter with an additive-mode layer takes instead of the compiled mix): blend_keys
     s = info.mixed[0]
     mix([Layer("a", s, 1.0, np.zeros(N_CHANNELS)), Layer("b", s, 0.5, np.ones(N_CHANNELS))])
+    bend_path(*models.clips.future(0, 0), 0.5)  # a hit reaction's path bent the way it was hit: bend_series
     sigs = {n: [repr(s) for s in _kernel(n).signatures] for n in entry_points() if hasattr(_kernel(n), "compile")}
     return {n: v for n, v in sigs.items() if v}
 

@@ -295,3 +295,33 @@ def test_capsules_of_many_fighters_are_each_fighters_capsules():
     assert many.shape == (3, 16, 2, 3)
     for k in range(3):
         assert np.array_equal(many[k], colliders.capsules(rot[k], pos[k]))
+
+
+@pytest.mark.parametrize("dtype", [np.float32, np.float64])
+def test_compiled_series_transforms_are_the_numpy_code(models, dtype):
+    """The turn about the root, a strike's redirect and a clip path's bend run compiled (kernels.series): bit for bit
+    the numpy code they replaced, on a clip's float32 future and on float64 series."""
+    from fightdemo.control.attacks import attack_series
+    from fightdemo.game import matching
+
+    rng = np.random.default_rng(11)
+    root, keys = (np.asarray(v, dtype) for v in models.clips.future(3, 10))
+    for keys_only in (False, True):
+        angle = rng.normal(size=7)
+        got, want = (
+            targeting.rotate_arrays(root, keys, angle, keys_only),
+            targeting.rotate_arrays_numpy(root, keys, angle, keys_only),
+        )
+        assert all(np.array_equal(g, w) and g.dtype == np.float64 for g, w in zip(got, want, strict=True))
+    for limb in ("Hand_R", "Hand_L", "Foot_R"):
+        s = next((s for s in models.strikes if s.limb == limb), _punch(models))
+        for frame in (0, 3, 9):
+            a = Attack(s, frame)
+            r, k = (np.asarray(v, dtype) for v in attack_series(models.clips, a))
+            peak = targeting.peak_in_root_space(models.clips, a, s.limb)
+            aim = targeting.aim(models.clips, a, s.limb, peak + rng.normal(scale=0.3, size=3))
+            got, want = targeting.redirect_arrays(r, k, a, aim), targeting.redirect_arrays_numpy(r, k, a, aim)
+            assert np.array_equal(got.root, want.root) and np.array_equal(got.keys, want.keys)
+    for turn in (0.4, -1.3, 2.9):
+        got, want = matching.bend_path(root, keys, turn), matching.bend_path_numpy(root, keys, turn)
+        assert all(np.array_equal(g, w) for g, w in zip(got, want, strict=True))

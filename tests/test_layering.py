@@ -369,3 +369,12 @@ def test_mix_fighters_is_mix_of_each_fighter():
     assert not made and np.array_equal(out.keys, series(2).keys)
     with pytest.raises(ValueError, match="owned by no layer"):
         mix_fighters([BlendState({"punch": 1.0}, ("punch",))], [{"punch": series(3)}], [{}], cfg)
+
+
+def test_settled_blend_stays_and_a_new_behaviour_still_ramps_in():
+    settled = BlendState({"idle": 1.0, "locomotion": 1.0}, ("idle", "locomotion"))
+    assert step_blend(settled, ["idle", "locomotion"], 1 / 30, CONFIG) is settled
+    more = step_blend(settled, ["idle", "locomotion", "punch"], 1 / 30, CONFIG)
+    assert more.weights["punch"] == pytest.approx(1 / 6) and more.active == ("idle", "locomotion", "punch")
+    less = step_blend(settled, ["idle"], 1 / 30, CONFIG)
+    assert less.weights["locomotion"] == pytest.approx(1 - 1 / 4) and less.active == ("idle",)

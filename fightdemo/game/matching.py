@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from fightdemo import quat
+from fightdemo import kernels, quat
 from fightdemo.control.clipdb import ClipDB
 from fightdemo.layering import Series
 from fightdemo.layout import JOINT_FIELDS, ROOT_FIELDS
@@ -56,7 +56,18 @@ _KEY_VEL_XZ = [JOINT_FIELDS.index("vx"), JOINT_FIELDS.index("vz")]
 def bend_path(root: np.ndarray, keys: np.ndarray, turn: float) -> tuple[np.ndarray, np.ndarray]:
     """A future series (root (7, 8), keys (7, 11, 12)) whose root positions and velocities are turned by ``turn``
     about the present root (heading x towards z grows with ``turn``); each sample's key joints are carried along by
-    the root's shift (positions) and velocity change, their axes and the root's facing left as they were."""
+    the root's shift (positions) and velocity change, their axes and the root's facing left as they were. Compiled
+    on float64 copies (:func:`fightdemo.kernels.series.bend_series`); :func:`bend_path_numpy` is its reference."""
+    out, keys = root.astype(float, order="C"), keys.astype(float, order="C")
+    kernels.series.bend_series(out, keys, float(np.cos(turn)), float(np.sin(turn)), _PX, _PZ, _VX, _VZ, *_KEY_XZ)
+    return out, keys
+
+
+_KEY_XZ = (*_KEY_POS_XZ, *_KEY_VEL_XZ)
+
+
+def bend_path_numpy(root: np.ndarray, keys: np.ndarray, turn: float) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`bend_path` in numpy (the reference of the compiled bend)."""
     c, s = np.cos(turn), np.sin(turn)
     root, keys = root.astype(float), keys.astype(float)
     out = root.copy()

@@ -19,7 +19,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from fightdemo import quat
+from fightdemo import kernels, quat
 from fightdemo.control.attacks import Attack, Strike
 from fightdemo.control.clipdb import ClipDB
 from fightdemo.layering import Series
@@ -96,8 +96,20 @@ def rotate_arrays(
     """:func:`rotate_samples` of a series' arrays root (7, 8) and keys (7, 11, 12), float32 or float64 (e.g. a clip's
     read-only future): new float64 arrays, so a clip's series is converted and rotated in one copy.
 
-    The keys' x, z and each sample's cos, sin are taken into contiguous arrays first (elementwise products of
-    contiguous, equal-shaped operands cost a third of the strided, broadcast ones); the root's seven samples are
+    The turn runs compiled on the copies (:func:`fightdemo.kernels.series.rotate_series`), each sample's cosine and
+    sine taken by numpy; :func:`rotate_arrays_numpy` is its reference."""
+    a = np.asarray(angle, dtype=float)
+    out_root, out_keys = root.astype(float, order="C"), keys.astype(float, order="C")
+    kernels.series.rotate_series(out_root, out_keys, np.cos(a), np.sin(a), a, keys_only)
+    return out_root, out_keys
+
+
+def rotate_arrays_numpy(
+    root: np.ndarray, keys: np.ndarray, angle: np.ndarray, keys_only: bool = False
+) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`rotate_arrays` in numpy and Python floats (the reference of the compiled turn).
+
+    The keys' x, z and each sample's cos, sin are taken into contiguous arrays first; the root's seven samples are
     rotated on Python floats. ``c * z - s * x`` is ``-s * x + c * z`` to the bit (negation and subtraction are exact,
     addition commutes), so the results equal the strided formulation's."""
     a = np.asarray(angle, dtype=float)
@@ -124,6 +136,10 @@ def rotate_arrays(
             ang + aj,
         )
     return np.array(flat).reshape(root.shape), out_keys
+
+
+# rotate_series' columns
+assert GENERATOR_INPUT.part("control_root").fields == ("px", "pz", "dx", "dz", "vx", "vz", "length", "angle")
 
 
 def bearing(root_pos: np.ndarray, root_yaw: float, point: np.ndarray) -> float:
@@ -287,8 +303,19 @@ def redirect_arrays(root: np.ndarray, keys: np.ndarray, attack: Attack, a: Aim) 
     """:func:`redirect_attack` of a series' arrays (float32 or float64, e.g. the strike clip's read-only future)."""
     w = strike_weights(attack)
     root, keys = rotate_arrays(root, keys, w * a.swing, keys_only=True)
-    # the limb's, forearm's/shin's and body joints' positions, each by its share of the shift; flat is a view of
-    # keys (rotate_arrays made it C-contiguous)
+    # the limb's, forearm's/shin's and body joints' positions, each by its share of the shift; keys.reshape is a view
+    # (rotate_arrays made it C-contiguous)
+    # w: a copy (a strike's table row is read-only, a row past the table not: one compiled signature for both)
+    kernels.series.shift_columns(
+        keys.reshape(len(w), -1), w.copy(), _FOLLOW[a.limb], _FOLLOW_SHARE, a.shift[_FOLLOW_AXIS]
+    )
+    return Series(root, keys)
+
+
+def redirect_arrays_numpy(root: np.ndarray, keys: np.ndarray, attack: Attack, a: Aim) -> Series:
+    """:func:`redirect_arrays` in numpy (the reference of the compiled shift)."""
+    w = strike_weights(attack)
+    root, keys = rotate_arrays_numpy(root, keys, w * a.swing, keys_only=True)
     flat = keys.reshape(len(w), -1)
     flat[:, _FOLLOW[a.limb]] += (w[:, None] * _FOLLOW_SHARE) * a.shift[_FOLLOW_AXIS]
     return Series(root, keys)

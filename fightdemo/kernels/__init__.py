@@ -9,8 +9,9 @@ rounded to float32 anyway (the showcase's motion stayed bit for bit the same); t
 showcase's joints by at most 8.2e-9 m (``fightdemo/evals/motion_diff.py``). tests/test_kernels.py compares every
 kernel with the numpy code it replaced.
 
-One module per stage of the step: :mod:`.rotation` (shared rotation helpers), :mod:`.root_space` (the network
-inputs' root spaces), :mod:`.locomotion`, :mod:`.layering`, :mod:`.character` and :mod:`.contacts`.
+One module per stage of the step: :mod:`.rotation` (shared rotation helpers), :mod:`.series` (the behaviour logic's
+series transforms), :mod:`.root_space` (the network inputs' root spaces), :mod:`.locomotion`, :mod:`.layering` (every
+fighter's layers mixed in one call), :mod:`.character` (the pose, the foot locks, the legs' IK) and :mod:`.contacts`.
 
 numba caches them next to this file (``__pycache__``, or ``NUMBA_CACHE_DIR``, or the user's cache where the package
 is read-only). The package ships them compiled (:mod:`.shipped`): a first start copies those into the cache; where
@@ -42,6 +43,6 @@ MODULES = shipped.STAGES
 # the shipped compiled kernels copied into numba's cache before the stage modules import (some compile at import)
 SEEDED = bool(USE_SHIPPED and shipped.seed())
 
-from fightdemo.kernels import character, contacts, layering, locomotion, root_space, rotation  # noqa: E402
+from fightdemo.kernels import character, contacts, layering, locomotion, root_space, rotation, series  # noqa: E402
 
-__all__ = ["character", "contacts", "layering", "locomotion", "root_space", "rotation"]
+__all__ = ["character", "contacts", "layering", "locomotion", "root_space", "rotation", "series"]

@@ -16,15 +16,14 @@ from fightdemo.kernels.rotation import _axes_quat
 
 
 @njit(cache=True)
-def _blend_row(a, b, tn, out):  # pragma: no cover
-    """One key-joint sample (12,) of :func:`blend_keys` into ``out``."""
+def _blend_row(a, b, tn, out, m, qa, qb):  # pragma: no cover
+    """One key-joint sample (12,) of :func:`blend_keys` into ``out`` (``m`` (3, 3), ``qa``, ``qb`` (4,): scratch)."""
     if tn >= 1.0:
         out[:] = b
         return
     if tn <= 0.0:
         out[:] = a
         return
-    m, qa, qb = np.empty((3, 3)), np.empty(4), np.empty(4)
     for e in (0, 1, 2, 9, 10, 11):
         out[e] = a[e] + tn * (b[e] - a[e])
     _axes_quat(a[3], a[4], a[5], a[6], a[7], a[8], m, qa)
@@ -54,8 +53,9 @@ def blend_keys(a, b, t, out):  # pragma: no cover
     """``layering.blend_keys`` of key-joint samples (N, 12) from ``a`` to ``b`` by ``t`` (N,): positions and
     velocities lerp, the forward/up axes slerp (as quaternions of their Gram-Schmidt frames); t >= 1 gives ``b``,
     t <= 0 ``a``."""
+    m, qa, qb = np.empty((3, 3)), np.empty(4), np.empty(4)
     for n in range(a.shape[0]):
-        _blend_row(a[n], b[n], t[n], out[n])
+        _blend_row(a[n], b[n], t[n], out[n], m, qa, qb)
 
 
 @njit(cache=True)
@@ -99,6 +99,7 @@ def mix_many(
     acc_keys = np.empty((nk, keys.shape[2], 12))
     have = np.empty(nch, np.bool_)
     w = np.empty(nch)
+    m, qa, qb, row = np.empty((3, 3)), np.empty(4), np.empty(4), np.empty(12)
     for f in range(nf):
         n = counts[f]
         full = True
@@ -144,7 +145,8 @@ def mix_many(
                     elif wk > 0.0:
                         src = keys[f, order[r, c + 1]]
                         for s in range(acc_keys.shape[1]):
-                            _blend_row(acc_keys[c, s].copy(), src[s, c], wk, acc_keys[c, s])
+                            row[:] = acc_keys[c, s]
+                            _blend_row(row, src[s, c], wk, acc_keys[c, s], m, qa, qb)
             for c in range(nk):
                 out_keys[f, :, c] = acc_keys[c]
         for l in range(n):  # the additive offsets, layer by layer

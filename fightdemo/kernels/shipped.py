@@ -28,7 +28,7 @@ from fightdemo.warmup import SIGNATURES
 HERE = Path(__file__).parent
 ARCHIVE = HERE / "compiled.zip"
 MANIFEST = "manifest.json"  # in ARCHIVE: what the files were compiled for
-STAGES = ("rotation", "root_space", "locomotion", "layering", "character", "contacts")
+STAGES = ("rotation", "series", "root_space", "locomotion", "layering", "character", "contacts")
 
 
 @functools.cache
