@@ -1,6 +1,7 @@
 """The runtime builds the networks' inputs exactly as the training features do."""
 
 import json
+from pathlib import Path
 
 import numpy as np
 
@@ -195,9 +196,9 @@ def test_startup_line_marks_the_goal():
 
 
 def test_sim_bench_baseline_rows_take_the_median_of_its_rounds(tmp_path):
-    """The baseline's fighter and match rows are the medians of its rounds, and its added match is against its own
-    one-match row, as this code's are."""
-    from fightdemo.evals.bench_sim import _baseline_match_rows, _baseline_rows
+    """The baseline's fighter rows are the medians of its rounds; its matches step in a process of its own, on the
+    baseline checkout's code (here this checkout), block by block."""
+    from fightdemo.evals.bench_sim import _baseline_rows, _BaselineMatches
 
     def fighter(step):
         return {
@@ -210,13 +211,11 @@ def test_sim_bench_baseline_rows_take_the_median_of_its_rounds(tmp_path):
             "steps": 10,
         }
 
-    def match(m, step):
-        return {"step_median_ms": step, "step_p95_ms": step + 1, "step_cpu_median_ms": step, "calls_alone_ms": m * 0.2,
-                "steps": 5}  # fmt: skip
-
-    rounds = [{"fighters": {2: fighter(s)}, "matches": {1: match(1, s), 16: match(16, 8 * s)}} for s in (1.0, 2.0, 3.0)]
-    (f2,) = _baseline_rows(rounds, tmp_path)
+    (f2,) = _baseline_rows([{"fighters": {2: fighter(s)}} for s in (1.0, 2.0, 3.0)], tmp_path)
     assert f2["step_median_ms"] == 2.0 and f2["step_over_calls"] == 2.0 / 0.5 and f2["code"] == tmp_path.name
-    one, sixteen = _baseline_match_rows(rounds, tmp_path)
-    assert (one["matches"], sixteen["matches"], sixteen["steps"]) == (1, 16, 15)
-    assert sixteen["added_match_ms"] == (16.0 - 2.0) / 15 and sixteen["network_share_ms"] == 0.2
+    worker = _BaselineMatches(Path(__file__).resolve().parents[1])
+    try:
+        first, more = worker.steps(2, 3), worker.steps(2, 2)  # the second block goes on from the first
+        assert len(first) == 3 and len(more) == 2 and all(wall > 0 and cpu >= 0 for wall, cpu in first + more)
+    finally:
+        worker.close()

@@ -131,22 +131,74 @@ def _calls_after_wait(models: Models, batch: int, calls: int, wait_ms: float) ->
     return out
 
 
+# The baseline checkout's matches, stepped in a process of its own block by block between this code's blocks (the same
+# seeds, the same AI against AI, the same steps from the start): only the step's public names, which older checkouts
+# have too.
+_MATCH_WORKER = """
+import json, sys, time
+from fightdemo.game.fighter import start_fighters
+from fightdemo.game.models import load_models
+from fightdemo.game.sim import step_groups
+from fightdemo.input.command import Command
+models, ai, groups = load_models(), [Command(ai=True), Command(ai=True)], {}
+print("ready", flush=True)
+for line in sys.stdin:
+    m, k = map(int, line.split())
+    g, ts = groups.get(m) or [start_fighters(models, 2, seed) for seed in range(m)], []
+    for _ in range(k):
+        t, c = time.perf_counter(), time.process_time()
+        g, _ = step_groups(g, [ai] * m, models)
+        ts.append(((time.perf_counter() - t) * 1e3, (time.process_time() - c) * 1e3))
+    groups[m] = g
+    print(json.dumps(ts), flush=True)
+"""
+
+
+class _BaselineMatches:
+    """The baseline checkout's matches in a subprocess: :meth:`steps` runs ``k`` steps of ``m`` matches there and gives
+    their wall and CPU times (ms)."""
+
+    def __init__(self, path: Path) -> None:
+        env = {**os.environ, "PYTHONPATH": str(path)}
+        self.proc = subprocess.Popen(
+            [sys.executable, "-c", _MATCH_WORKER],
+            cwd=path,
+            env=env,
+            stdin=subprocess.PIPE,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.DEVNULL,
+            text=True,
+        )
+        if self.proc.stdout.readline().strip() != "ready":
+            raise ValueError(f"{path}: its step could not be loaded to time its matches")
+
+    def steps(self, m: int, k: int) -> list[tuple[float, float]]:
+        self.proc.stdin.write(f"{m} {k}\n")
+        self.proc.stdin.flush()
+        line = self.proc.stdout.readline()
+        if not line:
+            raise ValueError("the baseline's matches stopped")
+        return [tuple(t) for t in json.loads(line)]
+
+    def close(self) -> None:
+        self.proc.stdin.close()
+        self.proc.wait()
+
+
 def _baseline_round(path: Path) -> dict:
-    """One round of the baseline checkout's own simulation benchmark: its JSON rows by fighter count (``fighters``)
-    and by number of matches (``matches``; empty where it had none)."""
+    """One round of the baseline checkout's own simulation benchmark, its step alone (no matches, no start-up, where
+    its bench has those options): its JSON rows by fighter count (``fighters``)."""
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp) / "bench.json"
         env = {**os.environ, "PYTHONPATH": str(path)}
         cmd = [sys.executable, "-m", "fightdemo.cli", "bench", "--only", "sim", "--sim-rounds", "1", "--json", str(out)]
-        done = subprocess.run(cmd, cwd=path, env=env, capture_output=True, text=True)
+        done = subprocess.run(cmd + ["--sim-matches", "--no-sim-startup"], cwd=path, env=env, capture_output=True)
+        if done.returncode == 2:  # an older bench without those options
+            done = subprocess.run(cmd, cwd=path, env=env, capture_output=True)
         if done.returncode != 0 or not out.is_file():
-            tail = (done.stderr or done.stdout).strip().splitlines()[-1:] or ["no output"]
+            tail = (done.stderr or done.stdout).decode(errors="replace").strip().splitlines()[-1:] or ["no output"]
             raise ValueError(f"{path}: its `fightdemo bench --only sim` failed ({tail[0][:200]})")
-        data = json.loads(out.read_text())
-        return {
-            "fighters": {r["fighters"]: r for r in data["simulation"]},
-            "matches": {r["matches"]: r for r in data.get("simulation_matches") or []},
-        }
+        return {"fighters": {r["fighters"]: r for r in json.loads(out.read_text())["simulation"]}}
 
 
 def bench_sims(
@@ -196,6 +248,8 @@ def bench_sims(
     rb["rollback"] = []
     rb["same"], loads = True, [_load()]
     base_rounds: list[dict] = []
+    base_matches = _BaselineMatches(Path(baseline)) if baseline is not None and matches else None
+    bruns = {m: {"totals": [], "cpu": []} for m in matches}
     ai = [Command(ai=True), Command(ai=True)]
     for rnd in range(rounds):
         if rnd:
@@ -239,9 +293,16 @@ def bench_sims(
             g, lo = _calls_alone(models, 2 * m, match_frames // 3)
             r.setdefault("gen", []).extend(g)
             r.setdefault("loco", []).extend(lo)
+            if base_matches is not None:  # the same steps of the same matches in the baseline's code, right after
+                times = base_matches.steps(m, steps)[(warmup // 3 if rnd == 0 else 0) :]
+                bruns[m]["totals"] += [t for t, _ in times]
+                bruns[m]["cpu"] += [c for _, c in times]
+                bruns[m]["gen"], bruns[m]["loco"] = r["gen"], r["loco"]
         _rollback_round(models, rb, match_frames + (warmup if rnd == 0 else 0))
         if baseline is not None:
             base_rounds.append(_baseline_round(Path(baseline)))
+    if base_matches is not None:
+        base_matches.close()
     loads.append(_load())
     host = {"load_before": loads[0], "load_after": loads[-1], "load_max": max(loads), "busy": max(loads) > BUSY_LOAD}
     threads = {
@@ -256,7 +317,9 @@ def bench_sims(
         "rollback": _rollback_row(rb) | host,
         "host": host | {"loads": loads},
         "baseline": _baseline_rows(base_rounds, Path(baseline)) if baseline is not None else None,
-        "baseline_matches": _baseline_match_rows(base_rounds, Path(baseline)) if baseline is not None else None,
+        "baseline_matches": (
+            [row | {"code": _rev(Path(baseline))} for row in _match_rows(bruns, rounds)] if base_matches else None
+        ),
     }
 
 
@@ -351,33 +414,6 @@ def _rev(path: Path) -> str:
         ).stdout.strip()
     except (OSError, subprocess.CalledProcessError):
         return path.name
-
-
-def _baseline_match_rows(rounds: list[dict], path: Path) -> list[dict]:
-    """The baseline's matches rows: per number of matches the median over its rounds of each round's figures, and
-    each added match against its share of the network calls, as :func:`_match_rows` has them."""
-    rev, rows = _rev(path), []
-    for m in sorted(set.intersection(*(set(r["matches"]) for r in rounds)) if rounds else ()):
-        rs = [r["matches"][m] for r in rounds]
-        keys = ("step_median_ms", "step_p95_ms", "step_cpu_median_ms", "calls_alone_ms")
-        med = {k: float(np.median([r[k] for r in rs])) for k in keys}
-        rows.append(
-            med
-            | {
-                "matches": m,
-                "fighters": 2 * m,
-                "code": rev,
-                "steps": sum(r["steps"] for r in rs),
-                "ms_per_match": med["step_median_ms"] / m,
-                "real_time": med["step_median_ms"] <= DT * 1e3,
-            }
-        )
-    for row in rows[1:]:
-        one = rows[0]
-        added = (row["step_median_ms"] - one["step_median_ms"]) / (row["matches"] - one["matches"])
-        share = row["calls_alone_ms"] / row["matches"]
-        row |= {"added_match_ms": added, "network_share_ms": share, "added_match_over_share": added / share}
-    return rows
 
 
 def _baseline_rows(rounds: list[dict], path: Path) -> list[dict]:
@@ -503,5 +539,10 @@ def format_sim(result: dict) -> str:
                 f"{r['step_p95_ms']:>7.2f} "
                 f"{r['step_cpu_median_ms']:>7.2f} {r['calls_alone_ms']:>11.2f} {r['ms_per_match']:>9.2f} {extra}"
                 + ("" if r["real_time"] else "  slower than real time")
+            )
+        if result.get("baseline_matches"):
+            lines.append(
+                "  the baseline's rows: its code stepping the same matches in a process of its own, block by block "
+                "between this code's (the same steps from the start); calls alone are this code's (the same networks)"
             )
     return "\n".join(lines)
