@@ -374,7 +374,7 @@ def feet_step(
         np.ascontiguousarray(free),
         np.ascontiguousarray(velocity),
         contact,
-        batch([s.positions[_FEET] for s in states]),
+        np.ascontiguousarray(batch([s.positions[_FEET] for s in states])),  # one fighter's is a strided view
         batch([f.target for f in locks]).astype(float, copy=False),
         batch([f.weight for f in locks]).astype(float, copy=False),
         batch([f.locked for f in locks]).astype(bool, copy=False),

@@ -540,6 +540,7 @@ class _Stack(NamedTuple):
 
 
 def _stack(names: tuple[str, ...], config: LayerConfig) -> _Stack:
+    """The :class:`_Stack` of behaviours ``names`` under ``config``, cached by the config object and the names."""
     key = (id(config), names)
     hit = _STACKS.get(key)
     if hit is not None and hit[0] is config:
@@ -557,7 +558,19 @@ def _stack(names: tuple[str, ...], config: LayerConfig) -> _Stack:
 
 
 _STACKS: dict = {}
-_NO_OFFSET = np.zeros(3)
+
+
+class _Row(NamedTuple):
+    """One fighter of :func:`mix_fighters`' compiled call: its index, behaviours, stack, weights as given and clamped
+    to 0..1, whether all are 1, and the layers whose series the mix reads."""
+
+    fighter: int
+    names: tuple[str, ...]
+    stack: _Stack
+    raw: list[float]
+    clamped: list[float]
+    full: bool
+    read: Iterable[int]
 
 
 def mix_fighters(
@@ -566,10 +579,11 @@ def mix_fighters(
     offsets: Sequence[Mapping[str, np.ndarray | None]],
     config: LayerConfig,
 ) -> list[Series]:
-    """``mix(layers_from_state(blend, series, config, offsets))`` of every fighter, the override layers of all of them
-    in one compiled call (:func:`fightdemo.kernels.layering.mix_many`); a fighter with an additive-mode layer (or a
-    channel nobody owns) takes :func:`mix`. Series that no channel reads (a weight-1 layer below another on every
-    channel) are not made: a :class:`LazySeries` stays unmade, as in :func:`mix`."""
+    """``mix(layers_from_state(blend, series, config, offsets))`` of every fighter, bit for bit, the override layers of
+    all of them in one compiled call (:func:`fightdemo.kernels.layering.mix_many`, which takes the directions' angles
+    from numpy's arctan2 here); a fighter with an additive-mode layer (or a channel nobody owns), or whose root ramps
+    over a root that is itself a blend, takes :func:`mix`. Series that no channel reads (a weight-1 layer below
+    another on every channel) are not made: a :class:`LazySeries` stays unmade, as in :func:`mix`."""
     rows, out = [], [None] * len(blends)
     for k, (b, sr) in enumerate(zip(blends, series, strict=True)):
         names = tuple(n for n in b.weights if n in sr)
@@ -579,42 +593,59 @@ def mix_fighters(
             continue
         raw = [b.weights[n] for n in names]
         clamped = [min(max(float(w), 0.0), 1.0) for w in raw]
-        rows.append((k, names, st, raw, clamped, st.tops if min(clamped) >= 1.0 else range(len(names))))
+        full = min(clamped) >= 1.0
+        rows.append(_Row(k, names, st, raw, clamped, full, st.tops if full else range(len(names))))
     if not rows:
         return out
-    nf, nl = len(rows), max(len(r[1]) for r in rows)
-    roots, keys = np.empty((nf, nl) + _SERIES_ROOT), np.empty((nf, nl) + _SERIES_KEYS)
+    nf, nl = len(rows), max(len(r.names) for r in rows)
+    roots, keys = np.zeros((nf, nl) + _SERIES_ROOT), np.empty((nf, nl) + _SERIES_KEYS)
     counts, weights, layer_w = np.zeros(nf, np.int64), np.zeros((nf, nl)), np.zeros((nf, nl))
     pri, gains, offs = np.full((nf, nl, N_CHANNELS), -np.inf), np.zeros((nf, nl, N_CHANNELS)), np.zeros((nf, nl, 3))
-    for i, (k, names, st, raw, clamped, read) in enumerate(rows):
-        n, sr, of = len(names), series[k], offsets[k]
-        counts[i], weights[i, :n], layer_w[i, :n], pri[i, :n], gains[i, :n] = n, clamped, raw, st.pri, st.gains
-        for j in read:
-            s = sr[names[j]]
+    for i, r in enumerate(rows):
+        n, sr, of = len(r.names), series[r.fighter], offsets[r.fighter]
+        counts[i], weights[i, :n], layer_w[i, :n], pri[i, :n], gains[i, :n] = (
+            n,
+            r.clamped,
+            r.raw,
+            r.stack.pri,
+            r.stack.gains,
+        )
+        for j in r.read:
+            s = sr[r.names[j]]
             roots[i, j], keys[i, j] = s.root, s.keys
-        for j, name in enumerate(names):
+        for j, name in enumerate(r.names):
             o = of.get(name)
             if o is not None:
                 offs[i, j] = o
-    out_root, out_keys = np.empty((nf,) + _SERIES_ROOT), np.empty((nf,) + _SERIES_KEYS)
+    full = np.array([r.full for r in rows])
+    angles = np.arctan2(roots[..., _DX], roots[..., _DZ])  # blend_root's angles (numpy's arctan2, as mix takes them)
+    out_root, out_keys, redo = np.empty((nf,) + _SERIES_ROOT), np.empty((nf,) + _SERIES_KEYS), np.zeros(nf, bool)
     kernels.layering.mix_many(
         roots,
         keys,
         counts,
+        full,
         weights,
         pri,
         layer_w,
         gains,
         offs,
+        angles,
         _POS_S.start,
         _POS_S.start + 1,
         _DX,
         _DZ,
         out_root,
         out_keys,
+        redo,
     )
-    for i, row in enumerate(rows):
-        out[row[0]] = Series(out_root[i], out_keys[i])
+    for i, r in enumerate(rows):
+        k = r.fighter
+        out[k] = (
+            mix(layers_from_state(blends[k], series[k], config, offsets[k]))
+            if redo[i]
+            else Series(out_root[i], out_keys[i])
+        )
     return out
 
 

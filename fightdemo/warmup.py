@@ -66,6 +66,9 @@ def record() -> dict[str, list[str]]:
     fs = start_fighters(models, 2, 0)
     for i in range(150):  # walking in, strikes, the AI's avoidance: every kernel of the step runs
         fs, info = step(fs, [Command(move=(0.0, 0.6), punch=i % 40 == 5, kick=i % 40 == 25), Command(ai=True)], models)
+    one = start_fighters(models, 1, 0)
+    for i in range(40):  # a fighter alone (a batch of one: views where two fighters' arrays are stacked)
+        one, _ = step(one, [Command(move=(0.0, 0.6), punch=i % 20 == 5)], models)
     # the Python mix's ramp (what a fighter with an additive-mode layer takes instead of the compiled mix): blend_keys
     s = info.mixed[0]
     mix([Layer("a", s, 1.0, np.zeros(N_CHANNELS)), Layer("b", s, 0.5, np.ones(N_CHANNELS))])

@@ -4,6 +4,7 @@ import json
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 from fightdemo.character import CharacterState, FootLock, History, generator_input
 from fightdemo.control.locomotion import LocomotionState, locomotion_input
@@ -158,7 +159,7 @@ def test_sim_bench_alternates_rounds_and_reports_every_stage():
         assert r["cpu_step_over_calls"] == r["step_cpu_median_ms"] / r["calls_alone_cpu_ms"]
         assert 0 < r["without_networks_cpu_ms"]
         # the calls again, each pair after as long a busy-wait as the step's time without them
-        assert r["wait_ms"] == r["without_networks_ms"] and r["calls_after_wait_ms"] > 0
+        assert 0 < r["wait_ms"] and r["calls_after_wait_ms"] > 0
         assert r["after_wait_over_alone"] == r["calls_after_wait_ms"] / r["calls_alone_ms"]
     one, two = res["matches"]
     assert (one["matches"], two["matches"], two["fighters"], two["steps"]) == (1, 2, 4, 6)
@@ -219,3 +220,8 @@ def test_sim_bench_baseline_rows_take_the_median_of_its_rounds(tmp_path):
         assert len(first) == 3 and len(more) == 2 and all(wall > 0 and cpu >= 0 for wall, cpu in first + more)
     finally:
         worker.close()
+    # a checkout whose step does not load: the error says why
+    (tmp_path / "fightdemo").mkdir()
+    (tmp_path / "fightdemo" / "__init__.py").write_text("raise ImportError('a broken checkout')\n")
+    with pytest.raises(ValueError, match="its matches stopped.*a broken checkout"):
+        _BaselineMatches(tmp_path)

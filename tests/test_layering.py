@@ -325,8 +325,8 @@ def test_lazy_series_is_made_once_when_read_and_skipped_when_overridden():
 
 def test_mix_fighters_is_mix_of_each_fighter():
     """The compiled mix over all fighters gives each fighter's :func:`mix`: ramps, ties between equal priorities (the
-    later layer on top), offsets, one layer alone; an additive-mode layer takes the Python mix. Bit for bit but for
-    a ramping root's direction, whose angle libm's atan2 may round 1 ulp away from numpy's."""
+    later layer on top), offsets, one layer alone, three owners of the root ramping at once (the Python mix redoes
+    that fighter); an additive-mode layer takes the Python mix."""
     cfg = parse_config(
         {
             "idle": {"priority": {"all": 0}, "gains": {"spine": 1.0, "arm_l": 0.5}},
@@ -345,6 +345,7 @@ def test_mix_fighters_is_mix_of_each_fighter():
         ({"locomotion": 1.0, "idle": 1.0, "avoid": 1.0}, {}),  # equal priorities: the later layer wins
         ({"idle": 1.0, "locomotion": 0.7, "kick": 0.25, "punch": 0.5}, {"kick": np.array([-0.1, 0.05, 0.2])}),
         ({"idle": 0.3, "avoid": 0.6, "locomotion": 1.0}, {"idle": np.array([-0.0, 0.0, 0.0])}),
+        ({"kick": 0.5, "idle": 1.0, "locomotion": 0.6, "avoid": 0.3}, {}),  # root: idle, kick, then two ramps over it
         ({"idle": 1.0, "taunt": 0.5}, {}),  # additive mode: the Python mix
     ]
     blends, all_series, offsets, want = [], [], [], []
@@ -357,10 +358,8 @@ def test_mix_fighters_is_mix_of_each_fighter():
         offsets.append(offs)
         want.append(mix(layers_from_state(b, sr, cfg, offs)))
     got = mix_fighters(blends, all_series, offsets, cfg)
-    other = [c for c in range(8) if c not in R_DIR]
     for g, m in zip(got, want, strict=True):
-        assert np.array_equal(g.keys, m.keys) and np.array_equal(g.root[:, other], m.root[:, other])
-        np.testing.assert_allclose(g.root[:, R_DIR], m.root[:, R_DIR], rtol=0, atol=1e-15)
+        assert np.array_equal(g.keys, m.keys) and np.array_equal(g.root, m.root)
     # a walk at full weight over the idle layer on every channel: the idle series is never made
     made = []
     lazy = LazySeries(lambda: (made.append(1), (series(1).root, series(1).keys))[1])

@@ -135,7 +135,7 @@ def test_a_fresh_cache_loads_the_shipped_kernels_without_compiling(tmp_path):
         "import json; from fightdemo import kernels, warmup; t = warmup.precompile(); "
         "sigs = json.loads(warmup.SIGNATURES.read_text()); "
         "print(json.dumps([kernels.SEEDED, t, sum(sum(warmup._kernel(n).stats.cache_misses.values()) for n in sigs),"
-        " sum(sum(warmup._kernel(n).stats.cache_hits.values()) for n in sigs), len(sigs)]))"
+        " sum(sum(warmup._kernel(n).stats.cache_hits.values()) for n in sigs), sum(map(len, sigs.values()))]))"
     )
     env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path)}
     out = subprocess.run([sys.executable, "-c", code], env=env, check=True, capture_output=True, text=True, timeout=300)

@@ -281,6 +281,7 @@ def sim_record(sim: dict) -> dict:
         "simulation_matches": sim["matches"],
         "simulation_baseline": sim["baseline"],
         "simulation_baseline_matches": sim.get("baseline_matches"),
+        "simulation_baseline_matches_note": sim.get("baseline_matches_note"),
         "simulation_rollback": sim.get("rollback"),
         "simulation_threads": sim.get("threads"),
         "simulation_host": sim.get("host"),
@@ -300,6 +301,7 @@ def show_sim(r: dict) -> str:
         "matches": r.get("simulation_matches"),
         "baseline": r.get("simulation_baseline"),
         "baseline_matches": r.get("simulation_baseline_matches"),
+        "baseline_matches_note": r.get("simulation_baseline_matches_note"),
         "rollback": r.get("simulation_rollback"),
         "threads": threads,
         "host": r.get("simulation_host"),
@@ -333,7 +335,12 @@ def run_bench(args: argparse.Namespace) -> int:
         if args.sim_baseline and not Path(args.sim_baseline, "fightdemo").is_dir():
             raise ValueError(f"{args.sim_baseline}: not a fightdemo checkout (no fightdemo/ package in it)")
         sim = bench_sims(
-            models, (1, 2), rounds=args.sim_rounds, matches=tuple(args.sim_matches), baseline=args.sim_baseline
+            models,
+            (1, 2),
+            rounds=args.sim_rounds,
+            matches=tuple(args.sim_matches),
+            baseline=args.sim_baseline,
+            models_folder=args.models,
         )
         r |= sim_record(sim)
         print(format_sim(sim))

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import json
 import os
+import selectors
 import subprocess
 import sys
 import tempfile
@@ -133,15 +134,16 @@ def _calls_after_wait(models: Models, batch: int, calls: int, wait_ms: float) ->
 
 # The baseline checkout's matches, stepped in a process of its own block by block between this code's blocks (the same
 # seeds, the same AI against AI, the same steps from the start): only the step's public names, which older checkouts
-# have too.
+# have too. Replies start with a marker, so that anything else the old code prints is skipped.
+_MARK = "@fightdemo-bench "
 _MATCH_WORKER = """
 import json, sys, time
 from fightdemo.game.fighter import start_fighters
 from fightdemo.game.models import load_models
 from fightdemo.game.sim import step_groups
 from fightdemo.input.command import Command
-models, ai, groups = load_models(), [Command(ai=True), Command(ai=True)], {}
-print("ready", flush=True)
+models, ai, groups = load_models(sys.argv[1] or None), [Command(ai=True), Command(ai=True)], {}
+print(MARK + "ready", flush=True)
 for line in sys.stdin:
     m, k = map(int, line.split())
     g, ts = groups.get(m) or [start_fighters(models, 2, seed) for seed in range(m)], []
@@ -150,39 +152,71 @@ for line in sys.stdin:
         g, _ = step_groups(g, [ai] * m, models)
         ts.append(((time.perf_counter() - t) * 1e3, (time.process_time() - c) * 1e3))
     groups[m] = g
-    print(json.dumps(ts), flush=True)
-"""
+    print(MARK + json.dumps(ts), flush=True)
+""".replace("MARK", repr(_MARK))
+WORKER_TIMEOUT = 300.0  # s to wait for one reply of the baseline's worker (loading its models, one block of steps)
 
 
 class _BaselineMatches:
-    """The baseline checkout's matches in a subprocess: :meth:`steps` runs ``k`` steps of ``m`` matches there and gives
-    their wall and CPU times (ms)."""
+    """The baseline checkout's matches in a subprocess on ``models`` (a folder; None: the shipped set): :meth:`steps`
+    runs ``k`` steps of ``m`` matches there and gives their wall and CPU times (ms). A worker that dies, hangs past
+    :data:`WORKER_TIMEOUT` or cannot load the step raises ValueError with the tail of what it printed."""
 
-    def __init__(self, path: Path) -> None:
-        env = {**os.environ, "PYTHONPATH": str(path)}
+    def __init__(self, path: Path, models: str | Path | None = None) -> None:
+        self.path, self.log = path, tempfile.TemporaryFile(mode="w+")
         self.proc = subprocess.Popen(
-            [sys.executable, "-c", _MATCH_WORKER],
+            [sys.executable, "-c", _MATCH_WORKER, str(models or "")],
             cwd=path,
-            env=env,
+            env={**os.environ, "PYTHONPATH": str(path)},
             stdin=subprocess.PIPE,
             stdout=subprocess.PIPE,
-            stderr=subprocess.DEVNULL,
+            stderr=self.log,
             text=True,
         )
-        if self.proc.stdout.readline().strip() != "ready":
-            raise ValueError(f"{path}: its step could not be loaded to time its matches")
+        try:
+            self._reply()
+        except ValueError:
+            self.close()
+            raise
+
+    def _reply(self) -> str:
+        """The worker's next marked line (without the marker)."""
+        with selectors.DefaultSelector() as sel:
+            sel.register(self.proc.stdout, selectors.EVENT_READ)
+            deadline = time.monotonic() + WORKER_TIMEOUT
+            while True:
+                if not sel.select(max(0.0, deadline - time.monotonic())):
+                    self.proc.kill()
+                    raise ValueError(f"{self.path}: its matches gave no answer in {WORKER_TIMEOUT:.0f} s")
+                line = self.proc.stdout.readline()
+                if not line:
+                    self.proc.wait()
+                    self.log.seek(0)
+                    tail = self.log.read().strip().splitlines()[-1:] or [f"exit status {self.proc.returncode}"]
+                    raise ValueError(f"{self.path}: its matches stopped ({tail[0][:200]})")
+                if line.startswith(_MARK):
+                    return line[len(_MARK) :]
 
     def steps(self, m: int, k: int) -> list[tuple[float, float]]:
-        self.proc.stdin.write(f"{m} {k}\n")
-        self.proc.stdin.flush()
-        line = self.proc.stdout.readline()
-        if not line:
-            raise ValueError("the baseline's matches stopped")
-        return [tuple(t) for t in json.loads(line)]
+        try:
+            self.proc.stdin.write(f"{m} {k}\n")
+            self.proc.stdin.flush()
+        except BrokenPipeError:
+            pass  # it died: _reply says why
+        return [tuple(t) for t in json.loads(self._reply())]
 
     def close(self) -> None:
-        self.proc.stdin.close()
-        self.proc.wait()
+        if self.proc.poll() is None:
+            try:
+                self.proc.stdin.close()
+            except BrokenPipeError:
+                pass
+            try:
+                self.proc.wait(timeout=30)
+            except subprocess.TimeoutExpired:
+                self.proc.kill()
+                self.proc.wait()
+        self.log.close()
 
 
 def _baseline_round(path: Path) -> dict:
@@ -210,6 +244,7 @@ def bench_sims(
     matches: tuple[int, ...] = MATCHES,
     match_frames: int = 45,
     baseline: str | Path | None = None,
+    models_folder: str | Path | None = None,
 ) -> dict:
     """The step for each fighter count and for each number of matches, timed in ``rounds`` alternating blocks.
 
@@ -235,6 +270,7 @@ def bench_sims(
             "replayed_cpu": [],
             "calls_cpu": [],
             "after": [],
+            "waits": [],
         }
         for n in counts
     }
@@ -248,61 +284,68 @@ def bench_sims(
     rb["rollback"] = []
     rb["same"], loads = True, [_load()]
     base_rounds: list[dict] = []
-    base_matches = _BaselineMatches(Path(baseline)) if baseline is not None and matches else None
+    base_matches, base_note = None, None
+    if baseline is not None and matches:
+        try:
+            base_matches = _BaselineMatches(Path(baseline), models_folder)
+        except ValueError as e:  # e.g. a checkout from before step_groups: its step rows still come
+            base_note = str(e)
     bruns = {m: {"totals": [], "cpu": []} for m in matches}
     ai = [Command(ai=True), Command(ai=True)]
-    for rnd in range(rounds):
-        if rnd:
-            loads.append(_load())
-        for n, r in runs.items():
-            gen, loco = _Recorder(models.generator), _Recorder(models.locomotion)
-            recording = replace(models, generator=gen, locomotion=loco)
-            steps = frames + (warmup if rnd == 0 else 0)
-            for i in range(steps):
-                commands = _commands(r["frame"] + i, n)
-                t, c = time.perf_counter(), time.process_time()
-                r["fs"], info = step(r["fs"], commands, recording)
-                if rnd > 0 or i >= warmup:
-                    r["totals"].append((time.perf_counter() - t) * 1e3)
-                    r["cpu"].append((time.process_time() - c) * 1e3)
-                    for s in STAGES:
-                        r["stages"][s].append(info.times_ms[s])
-            replaying = replace(models, generator=_Replay(gen.outputs), locomotion=_Replay(loco.outputs))
-            for i in range(steps):
-                t, c = time.perf_counter(), time.process_time()
-                r["replay_fs"], _ = step(r["replay_fs"], _commands(r["frame"] + i, n), replaying)
-                if rnd > 0 or i >= warmup:
-                    r["replayed"].append((time.perf_counter() - t) * 1e3)
-                    r["replayed_cpu"].append((time.process_time() - c) * 1e3)
-            r["frame"] += steps
-            c = time.process_time()
-            g, lo = _calls_alone(models, n, frames // 3)
-            r["calls_cpu"].append((time.process_time() - c) * 1e3 / (frames // 3))
-            r["gen"] += g
-            r["loco"] += lo
-            r["wait"] = float(np.median(r["replayed"]))
-            r["after"] += _calls_after_wait(models, n, frames // 3, r["wait"])
-        for m, r in mruns.items():
-            steps = match_frames + (warmup // 3 if rnd == 0 else 0)
-            for i in range(steps):
-                t, c = time.perf_counter(), time.process_time()
-                r["groups"], _ = step_groups(r["groups"], [ai] * m, models)
-                if rnd > 0 or i >= warmup // 3:
-                    r["totals"].append((time.perf_counter() - t) * 1e3)
-                    r["cpu"].append((time.process_time() - c) * 1e3)
-            g, lo = _calls_alone(models, 2 * m, match_frames // 3)
-            r.setdefault("gen", []).extend(g)
-            r.setdefault("loco", []).extend(lo)
-            if base_matches is not None:  # the same steps of the same matches in the baseline's code, right after
-                times = base_matches.steps(m, steps)[(warmup // 3 if rnd == 0 else 0) :]
-                bruns[m]["totals"] += [t for t, _ in times]
-                bruns[m]["cpu"] += [c for _, c in times]
-                bruns[m]["gen"], bruns[m]["loco"] = r["gen"], r["loco"]
-        _rollback_round(models, rb, match_frames + (warmup if rnd == 0 else 0))
-        if baseline is not None:
-            base_rounds.append(_baseline_round(Path(baseline)))
-    if base_matches is not None:
-        base_matches.close()
+    try:
+        for rnd in range(rounds):
+            if rnd:
+                loads.append(_load())
+            for n, r in runs.items():
+                gen, loco = _Recorder(models.generator), _Recorder(models.locomotion)
+                recording = replace(models, generator=gen, locomotion=loco)
+                steps = frames + (warmup if rnd == 0 else 0)
+                for i in range(steps):
+                    commands = _commands(r["frame"] + i, n)
+                    t, c = time.perf_counter(), time.process_time()
+                    r["fs"], info = step(r["fs"], commands, recording)
+                    if rnd > 0 or i >= warmup:
+                        r["totals"].append((time.perf_counter() - t) * 1e3)
+                        r["cpu"].append((time.process_time() - c) * 1e3)
+                        for s in STAGES:
+                            r["stages"][s].append(info.times_ms[s])
+                replaying = replace(models, generator=_Replay(gen.outputs), locomotion=_Replay(loco.outputs))
+                for i in range(steps):
+                    t, c = time.perf_counter(), time.process_time()
+                    r["replay_fs"], _ = step(r["replay_fs"], _commands(r["frame"] + i, n), replaying)
+                    if rnd > 0 or i >= warmup:
+                        r["replayed"].append((time.perf_counter() - t) * 1e3)
+                        r["replayed_cpu"].append((time.process_time() - c) * 1e3)
+                r["frame"] += steps
+                c = time.process_time()
+                g, lo = _calls_alone(models, n, frames // 3)
+                r["calls_cpu"].append((time.process_time() - c) * 1e3 / (frames // 3))
+                r["gen"] += g
+                r["loco"] += lo
+                r["waits"].append(float(np.median(r["replayed"])))  # the step's time without its calls so far
+                r["after"] += _calls_after_wait(models, n, frames // 3, r["waits"][-1])
+            for m, r in mruns.items():
+                steps = match_frames + (warmup // 3 if rnd == 0 else 0)
+                for i in range(steps):
+                    t, c = time.perf_counter(), time.process_time()
+                    r["groups"], _ = step_groups(r["groups"], [ai] * m, models)
+                    if rnd > 0 or i >= warmup // 3:
+                        r["totals"].append((time.perf_counter() - t) * 1e3)
+                        r["cpu"].append((time.process_time() - c) * 1e3)
+                g, lo = _calls_alone(models, 2 * m, match_frames // 3)
+                r.setdefault("gen", []).extend(g)
+                r.setdefault("loco", []).extend(lo)
+                if base_matches is not None:  # the same steps of the same matches in the baseline's code, right after
+                    times = base_matches.steps(m, steps)[(warmup // 3 if rnd == 0 else 0) :]
+                    bruns[m]["totals"] += [t for t, _ in times]
+                    bruns[m]["cpu"] += [c for _, c in times]
+                    bruns[m]["gen"], bruns[m]["loco"] = r["gen"], r["loco"]
+            _rollback_round(models, rb, match_frames + (warmup if rnd == 0 else 0))
+            if baseline is not None:
+                base_rounds.append(_baseline_round(Path(baseline)))
+    finally:
+        if base_matches is not None:
+            base_matches.close()
     loads.append(_load())
     host = {"load_before": loads[0], "load_after": loads[-1], "load_max": max(loads), "busy": max(loads) > BUSY_LOAD}
     threads = {
@@ -320,6 +363,7 @@ def bench_sims(
         "baseline_matches": (
             [row | {"code": _rev(Path(baseline))} for row in _match_rows(bruns, rounds)] if base_matches else None
         ),
+        "baseline_matches_note": base_note,
     }
 
 
@@ -373,7 +417,7 @@ def _fighter_row(n: int, r: dict, rounds: int) -> dict:
         # the generator call as the step times it (its stage), against the same call alone: the same calls, one block
         "generator_inside_over_alone": float(np.median(r["stages"]["inference"])) / gen_ms,
         # the calls after as long a busy-wait as the step's own time without them: the host's part of "inside"
-        "wait_ms": r["wait"],
+        "wait_ms": float(np.median(r["waits"])),
         "calls_after_wait_ms": float(np.median(r["after"])),
         "after_wait_over_alone": float(np.median(r["after"])) / calls,
     }
@@ -540,6 +584,8 @@ def format_sim(result: dict) -> str:
                 f"{r['step_cpu_median_ms']:>7.2f} {r['calls_alone_ms']:>11.2f} {r['ms_per_match']:>9.2f} {extra}"
                 + ("" if r["real_time"] else "  slower than real time")
             )
+        if result.get("baseline_matches_note"):
+            lines.append(f"  the baseline's matches were not timed: {result['baseline_matches_note']}")
         if result.get("baseline_matches"):
             lines.append(
                 "  the baseline's rows: its code stepping the same matches in a process of its own, block by block "

@@ -147,11 +147,15 @@ def _idle_arrays(
     with a crossfade."""
     db = models.clips
     root, keys = db.future(idle.clip, idle.frame + 1)
-    make = lambda: (root, keys)  # noqa: E731
-    if idle.previous is not None and idle.fade > 0:
+    fading = idle.previous is not None and idle.fade > 0
+
+    def make() -> tuple[np.ndarray, np.ndarray]:
+        if not fading:
+            return root, keys
         t = 1.0 - idle.fade / IDLE_SWITCH_FRAMES
         proot, pkeys = db.future(*idle.previous)
-        make = lambda: (blend_root(proot, root, t), blend_keys(pkeys, keys, t))  # noqa: E731
+        return blend_root(proot, root, t), blend_keys(pkeys, keys, t)
+
     frame = idle.frame + 1
     previous = None if idle.previous is None or idle.fade <= 1 else (idle.previous[0], idle.previous[1] + 1)
     nxt = Idle(idle.clip, frame, previous, max(idle.fade - 1, 0))

@@ -62,6 +62,15 @@ _KEY_X_AT, _KEY_Z_AT = (
     _KEY_FLAT[..., _KEY_Z].copy(),
 )  # flat indices of the keys' x, z (7, 11, 4)
 _SAMPLE_OF_KEY = np.broadcast_to(np.arange(FUTURE_SAMPLES)[:, None, None], _KEY_X_AT.shape).copy()  # each one's sample
+_ROOT_COLUMN = {f: i for i, f in enumerate(GENERATOR_INPUT.part("control_root").fields)}
+# what kernels.series.rotate_series turns: the root's x, z pairs and its yaw, a key sample's x, z pairs
+_TURN_COLUMNS = (
+    np.array([_ROOT_COLUMN[f] for f in ("px", "dx", "vx")]),
+    np.array([_ROOT_COLUMN[f] for f in ("pz", "dz", "vz")]),
+    _ROOT_COLUMN["angle"],
+    np.arange(12)[_KEY_X].copy(),
+    np.arange(12)[_KEY_Z].copy(),
+)
 # The key joints a redirect shifts, and by what share of the limb's shift: the limb, its forearm/shin by half, the body.
 # As columns of a sample's flat keys (11 * 12,): each joint's x, y, z position; with each column's share and axis.
 _FOLLOW_SHARES = (1.0, 0.5, *BODY_FOLLOW.values())
@@ -98,9 +107,9 @@ def rotate_arrays(
 
     The turn runs compiled on the copies (:func:`fightdemo.kernels.series.rotate_series`), each sample's cosine and
     sine taken by numpy; :func:`rotate_arrays_numpy` is its reference."""
-    a = np.asarray(angle, dtype=float)
+    a = np.array(angle, dtype=float)  # a copy: the kernel's one signature (a caller's view may be strided, read-only)
     out_root, out_keys = root.astype(float, order="C"), keys.astype(float, order="C")
-    kernels.series.rotate_series(out_root, out_keys, np.cos(a), np.sin(a), a, keys_only)
+    kernels.series.rotate_series(out_root, out_keys, np.cos(a), np.sin(a), a, keys_only, *_TURN_COLUMNS)
     return out_root, out_keys
 
 
@@ -136,10 +145,6 @@ def rotate_arrays_numpy(
             ang + aj,
         )
     return np.array(flat).reshape(root.shape), out_keys
-
-
-# rotate_series' columns
-assert GENERATOR_INPUT.part("control_root").fields == ("px", "pz", "dx", "dz", "vx", "vz", "length", "angle")
 
 
 def bearing(root_pos: np.ndarray, root_yaw: float, point: np.ndarray) -> float:

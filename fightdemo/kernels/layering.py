@@ -1,8 +1,8 @@
 """The control interface's stage: every fighter's layers mixed in one call (:func:`mix_many`), and two key-joint series
 blended (positions and velocities linearly, the axes by a quaternion slerp).
 
-Compiled with numba (:mod:`fightdemo.kernels`: no fastmath, cached on disk); tests/test_kernels.py compares each with
-the numpy code it replaced.
+Compiled with numba (:mod:`fightdemo.kernels`: no fastmath, cached on disk); tests/test_kernels.py compares
+``blend_keys`` with the numpy code it replaced, tests/test_layering.py ``mix_many`` with ``layering.mix``.
 """
 
 from __future__ import annotations
@@ -71,28 +71,45 @@ def _np_mod(x, y):  # pragma: no cover
 
 
 @njit(cache=True)
-def _blend_root(acc, b, t, dx, dz):  # pragma: no cover
+def _blend_root(acc, b, t, dx, dz, ang_a, ang_b):  # pragma: no cover
     """``layering.blend_root`` of root samples (7, 8) by a weight 0 < t < 1, in place of ``acc``: every field lerps,
-    the direction (columns dx, dz) by its angle."""
+    the direction (columns dx, dz) by its angle; ``ang_a``, ``ang_b`` (7,) are the two directions' angles, taken by
+    numpy's arctan2 (libm's atan2 may round 1 ulp away from it)."""
     for s in range(acc.shape[0]):
-        a_x, a_z, b_x, b_z = acc[s, dx], acc[s, dz], b[s, dx], b[s, dz]
         for e in range(acc.shape[1]):
             acc[s, e] = acc[s, e] + t * (b[s, e] - acc[s, e])
-        ang_a, ang_b = math.atan2(a_x, a_z), math.atan2(b_x, b_z)
-        ang = ang_a + t * (_np_mod(ang_b - ang_a + np.pi, 2 * np.pi) - np.pi)
+        ang = ang_a[s] + t * (_np_mod(ang_b[s] - ang_a[s] + np.pi, 2 * np.pi) - np.pi)
         acc[s, dx], acc[s, dz] = math.sin(ang), math.cos(ang)
 
 
 @njit(cache=True)
 def mix_many(
-    roots, keys, counts, weights, pri, layer_weights, gains, offsets, pos_x, pos_z, dx, dz, out_root, out_keys
+    roots,
+    keys,
+    counts,
+    full,
+    weights,
+    pri,
+    layer_weights,
+    gains,
+    offsets,
+    angles,
+    pos_x,
+    pos_z,
+    dx,
+    dz,
+    out_root,
+    out_keys,
+    redo,
 ):  # pragma: no cover
     """``layering.mix`` of every fighter's override layers (no base series, no additive-mode layer): fighter f's
     ``counts[f]`` layers, in list order, with series ``roots[f, l]`` (7, 8) and ``keys[f, l]`` (7, 11, 12), blend
-    weights ``weights[f, l]`` (clamped to 0..1), priorities ``pri[f, l]`` (12, -inf where not owned), then the
-    additive offsets ``offsets[f, l]`` (3,) scaled by ``layer_weights[f, l] * gains[f, l]`` (12,). Root columns
-    ``pos_x``, ``pos_z`` take the offset's x, z; ``dx``, ``dz`` are the direction's. Into ``out_root`` (F, 7, 8) and
-    ``out_keys`` (F, 7, 11, 12)."""
+    weights ``weights[f, l]`` (clamped to 0..1; ``full[f]``: all of them 1), priorities ``pri[f, l]`` (12, -inf where
+    not owned), then the additive offsets ``offsets[f, l]`` (3,) scaled by ``layer_weights[f, l] * gains[f, l]``
+    (12,). Root columns ``pos_x``, ``pos_z`` take the offset's x, z; ``dx``, ``dz`` are the direction's, and
+    ``angles[f, l]`` (7,) its angle (numpy's arctan2); into ``out_root`` (F, 7, 8) and ``out_keys`` (F, 7, 11, 12).
+    A root ramped over a root that was itself blended needs its accumulated direction's angle, which only the caller's
+    numpy gives: ``redo[f]`` is set, and the caller mixes that fighter itself."""
     nf, nch = roots.shape[0], pri.shape[2]
     nk = nch - 1
     order = np.empty((roots.shape[1], nch), np.int64)
@@ -102,11 +119,7 @@ def mix_many(
     m, qa, qb, row = np.empty((3, 3)), np.empty(4), np.empty(4), np.empty(12)
     for f in range(nf):
         n = counts[f]
-        full = True
-        for l in range(n):
-            if weights[f, l] < 1.0:
-                full = False
-        if full:  # nothing ramping: each channel from its top owner (ties: the later layer)
+        if full[f]:  # nothing ramping: each channel from its top owner (ties: the later layer)
             for c in range(nch):
                 top = 0
                 for l in range(n):
@@ -126,6 +139,7 @@ def mix_many(
                     order[l, c] = r
             acc_root = out_root[f]
             acc_root[:] = roots[f, order[0, 0]]
+            source = order[0, 0]  # the layer the root is a copy of (-1: a blend)
             for c in range(nk):
                 acc_keys[c] = keys[f, order[0, c + 1], :, c]
             have[:] = False
@@ -136,8 +150,15 @@ def mix_many(
                     have[c] = have[c] or owned
                 if w[0] >= 1.0:
                     acc_root[:] = roots[f, order[r, 0]]
+                    source = order[r, 0]
                 elif w[0] > 0.0:
-                    _blend_root(acc_root, roots[f, order[r, 0]], w[0], dx, dz)
+                    if source < 0:
+                        redo[f] = True
+                    else:
+                        _blend_root(
+                            acc_root, roots[f, order[r, 0]], w[0], dx, dz, angles[f, source], angles[f, order[r, 0]]
+                        )
+                    source = -1
                 for c in range(nk):
                     wk = w[c + 1]
                     if wk >= 1.0:

@@ -12,23 +12,24 @@ from numba import njit
 
 
 @njit(cache=True)
-def rotate_series(root, keys, c, s, angle, keys_only):  # pragma: no cover
-    """``targeting.rotate_arrays`` in place: every sample i of ``root`` (7, 8: px, pz, dx, dz, vx, vz, length, angle)
-    and ``keys`` (7, K, 12: four x, y, z vectors per key joint) turned about the vertical by ``angle[i]`` (cosine
-    ``c[i]``, sine ``s[i]``); ``keys_only`` leaves the root as it is."""
+def rotate_series(root, keys, c, s, angle, keys_only, root_x, root_z, root_angle, key_x, key_z):  # pragma: no cover
+    """``targeting.rotate_arrays`` in place: every sample i of ``root`` (7, 8) and ``keys`` (7, K, 12) turned about
+    the vertical by ``angle[i]`` (cosine ``c[i]``, sine ``s[i]``): the root's x, z pairs (columns ``root_x[e]``,
+    ``root_z[e]``: position, direction, velocity) and its yaw (``root_angle``); each key joint's x, z pairs
+    (``key_x[v]``, ``key_z[v]``: position, forward, up, velocity). ``keys_only`` leaves the root as it is."""
     for i in range(keys.shape[0]):
         ci, si = c[i], s[i]
         for j in range(keys.shape[1]):
-            for v in range(4):
-                x, z = keys[i, j, 3 * v], keys[i, j, 3 * v + 2]
-                keys[i, j, 3 * v] = ci * x + si * z
-                keys[i, j, 3 * v + 2] = ci * z - si * x
+            for v in range(key_x.shape[0]):
+                x, z = keys[i, j, key_x[v]], keys[i, j, key_z[v]]
+                keys[i, j, key_x[v]] = ci * x + si * z
+                keys[i, j, key_z[v]] = ci * z - si * x
         if not keys_only:
-            for e in range(3):
-                x, z = root[i, 2 * e], root[i, 2 * e + 1]
-                root[i, 2 * e] = ci * x + si * z
-                root[i, 2 * e + 1] = ci * z - si * x
-            root[i, 7] = root[i, 7] + angle[i]
+            for e in range(root_x.shape[0]):
+                x, z = root[i, root_x[e]], root[i, root_z[e]]
+                root[i, root_x[e]] = ci * x + si * z
+                root[i, root_z[e]] = ci * z - si * x
+            root[i, root_angle] = root[i, root_angle] + angle[i]
 
 
 @njit(cache=True)
