@@ -558,6 +558,7 @@ def _stack(names: tuple[str, ...], config: LayerConfig) -> _Stack:
 
 
 _STACKS: dict = {}
+_NO_ANGLES = np.zeros((1, 1, 1))  # mix_many's angles when no fighter ramps (never read then)
 
 
 class _Row(NamedTuple):
@@ -618,7 +619,8 @@ def mix_fighters(
             if o is not None:
                 offs[i, j] = o
     full = np.array([r.full for r in rows])
-    angles = np.arctan2(roots[..., _DX], roots[..., _DZ])  # blend_root's angles (numpy's arctan2, as mix takes them)
+    # blend_root's angles (numpy's arctan2, as mix takes them), read only where something ramps
+    angles = _NO_ANGLES if full.all() else np.arctan2(roots[..., _DX], roots[..., _DZ])
     out_root, out_keys, redo = np.empty((nf,) + _SERIES_ROOT), np.empty((nf,) + _SERIES_KEYS), np.zeros(nf, bool)
     kernels.layering.mix_many(
         roots,
